@@ -1,0 +1,84 @@
+cmake_minimum_required(VERSION 3.25)
+project(compasscal VERSION 0.1.0 LANGUAGES CXX
+        DESCRIPTION "Calibration of tilt-compensated magnetic compasses")
+
+set(CMAKE_CXX_STANDARD 20)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+set(CMAKE_CXX_EXTENSIONS OFF)
+set(CMAKE_POSITION_INDEPENDENT_CODE ON)
+if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
+  set(CMAKE_BUILD_TYPE Release CACHE STRING "Build type" FORCE)
+endif()
+
+string(COMPARE EQUAL "${CMAKE_SOURCE_DIR}" "${PROJECT_SOURCE_DIR}" COMPASSCAL_TOP_LEVEL)
+option(COMPASSCAL_BUILD_TESTS "Build the test suite" ${COMPASSCAL_TOP_LEVEL})
+option(COMPASSCAL_BUILD_BENCH "Build the benchmarks" ${COMPASSCAL_TOP_LEVEL})
+option(COMPASSCAL_BUILD_APPS "Build the compasscal command-line tool" ON)
+
+set(CMAKE_RUNTIME_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR}/bin)
+
+find_package(Eigen3 3.3 REQUIRED NO_MODULE)
+find_package(Ceres REQUIRED)
+find_package(fmt REQUIRED)
+find_package(nlohmann_json 3 REQUIRED)
+
+set(COMPASSCAL_WARNINGS -Wall -Wextra -Wpedantic)
+
+# ---- the library -----------------------------------------------------------
+file(GLOB_RECURSE COMPASSCAL_SOURCES CONFIGURE_DEPENDS ${PROJECT_SOURCE_DIR}/src/*.cpp)
+add_library(compasscal ${COMPASSCAL_SOURCES})
+add_library(compasscal::compasscal ALIAS compasscal)
+target_include_directories(compasscal PUBLIC
+  $<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}/include>
+  $<BUILD_INTERFACE:${PROJECT_BINARY_DIR}/include>
+  $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
+target_link_libraries(compasscal PUBLIC Eigen3::Eigen PRIVATE Ceres::ceres fmt::fmt nlohmann_json::nlohmann_json)
+target_compile_options(compasscal PRIVATE ${COMPASSCAL_WARNINGS})
+target_compile_features(compasscal PUBLIC cxx_std_20)
+configure_file(cmake/version.hpp.in ${PROJECT_BINARY_DIR}/include/compasscal/version.hpp @ONLY)
+
+# ---- the command-line tool --------------------------------------------------
+if(COMPASSCAL_BUILD_APPS)
+  find_package(CLI11 REQUIRED)
+  file(GLOB COMPASSCAL_APP_SOURCES CONFIGURE_DEPENDS ${PROJECT_SOURCE_DIR}/apps/compasscal/*.cpp)
+  add_executable(compasscal_cli ${COMPASSCAL_APP_SOURCES})
+  set_target_properties(compasscal_cli PROPERTIES OUTPUT_NAME compasscal)
+  target_link_libraries(compasscal_cli PRIVATE compasscal CLI11::CLI11 fmt::fmt nlohmann_json::nlohmann_json)
+  target_compile_options(compasscal_cli PRIVATE ${COMPASSCAL_WARNINGS})
+endif()
+
+# ---- install and package ----------------------------------------------------
+include(GNUInstallDirs)
+include(CMakePackageConfigHelpers)
+install(TARGETS compasscal EXPORT compasscalTargets
+        ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR}
+        LIBRARY DESTINATION ${CMAKE_INSTALL_LIBDIR}
+        RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
+install(DIRECTORY include/compasscal DESTINATION ${CMAKE_INSTALL_INCLUDEDIR})
+install(FILES ${PROJECT_BINARY_DIR}/include/compasscal/version.hpp
+        DESTINATION ${CMAKE_INSTALL_INCLUDEDIR}/compasscal)
+if(COMPASSCAL_BUILD_APPS)
+  install(TARGETS compasscal_cli RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
+endif()
+install(EXPORT compasscalTargets NAMESPACE compasscal::
+        DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/compasscal)
+configure_package_config_file(cmake/compasscalConfig.cmake.in
+  ${PROJECT_BINARY_DIR}/compasscalConfig.cmake
+  INSTALL_DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/compasscal)
+write_basic_package_version_file(${PROJECT_BINARY_DIR}/compasscalConfigVersion.cmake
+  COMPATIBILITY SameMinorVersion)
+install(FILES ${PROJECT_BINARY_DIR}/compasscalConfig.cmake
+              ${PROJECT_BINARY_DIR}/compasscalConfigVersion.cmake
+        DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/compasscal)
+
+# ---- tests and benchmarks ---------------------------------------------------
+if(COMPASSCAL_BUILD_TESTS)
+  enable_testing()
+  add_subdirectory(tests)
+endif()
+if(COMPASSCAL_BUILD_BENCH)
+  find_package(benchmark QUIET)
+  if(benchmark_FOUND)
+    add_subdirectory(bench)
+  endif()
+endif()

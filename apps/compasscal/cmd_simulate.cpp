@@ -1,0 +1,52 @@
+#include "commands.hpp"
+
+#include "compasscal/io/compass_json.hpp"
+#include "compasscal/io/csv.hpp"
+#include "compasscal/io/errors.hpp"
+#include "compasscal/io/files.hpp"
+#include "compasscal/plan.hpp"
+#include "compasscal/simulator.hpp"
+
+#include <fmt/format.h>
+
+#include <memory>
+
+namespace compasscal::cli {
+
+void add_simulate(CLI::App& app) {
+  struct Opts {
+    std::string compass;
+    std::string plan;
+    std::string out = "-";
+    SimulationOptions sim;
+    bool noise_free = false;
+  };
+  auto o = std::make_shared<Opts>();
+  CLI::App* sub = app.add_subcommand("simulate", "Simulate the compass on the rotation platform, writing a session");
+  sub->add_option("--compass", o->compass, "Compass file (JSON), or 'paper' for the built-in compass")->required();
+  sub->add_option("--plan", o->plan, "Plan file (CSV); default: the protocol of 'compasscal plan'");
+  sub->add_option("--repeats", o->sim.repeats, "Readings per position")->capture_default_str();
+  sub->add_option("--seed", o->sim.seed, "Seed of the random stream")->capture_default_str();
+  sub->add_option("--out", o->out, "Output session file, or - for standard output")->capture_default_str();
+  sub->add_flag("--noise-free", o->noise_free, "Turn off noise, quantisation and setting errors");
+  sub->callback([o] {
+    std::string error;
+    if (!o->sim.validate(&error)) throw io::InputError(fmt::format("simulate: {}", error));
+    Compass truth = io::read_compass(o->compass);
+    if (o->noise_free) {
+      truth.mag.noise_lsb = truth.mag.resolution_lsb = 0.0;
+      truth.acc.noise_lsb = truth.acc.resolution_lsb = 0.0;
+      truth.platform.encoder_resolution_deg = truth.platform.setting_error_deg = 0.0;
+    }
+    const Plan plan = o->plan.empty() ? default_plan() : io::read_plan(o->plan);
+    Session s = simulate(truth, plan, o->sim);
+    s.metadata["compass"] = o->compass;
+    if (!o->plan.empty()) s.metadata["plan"] = o->plan;
+    if (o->noise_free) s.metadata["noise_free"] = "true";
+    io::write_text_atomically(o->out, io::session_to_csv(s));
+    if (o->out != "-")
+      fmt::print(stderr, "wrote {}: {} readings at {} positions\n", o->out, s.readings.size(), plan.positions.size());
+  });
+}
+
+}  // namespace compasscal::cli

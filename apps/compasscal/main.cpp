@@ -1,0 +1,44 @@
+// compasscal: calibration of tilt-compensated magnetic compasses. See README.md and docs/.
+
+#include "commands.hpp"
+
+#include "compasscal/io/errors.hpp"
+#include "compasscal/version.hpp"
+
+#include <fmt/format.h>
+
+#include <cstdio>
+#include <exception>
+
+int main(int argc, char** argv) {
+  CLI::App app{"compasscal: calibrate a tilt-compensated magnetic compass and tell how good the result is"};
+  app.set_version_flag("--version", std::string("compasscal ") + compasscal::kVersion);
+  app.require_subcommand(1);
+  app.fallthrough(false);
+  compasscal::cli::add_plan(app);
+  compasscal::cli::add_simulate(app);
+  compasscal::cli::add_apply(app);
+  compasscal::cli::add_demo(app);
+  try {
+    app.parse(argc, argv);
+  } catch (const CLI::CallForHelp& e) {
+    return app.exit(e);
+  } catch (const CLI::CallForAllHelp& e) {
+    return app.exit(e);
+  } catch (const CLI::CallForVersion& e) {
+    return app.exit(e);
+  } catch (const CLI::ParseError& e) {
+    app.exit(e);
+    return 2;
+  } catch (const compasscal::io::InputError& e) {
+    fmt::print(stderr, "compasscal: error: {}\n", e.what());
+    return 2;
+  } catch (const compasscal::cli::CommandFailure& e) {
+    fmt::print(stderr, "compasscal: {}\n", e.what());
+    return 1;
+  } catch (const std::exception& e) {
+    fmt::print(stderr, "compasscal: failed: {}\n", e.what());
+    return 1;
+  }
+  return 0;
+}

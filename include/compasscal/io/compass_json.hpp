@@ -1,0 +1,21 @@
+#pragma once
+// The compass file (docs/formats.md): JSON with "format": "compasscal/1". The same schema describes a simulated
+// compass's truth and a calibration result; unknown keys are ignored when reading.
+
+#include "compasscal/model.hpp"
+
+#include <string>
+
+namespace compasscal::io {
+
+inline constexpr const char* kCompassFormat = "compasscal/1";
+
+/// Parses a compass file's text. Throws InputError naming the JSON path of the problem.
+Compass compass_from_json(const std::string& text, const std::string& source);
+/// Reads a compass file, or the built-in compass when `path_or_name` is "paper".
+Compass read_compass(const std::string& path_or_name);
+
+/// The compass as a JSON object (pretty-printed). `extra_json` is a JSON object whose keys are added.
+std::string compass_to_json(const Compass& compass, const std::string& extra_json = "{}");
+
+}  // namespace compasscal::io

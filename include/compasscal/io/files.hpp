@@ -1,0 +1,20 @@
+#pragma once
+// Reading and writing whole files. Writes go to a temporary name beside the target and are renamed into place,
+// so a failed run leaves no partial file and never clobbers an existing one.
+
+#include <string>
+#include <utility>
+#include <vector>
+
+namespace compasscal::io {
+
+/// The whole file, or "-" for standard input. Throws InputError when it cannot be read.
+std::string read_text(const std::string& path);
+
+/// Writes `content` to `path` atomically ("-" writes to standard output). Throws std::runtime_error on failure.
+void write_text_atomically(const std::string& path, const std::string& content);
+
+/// Writes several files, each atomically, only after all contents are ready; the directory is created.
+void write_files_atomically(const std::string& dir, const std::vector<std::pair<std::string, std::string>>& files);
+
+}  // namespace compasscal::io

@@ -1,0 +1,53 @@
+#pragma once
+// In-memory forms of the plan and session files (docs/formats.md).
+
+#include "compasscal/rotation.hpp"
+
+#include <map>
+#include <string>
+#include <vector>
+
+namespace compasscal {
+
+/// One platform position an operator sets: encoder angles (x, y, z) in degrees.
+struct PlanPosition {
+  int position = 0;
+  std::string phase;
+  Vec3 enc_deg = Vec3::Zero();
+};
+
+struct Plan {
+  std::vector<PlanPosition> positions;
+  std::map<std::string, std::string> metadata;
+};
+
+/// One reading: raw outputs in LSB; encoders when the session was recorded on a platform.
+struct Reading {
+  int position = 0;  ///< rows sharing a position are repeated readings at one platform position
+  std::string phase;
+  Vec3 enc_deg = Vec3::Zero();
+  Vec3 mag = Vec3::Zero();
+  Vec3 acc = Vec3::Zero();
+  std::size_t line = 0;  ///< line in the source file, 0 when not read from a file
+};
+
+struct Session {
+  std::vector<Reading> readings;
+  bool has_platform = false;  ///< position, phase and encoder columns present
+  bool has_acc = false;
+  std::map<std::string, std::string> metadata;  ///< "# key: value" lines
+  std::string source;                           ///< file name, for messages
+};
+
+/// Readings grouped by position, in order of first appearance.
+struct PositionGroup {
+  int position = 0;
+  std::string phase;
+  Vec3 enc_deg = Vec3::Zero();
+  std::vector<const Reading*> readings;
+  Vec3 mean_mag() const;
+  Vec3 mean_acc() const;
+};
+std::vector<PositionGroup> group_by_position(const Session& session);
+
+}  // namespace compasscal

@@ -1,0 +1,240 @@
+#include "compasscal/io/csv.hpp"
+
+#include "compasscal/io/errors.hpp"
+#include "compasscal/io/files.hpp"
+
+#include <fmt/format.h>
+#include <fmt/ranges.h>
+
+#include <charconv>
+#include <cmath>
+#include <set>
+#include <string_view>
+
+namespace compasscal::io {
+
+namespace {
+
+std::string_view trim(std::string_view s) {
+  while (!s.empty() && (s.front() == ' ' || s.front() == '\t')) s.remove_prefix(1);
+  while (!s.empty() && (s.back() == ' ' || s.back() == '\t' || s.back() == '\r')) s.remove_suffix(1);
+  return s;
+}
+
+std::vector<std::string> split(std::string_view line) {
+  std::vector<std::string> out;
+  std::size_t start = 0;
+  while (true) {
+    const std::size_t comma = line.find(',', start);
+    out.emplace_back(trim(line.substr(start, comma == std::string_view::npos ? line.npos : comma - start)));
+    if (comma == std::string_view::npos) break;
+    start = comma + 1;
+  }
+  return out;
+}
+
+const char* kMag[] = {"mag_x", "mag_y", "mag_z"};
+const char* kAcc[] = {"acc_x", "acc_y", "acc_z"};
+const char* kEnc[] = {"enc_x_deg", "enc_y_deg", "enc_z_deg"};
+
+int require_column(const CsvTable& t, const std::string& name, const std::string& why) {
+  const int c = t.column(name);
+  if (c < 0) throw InputError::at_line(t.source, t.lines.empty() ? 0 : t.lines.front() - 1,
+                                       fmt::format("missing column '{}' ({})", name, why));
+  return c;
+}
+
+int parse_int(const CsvTable& t, std::size_t row, int col) {
+  const std::string& s = t.rows[row][col];
+  int v = 0;
+  auto [p, ec] = std::from_chars(s.data(), s.data() + s.size(), v);
+  if (ec != std::errc() || p != s.data() + s.size() || s.empty())
+    throw InputError::at_line(t.source, t.lines[row],
+                              fmt::format("column '{}': '{}' is not an integer", t.header[col], s));
+  return v;
+}
+
+}  // namespace
+
+int CsvTable::column(const std::string& name) const {
+  for (std::size_t i = 0; i < header.size(); ++i)
+    if (header[i] == name) return int(i);
+  return -1;
+}
+
+CsvTable parse_csv(const std::string& text, const std::string& source) {
+  CsvTable t;
+  t.source = source;
+  std::size_t line_no = 0;
+  std::size_t pos = 0;
+  bool have_header = false;
+  while (pos < text.size()) {
+    std::size_t end = text.find('\n', pos);
+    if (end == std::string::npos) end = text.size();
+    std::string_view line = trim(std::string_view(text).substr(pos, end - pos));
+    pos = end + 1;
+    ++line_no;
+    if (line.empty()) continue;
+    if (line.front() == '#') {
+      std::string_view body = trim(line.substr(1));
+      const std::size_t colon = body.find(':');
+      if (!have_header && colon != std::string_view::npos && colon > 0 &&
+          body.substr(0, colon).find(' ') == std::string_view::npos)
+        t.metadata[std::string(body.substr(0, colon))] = std::string(trim(body.substr(colon + 1)));
+      continue;
+    }
+    if (line.find('\0') != std::string_view::npos)
+      throw InputError::at_line(source, line_no, "binary data (a NUL byte) in a text file");
+    std::vector<std::string> fields = split(line);
+    if (!have_header) {
+      std::set<std::string> seen;
+      for (const auto& f : fields) {
+        if (f.empty()) throw InputError::at_line(source, line_no, "empty column name in the header");
+        if (!seen.insert(f).second) throw InputError::at_line(source, line_no, fmt::format("column '{}' appears twice", f));
+      }
+      t.header = std::move(fields);
+      have_header = true;
+      continue;
+    }
+    if (fields.size() != t.header.size())
+      throw InputError::at_line(source, line_no,
+                                fmt::format("{} fields, but the header has {} columns", fields.size(), t.header.size()));
+    t.rows.push_back(std::move(fields));
+    t.lines.push_back(line_no);
+  }
+  if (!have_header) throw InputError::at_line(source, 0, "no header row (the file is empty or only comments)");
+  return t;
+}
+
+double parse_number(const CsvTable& t, std::size_t row, int col) {
+  const std::string& s = t.rows[row][col];
+  double v = 0.0;
+  const char* first = s.data();
+  if (!s.empty() && *first == '+') ++first;
+  auto [p, ec] = std::from_chars(first, s.data() + s.size(), v);
+  if (s.empty() || ec == std::errc::invalid_argument || p != s.data() + s.size())
+    throw InputError::at_line(t.source, t.lines[row],
+                              fmt::format("column '{}': '{}' is not a number", t.header[col], s));
+  if (ec == std::errc::result_out_of_range || !std::isfinite(v))
+    throw InputError::at_line(t.source, t.lines[row],
+                              fmt::format("column '{}': '{}' is not a finite number", t.header[col], s));
+  return v;
+}
+
+Session session_from_csv(const CsvTable& t) {
+  Session s;
+  s.source = t.source;
+  s.metadata = t.metadata;
+  int mag[3], acc[3] = {-1, -1, -1}, enc[3] = {-1, -1, -1};
+  for (int i = 0; i < 3; ++i) mag[i] = require_column(t, kMag[i], "every session has the magnetometer's raw output");
+  int n_acc = 0, n_enc = 0;
+  for (int i = 0; i < 3; ++i) {
+    n_acc += (acc[i] = t.column(kAcc[i])) >= 0;
+    n_enc += (enc[i] = t.column(kEnc[i])) >= 0;
+  }
+  if (n_acc > 0 && n_acc < 3)
+    for (int i = 0; i < 3; ++i) require_column(t, kAcc[i], "acc_x, acc_y and acc_z come together");
+  const int c_pos = t.column("position");
+  const int c_phase = t.column("phase");
+  s.has_acc = n_acc == 3;
+  s.has_platform = n_enc > 0 || c_pos >= 0;
+  if (s.has_platform) {
+    for (int i = 0; i < 3; ++i)
+      enc[i] = require_column(t, kEnc[i], "a platform session has position and the three encoder columns");
+    require_column(t, "position", "a platform session has position and the three encoder columns");
+  }
+  if (t.rows.empty()) throw InputError::at_line(t.source, 0, "no readings (only a header)");
+  s.readings.reserve(t.rows.size());
+  for (std::size_t r = 0; r < t.rows.size(); ++r) {
+    Reading rd;
+    rd.line = t.lines[r];
+    for (int i = 0; i < 3; ++i) rd.mag[i] = parse_number(t, r, mag[i]);
+    if (s.has_acc)
+      for (int i = 0; i < 3; ++i) rd.acc[i] = parse_number(t, r, acc[i]);
+    if (s.has_platform) {
+      for (int i = 0; i < 3; ++i) rd.enc_deg[i] = parse_number(t, r, enc[i]);
+      rd.position = parse_int(t, r, c_pos);
+      if (c_phase >= 0) rd.phase = t.rows[r][c_phase];
+    } else {
+      rd.position = int(r) + 1;
+    }
+    s.readings.push_back(std::move(rd));
+  }
+  if (s.has_platform) {
+    // Rows sharing a position are repeats at one platform position: their encoders must agree.
+    std::map<int, std::size_t> first;
+    for (std::size_t r = 0; r < s.readings.size(); ++r) {
+      auto [it, inserted] = first.try_emplace(s.readings[r].position, r);
+      if (!inserted && (s.readings[it->second].enc_deg - s.readings[r].enc_deg).cwiseAbs().maxCoeff() > 1e-9)
+        throw InputError::at_line(t.source, s.readings[r].line,
+                                  fmt::format("position {} has encoder angles different from its first reading "
+                                              "on line {}", s.readings[r].position, s.readings[it->second].line));
+    }
+  }
+  return s;
+}
+
+Session read_session(const std::string& path) { return session_from_csv(parse_csv(read_text(path), path)); }
+
+std::string format_number(double x) { return fmt::format("{}", x); }
+
+namespace {
+void write_metadata(std::string& out, const std::map<std::string, std::string>& metadata) {
+  for (const auto& [k, v] : metadata) out += fmt::format("# {}: {}\n", k, v);
+}
+}  // namespace
+
+std::string session_to_csv(const Session& s) {
+  std::string out;
+  write_metadata(out, s.metadata);
+  std::vector<std::string> cols;
+  if (s.has_platform) cols = {"position", "phase", "enc_x_deg", "enc_y_deg", "enc_z_deg"};
+  cols.insert(cols.end(), {"mag_x", "mag_y", "mag_z"});
+  if (s.has_acc) cols.insert(cols.end(), {"acc_x", "acc_y", "acc_z"});
+  out += fmt::format("{}\n", fmt::join(cols, ","));
+  for (const Reading& r : s.readings) {
+    if (s.has_platform)
+      out += fmt::format("{},{},{},{},{},", r.position, r.phase, format_number(r.enc_deg.x()),
+                         format_number(r.enc_deg.y()), format_number(r.enc_deg.z()));
+    out += fmt::format("{},{},{}", format_number(r.mag.x()), format_number(r.mag.y()), format_number(r.mag.z()));
+    if (s.has_acc)
+      out += fmt::format(",{},{},{}", format_number(r.acc.x()), format_number(r.acc.y()), format_number(r.acc.z()));
+    out += '\n';
+  }
+  return out;
+}
+
+Plan plan_from_csv(const CsvTable& t) {
+  Plan p;
+  p.metadata = t.metadata;
+  const int c_pos = require_column(t, "position", "a plan lists numbered positions");
+  const int c_phase = t.column("phase");
+  int enc[3];
+  for (int i = 0; i < 3; ++i) enc[i] = require_column(t, kEnc[i], "a plan gives the three encoder angles");
+  if (t.rows.empty()) throw InputError::at_line(t.source, 0, "no positions (only a header)");
+  std::set<int> seen;
+  for (std::size_t r = 0; r < t.rows.size(); ++r) {
+    PlanPosition pp;
+    pp.position = parse_int(t, r, c_pos);
+    if (!seen.insert(pp.position).second)
+      throw InputError::at_line(t.source, t.lines[r], fmt::format("position {} appears twice", pp.position));
+    if (c_phase >= 0) pp.phase = t.rows[r][c_phase];
+    for (int i = 0; i < 3; ++i) pp.enc_deg[i] = parse_number(t, r, enc[i]);
+    p.positions.push_back(std::move(pp));
+  }
+  return p;
+}
+
+Plan read_plan(const std::string& path) { return plan_from_csv(parse_csv(read_text(path), path)); }
+
+std::string plan_to_csv(const Plan& p) {
+  std::string out;
+  write_metadata(out, p.metadata);
+  out += "position,phase,enc_x_deg,enc_y_deg,enc_z_deg\n";
+  for (const auto& pp : p.positions)
+    out += fmt::format("{},{},{},{},{}\n", pp.position, pp.phase, format_number(pp.enc_deg.x()),
+                       format_number(pp.enc_deg.y()), format_number(pp.enc_deg.z()));
+  return out;
+}
+
+}  // namespace compasscal::io

@@ -1,0 +1,62 @@
+#include "compasscal/plan.hpp"
+
+#include <cmath>
+#include <utility>
+
+namespace compasscal {
+
+bool PlanOptions::validate(std::string* error) const {
+  auto fail = [&](const char* m) {
+    if (error) *error = m;
+    return false;
+  };
+  auto divides_360 = [](double step) {
+    if (!(step > 0.0) || step > 120.0) return false;
+    const double n = 360.0 / step;
+    return std::abs(n - std::round(n)) < 1e-9;
+  };
+  if (!divides_360(sweep_step_deg)) return fail("sweep step must divide 360 deg into at least 3 positions");
+  if (!divides_360(eval_step_deg)) return fail("evaluation step must divide 360 deg into at least 3 positions");
+  if (3 * std::lround(360.0 / sweep_step_deg) + 6 > 60)
+    return fail("sweep step too small: the calibration would need more than 60 positions");
+  return true;
+}
+
+Plan default_plan(const PlanOptions& o) {
+  Plan plan;
+  int pos = 0;
+  auto add = [&](const char* phase, double x, double y, double z) {
+    plan.positions.push_back({++pos, phase, Vec3(x, y, z)});
+  };
+  const int n = int(std::lround(360.0 / o.sweep_step_deg));
+  for (int k = 0; k < n; ++k) add(kPhaseSweepZ, 0.0, 0.0, k * o.sweep_step_deg);
+  // Angles beyond 180 deg are written as negative encoder readings: the platform turns through +-180 deg.
+  auto signed_angle = [](double a) { return a > 180.0 ? a - 360.0 : a; };
+  for (int k = 0; k < n; ++k) add(kPhaseSweepY, 0.0, signed_angle(k * o.sweep_step_deg), o.sweep_y_azimuth_deg);
+  for (int k = 0; k < n; ++k) add(kPhaseSweepX, signed_angle(k * o.sweep_step_deg), 0.0, o.sweep_x_azimuth_deg);
+  const std::pair<double, double> six[] = {{0, 0}, {180, 0}, {0, 90}, {0, -90}, {90, 0}, {-90, 0}};
+  for (auto [x, y] : six) add(kPhaseAccel, x, y, 0.0);
+  if (o.evaluation) {
+    std::vector<std::pair<double, double>> attitudes;  // (pitch, roll)
+    if (o.eval_full_grid) {
+      for (double p : {0.0, 30.0, -30.0, 60.0, -60.0})
+        for (double r : {0.0, 30.0, -30.0, 60.0, -60.0}) attitudes.emplace_back(p, r);
+    } else {
+      attitudes = {{0, 0}, {30, 30}, {30, -30}, {-30, 30}, {-30, -30}, {60, 60}, {60, -60}, {-60, 60}, {-60, -60}};
+    }
+    const int m = int(std::lround(360.0 / o.eval_step_deg));
+    for (auto [p, r] : attitudes)
+      for (int k = 0; k < m; ++k) add(kPhaseEval, r, p, k * o.eval_step_deg);
+  }
+  plan.metadata["format"] = "compasscal-plan/1";
+  plan.metadata["protocol"] = "error-separation";
+  return plan;
+}
+
+int calibration_position_count(const Plan& plan) {
+  int n = 0;
+  for (const auto& p : plan.positions) n += p.phase != kPhaseEval;
+  return n;
+}
+
+}  // namespace compasscal

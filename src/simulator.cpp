@@ -1,0 +1,76 @@
+#include "compasscal/simulator.hpp"
+
+#include "compasscal/version.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <random>
+
+namespace compasscal {
+
+bool SimulationOptions::validate(std::string* error) const {
+  if (repeats < 1) {
+    if (error) *error = "repeats must be at least 1";
+    return false;
+  }
+  return true;
+}
+
+namespace {
+
+double quantise(double x, double step) { return step > 0.0 ? step * std::round(x / step) : x; }
+
+Vec3 read_sensor(const Vec3& ideal, double noise, double resolution, double saturation, std::mt19937_64& rng) {
+  std::normal_distribution<double> n(0.0, 1.0);
+  Vec3 out;
+  for (int i = 0; i < 3; ++i) {
+    double v = ideal[i] + (noise > 0.0 ? noise * n(rng) : 0.0);
+    v = quantise(v, resolution);
+    if (saturation > 0.0) v = std::clamp(v, -saturation, saturation);
+    out[i] = v;
+  }
+  return out;
+}
+
+}  // namespace
+
+Mat3 true_R_l_b(const Compass& truth, const Vec3& enc_deg) { return truth.platform.R_l_b(enc_deg); }
+
+Session simulate(const Compass& truth, const Plan& plan, const SimulationOptions& options) {
+  std::mt19937_64 rng(options.seed);
+  std::normal_distribution<double> n(0.0, 1.0);
+  Session s;
+  s.has_platform = true;
+  s.has_acc = true;
+  s.metadata["format"] = "compasscal-session/1";
+  s.metadata["generator"] = std::string("compasscal ") + kVersion + " simulate";
+  s.metadata["compass"] = truth.name;
+  s.metadata["seed"] = std::to_string(options.seed);
+  s.metadata["repeats"] = std::to_string(options.repeats);
+  if (truth.mag.saturation_lsb > 0) s.metadata["mag_saturation_lsb"] = std::to_string(truth.mag.saturation_lsb);
+  if (truth.acc.saturation_lsb > 0) s.metadata["acc_saturation_lsb"] = std::to_string(truth.acc.saturation_lsb);
+  const Vec3 H_l = truth.field.H_l();
+  const Vec3 g_l(0.0, 0.0, -1.0);  // specific force at rest, in g
+  for (const PlanPosition& p : plan.positions) {
+    Vec3 enc_true = p.enc_deg;
+    if (truth.platform.setting_error_deg > 0.0)
+      for (int i = 0; i < 3; ++i) enc_true[i] += truth.platform.setting_error_deg * n(rng);
+    Vec3 enc_read;
+    for (int i = 0; i < 3; ++i) enc_read[i] = quantise(enc_true[i], truth.platform.encoder_resolution_deg);
+    const Mat3 R_l_b = truth.platform.R_l_b(enc_true);
+    const Vec3 mag_ideal = truth.mag.distort(R_l_b.transpose() * H_l);
+    const Vec3 acc_ideal = truth.acc.raw_from_specific_force(R_l_b.transpose() * g_l);
+    for (int k = 0; k < options.repeats; ++k) {
+      Reading r;
+      r.position = p.position;
+      r.phase = p.phase;
+      r.enc_deg = enc_read;
+      r.mag = read_sensor(mag_ideal, truth.mag.noise_lsb, truth.mag.resolution_lsb, truth.mag.saturation_lsb, rng);
+      r.acc = read_sensor(acc_ideal, truth.acc.noise_lsb, truth.acc.resolution_lsb, truth.acc.saturation_lsb, rng);
+      s.readings.push_back(std::move(r));
+    }
+  }
+  return s;
+}
+
+}  // namespace compasscal
