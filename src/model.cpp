@@ -123,4 +123,68 @@ Compass paper_compass() {
   return c;
 }
 
+namespace {
+
+Compass high_dip_compass() {
+  Compass c = paper_compass();
+  c.name = "high-dip";
+  Mat3 angles;
+  angles << 0.9, 89.2, 90.6,  //
+      90.4, 1.1, 89.5,        //
+      89.3, 90.8, 0.7;
+  c.mag.axes = axes_from_angles_deg(angles);
+  c.mag.sensitivity_lsb_per_unit = Vec3(2950.0, 3080.0, 3010.0);
+  c.mag.bias_lsb = Vec3(-250.0, 610.0, -140.0);
+  c.mag.noise_lsb = 1.5;
+  c.field.declination_deg = -12.5;
+  c.field.inclination_deg = 65.0;
+  Mat3 A;
+  A << 1.0021, 0.0102, -0.0071,  //
+      -0.0055, 0.9874, 0.0043,   //
+      0.0089, -0.0031, 1.0118;
+  c.acc.matrix = A / 1024.0;
+  c.acc.offset_g = Vec3(0.021, -0.013, 0.034);
+  c.platform.nonperp_yz_deg = -0.04;
+  c.platform.nonperp_xz_deg = 0.03;
+  c.platform.nonperp_xy_deg = -0.02;
+  c.platform.base_tilt_x_deg = -0.006;
+  c.platform.base_tilt_y_deg = 0.004;
+  c.platform.mount_deg = Vec3(-0.012, 0.01, -0.015);
+  return c;
+}
+
+Compass rough_compass() {
+  Compass c = paper_compass();
+  c.name = "rough";
+  Mat3 angles;
+  angles << 2.5, 87.6, 91.2,  //
+      93.0, 3.1, 88.7,        //
+      91.8, 88.9, 2.2;
+  c.mag.axes = axes_from_angles_deg(angles);
+  c.mag.sensitivity_lsb_per_unit = Vec3(1450.0, 1580.0, 1500.0);
+  c.mag.bias_lsb = Vec3(1210.0, -860.0, 430.0);
+  c.mag.noise_lsb = 1.0;
+  c.field.declination_deg = 35.0;
+  c.field.inclination_deg = 20.0;
+  Mat3 A;
+  A << 0.981, 0.021, -0.013,  //
+      -0.017, 1.024, 0.009,   //
+      0.012, -0.008, 0.993;
+  c.acc.matrix = A / 512.0;
+  c.acc.offset_g = Vec3(-0.045, 0.062, 0.028);
+  c.acc.noise_lsb = 0.5;
+  return c;
+}
+
+}  // namespace
+
+std::optional<Compass> builtin_compass(const std::string& name) {
+  if (name == "paper") return paper_compass();
+  if (name == "high-dip") return high_dip_compass();
+  if (name == "rough") return rough_compass();
+  return std::nullopt;
+}
+
+std::vector<std::string> builtin_compass_names() { return {"paper", "high-dip", "rough"}; }
+
 }  // namespace compasscal

@@ -2,6 +2,8 @@
 
 #include "compasscal/version.hpp"
 
+#include <fmt/format.h>
+
 #include <algorithm>
 #include <cmath>
 #include <random>
@@ -47,8 +49,8 @@ Session simulate(const Compass& truth, const Plan& plan, const SimulationOptions
   s.metadata["compass"] = truth.name;
   s.metadata["seed"] = std::to_string(options.seed);
   s.metadata["repeats"] = std::to_string(options.repeats);
-  if (truth.mag.saturation_lsb > 0) s.metadata["mag_saturation_lsb"] = std::to_string(truth.mag.saturation_lsb);
-  if (truth.acc.saturation_lsb > 0) s.metadata["acc_saturation_lsb"] = std::to_string(truth.acc.saturation_lsb);
+  if (truth.mag.saturation_lsb > 0) s.metadata["mag_saturation_lsb"] = fmt::format("{}", truth.mag.saturation_lsb);
+  if (truth.acc.saturation_lsb > 0) s.metadata["acc_saturation_lsb"] = fmt::format("{}", truth.acc.saturation_lsb);
   const Vec3 H_l = truth.field.H_l();
   const Vec3 g_l(0.0, 0.0, -1.0);  // specific force at rest, in g
   for (const PlanPosition& p : plan.positions) {

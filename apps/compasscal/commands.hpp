@@ -19,5 +19,7 @@ void add_plan(CLI::App& app);
 void add_simulate(CLI::App& app);
 void add_apply(CLI::App& app);
 void add_demo(CLI::App& app);
+void add_calibrate(CLI::App& app);
+void add_response(CLI::App& app);
 
 }  // namespace compasscal::cli

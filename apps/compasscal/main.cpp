@@ -18,7 +18,9 @@ int main(int argc, char** argv) {
   compasscal::cli::add_plan(app);
   compasscal::cli::add_simulate(app);
   compasscal::cli::add_apply(app);
+  compasscal::cli::add_calibrate(app);
   compasscal::cli::add_demo(app);
+  compasscal::cli::add_response(app);
   try {
     app.parse(argc, argv);
   } catch (const CLI::CallForHelp& e) {

@@ -6,6 +6,7 @@
 
 #include <optional>
 #include <string>
+#include <vector>
 
 namespace compasscal {
 
@@ -111,5 +112,11 @@ Mat3 angles_deg_from_axes(const Mat3& axes);
 /// The built-in compass of the paper: Tables 1, 3 and 4, D = 2.7 deg, I = 44.1 deg, the paper's noise and a
 /// platform like the paper's (axes perpendicular to better than 0.05 deg, encoders of 0.0001 deg).
 Compass paper_compass();
+
+/// Built-in compasses by name: "paper" (above); "high-dip": other errors in a field of D = -12.5 deg,
+/// I = 65 deg; "rough": a poorly made triad (axes off by up to 3 deg, 8 % sensitivity spread, large hard iron) in a
+/// field of D = 35 deg, I = 20 deg. nullopt for an unknown name.
+std::optional<Compass> builtin_compass(const std::string& name);
+std::vector<std::string> builtin_compass_names();
 
 }  // namespace compasscal

@@ -87,7 +87,8 @@ Compass compass_from_json(const std::string& text, const std::string& source) {
   json doc;
   try {
     doc = json::parse(text);
-  } catch (const json::parse_error& e) {
+  } catch (const json::exception& e) {
+    // parse_error for malformed text, out_of_range (406) for a number that overflows a double, e.g. 1e999.
     throw InputError(fmt::format("{}: not valid JSON: {}", source, e.what()));
   }
   Reader rd(source);
@@ -172,8 +173,8 @@ Compass compass_from_json(const std::string& text, const std::string& source) {
 }
 
 Compass read_compass(const std::string& path_or_name) {
-  if (path_or_name == "paper") return paper_compass();
-  return compass_from_json(read_text(path_or_name), path_or_name);
+  if (auto c = builtin_compass(path_or_name)) return *c;
+  return compass_from_json(read_text(path_or_name), display_name(path_or_name));
 }
 
 std::string compass_to_json(const Compass& c, const std::string& extra_json) {

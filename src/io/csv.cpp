@@ -39,8 +39,7 @@ const char* kEnc[] = {"enc_x_deg", "enc_y_deg", "enc_z_deg"};
 
 int require_column(const CsvTable& t, const std::string& name, const std::string& why) {
   const int c = t.column(name);
-  if (c < 0) throw InputError::at_line(t.source, t.lines.empty() ? 0 : t.lines.front() - 1,
-                                       fmt::format("missing column '{}' ({})", name, why));
+  if (c < 0) throw InputError::at_line(t.source, t.header_line, fmt::format("missing column '{}' ({})", name, why));
   return c;
 }
 
@@ -67,6 +66,7 @@ CsvTable parse_csv(const std::string& text, const std::string& source) {
   t.source = source;
   std::size_t line_no = 0;
   std::size_t pos = 0;
+  if (text.starts_with("\xEF\xBB\xBF")) pos = 3;  // a UTF-8 byte-order mark, as spreadsheets write
   bool have_header = false;
   while (pos < text.size()) {
     std::size_t end = text.find('\n', pos);
@@ -93,6 +93,7 @@ CsvTable parse_csv(const std::string& text, const std::string& source) {
         if (!seen.insert(f).second) throw InputError::at_line(source, line_no, fmt::format("column '{}' appears twice", f));
       }
       t.header = std::move(fields);
+      t.header_line = line_no;
       have_header = true;
       continue;
     }
@@ -110,7 +111,7 @@ double parse_number(const CsvTable& t, std::size_t row, int col) {
   const std::string& s = t.rows[row][col];
   double v = 0.0;
   const char* first = s.data();
-  if (!s.empty() && *first == '+') ++first;
+  if (s.size() > 1 && *first == '+' && s[1] != '-' && s[1] != '+') ++first;
   auto [p, ec] = std::from_chars(first, s.data() + s.size(), v);
   if (s.empty() || ec == std::errc::invalid_argument || p != s.data() + s.size())
     throw InputError::at_line(t.source, t.lines[row],
@@ -174,7 +175,9 @@ Session session_from_csv(const CsvTable& t) {
   return s;
 }
 
-Session read_session(const std::string& path) { return session_from_csv(parse_csv(read_text(path), path)); }
+Session read_session(const std::string& path) {
+  return session_from_csv(parse_csv(read_text(path), display_name(path)));
+}
 
 std::string format_number(double x) { return fmt::format("{}", x); }
 
@@ -225,7 +228,7 @@ Plan plan_from_csv(const CsvTable& t) {
   return p;
 }
 
-Plan read_plan(const std::string& path) { return plan_from_csv(parse_csv(read_text(path), path)); }
+Plan read_plan(const std::string& path) { return plan_from_csv(parse_csv(read_text(path), display_name(path))); }
 
 std::string plan_to_csv(const Plan& p) {
   std::string out;

@@ -19,6 +19,8 @@ namespace compasscal::io {
 
 namespace fs = std::filesystem;
 
+std::string display_name(const std::string& path) { return path == "-" ? "<stdin>" : path; }
+
 std::string read_text(const std::string& path) {
   if (path == "-") {
     std::ostringstream ss;
@@ -52,7 +54,7 @@ void write_text_atomically(const std::string& path, const std::string& content) 
   const fs::path tmp = temporary_beside(target);
   {
     std::ofstream out(tmp, std::ios::binary | std::ios::trunc);
-    if (!out) throw std::runtime_error(fmt::format("{}: cannot create: {}", tmp.string(), std::strerror(errno)));
+    if (!out) throw std::runtime_error(fmt::format("{}: cannot create: {}", path, std::strerror(errno)));
     out << content;
     out.flush();
     if (!out) {

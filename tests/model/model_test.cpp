@@ -54,7 +54,9 @@ TEST(PaperCompass, Table1RowsAreNormalisedUnitVectors) {
   const Mat3 a = angles_deg_from_axes(c.mag.axes);
   for (int i = 0; i < 3; ++i)
     for (int j = 0; j < 3; ++j)
-      if (i != j) EXPECT_NEAR(a(i, j), printed(i, j), 0.01) << i << "," << j;
+      if (i != j) {
+        EXPECT_NEAR(a(i, j), printed(i, j), 0.01) << i << "," << j;
+      }
   EXPECT_NEAR(a(0, 0), 0.62, 0.01);
   EXPECT_NEAR(a(1, 1), 1.57, 0.01);
 }

@@ -12,7 +12,7 @@ inline constexpr const char* kCompassFormat = "compasscal/1";
 
 /// Parses a compass file's text. Throws InputError naming the JSON path of the problem.
 Compass compass_from_json(const std::string& text, const std::string& source);
-/// Reads a compass file, or the built-in compass when `path_or_name` is "paper".
+/// Reads a compass file, or a built-in compass when `path_or_name` names one ("paper", "high-dip", "rough").
 Compass read_compass(const std::string& path_or_name);
 
 /// The compass as a JSON object (pretty-printed). `extra_json` is a JSON object whose keys are added.

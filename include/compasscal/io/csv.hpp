@@ -15,6 +15,7 @@ struct CsvTable {
   std::vector<std::string> header;
   std::vector<std::vector<std::string>> rows;
   std::vector<std::size_t> lines;
+  std::size_t header_line = 0;  ///< line of the header row, 0 when not read from text
   std::map<std::string, std::string> metadata;
 
   /// Index of a column, or -1.

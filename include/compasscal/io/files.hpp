@@ -8,6 +8,9 @@
 
 namespace compasscal::io {
 
+/// The name of `path` in messages: "<stdin>" for "-", else the path itself.
+std::string display_name(const std::string& path);
+
 /// The whole file, or "-" for standard input. Throws InputError when it cannot be read.
 std::string read_text(const std::string& path);
 

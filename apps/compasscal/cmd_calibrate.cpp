@@ -1,0 +1,55 @@
+#include "commands.hpp"
+
+#include "compasscal/calibration/error_separation.hpp"
+#include "compasscal/io/calibration_json.hpp"
+#include "compasscal/io/compass_json.hpp"
+#include "compasscal/io/csv.hpp"
+#include "compasscal/io/errors.hpp"
+#include "compasscal/io/files.hpp"
+
+#include <fmt/format.h>
+
+#include <cstdio>
+#include <memory>
+
+namespace compasscal::cli {
+
+void add_calibrate(CLI::App& app) {
+  struct Opts {
+    std::string session;
+    std::string method = "error-separation";
+    std::string out = "-";
+    std::string platform;
+    ErrorSeparationOptions es;
+  };
+  auto o = std::make_shared<Opts>();
+  CLI::App* sub = app.add_subcommand("calibrate", "Calibrate the compass from a session, writing a calibration file");
+  sub->add_option("session", o->session, "Session file (CSV), or - for standard input")->required();
+  sub->add_option("--method", o->method, "Calibration method")
+      ->capture_default_str()
+      ->check(CLI::IsMember(calibration_methods()));
+  sub->add_option("--out", o->out, "Calibration file (JSON), or - for standard output")->capture_default_str();
+  sub->add_option("--platform", o->platform,
+                  "Compass file whose 'platform' object describes the platform's known imperfections");
+  sub->add_option("--mag-saturation", o->es.mag_saturation_lsb,
+                  "Magnetometer saturation level, LSB (default: the session's mag_saturation_lsb metadata)");
+  sub->add_option("--acc-saturation", o->es.acc_saturation_lsb,
+                  "Accelerometer saturation level, LSB (default: the session's acc_saturation_lsb metadata)");
+  sub->callback([o] {
+    std::string error;
+    if (!o->es.validate(&error)) throw io::InputError("calibrate: " + error);
+    if (!o->platform.empty()) o->es.platform = io::read_compass(o->platform).platform;
+    const Session s = io::read_session(o->session);
+    const CalibrationResult r = ErrorSeparationCalibrator(o->es).calibrate(s);
+    if (!r.ok) throw CommandFailure(r.message);
+    std::map<std::string, std::string> source{{"session", o->session}};
+    for (const char* k : {"generator", "compass", "seed", "repeats"})
+      if (auto it = s.metadata.find(k); it != s.metadata.end()) source[std::string("session_") + k] = it->second;
+    io::write_text_atomically(o->out, io::calibration_to_json(r, source));
+    std::FILE* summary = o->out == "-" ? stderr : stdout;
+    fmt::print(summary, "{}", io::calibration_summary(r));
+    if (o->out != "-") fmt::print(summary, "wrote {}\n", o->out);
+  });
+}
+
+}  // namespace compasscal::cli

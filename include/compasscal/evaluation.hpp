@@ -1,0 +1,88 @@
+#pragma once
+// Evaluation of a calibration by error separation (paper section 5, Figs. 4-6): the heading error at four
+// stages of magnetometer correction (raw, bias, bias_scale, all; the accelerometer always corrected), grouped by
+// attitude, and the pitch and roll errors. Readings at one position are averaged first (paper eq. 5).
+//
+// The reference is the platform (heading enc_z - D with D as calibrated, pitch enc_y, roll enc_x) or, given the
+// simulated truth, the true attitude of the case (truth.platform's chain) and the true field.
+
+#include "compasscal/model.hpp"
+#include "compasscal/session.hpp"
+
+#include <array>
+#include <optional>
+#include <vector>
+
+namespace compasscal {
+
+/// Maximum absolute value and RMS of a set of errors (degrees).
+struct ErrorStats {
+  double max = 0.0;
+  double rms = 0.0;
+  int n = 0;
+  void add(double e);
+  /// Turns the running sum of squares into the RMS; call once after the last add().
+  void finish();
+
+ private:
+  double sum_sq_ = 0.0;
+};
+
+inline constexpr int kStageCount = 4;
+
+/// One evaluated position (readings averaged).
+struct EvaluatedPosition {
+  int position = 0;
+  std::string phase;
+  double pitch_ref_deg = 0.0, roll_ref_deg = 0.0, heading_ref_deg = 0.0;
+  double nominal_pitch_deg = 0.0, nominal_roll_deg = 0.0;  ///< the attitude group (encoder pitch and roll)
+  std::array<double, kStageCount> heading_deg{};            ///< per MagStage
+  std::array<double, kStageCount> heading_error_deg{};      ///< wrapped to [-180, 180)
+  double pitch_deg = 0.0, roll_deg = 0.0, pitch_error_deg = 0.0, roll_error_deg = 0.0;
+  double true_cal_heading_error_deg = 0.0;  ///< with the truth: the true calibration's error (noise alone)
+  double calibration_heading_error_deg = 0.0;  ///< with the truth: estimated minus true calibration's heading
+  double calibration_pitch_error_deg = 0.0;    ///< with the truth: estimated minus true calibration's pitch
+  double calibration_roll_error_deg = 0.0;     ///< with the truth: estimated minus true calibration's roll
+};
+
+struct AttitudeGroup {
+  double pitch_deg = 0.0, roll_deg = 0.0;
+  int n = 0;
+  std::array<ErrorStats, kStageCount> heading;
+  ErrorStats pitch, roll;
+};
+
+/// The classical deviation card: delta_psi = A + B sin psi + C cos psi + D sin 2 psi + E cos 2 psi (degrees),
+/// fitted by least squares over the level positions, psi the reference heading. Its D is not the declination.
+struct DeviationCard {
+  double A = 0, B = 0, C = 0, D = 0, E = 0;
+  double residual_rms_deg = 0.0;
+  int n = 0;
+};
+
+struct Evaluation {
+  bool used_eval_phase = false;  ///< the session's eval phase (true), or all its positions (false)
+  bool against_truth = false;
+  std::vector<EvaluatedPosition> positions;
+  std::vector<AttitudeGroup> attitudes;  ///< in order of first appearance
+  std::array<ErrorStats, kStageCount> heading;
+  ErrorStats pitch, roll;
+  std::optional<ErrorStats> noise_floor;        ///< with the truth
+  std::optional<ErrorStats> calibration_error;  ///< with the truth
+  std::optional<ErrorStats> calibration_pitch_error, calibration_roll_error;  ///< with the truth
+  std::optional<std::array<DeviationCard, kStageCount>> deviation;  ///< when >= 5 level headings
+};
+
+struct EvaluationOptions {
+  const Compass* truth = nullptr;  ///< reference: the simulated truth instead of the platform
+  bool eval_phase_only = true;     ///< use the eval phase when the session has one
+};
+
+/// Evaluates `cal` on a platform session. Precondition: session.has_platform and session.has_acc.
+Evaluation evaluate(const Compass& cal, const Session& session, const EvaluationOptions& options = {});
+
+/// Least-squares deviation card of (reference heading, error) pairs; nullopt when fewer than 5 distinct headings.
+std::optional<DeviationCard> fit_deviation_card(const std::vector<double>& heading_ref_deg,
+                                                const std::vector<double>& error_deg);
+
+}  // namespace compasscal

@@ -1,0 +1,18 @@
+#pragma once
+// The calibration file: the compass file schema (compass_json.hpp) with "method", "axis_angles_deg" (the paper's
+// Table 1 form), "quality", "assumptions", "notes" and "source" added (docs/formats.md).
+
+#include "compasscal/calibration/calibration.hpp"
+
+#include <map>
+#include <string>
+
+namespace compasscal::io {
+
+/// The calibration file's text. `source` is written as the "source" object (e.g. session file name).
+std::string calibration_to_json(const CalibrationResult& result, const std::map<std::string, std::string>& source);
+
+/// The short human summary printed by `compasscal calibrate`.
+std::string calibration_summary(const CalibrationResult& result);
+
+}  // namespace compasscal::io

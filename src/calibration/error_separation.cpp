@@ -1,0 +1,497 @@
+#include "compasscal/calibration/error_separation.hpp"
+
+#include <ceres/ceres.h>
+#include <fmt/format.h>
+
+#include <Eigen/Dense>
+#include <Eigen/SVD>
+
+#include <algorithm>
+#include <cmath>
+#include <map>
+
+namespace compasscal {
+
+namespace {
+
+const char* kAxisName[] = {"x_m", "y_m", "z_m"};
+const char* kMagCol[] = {"mag_x", "mag_y", "mag_z"};
+const char* kAccCol[] = {"acc_x", "acc_y", "acc_z"};
+constexpr const char* kHorizontalSweepHint =
+    "add a turn about a horizontal platform axis (phase sweep_y or sweep_x of `compasscal plan`)";
+
+template <typename T>
+Eigen::Matrix<T, 3, 1> field_direction(const T& D, const T& I) {
+  using std::cos;
+  using std::sin;
+  return Eigen::Matrix<T, 3, 1>(cos(I) * cos(D), cos(I) * sin(D), sin(I));
+}
+
+/// The two design vectors of a sweep (E3): c1 = g . p, s1 = g . q.
+template <typename T>
+void sweep_design(const Mat3& P, const Vec3& a, const Mat3& Q, const T& D, const T& I, Eigen::Matrix<T, 3, 1>* p,
+                  Eigen::Matrix<T, 3, 1>* q) {
+  const Eigen::Matrix<T, 3, 1> w = P.transpose().cast<T>() * field_direction(D, I);
+  const Eigen::Matrix<T, 3, 1> aT = a.cast<T>();
+  const Eigen::Matrix<T, 3, 1> w_perp = w - aT * aT.dot(w);
+  *p = Q.transpose().cast<T>() * w_perp;
+  *q = -(Q.transpose().cast<T>() * aT.cross(w));
+}
+
+/// One sweep, one sensor axis: the measured (c1, s1) against the model, weighted by their standard errors.
+struct HarmonicResidual {
+  Mat3 P, Q;
+  Vec3 a;
+  double c1, s1, sigma_c, sigma_s;
+
+  template <typename T>
+  bool operator()(const T* g, const T* di, T* r) const {
+    Eigen::Matrix<T, 3, 1> p, q;
+    sweep_design(P, a, Q, di[0], di[1], &p, &q);
+    const Eigen::Map<const Eigen::Matrix<T, 3, 1>> gv(g);
+    r[0] = (gv.dot(p) - T(c1)) / T(sigma_c);
+    r[1] = (gv.dot(q) - T(s1)) / T(sigma_s);
+    return true;
+  }
+};
+
+struct Observation {
+  const SweepReport* sweep;
+  int axis;
+  double sigma_c, sigma_s;
+};
+
+std::vector<Observation> observations(const std::vector<SweepReport>& sweeps) {
+  double scale = 1.0;
+  for (const auto& s : sweeps)
+    for (const auto& h : s.axes) scale = std::max(scale, h.amplitude());
+  std::vector<Observation> obs;
+  for (const auto& s : sweeps)
+    for (int i = 0; i < 3; ++i) {
+      const HarmonicFit& h = s.axes[i];
+      // A floor keeps noise-free data finite; it only matters when the true spread is below it.
+      const double floor = 1e-9 * scale;
+      obs.push_back({&s, i, std::max(std::sqrt(h.covariance(1, 1)), floor), std::max(std::sqrt(h.covariance(2, 2)), floor)});
+    }
+  return obs;
+}
+
+/// Rows [p; q] / sigma of every sweep for one axis, and the measured coefficients likewise.
+void axis_system(const std::vector<Observation>& obs, int axis, double D, double I, Eigen::MatrixX3d* A,
+                 Eigen::VectorXd* y) {
+  int n = 0;
+  for (const auto& o : obs) n += o.axis == axis;
+  A->resize(2 * n, 3);
+  y->resize(2 * n);
+  int r = 0;
+  for (const auto& o : obs) {
+    if (o.axis != axis) continue;
+    const Sweep& s = o.sweep->sweep;
+    Vec3 p, q;
+    sweep_design(s.P(), s.a(), s.Q(), D, I, &p, &q);
+    A->row(r) = p.transpose() / o.sigma_c;
+    (*y)[r++] = o.sweep->axes[axis].c1 / o.sigma_c;
+    A->row(r) = q.transpose() / o.sigma_s;
+    (*y)[r++] = o.sweep->axes[axis].s1 / o.sigma_s;
+  }
+}
+
+/// Variable projection: for a field direction, the best gains and the remaining misfit.
+double projected_cost(const std::vector<Observation>& obs, double D, double I, Mat3* gains) {
+  double cost = 0.0;
+  for (int i = 0; i < 3; ++i) {
+    Eigen::MatrixX3d A;
+    Eigen::VectorXd y;
+    axis_system(obs, i, D, I, &A, &y);
+    const Eigen::JacobiSVD<Eigen::MatrixX3d> svd(A, Eigen::ComputeThinU | Eigen::ComputeThinV);
+    const Vec3 g = svd.solve(y);
+    if (gains) gains->row(i) = g.transpose();
+    cost += (A * g - y).squaredNorm();
+  }
+  return cost;
+}
+
+double sample_std(const std::vector<double>& v) {
+  if (v.size() < 2) return 0.0;
+  double m = 0.0;
+  for (double x : v) m += x;
+  m /= double(v.size());
+  double s = 0.0;
+  for (double x : v) s += (x - m) * (x - m);
+  return std::sqrt(s / double(v.size() - 1));
+}
+
+double median(std::vector<double> v) {
+  if (v.empty()) return 0.0;
+  std::nth_element(v.begin(), v.begin() + v.size() / 2, v.end());
+  return v[v.size() / 2];
+}
+
+double metadata_number(const Session& s, const std::string& key) {
+  const auto it = s.metadata.find(key);
+  if (it == s.metadata.end()) return 0.0;
+  try {
+    return std::stod(it->second);
+  } catch (...) {
+    return 0.0;
+  }
+}
+
+std::string lines_of(const PositionGroup& g) {
+  if (g.readings.empty() || g.readings.front()->line == 0) return "";
+  const std::size_t a = g.readings.front()->line, b = g.readings.back()->line;
+  return a == b ? fmt::format("line {}", a) : fmt::format("lines {}-{}", a, b);
+}
+
+}  // namespace
+
+bool ErrorSeparationOptions::validate(std::string* error) const {
+  auto fail = [&](const char* m) {
+    if (error) *error = m;
+    return false;
+  };
+  if (mag_saturation_lsb < 0 || acc_saturation_lsb < 0) return fail("saturation levels must not be negative");
+  if (!(max_repeat_ratio > 1.0)) return fail("max_repeat_ratio must exceed 1");
+  if (!(min_field_range > 0.0 && min_field_range < 2.0)) return fail("min_field_range must lie in (0, 2)");
+  if (sweeps.min_positions < 4) return fail("a sweep needs at least 4 positions for a harmonic fit with residuals");
+  return true;
+}
+
+AxesAndField separate_axes_and_field(const std::vector<SweepReport>& sweeps, const ErrorSeparationOptions& options) {
+  AxesAndField r;
+  if (sweeps.empty()) {
+    r.message = "no sweep: the method needs turns about the platform axes (phases sweep_z, sweep_y, sweep_x)";
+    return r;
+  }
+  const std::vector<Observation> obs = observations(sweeps);
+
+  // Every sensor axis must be seen in more than one plane: a sweep about body axis b_s shows only the part of
+  // g_i perpendicular to b_s. Field-independent check on the sweeps' body-frame axes.
+  std::vector<Vec3> body_axes;
+  for (const auto& s : sweeps) body_axes.push_back(s.sweep.Q().transpose() * s.sweep.a());
+  double max_sin = 0.0;
+  for (std::size_t i = 0; i < body_axes.size(); ++i)
+    for (std::size_t j = i + 1; j < body_axes.size(); ++j)
+      max_sin = std::max(max_sin, body_axes[i].cross(body_axes[j]).norm());
+  if (max_sin < std::sin(deg2rad(20.0))) {
+    r.message = fmt::format(
+        "every sweep turns the compass about the same body axis, so each sensor axis is seen only in one plane "
+        "and its component along that body axis (for a level z_p sweep: the vertical one) is not excited; {}",
+        kHorizontalSweepHint);
+    return r;
+  }
+
+  // Global search over the field direction by variable projection, then a joint refinement.
+  double best = std::numeric_limits<double>::infinity(), D0 = 0.0, I0 = 0.0;
+  for (int d = -180; d < 180; d += 10)
+    for (int i = -85; i <= 85; i += 5) {
+      const double c = projected_cost(obs, deg2rad(double(d)), deg2rad(double(i)), nullptr);
+      if (c < best) best = c, D0 = deg2rad(double(d)), I0 = deg2rad(double(i));
+    }
+  Mat3 G;
+  projected_cost(obs, D0, I0, &G);
+  double g[3][3], di[2] = {D0, I0};
+  for (int i = 0; i < 3; ++i)
+    for (int j = 0; j < 3; ++j) g[i][j] = G(i, j);
+
+  ceres::Problem problem;
+  for (const auto& o : obs) {
+    const Sweep& s = o.sweep->sweep;
+    auto* cost = new ceres::AutoDiffCostFunction<HarmonicResidual, 2, 3, 2>(new HarmonicResidual{
+        s.P(), s.Q(), s.a(), o.sweep->axes[o.axis].c1, o.sweep->axes[o.axis].s1, o.sigma_c, o.sigma_s});
+    problem.AddResidualBlock(cost, nullptr, g[o.axis], di);
+  }
+  ceres::Solver::Options so;
+  so.linear_solver_type = ceres::DENSE_QR;
+  so.max_num_iterations = 200;
+  so.function_tolerance = 1e-14;
+  so.parameter_tolerance = 1e-14;
+  so.gradient_tolerance = 1e-16;
+  so.logging_type = ceres::SILENT;
+  ceres::Solver::Summary summary;
+  ceres::Solve(so, &problem, &summary);
+  if (!summary.IsSolutionUsable()) {
+    r.message = "step (b) did not converge: " + summary.message;
+    return r;
+  }
+
+  // Identifiability: the Jacobian, columns scaled to unit norm, must have full rank.
+  ceres::Problem::EvaluateOptions eo;
+  eo.parameter_blocks = {g[0], g[1], g[2], di};
+  ceres::CRSMatrix crs;
+  std::vector<double> residuals;
+  double cost = 0.0;
+  problem.Evaluate(eo, &cost, &residuals, nullptr, &crs);
+  Eigen::MatrixXd J = Eigen::MatrixXd::Zero(crs.num_rows, crs.num_cols);
+  for (int row = 0; row < crs.num_rows; ++row)
+    for (int k = crs.rows[row]; k < crs.rows[row + 1]; ++k) J(row, crs.cols[k]) = crs.values[k];
+  Eigen::VectorXd scale = J.colwise().norm().transpose();
+  for (int c = 0; c < scale.size(); ++c)
+    if (scale[c] == 0.0) scale[c] = 1.0;
+  const Eigen::MatrixXd Js = J * scale.cwiseInverse().asDiagonal();
+  const Eigen::JacobiSVD<Eigen::MatrixXd> svd(Js, Eigen::ComputeThinV);
+  const Eigen::VectorXd sv = svd.singularValues();
+  if (sv[sv.size() - 1] < options.min_identifiability * sv[0]) {
+    const Eigen::VectorXd null = svd.matrixV().col(sv.size() - 1);
+    if (std::abs(null[9]) > 0.1) {
+      r.message = fmt::format(
+          "the declination D cannot be separated from a common turn of the sensor triad about the vertical: "
+          "the sweeps turn the compass only about the vertical; {}", kHorizontalSweepHint);
+    } else {
+      int worst = 0;
+      for (int i = 1; i < 3; ++i)
+        if (null.segment<3>(3 * i).norm() > null.segment<3>(3 * worst).norm()) worst = i;
+      r.message = fmt::format("sensor axis {} is not determined by the sweeps (it is not excited in every "
+                              "direction); {}", kAxisName[worst], kHorizontalSweepHint);
+    }
+    return r;
+  }
+
+  // Covariance (JtJ)^-1 in the scaled coordinates, inflated by the misfit when it exceeds the noise.
+  const int dof = int(residuals.size()) - 11;
+  r.chi2_dof = dof > 0 ? 2.0 * cost / dof : 0.0;
+  const Eigen::MatrixXd V = svd.matrixV();
+  Eigen::MatrixXd cov = V * sv.cwiseInverse().cwiseAbs2().asDiagonal() * V.transpose();
+  cov = scale.cwiseInverse().asDiagonal() * cov * scale.cwiseInverse().asDiagonal();
+  cov *= std::max(1.0, r.chi2_dof);
+
+  for (int i = 0; i < 3; ++i) r.gains.row(i) = Vec3(g[i][0], g[i][1], g[i][2]).transpose();
+  double D = di[0], I = di[1];
+  // The harmonics cannot tell (g, H) from (-g, -H): take the sensor axes near the body axes of the same name.
+  if (r.gains.diagonal().sum() < 0.0) {
+    r.gains = -r.gains;
+    D += kPi;
+    I = -I;
+  }
+  // Bring I into [-90, 90] (D + 180, 180 - I describes the same direction).
+  const Vec3 H = field_direction(D, I);
+  D = std::atan2(H.y(), H.x());
+  I = std::asin(std::clamp(H.z(), -1.0, 1.0));
+  r.declination_deg = rad2deg(D);
+  r.inclination_deg = rad2deg(I);
+  r.declination_std_deg = rad2deg(std::sqrt(std::max(0.0, cov(9, 9))));
+  r.inclination_std_deg = rad2deg(std::sqrt(std::max(0.0, cov(10, 10))));
+  for (int i = 0; i < 3; ++i) {
+    const Vec3 gi = r.gains.row(i).transpose();
+    const Vec3 u = gi.normalized();
+    r.axes.row(i) = u.transpose();
+    const Mat3 Pu = (Mat3::Identity() - u * u.transpose()) / gi.norm();
+    const Mat3 cu = Pu * cov.block<3, 3>(3 * i, 3 * i) * Pu.transpose();
+    r.axis_std_deg[i] = rad2deg(std::sqrt(std::max(0.0, cu.trace())));
+  }
+  r.ok = true;
+  return r;
+}
+
+Eigen::MatrixX3d true_field_components(const Mat3& axes, const Vec3& H_l, const std::vector<Mat3>& R_l_b) {
+  Eigen::MatrixX3d H(Eigen::Index(R_l_b.size()), 3);
+  for (std::size_t p = 0; p < R_l_b.size(); ++p) H.row(Eigen::Index(p)) = (axes * (R_l_b[p].transpose() * H_l)).transpose();
+  return H;
+}
+
+CalibrationResult ErrorSeparationCalibrator::calibrate(const Session& session) const {
+  CalibrationResult res;
+  res.method = name();
+  res.assumptions = {
+      "no soft iron (S = I): the error model is raw = Mk Mo h_b + b (paper eq. 4)",
+      "static positions; the field and the sensor errors constant over the session",
+      options_.platform.is_perfect() ? "a perfect platform: R_l_b = Rz(enc_z) Ry(enc_y) Rx(enc_x)"
+                                     : "the platform's kinematic chain as given (imperfections known)",
+      "each sensor axis within 90 deg of the body axis of the same name",
+      "the field unit is the field's own magnitude (|H| = 1)",
+      "the evaluation phase is never used for fitting"};
+  auto refuse = [&](std::string m) {
+    res.ok = false;
+    res.message = "error-separation: " + m;
+    return res;
+  };
+  std::string error;
+  if (!options_.validate(&error)) return refuse("bad options: " + error);
+  if (!session.has_platform)
+    return refuse("the session has no platform columns (position, enc_x_deg, enc_y_deg, enc_z_deg): the method "
+                  "needs the platform's encoder angles at every reading");
+
+  std::vector<PositionGroup> all = group_by_position(session);
+  std::vector<PositionGroup> groups;
+  for (auto& g : all)
+    if (g.phase != "eval") groups.push_back(std::move(g));
+  if (groups.size() < 12)
+    return refuse(fmt::format("only {} calibration positions (outside the eval phase); the protocol of "
+                              "`compasscal plan` has 42: three sweeps and the six accelerometer positions",
+                              groups.size()));
+
+  // Saturation: a clipped reading says nothing of the field.
+  const double mag_sat = options_.mag_saturation_lsb > 0 ? options_.mag_saturation_lsb
+                                                         : metadata_number(session, "mag_saturation_lsb");
+  const double acc_sat = options_.acc_saturation_lsb > 0 ? options_.acc_saturation_lsb
+                                                         : metadata_number(session, "acc_saturation_lsb");
+  for (const auto& g : groups)
+    for (const Reading* rd : g.readings)
+      for (int i = 0; i < 3; ++i) {
+        if (mag_sat > 0 && std::abs(rd->mag[i]) >= mag_sat)
+          return refuse(fmt::format("{}{} = {} LSB reaches the saturation level ({} LSB) at position {} (phase {}): "
+                                    "the magnetometer is saturated there and its output says nothing of the field; "
+                                    "remove the magnetic source or lower the sensor's gain",
+                                    rd->line ? fmt::format("line {}: ", rd->line) : "", kMagCol[i], rd->mag[i],
+                                    mag_sat, g.position, g.phase));
+        if (session.has_acc && acc_sat > 0 && std::abs(rd->acc[i]) >= acc_sat)
+          return refuse(fmt::format("{}{} = {} LSB reaches the saturation level ({} LSB) at position {} (phase {}): "
+                                    "the accelerometer is saturated there",
+                                    rd->line ? fmt::format("line {}: ", rd->line) : "", kAccCol[i], rd->acc[i],
+                                    acc_sat, g.position, g.phase));
+      }
+
+  // Repeats: their spread measures the noise; a position whose repeats disagree far beyond it was disturbed.
+  CalibrationQuality& q = res.quality;
+  q.positions_used = int(groups.size());
+  q.repeats_min = std::numeric_limits<int>::max();
+  std::array<std::vector<double>, 3> mag_std, acc_std;
+  for (const auto& g : groups) {
+    RepeatSpread rs;
+    rs.position = g.position;
+    rs.phase = g.phase;
+    rs.repeats = int(g.readings.size());
+    q.readings_used += rs.repeats;
+    q.repeats_min = std::min(q.repeats_min, rs.repeats);
+    q.repeats_max = std::max(q.repeats_max, rs.repeats);
+    for (int i = 0; i < 3; ++i) {
+      std::vector<double> m, a;
+      for (const Reading* rd : g.readings) m.push_back(rd->mag[i]), a.push_back(rd->acc[i]);
+      rs.mag_std_lsb[i] = sample_std(m);
+      rs.acc_std_lsb[i] = sample_std(a);
+      if (rs.repeats > 1) mag_std[i].push_back(rs.mag_std_lsb[i]), acc_std[i].push_back(rs.acc_std_lsb[i]);
+    }
+    q.repeats.push_back(rs);
+  }
+  Vec3 mag_noise, acc_noise;
+  for (int i = 0; i < 3; ++i) mag_noise[i] = median(mag_std[i]), acc_noise[i] = median(acc_std[i]);
+  q.mag_noise_lsb = mag_noise.mean();
+  q.acc_noise_lsb = session.has_acc ? acc_noise.mean() : 0.0;
+  for (std::size_t k = 0; k < q.repeats.size(); ++k) {
+    const RepeatSpread& rs = q.repeats[k];
+    if (rs.repeats < 2) continue;
+    for (int i = 0; i < 3; ++i) {
+      const double ratio = rs.mag_std_lsb[i] / std::max(mag_noise[i], 1e-12);
+      if (ratio > q.worst_repeat_ratio) q.worst_repeat_ratio = ratio, q.worst_repeat_position = rs.position;
+      if (rs.mag_std_lsb[i] > std::max(options_.max_repeat_ratio * mag_noise[i], options_.min_repeat_spread_lsb))
+        return refuse(fmt::format(
+            "position {} (phase {}, {}): the {} repeated readings of {} disagree far beyond the noise (std {:.1f} LSB "
+            "against {:.1f} LSB typical): a magnetic disturbance during the reading? Read that position again",
+            rs.position, rs.phase, lines_of(groups[k]), rs.repeats, kMagCol[i], rs.mag_std_lsb[i], mag_noise[i]));
+      if (session.has_acc &&
+          rs.acc_std_lsb[i] > std::max(options_.max_repeat_ratio * acc_noise[i], options_.min_repeat_spread_lsb))
+        return refuse(fmt::format(
+            "position {} (phase {}, {}): the {} repeated readings of {} disagree far beyond the noise (std {:.1f} LSB "
+            "against {:.1f} LSB typical): the compass moved during the reading? Read that position again",
+            rs.position, rs.phase, lines_of(groups[k]), rs.repeats, kAccCol[i], rs.acc_std_lsb[i], acc_noise[i]));
+    }
+  }
+
+  // Step (a): sweeps and their harmonic fits.
+  std::vector<Vec3> enc;
+  std::vector<Vec3> mean_mag;
+  for (const auto& g : groups) enc.push_back(g.enc_deg), mean_mag.push_back(g.mean_mag());
+  const std::vector<Sweep> sweeps = find_sweeps(enc, options_.sweeps);
+  if (sweeps.empty())
+    return refuse(fmt::format("no sweep among the {} calibration positions (a sweep is at least {} positions that "
+                              "differ only in one encoder, round the full circle); add the phases sweep_z, sweep_y "
+                              "and sweep_x of `compasscal plan`", groups.size(), options_.sweeps.min_positions));
+  for (const Sweep& s : sweeps) {
+    SweepReport sr;
+    sr.sweep = s;
+    std::vector<double> angle;
+    for (std::size_t m : s.members) {
+      angle.push_back(deg2rad(enc[m][s.turning_axis]));
+      if (std::find(sr.sweep.phases.begin(), sr.sweep.phases.end(), groups[m].phase) == sr.sweep.phases.end())
+        sr.sweep.phases.push_back(groups[m].phase);
+    }
+    for (int i = 0; i < 3; ++i) {
+      std::vector<double> out;
+      for (std::size_t m : s.members) out.push_back(mean_mag[m][i]);
+      sr.axes[i] = fit_harmonic(angle, out);
+    }
+    q.sweeps.push_back(std::move(sr));
+  }
+
+  // Step (b).
+  const AxesAndField af = separate_axes_and_field(q.sweeps, options_);
+  if (!af.ok) return refuse(af.message);
+  q.axis_std_deg = af.axis_std_deg;
+  q.declination_std_deg = af.declination_std_deg;
+  q.inclination_std_deg = af.inclination_std_deg;
+  q.harmonic_chi2_dof = af.chi2_dof;
+  for (int i = 0; i < 3; ++i) q.harmonic_gain_lsb[i] = af.gains.row(i).norm();
+
+  // Step (c): true components from the whole kinematic chain, and the per-axis response line (eq. 8).
+  Field field;
+  field.declination_deg = af.declination_deg;
+  field.inclination_deg = af.inclination_deg;
+  field.magnitude = 1.0;
+  field.unit = "He";
+  std::vector<Mat3> R;
+  for (const Vec3& e : enc) R.push_back(options_.platform.R_l_b(e));
+  const Eigen::MatrixX3d Htrue = true_field_components(af.axes, field.H_l(), R);
+  Eigen::MatrixX3d out(Eigen::Index(groups.size()), 3);
+  for (std::size_t p = 0; p < groups.size(); ++p) out.row(Eigen::Index(p)) = mean_mag[p].transpose();
+  for (int i = 0; i < 3; ++i) {
+    const double range = Htrue.col(i).maxCoeff() - Htrue.col(i).minCoeff();
+    if (range < options_.min_field_range)
+      return refuse(fmt::format("sensor axis {} saw a true field range of only {:.3f} of the field over the "
+                                "calibration positions (at least {} is needed to fit its sensitivity and bias); {}",
+                                kAxisName[i], range, options_.min_field_range, kHorizontalSweepHint));
+  }
+  const ResponseFitResult fit = fit_response(out, Htrue);
+  if (!fit.ok) return refuse("step (c): " + fit.message);
+  q.response = fit.axes;
+
+  // Step (d): the compass file.
+  Compass& c = res.compass;
+  c.name = "error-separation calibration";
+  for (int i = 0; i < 3; ++i) {
+    c.mag.sensitivity_lsb_per_unit[i] = fit.axes[i].slope;
+    c.mag.bias_lsb[i] = fit.axes[i].intercept;
+  }
+  c.mag.axes = af.axes;
+  c.mag.soft_iron = Mat3::Identity();
+  c.mag.noise_lsb = q.mag_noise_lsb;
+  c.field = field;
+  c.platform = options_.platform;
+
+  // The accelerometer on every static position with a known attitude.
+  if (session.has_acc) {
+    std::vector<StaticPosition> sp;
+    for (std::size_t p = 0; p < groups.size(); ++p)
+      sp.push_back({groups[p].mean_acc(), R[p], groups[p].phase, int(groups[p].readings.size()), groups[p].position});
+    AccelCalibrationResult acc = calibrate_accelerometer(sp);
+    if (!acc.ok) return refuse("accelerometer: " + acc.message);
+    c.acc = acc.model;
+    c.acc.noise_lsb = q.acc_noise_lsb;
+    res.notes.push_back(fmt::format(
+        "accelerometer: six-position least squares (paper eq. 12) on all {} static positions with a known "
+        "attitude, {} of them in the accel phase", acc.positions_used, acc.accel_phase_positions));
+    q.acc = std::move(acc);
+  } else {
+    res.notes.push_back("no accelerometer columns: the accelerometer is not calibrated (identity, no offset)");
+  }
+  res.notes.push_back(fmt::format("step (a): {} sweeps fitted by the harmonic model", q.sweeps.size()));
+  for (int i = 0; i < 3; ++i) {
+    const double rel = q.harmonic_gain_lsb[i] / c.mag.sensitivity_lsb_per_unit[i] - 1.0;
+    if (std::abs(rel) > 0.01)
+      res.notes.push_back(fmt::format("axis {}: the harmonic amplitude implies k = {:.1f} LSB/He, {:+.2f} % from the "
+                                      "response fit; soft iron or a non-linear response?",
+                                      kAxisName[i], q.harmonic_gain_lsb[i], 100.0 * rel));
+  }
+  res.ok = true;
+  res.message = fmt::format("calibrated from {} positions ({} readings)", q.positions_used, q.readings_used);
+  return res;
+}
+
+std::vector<std::string> calibration_methods() { return {"error-separation"}; }
+
+std::unique_ptr<Calibrator> make_calibrator(const std::string& method, std::string* error) {
+  if (method == "error-separation") return std::make_unique<ErrorSeparationCalibrator>();
+  if (error) *error = fmt::format("unknown method '{}' (known: error-separation)", method);
+  return nullptr;
+}
+
+}  // namespace compasscal

@@ -1,0 +1,144 @@
+#include "compasscal/evaluation.hpp"
+
+#include "compasscal/heading.hpp"
+
+#include <Eigen/Dense>
+
+#include <cmath>
+#include <map>
+#include <set>
+
+namespace compasscal {
+
+void ErrorStats::add(double e) {
+  max = std::max(max, std::abs(e));
+  sum_sq_ += e * e;
+  ++n;
+}
+
+void ErrorStats::finish() { rms = n > 0 ? std::sqrt(sum_sq_ / n) : 0.0; }
+
+std::optional<DeviationCard> fit_deviation_card(const std::vector<double>& heading_ref_deg,
+                                                const std::vector<double>& error_deg) {
+  std::set<long long> distinct;
+  for (double h : heading_ref_deg) distinct.insert(std::llround(wrap_deg_360(h) * 1000.0));
+  if (distinct.size() < 5) return std::nullopt;
+  const Eigen::Index n = Eigen::Index(heading_ref_deg.size());
+  Eigen::MatrixXd X(n, 5);
+  Eigen::VectorXd y(n);
+  for (Eigen::Index i = 0; i < n; ++i) {
+    const double p = deg2rad(heading_ref_deg[i]);
+    X.row(i) << 1.0, std::sin(p), std::cos(p), std::sin(2 * p), std::cos(2 * p);
+    y[i] = error_deg[i];
+  }
+  const Eigen::VectorXd c = X.colPivHouseholderQr().solve(y);
+  DeviationCard d;
+  d.A = c[0], d.B = c[1], d.C = c[2], d.D = c[3], d.E = c[4];
+  d.residual_rms_deg = std::sqrt((X * c - y).squaredNorm() / double(n));
+  d.n = int(n);
+  return d;
+}
+
+Evaluation evaluate(const Compass& cal, const Session& session, const EvaluationOptions& options) {
+  Evaluation ev;
+  ev.against_truth = options.truth != nullptr;
+  const std::vector<PositionGroup> groups = group_by_position(session);
+  bool has_eval = false;
+  for (const auto& g : groups) has_eval |= g.phase == "eval";
+  ev.used_eval_phase = has_eval && options.eval_phase_only;
+  if (ev.against_truth) {
+    ev.noise_floor.emplace();
+    ev.calibration_error.emplace();
+    ev.calibration_pitch_error.emplace();
+    ev.calibration_roll_error.emplace();
+  }
+
+  std::map<std::pair<long long, long long>, std::size_t> attitude_index;
+  for (const auto& g : groups) {
+    if (ev.used_eval_phase && g.phase != "eval") continue;
+    EvaluatedPosition e;
+    e.position = g.position;
+    e.phase = g.phase;
+    e.nominal_pitch_deg = g.enc_deg.y();
+    e.nominal_roll_deg = g.enc_deg.x();
+    const Vec3 mag = g.mean_mag(), acc = g.mean_acc();
+    if (options.truth) {
+      const Euler t = euler_from_R_l_b(options.truth->platform.R_l_b(g.enc_deg));
+      e.heading_ref_deg = wrap_deg_360(rad2deg(t.yaw_rad) - options.truth->field.declination_deg);
+      e.pitch_ref_deg = rad2deg(t.pitch_rad);
+      e.roll_ref_deg = rad2deg(t.roll_rad);
+    } else {
+      e.heading_ref_deg = wrap_deg_360(g.enc_deg.z() - cal.field.declination_deg);
+      e.pitch_ref_deg = g.enc_deg.y();
+      e.roll_ref_deg = g.enc_deg.x();
+    }
+    for (MagStage s : kAllMagStages) {
+      const HeadingSolution h = solve_heading(cal, mag, acc, s);
+      e.heading_deg[int(s)] = h.heading_deg;
+      e.heading_error_deg[int(s)] = wrap_deg_180(h.heading_deg - e.heading_ref_deg);
+      if (s == MagStage::kAll) {
+        e.pitch_deg = h.pitch_deg;
+        e.roll_deg = h.roll_deg;
+        e.pitch_error_deg = h.pitch_deg - e.pitch_ref_deg;
+        e.roll_error_deg = wrap_deg_180(h.roll_deg - e.roll_ref_deg);
+      }
+    }
+    if (options.truth) {
+      const HeadingSolution t = solve_heading(*options.truth, mag, acc, MagStage::kAll);
+      e.true_cal_heading_error_deg = wrap_deg_180(t.heading_deg - e.heading_ref_deg);
+      e.calibration_heading_error_deg = wrap_deg_180(e.heading_deg[int(MagStage::kAll)] - t.heading_deg);
+      e.calibration_pitch_error_deg = e.pitch_deg - t.pitch_deg;
+      e.calibration_roll_error_deg = wrap_deg_180(e.roll_deg - t.roll_deg);
+      ev.calibration_pitch_error->add(e.calibration_pitch_error_deg);
+      ev.calibration_roll_error->add(e.calibration_roll_error_deg);
+      ev.noise_floor->add(e.true_cal_heading_error_deg);
+      ev.calibration_error->add(e.calibration_heading_error_deg);
+    }
+    const auto key = std::make_pair(std::llround(e.nominal_pitch_deg * 10.0), std::llround(e.nominal_roll_deg * 10.0));
+    auto [it, inserted] = attitude_index.try_emplace(key, ev.attitudes.size());
+    if (inserted) {
+      AttitudeGroup a;
+      a.pitch_deg = e.nominal_pitch_deg;
+      a.roll_deg = e.nominal_roll_deg;
+      ev.attitudes.push_back(a);
+    }
+    AttitudeGroup& a = ev.attitudes[it->second];
+    ++a.n;
+    for (int s = 0; s < kStageCount; ++s) a.heading[s].add(e.heading_error_deg[s]), ev.heading[s].add(e.heading_error_deg[s]);
+    a.pitch.add(e.pitch_error_deg);
+    a.roll.add(e.roll_error_deg);
+    ev.pitch.add(e.pitch_error_deg);
+    ev.roll.add(e.roll_error_deg);
+    ev.positions.push_back(e);
+  }
+  for (auto& a : ev.attitudes) {
+    for (auto& h : a.heading) h.finish();
+    a.pitch.finish();
+    a.roll.finish();
+  }
+  for (auto& h : ev.heading) h.finish();
+  ev.pitch.finish();
+  ev.roll.finish();
+  for (auto* st : {&ev.noise_floor, &ev.calibration_error, &ev.calibration_pitch_error, &ev.calibration_roll_error})
+    if (st->has_value()) (*st)->finish();
+
+  // Deviation card on the level positions.
+  std::array<std::vector<double>, kStageCount> err;
+  std::vector<double> ref;
+  for (const auto& e : ev.positions) {
+    if (std::abs(e.nominal_pitch_deg) > 1e-6 || std::abs(e.nominal_roll_deg) > 1e-6) continue;
+    ref.push_back(e.heading_ref_deg);
+    for (int s = 0; s < kStageCount; ++s) err[s].push_back(e.heading_error_deg[s]);
+  }
+  std::array<DeviationCard, kStageCount> cards;
+  bool ok = true;
+  for (int s = 0; s < kStageCount && ok; ++s) {
+    const auto c = fit_deviation_card(ref, err[s]);
+    ok = c.has_value();
+    if (ok) cards[s] = *c;
+  }
+  if (ok) ev.deviation = cards;
+  return ev;
+}
+
+}  // namespace compasscal
