@@ -4,7 +4,7 @@ include(GoogleTest)
 file(GLOB_RECURSE COMPASSCAL_TEST_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*_test.cpp)
 add_executable(compasscal_tests ${COMPASSCAL_TEST_SOURCES})
 target_include_directories(compasscal_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
-target_link_libraries(compasscal_tests PRIVATE compasscal GTest::gtest GTest::gtest_main fmt::fmt
+target_link_libraries(compasscal_tests PRIVATE compasscal GTest::gtest GTest::gmock GTest::gtest_main fmt::fmt
                                                nlohmann_json::nlohmann_json Ceres::ceres)
 target_compile_options(compasscal_tests PRIVATE ${COMPASSCAL_WARNINGS})
 get_filename_component(COMPASSCAL_SHARED_DIR ${PROJECT_SOURCE_DIR}/../shared ABSOLUTE)

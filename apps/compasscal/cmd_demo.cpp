@@ -1,46 +1,179 @@
+// compasscal demo: the main job. The paper's compass on the simulated platform: plan -> simulate -> calibrate
+// (error separation) -> evaluate, printing the separation table (paper Figs. 5 and 6) and writing every
+// intermediate file and a report. With --scenario integration: the paper's Fig. 7.
+
 #include "commands.hpp"
 
-#include "compasscal/heading.hpp"
+#include "compasscal/calibration/error_separation.hpp"
+#include "compasscal/compare.hpp"
+#include "compasscal/error_budget.hpp"
+#include "compasscal/evaluation.hpp"
+#include "compasscal/io/calibration_json.hpp"
+#include "compasscal/io/compass_json.hpp"
+#include "compasscal/io/csv.hpp"
+#include "compasscal/io/evaluation_json.hpp"
+#include "compasscal/io/files.hpp"
 #include "compasscal/plan.hpp"
+#include "compasscal/report/html_report.hpp"
 #include "compasscal/simulator.hpp"
 
 #include <fmt/format.h>
 
+#include <chrono>
 #include <cmath>
+#include <filesystem>
 #include <memory>
 
 namespace compasscal::cli {
 
+namespace {
+
+using Files = std::vector<std::pair<std::string, std::string>>;
+
+struct Run {
+  Session session;
+  CalibrationResult cal;
+  Evaluation ev;
+  ErrorBudget budget;
+};
+
+Run calibrate_and_evaluate(const Compass& truth, const Plan& plan, std::uint64_t seed, double platform_std_deg) {
+  Run r;
+  r.session = simulate(truth, plan, {5, seed});
+  r.cal = ErrorSeparationCalibrator().calibrate(r.session);
+  if (!r.cal.ok) throw CommandFailure("demo: the calibration failed: " + r.cal.message);
+  r.ev = evaluate(r.cal.compass, r.session, {&truth, true});
+  CalibrationUncertainty u = uncertainty_of(r.cal);
+  u.platform_std_deg = platform_std_deg;
+  r.budget = predict_error_budget(r.cal.compass, u, r.ev, false);
+  return r;
+}
+
+double level_max(const Evaluation& ev, MagStage s) {
+  for (const auto& a : ev.attitudes)
+    if (a.pitch_deg == 0.0 && a.roll_deg == 0.0) return a.heading[int(s)].max;
+  return NAN;
+}
+
+std::string truth_comparison(const Compass& truth, const CalibrationResult& r) {
+  const Compass& c = r.compass;
+  const auto& q = r.quality;
+  std::string s = "Estimated against the simulated truth:\n"
+                  "  axis   bias error (LSB)   sensitivity error (%)   axis error (deg)\n";
+  const char* names[] = {"x_m", "y_m", "z_m"};
+  for (int i = 0; i < 3; ++i) {
+    const Vec3 a = c.mag.axes.row(i), b = truth.mag.axes.row(i);
+    s += fmt::format("  {}   {:+8.3f} (+- {:.3f})   {:+8.4f} (+- {:.4f})    {:7.4f} (+- {:.4f})\n", names[i],
+                     c.mag.bias_lsb[i] - truth.mag.bias_lsb[i], q.response[i].intercept_std,
+                     100.0 * (c.mag.sensitivity_lsb_per_unit[i] / truth.mag.sensitivity_lsb_per_unit[i] - 1.0),
+                     100.0 * q.response[i].slope_std / truth.mag.sensitivity_lsb_per_unit[i],
+                     rad2deg(std::atan2(a.cross(b).norm(), a.dot(b))), q.axis_std_deg[i]);
+  }
+  s += fmt::format("  D error {:+.4f} deg (+- {:.4f}), I error {:+.4f} deg (+- {:.4f})  [the platform's own axes are "
+                   "perpendicular only to ~0.05 deg]\n",
+                   c.field.declination_deg - truth.field.declination_deg, q.declination_std_deg,
+                   c.field.inclination_deg - truth.field.inclination_deg, q.inclination_std_deg);
+  return s;
+}
+
+void add_report(Files& files, const std::string& stem, const Compass& truth, const Run& r, const std::string& cal_json,
+                const std::string& cal_name, const std::string& session_name) {
+  report::ReportInput in;
+  in.cal = &r.cal.compass;
+  in.cal_json = cal_json;
+  in.cal_source = cal_name;
+  in.session_source = session_name;
+  in.truth_source = "truth.json";
+  in.session = &r.session;
+  in.evaluation = &r.ev;
+  in.truth = &truth;
+  in.budget = &r.budget;
+  report::ReportFiles rf = report::make_report(in, stem);
+  files.emplace_back(stem + ".html", std::move(rf.html));
+  for (auto& c : rf.csv) files.push_back(std::move(c));
+}
+
+}  // namespace
+
 void add_demo(CLI::App& app) {
   struct Opts {
+    std::string out = "compasscal-demo";
     std::uint64_t seed = 1;
+    std::string scenario = "calibration";
+    double platform_std_deg = 0.03;
   };
   auto o = std::make_shared<Opts>();
-  CLI::App* sub = app.add_subcommand("demo", "The main job on the built-in paper compass");
+  CLI::App* sub = app.add_subcommand(
+      "demo", "The main job: the paper's compass on the simulated platform, calibrated by error separation");
+  sub->add_option("--out", o->out, "Directory for the files the demo writes")->capture_default_str();
   sub->add_option("--seed", o->seed, "Seed of the simulation")->capture_default_str();
+  sub->add_option("--scenario", o->scenario,
+                  "calibration: plan, simulate, calibrate, evaluate; integration: also the paper's Fig. 7, the compass "
+                  "mounted on a device that adds a hard-iron field, then calibrated again")
+      ->capture_default_str()
+      ->check(CLI::IsMember({"calibration", "integration"}));
+  sub->add_option("--platform-std", o->platform_std_deg, "Platform attitude 1-sigma for the error budget, deg")
+      ->capture_default_str();
   sub->callback([o] {
+    const auto t0 = std::chrono::steady_clock::now();
     const Compass truth = paper_compass();
     const Plan plan = default_plan();
-    SimulationOptions so;
-    so.seed = o->seed;
-    const Session s = simulate(truth, plan, so);
-    fmt::print("compasscal demo: the paper's compass simulated on the default protocol ({} readings)\n",
-               s.readings.size());
-    fmt::print("heading error on the level evaluation positions, corrected with the TRUE parameters:\n");
-    for (MagStage st : kAllMagStages) {
-      double max_err = 0.0, sq = 0.0;
-      int n = 0;
-      for (const Reading& r : s.readings) {
-        if (r.phase != kPhaseEval || r.enc_deg.x() != 0.0 || r.enc_deg.y() != 0.0) continue;
-        const HeadingSolution h = solve_heading(truth, r.mag, r.acc, st);
-        const double e = wrap_deg_180(h.heading_deg - (r.enc_deg.z() - truth.field.declination_deg));
-        max_err = std::max(max_err, std::abs(e));
-        sq += e * e;
-        ++n;
-      }
-      fmt::print("  {:<11} max {:7.3f} deg   rms {:7.3f} deg   ({} readings)\n", to_string(st), max_err,
-                 std::sqrt(sq / n), n);
+    fmt::print("compasscal demo: the paper's compass (Tables 1, 3, 4; D = {} deg, I = {} deg) on a simulated "
+               "three-axis platform\n",
+               truth.field.declination_deg, truth.field.inclination_deg);
+    fmt::print("plan: {} positions, {} for the calibration (sweeps about z_p, y_p, x_p; six accelerometer positions) "
+               "and {} for the evaluation\n",
+               plan.positions.size(), calibration_position_count(plan),
+               plan.positions.size() - std::size_t(calibration_position_count(plan)));
+    fmt::print("simulate: 5 readings per position, seed {}; noise {} LSB (magnetometer), {} LSB (accelerometer); "
+               "platform axes perpendicular to 0.05 deg\n\n",
+               o->seed, truth.mag.noise_lsb, truth.acc.noise_lsb);
+    const Run run = calibrate_and_evaluate(truth, plan, o->seed, o->platform_std_deg);
+    const std::map<std::string, std::string> source{{"session", "session.csv"}, {"session_compass", "paper"},
+                                                    {"session_seed", std::to_string(o->seed)}};
+    const std::string cal_json = io::calibration_to_json(run.cal, source);
+    fmt::print("{}\n{}\n", io::calibration_summary(run.cal), truth_comparison(truth, run.cal));
+    fmt::print("{}", io::evaluation_table(run.ev, &run.budget));
+
+    Files files{{"plan.csv", io::plan_to_csv(plan)},
+                {"truth.json", io::compass_to_json(truth)},
+                {"session.csv", io::session_to_csv(run.session)},
+                {"calibration.json", cal_json},
+                {"evaluation.json", io::evaluation_to_json(run.ev, &run.budget)}};
+    add_report(files, "report", truth, run, cal_json, "calibration.json", "session.csv");
+
+    if (o->scenario == "integration") {
+      // Paper Fig. 7: the calibrated compass mounted on another device, whose magnetised parts add a hard-iron
+      // field (in b, in units of the earth field): the bias changes, nothing else.
+      Compass mounted = truth;
+      mounted.name = "paper, mounted on a device";
+      const Vec3 hard_iron_b(0.035, -0.030, 0.020);
+      mounted.mag.bias_lsb += mounted.mag.sensitivity_lsb_per_unit.asDiagonal() * (mounted.mag.axes * hard_iron_b);
+      const Run again = calibrate_and_evaluate(mounted, plan, o->seed + 1000, o->platform_std_deg);
+      const Evaluation old_on_mounted = evaluate(run.cal.compass, again.session, {&mounted, true});
+      const CalibrationDiff diff = compare_calibrations(run.cal.compass, again.cal.compass);
+      fmt::print("\nRe-calibration after integration (paper Fig. 7), maximum heading error at level:\n");
+      fmt::print("  the compass alone, before calibration (raw)      {:7.3f} deg\n", level_max(run.ev, MagStage::kRaw));
+      fmt::print("  the compass alone, after calibration             {:7.3f} deg\n", level_max(run.ev, MagStage::kAll));
+      fmt::print("  mounted on the device, the old calibration       {:7.3f} deg\n",
+                 level_max(old_on_mounted, MagStage::kAll));
+      fmt::print("  mounted on the device, calibrated again          {:7.3f} deg\n\n",
+                 level_max(again.ev, MagStage::kAll));
+      fmt::print("{}", diff_table(diff));
+      const std::string cal2 = io::calibration_to_json(again.cal, {{"session", "session_integrated.csv"}});
+      files.insert(files.end(), {{"truth_integrated.json", io::compass_to_json(mounted)},
+                                 {"session_integrated.csv", io::session_to_csv(again.session)},
+                                 {"calibration_integrated.json", cal2},
+                                 {"evaluation_integrated.json", io::evaluation_to_json(again.ev, &again.budget)},
+                                 {"evaluation_old_calibration_integrated.json",
+                                  io::evaluation_to_json(old_on_mounted, nullptr)},
+                                 {"diff.json", diff_to_json(diff)}});
     }
+    io::write_files_atomically(o->out, files);
+    const double secs = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    fmt::print("\nwrote {} files into {}/ (report.html and its figure data, plan, truth, session, calibration, "
+               "evaluation) in {:.2f} s\n",
+               files.size(), o->out, secs);
   });
 }
 

@@ -19,8 +19,11 @@ int main(int argc, char** argv) {
   compasscal::cli::add_simulate(app);
   compasscal::cli::add_apply(app);
   compasscal::cli::add_calibrate(app);
+  compasscal::cli::add_evaluate(app);
+  compasscal::cli::add_diff(app);
   compasscal::cli::add_demo(app);
   compasscal::cli::add_response(app);
+  compasscal::cli::add_report(app);
   try {
     app.parse(argc, argv);
   } catch (const CLI::CallForHelp& e) {

@@ -174,11 +174,29 @@ AxesAndField separate_axes_and_field(const std::vector<SweepReport>& sweeps, con
     for (std::size_t j = i + 1; j < body_axes.size(); ++j)
       max_sin = std::max(max_sin, body_axes[i].cross(body_axes[j]).norm());
   if (max_sin < std::sin(deg2rad(20.0))) {
+    const Vec3 b = body_axes.front();
+    int k = 0;
+    b.cwiseAbs().maxCoeff(&k);
+    const Vec3 b_l = sweeps.front().sweep.P() * sweeps.front().sweep.a();
+    const bool vertical = std::abs(b_l.z()) > std::cos(deg2rad(20.0));
     r.message = fmt::format(
-        "every sweep turns the compass about the same body axis, so each sensor axis is seen only in one plane "
-        "and its component along that body axis (for a level z_p sweep: the vertical one) is not excited; {}",
-        kHorizontalSweepHint);
+        "every sweep turns the compass about its {}_b axis{}: sensor axis {} is not excited (it sees an almost "
+        "constant field, so only the parts of the sensor axes across {}_b are seen), and {} cannot be separated "
+        "from a common turn of the sensor triad about that axis; {}",
+        "xyz"[k], vertical ? " (a turn about the vertical)" : "", kAxisName[k], "xyz"[k],
+        vertical ? "the declination D" : "the field direction", kHorizontalSweepHint);
     return r;
+  }
+  // A sensor axis whose output follows no sweep is dead (or disconnected), whatever the protocol.
+  for (int i = 0; i < 3; ++i) {
+    double amp = 0.0, noise = 0.5;
+    for (const auto& s : sweeps) amp = std::max(amp, s.axes[i].amplitude()), noise = std::max(noise, s.axes[i].residual_std);
+    if (amp < 20.0 * noise) {
+      r.message = fmt::format("sensor axis {} does not respond to the field: its output swings by at most {:.2f} LSB "
+                              "in every sweep against {:.2f} LSB of noise; a dead or disconnected sensor?",
+                              kAxisName[i], amp, noise);
+      return r;
+    }
   }
 
   // Global search over the field direction by variable projection, then a joint refinement.

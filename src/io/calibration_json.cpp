@@ -1,9 +1,12 @@
 #include "compasscal/io/calibration_json.hpp"
 
 #include "compasscal/io/compass_json.hpp"
+#include "compasscal/io/errors.hpp"
 
 #include <fmt/format.h>
 #include <nlohmann/json.hpp>
+
+#include <algorithm>
 
 namespace compasscal::io {
 
@@ -91,6 +94,44 @@ std::string calibration_to_json(const CalibrationResult& r, const std::map<std::
   extra["notes"] = r.notes;
   extra["source"] = source;
   return compass_to_json(r.compass, extra.dump());
+}
+
+std::optional<CalibrationUncertainty> uncertainty_from_calibration_json(const std::string& text, const std::string& source) {
+  json doc;
+  try {
+    doc = json::parse(text);
+  } catch (const json::exception& e) {
+    throw InputError(fmt::format("{}: not valid JSON: {}", source, e.what()));
+  }
+  CalibrationUncertainty u;
+  auto num = [](const json& j, const char* key) {
+    return j.is_object() && j.contains(key) && j[key].is_number() ? j[key].get<double>() : 0.0;
+  };
+  if (!doc.is_object() || !doc.contains("quality") || !doc["quality"].is_object()) return std::nullopt;
+  const json& q = doc["quality"];
+  u.mag_noise_lsb = num(q, "mag_noise_lsb");
+  u.acc_noise_lsb = num(q, "acc_noise_lsb");
+  if (q.contains("repeats_averaged")) u.repeats = std::max(1, int(num(q["repeats_averaged"], "min")));
+  if (q.contains("field")) u.declination_std_deg = num(q["field"], "declination_std_deg");
+  if (q.contains("magnetometer") && q["magnetometer"].contains("axes") && q["magnetometer"]["axes"].is_array()) {
+    const json& axes = q["magnetometer"]["axes"];
+    for (std::size_t i = 0; i < std::min<std::size_t>(3, axes.size()); ++i) {
+      u.bias_std_lsb[i] = num(axes[i], "bias_std");
+      u.sensitivity_std[i] = num(axes[i], "sensitivity_std");
+      u.axis_std_deg[i] = num(axes[i], "axis_std_deg");
+    }
+  }
+  if (q.contains("accelerometer") && q["accelerometer"].is_object()) {
+    const json& a = q["accelerometer"];
+    if (a.contains("matrix_std") && a["matrix_std"].is_array())
+      for (std::size_t i = 0; i < std::min<std::size_t>(3, a["matrix_std"].size()); ++i)
+        for (std::size_t j = 0; j < std::min<std::size_t>(3, a["matrix_std"][i].size()); ++j)
+          if (a["matrix_std"][i][j].is_number()) u.acc_matrix_std(i, j) = a["matrix_std"][i][j].get<double>();
+    if (a.contains("offset_std_g") && a["offset_std_g"].is_array())
+      for (std::size_t i = 0; i < std::min<std::size_t>(3, a["offset_std_g"].size()); ++i)
+        if (a["offset_std_g"][i].is_number()) u.acc_offset_std_g[i] = a["offset_std_g"][i].get<double>();
+  }
+  return u;
 }
 
 std::string calibration_summary(const CalibrationResult& r) {

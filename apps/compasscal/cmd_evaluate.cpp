@@ -1,0 +1,68 @@
+#include "commands.hpp"
+
+#include "compasscal/error_budget.hpp"
+#include "compasscal/evaluation.hpp"
+#include "compasscal/io/calibration_json.hpp"
+#include "compasscal/io/compass_json.hpp"
+#include "compasscal/io/csv.hpp"
+#include "compasscal/io/errors.hpp"
+#include "compasscal/io/evaluation_json.hpp"
+#include "compasscal/io/files.hpp"
+
+#include <fmt/format.h>
+
+#include <memory>
+#include <optional>
+
+namespace compasscal::cli {
+
+void require_platform_session(const Session& s, const std::string& path) {
+  if (!s.has_platform)
+    throw io::InputError(fmt::format("{}: no platform columns (position, enc_x_deg, enc_y_deg, enc_z_deg): the "
+                                     "evaluation needs the platform's attitude as its reference",
+                                     io::display_name(path)));
+  if (!s.has_acc)
+    throw io::InputError(fmt::format("{}: no accelerometer columns (acc_x, acc_y, acc_z): the evaluation compensates "
+                                     "tilt with the calibrated accelerometer", io::display_name(path)));
+}
+
+void add_evaluate(CLI::App& app) {
+  struct Opts {
+    std::string cal, session, truth;
+    bool json = false, all_positions = false;
+    double platform_std_deg = 0.03;
+  };
+  auto o = std::make_shared<Opts>();
+  CLI::App* sub = app.add_subcommand(
+      "evaluate", "Heading error at each stage of correction (raw, bias, bias_scale, all), by attitude");
+  sub->add_option("--cal", o->cal, "Calibration (compass file, JSON)")->required();
+  sub->add_option("session", o->session, "Platform session (CSV), or - for standard input")->required();
+  sub->add_option("--truth", o->truth, "The simulated truth (compass file) as the reference instead of the platform");
+  sub->add_flag("--json", o->json, "Print JSON instead of the table");
+  sub->add_flag("--all-positions", o->all_positions, "Evaluate on every position, not only the eval phase");
+  sub->add_option("--platform-std", o->platform_std_deg,
+                  "1-sigma attitude error of the platform for the error budget, deg (the paper's: about 0.03)")
+      ->capture_default_str();
+  sub->callback([o] {
+    const Compass cal = io::read_compass(o->cal);
+    const std::string cal_text = builtin_compass(o->cal) ? std::string() : io::read_text(o->cal);
+    std::optional<Compass> truth;
+    if (!o->truth.empty()) truth = io::read_compass(o->truth);
+    const Session s = io::read_session(o->session);
+    require_platform_session(s, o->session);
+    EvaluationOptions eo;
+    eo.truth = truth ? &*truth : nullptr;
+    eo.eval_phase_only = !o->all_positions;
+    const Evaluation ev = evaluate(cal, s, eo);
+    if (ev.positions.empty()) throw CommandFailure(fmt::format("{}: no positions to evaluate", o->session));
+    std::optional<ErrorBudget> budget;
+    if (auto u = cal_text.empty() ? std::nullopt : io::uncertainty_from_calibration_json(cal_text, o->cal)) {
+      u->platform_std_deg = o->platform_std_deg;
+      budget = predict_error_budget(cal, *u, ev, !truth);
+    }
+    const ErrorBudget* b = budget ? &*budget : nullptr;
+    fmt::print("{}", o->json ? io::evaluation_to_json(ev, b) : io::evaluation_table(ev, b));
+  });
+}
+
+}  // namespace compasscal::cli

@@ -1,0 +1,62 @@
+#pragma once
+// The error budget: the heading error predicted at each attitude from a calibration's standard errors and the
+// sensors' noise, by linear propagation (docs/model.md, B1-B3), beside the measured one, with the contribution of
+// each error group.
+
+#include "compasscal/calibration/calibration.hpp"
+#include "compasscal/evaluation.hpp"
+#include "compasscal/model.hpp"
+
+#include <array>
+#include <string>
+#include <vector>
+
+namespace compasscal {
+
+/// 1-sigma uncertainties of a calibration (independent, as reported in the calibration file's "quality").
+struct CalibrationUncertainty {
+  Vec3 bias_std_lsb = Vec3::Zero();
+  Vec3 sensitivity_std = Vec3::Zero();  ///< LSB per field unit
+  Vec3 axis_std_deg = Vec3::Zero();     ///< cone angle of each sensor axis
+  double declination_std_deg = 0.0;     ///< enters the heading against the platform reference
+  Mat3 acc_matrix_std = Mat3::Zero();
+  Vec3 acc_offset_std_g = Vec3::Zero();
+  double mag_noise_lsb = 0.0;  ///< per reading
+  double acc_noise_lsb = 0.0;  ///< per reading
+  int repeats = 1;             ///< readings averaged per position when the compass is used
+  /// 1-sigma error of the platform's attitude about each body axis (its axes' non-perpendicularity, levelling and
+  /// the case's mounting). The paper's platform, perpendicular to better than 0.05 deg, is about 0.03 deg.
+  double platform_std_deg = 0.0;
+};
+
+/// The uncertainties of a calibration result; `repeats` is the fewest readings it averaged per position.
+CalibrationUncertainty uncertainty_of(const CalibrationResult& result);
+
+/// The error groups of the budget.
+enum class BudgetGroup { kBias, kScale, kAxes, kDeclination, kAccelerometer, kMagNoise, kAccNoise, kPlatform };
+inline constexpr int kBudgetGroupCount = 8;
+const char* to_string(BudgetGroup g);
+
+struct BudgetRow {
+  double pitch_deg = 0.0, roll_deg = 0.0;
+  int n = 0;
+  double predicted_rms_deg = 0.0;
+  double predicted_max_deg = 0.0;  ///< expected largest |error| over the n headings
+  double measured_rms_deg = 0.0, measured_max_deg = 0.0;
+  std::array<double, kBudgetGroupCount> group_rms_deg{};  ///< each group's own RMS contribution
+  BudgetGroup dominant = BudgetGroup::kMagNoise;
+};
+
+struct ErrorBudget {
+  std::vector<BudgetRow> rows;  ///< one per attitude of the evaluation
+  double predicted_rms_deg = 0.0, measured_rms_deg = 0.0;  ///< over all evaluated positions
+  BudgetGroup dominant = BudgetGroup::kMagNoise;
+};
+
+/// Predicts the heading error of `cal` at the evaluated positions of `ev` (their reference attitudes and headings),
+/// with the measured figures of `ev` beside. `against_platform`: the reference is enc_z - D, so D's uncertainty
+/// counts.
+ErrorBudget predict_error_budget(const Compass& cal, const CalibrationUncertainty& u, const Evaluation& ev,
+                                 bool against_platform);
+
+}  // namespace compasscal

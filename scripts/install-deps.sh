@@ -1,0 +1,22 @@
+#!/usr/bin/env bash
+# Installs the Debian 12 packages compasscal needs to build, test and run (as root, or through sudo).
+#   build:  cmake g++ make libeigen3-dev libceres-dev libcli11-dev nlohmann-json3-dev libfmt-dev
+#   tests:  libgtest-dev libbenchmark-dev chromium (headless rendering of the HTML report)
+set -euo pipefail
+packages=(cmake g++ make libeigen3-dev libceres-dev libcli11-dev nlohmann-json3-dev libfmt-dev)
+if [[ "${1:-}" == "--tests" ]]; then
+  packages+=(libgtest-dev libbenchmark-dev chromium)
+fi
+missing=()
+for p in "${packages[@]}"; do
+  dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")
+done
+if ((${#missing[@]})); then
+  echo "compasscal: installing Debian packages: ${missing[*]}"
+  SUDO=""
+  [[ $(id -u) -ne 0 ]] && SUDO=sudo
+  $SUDO apt-get update -qq
+  DEBIAN_FRONTEND=noninteractive $SUDO apt-get install -y -qq --no-install-recommends "${missing[@]}" >/dev/null
+else
+  echo "compasscal: all needed Debian packages are installed (${packages[*]})"
+fi
