@@ -138,6 +138,7 @@ std::string calibration_summary(const CalibrationResult& r) {
   const CalibrationQuality& q = r.quality;
   const Compass& c = r.compass;
   std::string s = fmt::format("{}: {}\n", r.method, r.message);
+  s += "  (+- : 1-sigma from the noise alone; a platform's own errors, unknown to the method, add to it)\n";
   s += fmt::format("  field: D = {:.3f} +- {:.3f} deg, I = {:.3f} +- {:.3f} deg (relative to the platform)\n",
                    c.field.declination_deg, q.declination_std_deg, c.field.inclination_deg, q.inclination_std_deg);
   s += "  axis   k (LSB/He)            b (LSB)            residual  axis angles to x_b y_b z_b (deg)\n";

@@ -302,8 +302,8 @@ ReportFiles make_report(const ReportInput& in, const std::string& stem) {
       const PositionGroup& g = *cal_positions[p];
       csv += fmt::format("{},{},{},{},{}", g.position, csv_text(g.phase), csv_num(g.enc_deg.x()), csv_num(g.enc_deg.y()),
                          csv_num(g.enc_deg.z()));
-      for (int i = 0; i < 3; ++i) csv += "," + csv_num(H(Eigen::Index(p), i));
-      for (int i = 0; i < 3; ++i) csv += "," + csv_num(outs[p][i]);
+      for (int i = 0; i < 3; ++i) (csv += ',') += csv_num(H(Eigen::Index(p), i));
+      for (int i = 0; i < 3; ++i) (csv += ',') += csv_num(outs[p][i]);
       for (int i = 0; i < 3; ++i)
         csv += "," + csv_num(outs[p][i] - (cal.mag.sensitivity_lsb_per_unit[i] * H(Eigen::Index(p), i) +
                                            cal.mag.bias_lsb[i]));
@@ -347,7 +347,7 @@ ReportFiles make_report(const ReportInput& in, const std::string& stem) {
     if (level)
       for (const auto* e : level->positions) {
         csv += fmt::format("{},{},{}", e->position, csv_text(e->phase), csv_num(e->heading_ref_deg));
-        for (int s = 0; s < kStageCount; ++s) csv += "," + csv_num(e->heading_error_deg[s]);
+        for (int s = 0; s < kStageCount; ++s) (csv += ',') += csv_num(e->heading_error_deg[s]);
         csv += "\n";
       }
     files.csv.emplace_back(csv_name("heading_stages"), csv);
