@@ -16,6 +16,8 @@ option(COMPASSCAL_BUILD_BENCH "Build the benchmarks" ${COMPASSCAL_TOP_LEVEL})
 option(COMPASSCAL_BUILD_APPS "Build the compasscal command-line tool" ON)
 
 set(CMAKE_RUNTIME_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR}/bin)
+include(GNUInstallDirs)
+include(CMakePackageConfigHelpers)
 
 find_package(Eigen3 3.3 REQUIRED NO_MODULE)
 find_package(Ceres REQUIRED)
@@ -48,8 +50,6 @@ if(COMPASSCAL_BUILD_APPS)
 endif()
 
 # ---- install and package ----------------------------------------------------
-include(GNUInstallDirs)
-include(CMakePackageConfigHelpers)
 install(TARGETS compasscal EXPORT compasscalTargets
         ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR}
         LIBRARY DESTINATION ${CMAKE_INSTALL_LIBDIR}
