@@ -53,6 +53,15 @@ int parse_int(const CsvTable& t, std::size_t row, int col) {
   return v;
 }
 
+/// A file that names its format must name this one: a later, incompatible format is refused, not misread.
+void check_format(const CsvTable& t, const std::string& expected) {
+  const auto it = t.metadata.find("format");
+  if (it != t.metadata.end() && it->second != expected)
+    throw InputError::at_line(t.source, 0,
+                              fmt::format("unknown format '{}' in its '# format:' line (expected '{}')", it->second,
+                                          expected));
+}
+
 }  // namespace
 
 int CsvTable::column(const std::string& name) const {
@@ -123,6 +132,7 @@ double parse_number(const CsvTable& t, std::size_t row, int col) {
 }
 
 Session session_from_csv(const CsvTable& t) {
+  check_format(t, "compasscal-session/1");
   Session s;
   s.source = t.source;
   s.metadata = t.metadata;
@@ -208,6 +218,7 @@ std::string session_to_csv(const Session& s) {
 }
 
 Plan plan_from_csv(const CsvTable& t) {
+  check_format(t, "compasscal-plan/1");
   Plan p;
   p.metadata = t.metadata;
   const int c_pos = require_column(t, "position", "a plan lists numbered positions");

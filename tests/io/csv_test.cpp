@@ -222,6 +222,13 @@ TEST(SessionCsvBadInput, MissingMagColumn) {
             "bad.csv:2: missing column 'mag_z' (every session has the magnetometer's raw output)");
 }
 
+TEST(SessionCsvBadInput, AnotherFormatIsRefusedNotMisread) {
+  EXPECT_EQ(session_error("# format: compasscal-session/2\nmag_x,mag_y,mag_z\n1,2,3\n"),
+            "bad.csv: unknown format 'compasscal-session/2' in its '# format:' line (expected 'compasscal-session/1')");
+  EXPECT_EQ(session_error("# format: compasscal-plan/1\nmag_x,mag_y,mag_z\n1,2,3\n"),
+            "bad.csv: unknown format 'compasscal-plan/1' in its '# format:' line (expected 'compasscal-session/1')");
+}
+
 TEST(SessionCsvBadInput, MissingColumnNamesTheHeaderLineEvenWithCommentsBeforeTheData) {
   EXPECT_EQ(session_error("mag_x,mag_y\n# comment\n\n1,2\n"),
             "bad.csv:1: missing column 'mag_z' (every session has the magnetometer's raw output)");
