@@ -11,6 +11,7 @@
 #include "compasscal/io/calibration_json.hpp"
 #include "compasscal/io/compass_json.hpp"
 #include "compasscal/io/csv.hpp"
+#include "compasscal/io/errors.hpp"
 #include "compasscal/io/evaluation_json.hpp"
 #include "compasscal/io/files.hpp"
 #include "compasscal/plan.hpp"
@@ -116,6 +117,9 @@ void add_demo(CLI::App& app) {
       ->capture_default_str();
   sub->callback([o] {
     const auto t0 = std::chrono::steady_clock::now();
+    std::error_code ec;
+    if (std::filesystem::exists(o->out, ec) && !std::filesystem::is_directory(o->out, ec))
+      throw io::InputError(fmt::format("demo: --out {}: exists and is not a directory", o->out));
     const Compass truth = paper_compass();
     const Plan plan = default_plan();
     fmt::print("compasscal demo: the paper's compass (Tables 1, 3, 4; D = {} deg, I = {} deg) on a simulated "

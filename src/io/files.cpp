@@ -43,6 +43,36 @@ fs::path temporary_beside(const fs::path& target) {
 
 }  // namespace
 
+namespace {
+
+/// Writes `content` to a temporary file beside `target` and returns its path; removes it and throws on failure.
+fs::path stage(const fs::path& target, const std::string& content) {
+  const fs::path tmp = temporary_beside(target);
+  std::ofstream out(tmp, std::ios::binary | std::ios::trunc);
+  if (!out) throw std::runtime_error(fmt::format("{}: cannot create: {}", target.string(), std::strerror(errno)));
+  out << content;
+  out.flush();
+  if (!out) {
+    out.close();
+    std::error_code ec;
+    fs::remove(tmp, ec);
+    throw std::runtime_error(fmt::format("{}: write failed", target.string()));
+  }
+  return tmp;
+}
+
+void commit(const fs::path& tmp, const fs::path& target) {
+  std::error_code ec;
+  fs::rename(tmp, target, ec);
+  if (ec) {
+    std::error_code ec2;
+    fs::remove(tmp, ec2);
+    throw std::runtime_error(fmt::format("{}: cannot rename into place: {}", target.string(), ec.message()));
+  }
+}
+
+}  // namespace
+
 void write_text_atomically(const std::string& path, const std::string& content) {
   if (path == "-") {
     std::cout << content;
@@ -51,33 +81,28 @@ void write_text_atomically(const std::string& path, const std::string& content) 
     return;
   }
   const fs::path target(path);
-  const fs::path tmp = temporary_beside(target);
-  {
-    std::ofstream out(tmp, std::ios::binary | std::ios::trunc);
-    if (!out) throw std::runtime_error(fmt::format("{}: cannot create: {}", path, std::strerror(errno)));
-    out << content;
-    out.flush();
-    if (!out) {
-      out.close();
-      std::error_code ec;
-      fs::remove(tmp, ec);
-      throw std::runtime_error(fmt::format("{}: write failed", path));
-    }
-  }
-  std::error_code ec;
-  fs::rename(tmp, target, ec);
-  if (ec) {
-    std::error_code ec2;
-    fs::remove(tmp, ec2);
-    throw std::runtime_error(fmt::format("{}: cannot rename into place: {}", path, ec.message()));
-  }
+  commit(stage(target, content), target);
 }
 
 void write_files_atomically(const std::string& dir, const std::vector<std::pair<std::string, std::string>>& files) {
   std::error_code ec;
+  if (fs::exists(dir, ec) && !fs::is_directory(dir, ec))
+    throw std::runtime_error(fmt::format("{}: exists and is not a directory", dir));
   fs::create_directories(dir, ec);
   if (ec) throw std::runtime_error(fmt::format("{}: cannot create directory: {}", dir, ec.message()));
-  for (const auto& [name, content] : files) write_text_atomically((fs::path(dir) / name).string(), content);
+  // Every file is written under a temporary name first; only when all are written are they renamed into place,
+  // so a failed write leaves none of them (a rename, which does not fail for want of space, comes last).
+  std::vector<std::pair<fs::path, fs::path>> staged;
+  try {
+    for (const auto& [name, content] : files) {
+      const fs::path target = fs::path(dir) / name;
+      staged.emplace_back(stage(target, content), target);
+    }
+  } catch (...) {
+    for (const auto& [tmp, target] : staged) fs::remove(tmp, ec);
+    throw;
+  }
+  for (const auto& [tmp, target] : staged) commit(tmp, target);
 }
 
 }  // namespace compasscal::io

@@ -144,13 +144,17 @@ figcaption { font-size: 0.92em; color: #333333; max-width: 62em; }
 figcaption b { color: #111111; }
 table { border-collapse: collapse; margin: 0.6em 0 1.2em; font-size: 0.86em; }
 caption { caption-side: top; text-align: left; font-weight: bold; padding: 0 0 0.3em; font-size: 1.02em; }
-th, td { padding: 0.28em 0.7em; border-bottom: 1px solid #e2e2e2; vertical-align: top; }
+th, td { padding: 0.28em 0.6em; border-bottom: 1px solid #e2e2e2; vertical-align: top; }
 th { background: #f0f0ee; text-align: left; font-weight: 600; }
 thead th { border-bottom: 2px solid #c8c8c8; }
 td.num, th.num { text-align: right; font-variant-numeric: tabular-nums; white-space: nowrap; }
 tbody tr:nth-child(even) td { background: #fafaf8; }
 tr.total td { font-weight: 600; border-top: 2px solid #c8c8c8; }
-.wide { overflow-x: auto; }
+tr.truth td { color: #555555; font-style: italic; }
+tbody td:first-child { white-space: nowrap; }
+table.kv th { white-space: nowrap; width: 1%; }
+.wide { overflow-x: auto; max-width: 100%; }
+.wide table { margin: 0.6em 0 1.2em; }
 ul.plain { margin: 0.3em 0; padding-left: 1.3em; }
 footer { margin-top: 3em; font-size: 0.85em; color: #555555; }
 )css";
@@ -305,13 +309,14 @@ ReportFiles make_report(const ReportInput& in, const std::string& stem) {
       for (int i = 0; i < 3; ++i) (csv += ',') += csv_num(H(Eigen::Index(p), i));
       for (int i = 0; i < 3; ++i) (csv += ',') += csv_num(outs[p][i]);
       for (int i = 0; i < 3; ++i)
-        csv += "," + csv_num(outs[p][i] - (cal.mag.sensitivity_lsb_per_unit[i] * H(Eigen::Index(p), i) +
-                                           cal.mag.bias_lsb[i]));
+        (csv += ',') += csv_num(outs[p][i] - (cal.mag.sensitivity_lsb_per_unit[i] * H(Eigen::Index(p), i) +
+                                              cal.mag.bias_lsb[i]));
       csv += "\n";
     }
     files.csv.emplace_back(csv_name("response"), csv);
     const bool soft_iron = !cal.mag.soft_iron.isIdentity(0.0);
     Html h;
+    align_panels({&top, &bottom}, kFigW, 500);
     figure(h, "figure-1", 1, {top.to_svg(kFigW, 500), bottom.to_svg(kFigW, 300)},
            fmt::format("Response of each magnetometer axis (cf. paper Fig. 3 and eq. 8). Upper panel, markers: the "
                        "averaged output of each of the {} calibration positions of the session (the eval phase "
@@ -374,6 +379,7 @@ ReportFiles make_report(const ReportInput& in, const std::string& stem) {
   {
     Plot p;
     p.id = "fig-heading-attitudes";
+    p.line_width = 1.2;
     p.title = "Heading error after full correction, at each attitude";
     p.x = heading_axis();
     p.y.label = "heading error (deg)";
@@ -416,6 +422,7 @@ ReportFiles make_report(const ReportInput& in, const std::string& stem) {
     pr.id = "fig-roll";
     pr.title = "Roll error";
     pp.x = pr.x = heading_axis();
+    pp.line_width = pr.line_width = 1.2;
     pp.y.label = "pitch error (deg)";
     pr.y.label = "roll error (deg)";
     std::string csv =
@@ -437,6 +444,15 @@ ReportFiles make_report(const ReportInput& in, const std::string& stem) {
       pr.series.push_back(sr);
     }
     files.csv.emplace_back(csv_name("pitch_roll"), csv);
+    // One y range for both panels, so that pitch and roll errors compare at a glance.
+    double lo = 0.0, hi = 0.0;
+    for (const Plot* p : {&pp, &pr})
+      for (const Series& ser : p->series)
+        for (const Point& q : ser.points)
+          if (std::isfinite(q.y)) lo = std::min(lo, q.y), hi = std::max(hi, q.y);
+    const Ticks common = nice_ticks(lo, hi, 6);
+    for (Plot* p : {&pp, &pr}) p->y.min = common.lo, p->y.max = common.hi;
+    align_panels({&pp, &pr}, kFigW, 420);
     Html h;
     figure(h, "figure-4", 4, {pp.to_svg(kFigW, 420), pr.to_svg(kFigW, 420)},
            fmt::format("Pitch (upper) and roll (lower) errors of the calibrated accelerometer, computed minus "
@@ -523,14 +539,14 @@ ReportFiles make_report(const ReportInput& in, const std::string& stem) {
   // Summary.
   h << "<section id=\"summary\"><h2>Summary</h2>\n";
   {
-    h << "<table><caption>Heading error by stage of magnetometer correction (deg)</caption><thead><tr><th>stage</th>"
+    h << "<div class=\"wide\"><table><caption>Heading error by stage of magnetometer correction (deg)</caption><thead><tr><th>stage</th>"
          "<th class=\"num\">level max</th><th class=\"num\">level RMS</th><th class=\"num\">all attitudes max</th>"
          "<th class=\"num\">all attitudes RMS</th></tr></thead><tbody>";
     for (int s = 0; s < kStageCount; ++s)
       h << "<tr>" << td(kStageLabel[s]) << num_td(level_group ? fx(level_group->heading[s].max, 3) : kDash)
         << num_td(level_group ? fx(level_group->heading[s].rms, 3) : kDash) << num_td(fx(ev.heading[s].max, 3))
         << num_td(fx(ev.heading[s].rms, 3)) << "</tr>";
-    h << "</tbody></table>\n";
+    h << "</tbody></table></div>\n";
     if (level_group) {
       // Which correction step removes most of the level error.
       int best = 1;
@@ -587,7 +603,7 @@ ReportFiles make_report(const ReportInput& in, const std::string& stem) {
     for (int s = 0; s < kStageCount; ++s) h << num_td(fx(ev.heading[s].max, 3)) << num_td(fx(ev.heading[s].rms, 3));
     h << "</tr></tbody></table></div>\n";
 
-    h << "<table><caption>Pitch and roll errors by attitude (deg)</caption><thead><tr><th>attitude</th>"
+    h << "<div class=\"wide\"><table><caption>Pitch and roll errors by attitude (deg)</caption><thead><tr><th>attitude</th>"
          "<th class=\"num\">n</th><th class=\"num\">pitch max</th><th class=\"num\">pitch RMS</th>"
          "<th class=\"num\">roll max</th><th class=\"num\">roll RMS</th></tr></thead><tbody>";
     for (const AttitudeGroup& a : ev.attitudes)
@@ -596,10 +612,10 @@ ReportFiles make_report(const ReportInput& in, const std::string& stem) {
         << num_td(fx(a.roll.rms, 3)) << "</tr>";
     h << "<tr class=\"total\">" << td("all attitudes") << num_td(fmt::format("{}", ev.pitch.n))
       << num_td(fx(ev.pitch.max, 3)) << num_td(fx(ev.pitch.rms, 3)) << num_td(fx(ev.roll.max, 3))
-      << num_td(fx(ev.roll.rms, 3)) << "</tr></tbody></table>\n";
+      << num_td(fx(ev.roll.rms, 3)) << "</tr></tbody></table></div>\n";
 
     if (ev.against_truth) {
-      h << "<table><caption>Against the simulated truth (deg)</caption><thead><tr><th>quantity</th>"
+      h << "<div class=\"wide\"><table><caption>Against the simulated truth (deg)</caption><thead><tr><th>quantity</th>"
            "<th class=\"num\">max</th><th class=\"num\">RMS</th><th class=\"num\">n</th></tr></thead><tbody>";
       auto row = [&](const char* what, const std::optional<ErrorStats>& st) {
         if (st)
@@ -610,7 +626,7 @@ ReportFiles make_report(const ReportInput& in, const std::string& stem) {
       row("calibration error: heading of this calibration minus the true calibration's", ev.calibration_error);
       row("calibration error: pitch", ev.calibration_pitch_error);
       row("calibration error: roll", ev.calibration_roll_error);
-      h << "</tbody></table>\n";
+      h << "</tbody></table></div>\n";
     }
   }
   h << "</section>\n";
@@ -623,7 +639,7 @@ ReportFiles make_report(const ReportInput& in, const std::string& stem) {
        "two cycles per turn, from a scale mismatch between the axes, soft iron and non-orthogonality. The card's D is "
        "not the declination.</p>\n";
   if (ev.deviation) {
-    h << "<table><caption>Deviation card per stage (deg)</caption><thead><tr><th>stage</th><th class=\"num\">A</th>"
+    h << "<div class=\"wide\"><table><caption>Deviation card per stage (deg)</caption><thead><tr><th>stage</th><th class=\"num\">A</th>"
          "<th class=\"num\">B</th><th class=\"num\">C</th><th class=\"num\">D</th><th class=\"num\">E</th>"
          "<th class=\"num\">one-cycle \u221a(B\u00b2+C\u00b2)</th><th class=\"num\">two-cycle \u221a(D\u00b2+E\u00b2)</th>"
          "<th class=\"num\">residual RMS</th><th class=\"num\">n</th></tr></thead><tbody>";
@@ -634,7 +650,7 @@ ReportFiles make_report(const ReportInput& in, const std::string& stem) {
         << num_td(fx(std::hypot(c.D, c.E), 3)) << num_td(fx(c.residual_rms_deg, 3)) << num_td(fmt::format("{}", c.n))
         << "</tr>";
     }
-    h << "</tbody></table>\n";
+    h << "</tbody></table></div>\n";
   } else {
     h << "<p>No deviation card: the evaluation has fewer than 5 distinct level headings.</p>\n";
   }
@@ -649,14 +665,14 @@ ReportFiles make_report(const ReportInput& in, const std::string& stem) {
     const json* axes_q = get(quality, {"magnetometer", "axes"});
     auto axis_q = [&](int i, const char* key) { return number(get(item(axes_q, std::size_t(i)), {key})); };
     const double t_scale = truth ? truth->field.magnitude / cal.field.magnitude : 1.0;
-    h << fmt::format("<table><caption>Magnetometer response (paper eq. 8, Table 3)</caption><thead><tr><th>axis</th>"
+    h << fmt::format("<div class=\"wide\"><table><caption>Magnetometer response (paper eq. 8, Table 3)</caption><thead><tr><th>axis</th>"
                      "<th class=\"num\">sensitivity k (LSB/{0})</th><th class=\"num\">bias b (LSB)</th>"
-                     "<th class=\"num\">fit residual (LSB)</th><th class=\"num\">positions</th>",
+                     "<th class=\"num\">residual (LSB)</th><th class=\"num\">n</th>",
                      esc(unit));
     if (truth)
-      h << fmt::format("<th class=\"num\">true k (LSB/{})</th><th class=\"num\">(k \u2212 k<sub>true</sub>)/\u03c3"
-                       "</th><th class=\"num\">true b (LSB)</th><th class=\"num\">(b \u2212 b<sub>true</sub>)/\u03c3</th>",
-                       esc(unit));
+      h << fmt::format("<th class=\"num\">true k</th><th class=\"num\">\u0394k/\u03c3</th><th class=\"num\">true b</th>"
+                       "<th class=\"num\">\u0394b/\u03c3</th>",
+                       "");
     h << "</tr></thead><tbody>";
     for (int i = 0; i < 3; ++i) {
       const double k = cal.mag.sensitivity_lsb_per_unit[i], b = cal.mag.bias_lsb[i];
@@ -671,7 +687,7 @@ ReportFiles make_report(const ReportInput& in, const std::string& stem) {
       }
       h << "</tr>";
     }
-    h << "</tbody></table>\n";
+    h << "</tbody></table></div>\n";
     if (truth && t_scale != 1.0)
       h << fmt::format("<p>The true k is the truth's sensitivity times its field magnitude ({} {}), since the "
                        "calibration's unit is the field's own magnitude.</p>\n",
@@ -681,7 +697,7 @@ ReportFiles make_report(const ReportInput& in, const std::string& stem) {
     std::optional<Mat3> ang = mat3(get(&cj, {"axis_angles_deg"}));
     const bool ang_from_file = ang.has_value();
     if (!ang) ang = angles_deg_from_axes(cal.mag.axes);
-    h << "<table><caption>Sensor axes: angles to the body axes (deg, paper Table 1)</caption><thead><tr><th>axis</th>";
+    h << "<div class=\"wide\"><table><caption>Sensor axes: angles to the body axes (deg, paper Table 1)</caption><thead><tr><th>axis</th>";
     for (int j = 0; j < 3; ++j) h << "<th class=\"num\">\u2220 " << kBodyHtml[j] << "</th>";
     h << "<th class=\"num\">axis std (deg)</th>";
     if (truth)
@@ -701,22 +717,22 @@ ReportFiles make_report(const ReportInput& in, const std::string& stem) {
       }
       h << "</tr>";
     }
-    h << "</tbody></table>\n";
+    h << "</tbody></table></div>\n";
     if (!ang_from_file) h << "<p>(Angles computed from the file's <code>magnetometer.axes</code>.)</p>\n";
     if (!cal.mag.soft_iron.isIdentity(0.0)) {
-      h << "<table><caption>Soft-iron matrix S</caption><tbody>";
+      h << "<div class=\"wide\"><table><caption>Soft-iron matrix S</caption><tbody>";
       for (int i = 0; i < 3; ++i) {
         h << "<tr>";
         for (int j = 0; j < 3; ++j) h << num_td(gx(cal.mag.soft_iron(i, j)));
         h << "</tr>";
       }
-      h << "</tbody></table>\n";
+      h << "</tbody></table></div>\n";
     }
 
     // Field.
     const auto d_std = number(get(quality, {"field", "declination_std_deg"}));
     const auto i_std = number(get(quality, {"field", "inclination_std_deg"}));
-    h << "<table><caption>Field (relative to the platform)</caption><thead><tr><th>quantity</th>"
+    h << "<div class=\"wide\"><table><caption>Field (relative to the platform)</caption><thead><tr><th>quantity</th>"
          "<th class=\"num\">value</th>"
       << (truth ? "<th class=\"num\">truth</th><th class=\"num\">error/\u03c3</th>" : "") << "</tr></thead><tbody>";
     auto field_row = [&](const char* what, double v, std::optional<double> sd, std::optional<double> t) {
@@ -730,29 +746,28 @@ ReportFiles make_report(const ReportInput& in, const std::string& stem) {
               truth ? std::optional<double>(truth->field.inclination_deg) : std::nullopt);
     h << "<tr>" << td("magnitude (" + esc(unit) + ")") << num_td(gx(cal.field.magnitude));
     if (truth) h << num_td(gx(truth->field.magnitude) + " " + esc(truth->field.unit)) << num_td(kDash);
-    h << "</tr></tbody></table>\n";
+    h << "</tr></tbody></table></div>\n";
 
     // Accelerometer.
     const json* acc_q = get(quality, {"accelerometer"});
     const auto a_std = mat3(get(acc_q, {"matrix_std"}));
     const auto a0_std = vec3(get(acc_q, {"offset_std_g"}));
-    h << "<table><caption>Accelerometer f<sub>b</sub> = A\u00b7raw + A<sub>0</sub> (paper eq. 12, Table 4)</caption>"
-         "<thead><tr><th>row</th><th class=\"num\">A, column x (g/LSB)</th><th class=\"num\">A, column y</th>"
-         "<th class=\"num\">A, column z</th><th class=\"num\">A<sub>0</sub> (g)</th>"
-      << (truth ? "<th class=\"num\">true A row</th><th class=\"num\">true A<sub>0</sub> (g)</th>" : "")
-      << "</tr></thead><tbody>";
+    h << "<div class=\"wide\"><table><caption>Accelerometer f<sub>b</sub> = A\u00b7raw + A<sub>0</sub> (paper eq. 12, "
+         "Table 4)</caption><thead><tr><th>row</th><th class=\"num\">A, column x (g/LSB)</th>"
+         "<th class=\"num\">A, column y (g/LSB)</th><th class=\"num\">A, column z (g/LSB)</th>"
+         "<th class=\"num\">A<sub>0</sub> (g)</th></tr></thead><tbody>";
     for (int i = 0; i < 3; ++i) {
       h << "<tr>" << td(kBodyHtml[i]);
       for (int j = 0; j < 3; ++j)
         h << num_td(pm_g(cal.acc.matrix(i, j), a_std ? std::optional<double>((*a_std)(i, j)) : std::nullopt));
-      h << num_td(pm_g(cal.acc.offset_g[i], a0_std ? std::optional<double>((*a0_std)[i]) : std::nullopt));
-      if (truth)
-        h << num_td(fmt::format("{}, {}, {}", gx(truth->acc.matrix(i, 0)), gx(truth->acc.matrix(i, 1)),
-                                gx(truth->acc.matrix(i, 2))))
-          << num_td(gx(truth->acc.offset_g[i]));
-      h << "</tr>";
+      h << num_td(pm_g(cal.acc.offset_g[i], a0_std ? std::optional<double>((*a0_std)[i]) : std::nullopt)) << "</tr>";
+      if (truth) {
+        h << "<tr class=\"truth\">" << td(std::string(kBodyHtml[i]) + ", truth");
+        for (int j = 0; j < 3; ++j) h << num_td(gx(truth->acc.matrix(i, j)));
+        h << num_td(gx(truth->acc.offset_g[i])) << "</tr>";
+      }
     }
-    h << "</tbody></table>\n";
+    h << "</tbody></table></div>\n";
     if (acc_q) {
       const auto r = number(get(acc_q, {"residual_rms_g"}));
       const auto np = number(get(acc_q, {"positions_used"})), na = number(get(acc_q, {"accel_phase_positions"}));
@@ -763,7 +778,7 @@ ReportFiles make_report(const ReportInput& in, const std::string& stem) {
 
     // Noise and fit quality.
     if (quality) {
-      h << "<table><caption>Data and fit quality</caption><tbody>";
+      h << "<div class=\"wide\"><table><caption>Data and fit quality</caption><tbody>";
       auto qrow = [&](const std::string& what, const std::string& v) {
         h << "<tr><th>" << what << "</th>" << num_td(v) << "</tr>";
       };
@@ -780,20 +795,21 @@ ReportFiles make_report(const ReportInput& in, const std::string& stem) {
       qrow("worst repeat spread / noise (position)", qnum({"repeat_disagreement", "worst_ratio_to_noise"}, 2) + " (" +
                                                           qnum({"repeat_disagreement", "worst_position"}, 0) + ")");
       qrow("harmonic fit \u03c7\u00b2 per degree of freedom", qnum({"magnetometer", "harmonic_chi2_per_dof"}, 3));
-      h << "</tbody></table>\n";
+      h << "</tbody></table></div>\n";
     }
 
     // Sweeps (step a).
     const json* sweeps = get(quality, {"sweeps"});
     if (sweeps && sweeps->is_array() && !sweeps->empty()) {
-      h << "<div class=\"wide\"><table><caption>Sweeps (step (a)): angle of maximum output and amplitude of each "
-           "sensor axis</caption><thead><tr><th>turning axis</th><th>fixed encoders</th><th class=\"num\">positions</th>";
-      for (int i = 0; i < 3; ++i) h << "<th class=\"num\">" << kAxisHtml[i] << " max at (deg) / amplitude (LSB)</th>";
+      h << "<div class=\"wide\"><table><caption>Sweeps (step (a)): for each sensor axis, the turning angle of its "
+           "maximum output (deg) / the amplitude of its output (LSB)</caption><thead><tr><th>turning axis</th>"
+           "<th>fixed encoders (deg)</th><th class=\"num\">positions</th>";
+      for (int i = 0; i < 3; ++i) h << "<th class=\"num\">" << kAxisHtml[i] << "</th>";
       h << "</tr></thead><tbody>";
       for (const json& s : *sweeps) {
         std::string fixed;
         if (const json* f = get(&s, {"fixed"}); f && f->is_object())
-          for (const auto& [k, v] : f->items()) fixed += (fixed.empty() ? "" : ", ") + esc(k) + " = " + esc(json_scalar_text(v));
+          for (const auto& [k, v] : f->items()) fixed += fmt::format("{}{} {}", fixed.empty() ? "" : ", ", esc(k), v.is_number() ? gx(v.get<double>()) : esc(json_scalar_text(v)));
         const auto np = number(get(&s, {"positions"}));
         h << "<tr>" << td(esc(text(get(&s, {"turning_axis"})).value_or(kDash))) << td(fixed.empty() ? kDash : fixed)
           << num_td(np ? fmt::format("{}", std::llround(*np)) : kDash);
@@ -819,20 +835,24 @@ ReportFiles make_report(const ReportInput& in, const std::string& stem) {
     h << "<div class=\"wide\"><table><caption>Predicted and measured heading error (deg)</caption><thead><tr>"
          "<th>attitude</th><th class=\"num\">n</th><th class=\"num\">predicted RMS</th>"
          "<th class=\"num\">measured RMS</th><th class=\"num\">predicted max</th><th class=\"num\">measured max</th>"
-         "<th>dominant</th>";
+         "<th>dominant group</th></tr></thead><tbody>";
+    for (const BudgetRow& r : b.rows)
+      h << "<tr>" << td(esc(attitude_label(r.pitch_deg, r.roll_deg))) << num_td(fmt::format("{}", r.n))
+        << num_td(fx(r.predicted_rms_deg, 3)) << num_td(fx(r.measured_rms_deg, 3)) << num_td(fx(r.predicted_max_deg, 3))
+        << num_td(fx(r.measured_max_deg, 3)) << td(esc(to_string(r.dominant))) << "</tr>";
+    h << "<tr class=\"total\">" << td("all positions") << num_td(kDash) << num_td(fx(b.predicted_rms_deg, 3))
+      << num_td(fx(b.measured_rms_deg, 3)) << num_td(kDash) << num_td(kDash) << td(esc(to_string(b.dominant)))
+      << "</tr></tbody></table></div>\n";
+    h << "<div class=\"wide\"><table><caption>Predicted RMS contribution of each error group (deg)</caption><thead><tr>"
+         "<th>attitude</th>";
     for (int g = 0; g < kBudgetGroupCount; ++g) h << "<th class=\"num\">" << esc(to_string(BudgetGroup(g))) << "</th>";
     h << "</tr></thead><tbody>";
     for (const BudgetRow& r : b.rows) {
-      h << "<tr>" << td(esc(attitude_label(r.pitch_deg, r.roll_deg))) << num_td(fmt::format("{}", r.n))
-        << num_td(fx(r.predicted_rms_deg, 3)) << num_td(fx(r.measured_rms_deg, 3)) << num_td(fx(r.predicted_max_deg, 3))
-        << num_td(fx(r.measured_max_deg, 3)) << td(esc(to_string(r.dominant)));
+      h << "<tr>" << td(esc(attitude_label(r.pitch_deg, r.roll_deg)));
       for (int g = 0; g < kBudgetGroupCount; ++g) h << num_td(fx(r.group_rms_deg[std::size_t(g)], 4));
       h << "</tr>";
     }
-    h << "<tr class=\"total\">" << td("all positions") << num_td(kDash) << num_td(fx(b.predicted_rms_deg, 3))
-      << num_td(fx(b.measured_rms_deg, 3)) << num_td(kDash) << num_td(kDash) << td(esc(to_string(b.dominant)));
-    for (int g = 0; g < kBudgetGroupCount; ++g) h << num_td("");
-    h << "</tr></tbody></table></div>\n";
+    h << "</tbody></table></div>\n";
   } else {
     h << "<p>No error budget in this report: it needs the calibration's standard errors (the <code>quality</code> "
          "section of a calibration file).</p>\n";
@@ -840,7 +860,7 @@ ReportFiles make_report(const ReportInput& in, const std::string& stem) {
   h << "</section>\n";
 
   // Provenance.
-  h << "<section id=\"provenance\"><h2>Provenance</h2>\n<table><caption>Files and programs</caption><tbody>";
+  h << "<section id=\"provenance\"><h2>Provenance</h2>\n<div class=\"wide\"><table class=\"kv\"><caption>Files and programs</caption><tbody>";
   auto prow = [&](const std::string& k, const std::string& v_html) {
     h << "<tr><th>" << k << "</th>" << td(v_html) << "</tr>";
   };
@@ -876,7 +896,7 @@ ReportFiles make_report(const ReportInput& in, const std::string& stem) {
     for (const auto& [n, c] : files.csv) s += (s.empty() ? "" : ", ") + fmt::format("<a href=\"{0}\">{0}</a>", esc(n));
     return s;
   }());
-  h << "</tbody></table>\n";
+  h << "</tbody></table></div>\n";
   for (const char* key : {"assumptions", "notes"}) {
     const json* list = get(&cj, {key});
     if (!list || !list->is_array() || list->empty()) continue;

@@ -115,7 +115,7 @@ bool has_line(SeriesStyle s) { return s != SeriesStyle::kMarkers; }
 bool has_markers(SeriesStyle s) { return s != SeriesStyle::kLine; }
 
 /// One series' group: the line (split at non-finite points) and the markers.
-void series_svg(std::string& out, const Series& s, int index, auto&& to_px) {
+void series_svg(std::string& out, const Series& s, int index, double line_width, auto&& to_px) {
   const char* colour = palette_colour(index);
   const Marker m = marker_of(index);
   const bool stroked_marker = m == Marker::kPlus || m == Marker::kCross;
@@ -133,8 +133,8 @@ void series_svg(std::string& out, const Series& s, int index, auto&& to_px) {
       pen_down = true;
     }
     if (!d.empty())
-      out += fmt::format("<path d=\"{}\" fill=\"none\" stroke=\"{}\" stroke-width=\"1.8\" stroke-linejoin=\"round\"{}/>",
-                         d, colour, s.dashed ? " stroke-dasharray=\"6 4\"" : "");
+      out += fmt::format("<path d=\"{}\" fill=\"none\" stroke=\"{}\" stroke-width=\"{}\" stroke-linejoin=\"round\"{}/>",
+                         d, colour, num(line_width), s.dashed ? " stroke-dasharray=\"6 4\"" : "");
   }
   if (has_markers(s.style)) {
     if (stroked_marker)
@@ -236,54 +236,97 @@ std::string xml_escape(std::string_view text) {
   return out;
 }
 
-std::string Plot::to_svg(int width, int height) const {
-  const double W = std::max(width, 120), H = std::max(height, 100);
+namespace {
 
-  Range xr, yr;
+/// The geometry of a plot: ticks, margins and the legend's placement.
+struct Layout {
+  Ticks xt, yt;
   int n_points = 0;
-  for (const Series& s : series)
+  std::vector<int> entries;  ///< series with a legend entry
+  double entry_w = 0.0;
+  double top = 0.0, left = 0.0, right = 0.0, bottom = 0.0, bottom_axes = 0.0;
+  LegendPlacement place = LegendPlacement::kNone;
+  int legend_cols = 1, legend_rows = 0;
+};
+
+Layout layout(const Plot& plot, double W, double H) {
+  Layout L;
+  Range xr, yr;
+  for (const Series& s : plot.series)
     for (const Point& p : s.points)
       if (finite(p)) {
         xr.add(p.x);
         yr.add(p.y);
-        ++n_points;
+        ++L.n_points;
       }
-  const Ticks xt = axis_ticks(x, xr), yt = axis_ticks(y, yr);
+  L.xt = axis_ticks(plot.x, xr);
+  L.yt = axis_ticks(plot.y, yr);
 
-  // Legend entries (named series).
-  std::vector<int> entries;
-  for (int i = 0; i < int(series.size()); ++i)
-    if (!series[std::size_t(i)].name.empty()) entries.push_back(i);
+  for (int i = 0; i < int(plot.series.size()); ++i)
+    if (!plot.series[std::size_t(i)].name.empty()) L.entries.push_back(i);
   double longest = 0.0;
-  for (int i : entries) longest = std::max(longest, text_width(series[std::size_t(i)].name, kLegendFont));
-  const double entry_w = kSwatch + 8 + longest + 18;
+  for (int i : L.entries) longest = std::max(longest, text_width(plot.series[std::size_t(i)].name, kLegendFont));
+  L.entry_w = kSwatch + 8 + longest + 18;
 
   // Margins: room for the title, the tick labels and the axis labels.
   double widest_ytick = 0.0;
-  for (double v : yt.values) widest_ytick = std::max(widest_ytick, text_width(format_tick(v, yt.step), kTickFont));
-  const double top = title.empty() ? 14.0 : 38.0;
-  const double left = 14.0 + (y.label.empty() ? 0.0 : kLabelFont + 8.0) + widest_ytick + 8.0;
-  const double bottom_axes = 8.0 + kTickFont + 8.0 + (x.label.empty() ? 0.0 : kLabelFont + 10.0) + 6.0;
-  double right = 18.0;
+  for (double v : L.yt.values) widest_ytick = std::max(widest_ytick, text_width(format_tick(v, L.yt.step), kTickFont));
+  L.top = plot.title.empty() ? 14.0 : 38.0;
+  L.left = 14.0 + (plot.y.label.empty() ? 0.0 : kLabelFont + 8.0) + widest_ytick + 8.0;
+  L.bottom_axes = 8.0 + kTickFont + 8.0 + (plot.x.label.empty() ? 0.0 : kLabelFont + 10.0) + 6.0;
+  L.right = 18.0;
 
-  LegendPlacement place = entries.empty() ? LegendPlacement::kNone : legend;
-  const double plot_h_if_right = H - top - bottom_axes;
-  if (place == LegendPlacement::kAuto) {
-    const double plot_w_if_right = W - left - right - entry_w - 10;
-    place = plot_w_if_right >= 0.62 * W && double(entries.size()) * kLegendRow <= plot_h_if_right
-                ? LegendPlacement::kRight
-                : LegendPlacement::kBelow;
+  L.place = L.entries.empty() ? LegendPlacement::kNone : plot.legend;
+  const double plot_h_if_right = H - L.top - L.bottom_axes;
+  if (L.place == LegendPlacement::kAuto) {
+    const double plot_w_if_right = W - L.left - L.right - L.entry_w - 10;
+    L.place = plot_w_if_right >= 0.62 * W && double(L.entries.size()) * kLegendRow <= plot_h_if_right
+                  ? LegendPlacement::kRight
+                  : LegendPlacement::kBelow;
   }
-  int legend_cols = 1, legend_rows = 0;
-  double bottom = bottom_axes;
-  if (place == LegendPlacement::kRight) {
-    right += entry_w + 10;
-  } else if (place == LegendPlacement::kBelow) {
-    legend_cols = std::max(1, int((W - left - right) / entry_w));
-    legend_cols = std::min(legend_cols, int(entries.size()));
-    legend_rows = int((entries.size() + std::size_t(legend_cols) - 1) / std::size_t(legend_cols));
-    bottom += 8.0 + legend_rows * kLegendRow;
+  L.bottom = L.bottom_axes;
+  if (L.place == LegendPlacement::kRight) L.right += L.entry_w + 10;
+  L.left = std::max(L.left, plot.min_margin_left);
+  L.right = std::max(L.right, plot.min_margin_right);
+  if (L.place == LegendPlacement::kBelow) {
+    L.legend_cols = std::max(1, int((W - L.left - L.right) / L.entry_w));
+    L.legend_cols = std::min(L.legend_cols, int(L.entries.size()));
+    L.legend_rows = int((L.entries.size() + std::size_t(L.legend_cols) - 1) / std::size_t(L.legend_cols));
+    L.bottom += 8.0 + L.legend_rows * kLegendRow;
   }
+  return L;
+}
+
+}  // namespace
+
+Plot::Margins Plot::margins(int width, int height) const {
+  const Layout L = layout(*this, std::max(width, 120), std::max(height, 100));
+  return {L.left, L.right};
+}
+
+void align_panels(std::vector<Plot*> panels, int width, int height) {
+  Plot::Margins m;
+  for (const Plot* p : panels) {
+    const Plot::Margins q = p->margins(width, height);
+    m.left = std::max(m.left, q.left);
+    m.right = std::max(m.right, q.right);
+  }
+  for (Plot* p : panels) {
+    p->min_margin_left = m.left;
+    p->min_margin_right = m.right;
+  }
+}
+
+std::string Plot::to_svg(int width, int height) const {
+  const double W = std::max(width, 120), H = std::max(height, 100);
+  const Layout L = layout(*this, W, H);
+  const Ticks& xt = L.xt;
+  const Ticks& yt = L.yt;
+  const std::vector<int>& entries = L.entries;
+  const double top = L.top, left = L.left, right = L.right, bottom = L.bottom, bottom_axes = L.bottom_axes;
+  const double entry_w = L.entry_w;
+  const int n_points = L.n_points, legend_cols = L.legend_cols;
+  const LegendPlacement place = L.place;
   const double px0 = left, px1 = std::max(left + 40.0, W - right);
   const double py0 = top, py1 = std::max(top + 40.0, H - bottom);
 
@@ -351,7 +394,7 @@ std::string Plot::to_svg(int width, int height) const {
   out += fmt::format("<g class=\"data\" clip-path=\"url(#{}-clip)\">", xml_escape(id));
   for (int i = 0; i < int(series.size()); ++i) {
     const Series& s = series[std::size_t(i)];
-    series_svg(out, s, s.style_index >= 0 ? s.style_index : i, to_px);
+    series_svg(out, s, s.style_index >= 0 ? s.style_index : i, line_width, to_px);
   }
   out += "</g>";
   if (n_points == 0)

@@ -54,10 +54,25 @@ struct Plot {
   std::vector<Series> series;
   LegendPlacement legend = LegendPlacement::kAuto;  ///< kAuto: right if it leaves the plot wide enough, else below
   std::string empty_message = "no data";            ///< drawn in the plot area when no series has a point
+  double line_width = 1.8;                          ///< px; thinner keeps many crossing series apart
+  /// Least left and right margins of the plot area, px. Panels stacked in one figure line their axes up when each
+  /// is given the larger of their margins() on each side.
+  double min_margin_left = 0.0, min_margin_right = 0.0;
+
+  struct Margins {
+    double left = 0.0, right = 0.0;
+  };
+  /// The margins to_svg() would use at this size: room for the y tick labels and axis label on the left, for the
+  /// legend on the right when it goes there.
+  Margins margins(int width, int height) const;
 
   /// The plot as an SVG element of the given size in pixels (it scales with its viewBox).
   std::string to_svg(int width, int height) const;
 };
+
+/// Sets min_margin_left and min_margin_right of every panel to the largest margins() among them, so that panels
+/// drawn at about that size and stacked have their plot areas aligned.
+void align_panels(std::vector<Plot*> panels, int width, int height);
 
 /// Tick positions covering [lo, hi]: step = 1, 2 or 5 x 10^k (or `fixed_step`), first and last ticks at whole
 /// multiples of the step at or beyond lo and hi. A degenerate range (lo == hi) is widened around its value.
