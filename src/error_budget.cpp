@@ -4,7 +4,6 @@
 
 #include <algorithm>
 #include <cmath>
-#include <map>
 
 namespace compasscal {
 
@@ -125,26 +124,24 @@ CalibrationUncertainty uncertainty_of(const CalibrationResult& r) {
 ErrorBudget predict_error_budget(const Compass& cal, const CalibrationUncertainty& u, const Evaluation& ev,
                                  bool against_platform) {
   ErrorBudget b;
-  std::map<std::pair<long long, long long>, std::size_t> index;
-  std::vector<std::array<double, kBudgetGroupCount>> sums;
+  for (const AttitudeGroup& a : ev.attitudes) {
+    BudgetRow r;
+    r.pitch_deg = a.pitch_deg;
+    r.roll_deg = a.roll_deg;
+    r.measured_rms_deg = a.heading[int(MagStage::kAll)].rms;
+    r.measured_max_deg = a.heading[int(MagStage::kAll)].max;
+    b.rows.push_back(r);
+  }
+  std::vector<std::array<double, kBudgetGroupCount>> sums(b.rows.size());
   std::array<double, kBudgetGroupCount> total_sum{};
   int total_n = 0;
   for (const EvaluatedPosition& p : ev.positions) {
-    const auto key = std::make_pair(std::llround(p.nominal_pitch_deg * 10.0), std::llround(p.nominal_roll_deg * 10.0));
-    auto [it, inserted] = index.try_emplace(key, b.rows.size());
-    if (inserted) {
-      BudgetRow r;
-      r.pitch_deg = p.nominal_pitch_deg;
-      r.roll_deg = p.nominal_roll_deg;
-      b.rows.push_back(r);
-      sums.emplace_back();
-    }
     // The attitude at which the compass is used: the reference one (heading_ref is magnetic, yaw = heading + D).
     const Mat3 R = R_l_b_from_euler(deg2rad(p.heading_ref_deg + cal.field.declination_deg), deg2rad(p.pitch_ref_deg),
                                     deg2rad(p.roll_ref_deg));
     const auto var = heading_variance(cal, u, R, against_platform);
-    for (int g = 0; g < kBudgetGroupCount; ++g) sums[it->second][g] += var[g], total_sum[g] += var[g];
-    ++b.rows[it->second].n;
+    for (int g = 0; g < kBudgetGroupCount; ++g) sums[p.attitude][g] += var[g], total_sum[g] += var[g];
+    ++b.rows[p.attitude].n;
     ++total_n;
   }
   auto finish = [](const std::array<double, kBudgetGroupCount>& s, int n, std::array<double, kBudgetGroupCount>* rms,
@@ -161,11 +158,6 @@ ErrorBudget predict_error_budget(const Compass& cal, const CalibrationUncertaint
     BudgetRow& r = b.rows[k];
     finish(sums[k], r.n, &r.group_rms_deg, &r.predicted_rms_deg, &r.dominant);
     r.predicted_max_deg = r.predicted_rms_deg * expected_max_factor(r.n);
-    for (const AttitudeGroup& a : ev.attitudes)
-      if (std::abs(a.pitch_deg - r.pitch_deg) < 0.05 && std::abs(a.roll_deg - r.roll_deg) < 0.05) {
-        r.measured_rms_deg = a.heading[int(MagStage::kAll)].rms;
-        r.measured_max_deg = a.heading[int(MagStage::kAll)].max;
-      }
   }
   std::array<double, kBudgetGroupCount> rms{};
   finish(total_sum, total_n, &rms, &b.predicted_rms_deg, &b.dominant);

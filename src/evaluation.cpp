@@ -102,6 +102,7 @@ Evaluation evaluate(const Compass& cal, const Session& session, const Evaluation
       a.roll_deg = e.nominal_roll_deg;
       ev.attitudes.push_back(a);
     }
+    e.attitude = it->second;
     AttitudeGroup& a = ev.attitudes[it->second];
     ++a.n;
     for (int s = 0; s < kStageCount; ++s) a.heading[s].add(e.heading_error_deg[s]), ev.heading[s].add(e.heading_error_deg[s]);

@@ -26,6 +26,27 @@ void require_platform_session(const Session& s, const std::string& path) {
                                      "tilt with the calibrated accelerometer", io::display_name(path)));
 }
 
+EvaluatedSession load_and_evaluate(const std::string& cal_path, const std::string& session_path,
+                                   const std::string& truth_path, bool eval_phase_only, double platform_std_deg) {
+  EvaluatedSession e;
+  e.cal = io::read_compass(cal_path);
+  if (!builtin_compass(cal_path)) e.cal_text = io::read_text(cal_path);
+  if (!truth_path.empty()) e.truth = io::read_compass(truth_path);
+  e.session = io::read_session(session_path);
+  require_platform_session(e.session, session_path);
+  EvaluationOptions eo;
+  eo.truth = e.truth ? &*e.truth : nullptr;
+  eo.eval_phase_only = eval_phase_only;
+  e.ev = evaluate(e.cal, e.session, eo);
+  if (e.ev.positions.empty())
+    throw CommandFailure(fmt::format("{}: no positions to evaluate", io::display_name(session_path)));
+  if (auto u = e.cal_text.empty() ? std::nullopt : io::uncertainty_from_calibration_json(e.cal_text, cal_path)) {
+    u->platform_std_deg = platform_std_deg;
+    e.budget = predict_error_budget(e.cal, *u, e.ev, !e.truth);
+  }
+  return e;
+}
+
 void add_evaluate(CLI::App& app) {
   struct Opts {
     std::string cal, session, truth;
@@ -44,23 +65,10 @@ void add_evaluate(CLI::App& app) {
                   "1-sigma attitude error of the platform for the error budget, deg (the paper's: about 0.03)")
       ->capture_default_str();
   sub->callback([o] {
-    const Compass cal = io::read_compass(o->cal);
-    const std::string cal_text = builtin_compass(o->cal) ? std::string() : io::read_text(o->cal);
-    std::optional<Compass> truth;
-    if (!o->truth.empty()) truth = io::read_compass(o->truth);
-    const Session s = io::read_session(o->session);
-    require_platform_session(s, o->session);
-    EvaluationOptions eo;
-    eo.truth = truth ? &*truth : nullptr;
-    eo.eval_phase_only = !o->all_positions;
-    const Evaluation ev = evaluate(cal, s, eo);
-    if (ev.positions.empty()) throw CommandFailure(fmt::format("{}: no positions to evaluate", o->session));
-    std::optional<ErrorBudget> budget;
-    if (auto u = cal_text.empty() ? std::nullopt : io::uncertainty_from_calibration_json(cal_text, o->cal)) {
-      u->platform_std_deg = o->platform_std_deg;
-      budget = predict_error_budget(cal, *u, ev, !truth);
-    }
-    const ErrorBudget* b = budget ? &*budget : nullptr;
+    const EvaluatedSession e =
+        load_and_evaluate(o->cal, o->session, o->truth, !o->all_positions, o->platform_std_deg);
+    const ErrorBudget* b = e.budget ? &*e.budget : nullptr;
+    const Evaluation& ev = e.ev;
     fmt::print("{}", o->json ? io::evaluation_to_json(ev, b) : io::evaluation_table(ev, b));
   });
 }

@@ -43,59 +43,24 @@ void add_report(CLI::App& app) {
       throw io::InputError(fmt::format("report: --out '{}': must name a file (the figures' CSV files are written "
                                        "beside it)",
                                        o->out));
-    const Compass cal = io::read_compass(o->cal);
-    const std::string cal_text = builtin_compass(o->cal) ? std::string() : io::read_text(o->cal);
-    std::optional<Compass> truth;
-    if (!o->truth.empty()) truth = io::read_compass(o->truth);
-    const Session s = io::read_session(o->session);
-    require_platform_session(s, o->session);
-    EvaluationOptions eo;
-    eo.truth = truth ? &*truth : nullptr;
-    eo.eval_phase_only = true;
-    const Evaluation ev = evaluate(cal, s, eo);
-    if (ev.positions.empty()) throw CommandFailure(fmt::format("{}: no positions to evaluate", o->session));
-    std::optional<ErrorBudget> budget;
-    if (auto u = cal_text.empty() ? std::nullopt : io::uncertainty_from_calibration_json(cal_text, o->cal)) {
-      u->platform_std_deg = o->platform_std_deg;
-      budget = predict_error_budget(cal, *u, ev, !truth);
-    }
-
+    const EvaluatedSession e = load_and_evaluate(o->cal, o->session, o->truth, true, o->platform_std_deg);
     report::ReportInput in;
-    in.cal = &cal;
-    in.cal_json = cal_text;
+    in.cal = &e.cal;
+    in.cal_json = e.cal_text;
     in.cal_source = o->cal;
     in.session_source = io::display_name(o->session);
     in.truth_source = o->truth;
-    in.session = &s;
-    in.evaluation = &ev;
-    in.truth = truth ? &*truth : nullptr;
-    in.budget = budget ? &*budget : nullptr;
+    in.session = &e.session;
+    in.evaluation = &e.ev;
+    in.truth = e.truth ? &*e.truth : nullptr;
+    in.budget = e.budget ? &*e.budget : nullptr;
     const fs::path out(o->out);
     const report::ReportFiles files = report::make_report(in, out.stem().string());
 
-    // Every content is ready: write each file to a temporary name beside its target, and rename them all into
-    // place only when all were written, so a failed run leaves no report and no partial set of CSVs.
-    const fs::path dir = out.parent_path().empty() ? fs::path(".") : out.parent_path();
+    // Every content is ready; all files are staged before any is renamed into place (write_files_atomically).
     std::vector<std::pair<std::string, std::string>> all = files.csv;
     all.emplace_back(out.filename().string(), files.html);
-    std::error_code ec;
-    fs::create_directories(dir, ec);
-    std::vector<std::pair<fs::path, fs::path>> staged;  // (temporary, target)
-    try {
-      for (const auto& [name, content] : all) {
-        const fs::path target = dir / name;
-        const fs::path tmp = dir / fmt::format(".{}.report-tmp", name);
-        io::write_text_atomically(tmp.string(), content);
-        staged.emplace_back(tmp, target);
-      }
-      for (const auto& [tmp, target] : staged) {
-        fs::rename(tmp, target, ec);
-        if (ec) throw std::runtime_error(fmt::format("{}: cannot rename into place: {}", target.string(), ec.message()));
-      }
-    } catch (...) {
-      for (const auto& [tmp, target] : staged) fs::remove(tmp, ec);
-      throw;
-    }
+    io::write_files_atomically(out.parent_path().empty() ? "." : out.parent_path().string(), all);
     fmt::print(stderr, "wrote {} and {} CSV files beside it\n", o->out, files.csv.size());
   });
 }

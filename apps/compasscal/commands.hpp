@@ -3,10 +3,13 @@
 // its callback throws io::InputError for bad input (exit 2) and CommandFailure when a computation fails (exit 1).
 
 #include "compasscal/compare.hpp"
+#include "compasscal/error_budget.hpp"
+#include "compasscal/evaluation.hpp"
 #include "compasscal/session.hpp"
 
 #include <CLI/CLI.hpp>
 
+#include <optional>
 #include <stdexcept>
 #include <string>
 
@@ -28,6 +31,20 @@ void add_diff(CLI::App& app);
 
 /// Throws io::InputError unless the session has platform and accelerometer columns.
 void require_platform_session(const Session& s, const std::string& path);
+
+/// What `evaluate` and `report` both read and compute: the calibration (and its file's text, empty for a built-in
+/// compass), the optional truth, the session, the evaluation and, when the calibration file reports its
+/// uncertainties, the error budget.
+struct EvaluatedSession {
+  Compass cal;
+  std::string cal_text;
+  std::optional<Compass> truth;
+  Session session;
+  Evaluation ev;
+  std::optional<ErrorBudget> budget;
+};
+EvaluatedSession load_and_evaluate(const std::string& cal_path, const std::string& session_path,
+                                   const std::string& truth_path, bool eval_phase_only, double platform_std_deg);
 std::string diff_to_json(const CalibrationDiff& d);
 std::string diff_table(const CalibrationDiff& d);
 void add_response(CLI::App& app);

@@ -36,6 +36,7 @@ struct EvaluatedPosition {
   std::string phase;
   double pitch_ref_deg = 0.0, roll_ref_deg = 0.0, heading_ref_deg = 0.0;
   double nominal_pitch_deg = 0.0, nominal_roll_deg = 0.0;  ///< the attitude group (encoder pitch and roll)
+  std::size_t attitude = 0;                                 ///< index of its group in Evaluation::attitudes
   std::array<double, kStageCount> heading_deg{};            ///< per MagStage
   std::array<double, kStageCount> heading_error_deg{};      ///< wrapped to [-180, 180)
   double pitch_deg = 0.0, roll_deg = 0.0, pitch_error_deg = 0.0, roll_error_deg = 0.0;

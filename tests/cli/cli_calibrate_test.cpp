@@ -10,6 +10,8 @@
 
 #include <fmt/format.h>
 #include <gtest/gtest.h>
+
+#include "support/text.hpp"
 #include <nlohmann/json.hpp>
 
 #include <algorithm>
@@ -30,19 +32,9 @@ using test::run_cli;
 using test::ScratchDir;
 using test::slurp;
 
-bool contains(const std::string& s, const std::string& part) { return s.find(part) != std::string::npos; }
+using test::contains;
 
-std::vector<std::string> lines_of(const std::string& text) {
-  std::vector<std::string> out;
-  std::size_t pos = 0;
-  while (pos < text.size()) {
-    const std::size_t end = text.find('\n', pos);
-    out.push_back(text.substr(pos, end == std::string::npos ? std::string::npos : end - pos));
-    if (end == std::string::npos) break;
-    pos = end + 1;
-  }
-  return out;
-}
+using test::lines_of;
 
 int eval_position_count(const Plan& p) { return int(p.positions.size()) - calibration_position_count(p); }
 

@@ -12,6 +12,8 @@
 #include "compasscal/version.hpp"
 
 #include <gtest/gtest.h>
+
+#include "support/text.hpp"
 #include <nlohmann/json.hpp>
 
 #include <filesystem>
@@ -27,19 +29,9 @@ using test::run_cli;
 using test::ScratchDir;
 using test::slurp;
 
-bool contains(const std::string& s, const std::string& part) { return s.find(part) != std::string::npos; }
+using test::contains;
 
-std::vector<std::string> lines_of(const std::string& text) {
-  std::vector<std::string> out;
-  std::size_t pos = 0;
-  while (pos < text.size()) {
-    const std::size_t end = text.find('\n', pos);
-    out.push_back(text.substr(pos, end == std::string::npos ? std::string::npos : end - pos));
-    if (end == std::string::npos) break;
-    pos = end + 1;
-  }
-  return out;
-}
+using test::lines_of;
 
 std::string truth_json() { return io::compass_to_json(paper_compass()); }
 

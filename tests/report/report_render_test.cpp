@@ -12,6 +12,8 @@
 #include <fmt/format.h>
 #include <gtest/gtest.h>
 
+#include "support/text.hpp"
+
 #include <cstdint>
 #include <cstdlib>
 #include <filesystem>
@@ -29,7 +31,7 @@ using test::slurp;
 constexpr const char* kChromium = "/usr/bin/chromium";
 constexpr const char* kFigures[] = {"response", "heading_stages", "heading_attitudes", "pitch_roll", "deviation"};
 
-bool contains(const std::string& s, const std::string& part) { return s.find(part) != std::string::npos; }
+using test::contains;
 
 std::size_t count(const std::string& s, const std::string& part) {
   std::size_t n = 0;

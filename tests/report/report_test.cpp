@@ -14,6 +14,8 @@
 #include <fmt/format.h>
 #include <gtest/gtest.h>
 
+#include "support/text.hpp"
+
 #include <algorithm>
 #include <cmath>
 #include <memory>
@@ -25,7 +27,8 @@
 namespace compasscal::report {
 namespace {
 
-bool contains(const std::string& s, const std::string& part) { return s.find(part) != std::string::npos; }
+using compasscal::test::contains;
+
 
 std::size_t count(const std::string& s, const std::string& part) {
   std::size_t n = 0;
@@ -50,65 +53,6 @@ std::vector<std::string> csv_lines(const std::string& text) {
   std::vector<std::string> l = split(text, '\n');
   if (!l.empty() && l.back().empty()) l.pop_back();
   return l;
-}
-
-/// Empty when the HTML is well-formed as XML apart from the void elements: every tag closed in order, '&' only in
-/// entities, no raw '<' in text. Otherwise what is wrong.
-std::string html_problem(const std::string& html) {
-  static const std::set<std::string> kVoid = {"meta", "br", "hr", "img", "link", "input", "wbr"};
-  std::vector<std::string> stack;
-  std::size_t i = 0;
-  bool in_style = false;
-  while (i < html.size()) {
-    if (in_style) {  // CSS text is not markup
-      const std::size_t end = html.find("</style>", i);
-      if (end == std::string::npos) return "unterminated <style>";
-      i = end;
-      in_style = false;
-      continue;
-    }
-    if (html[i] == '&') {
-      static const std::regex entity("^&(amp|lt|gt|quot|#39|#[0-9]+);");
-      if (!std::regex_search(html.substr(i, 8), entity)) return "bare & near " + html.substr(i, 30);
-      ++i;
-      continue;
-    }
-    if (html[i] != '<') {
-      ++i;
-      continue;
-    }
-    std::size_t j = i + 1;
-    char quote = 0;
-    for (; j < html.size(); ++j) {
-      if (quote) {
-        if (html[j] == quote) quote = 0;
-      } else if (html[j] == '"') {
-        quote = html[j];
-      } else if (html[j] == '>') {
-        break;
-      } else if (html[j] == '<') {
-        return "< inside a tag near " + html.substr(i, 40);
-      }
-    }
-    if (j >= html.size()) return "unterminated tag";
-    const std::string tag = html.substr(i + 1, j - i - 1);
-    i = j + 1;
-    if (tag.empty()) return "empty tag";
-    if (tag[0] == '!') continue;
-    const bool closing = tag[0] == '/';
-    const std::string body = closing ? tag.substr(1) : tag;
-    const std::string name = body.substr(0, body.find_first_of(" \t\n/"));
-    if (closing) {
-      if (stack.empty() || stack.back() != name)
-        return "</" + name + "> closes " + (stack.empty() ? std::string("nothing") : "<" + stack.back() + ">");
-      stack.pop_back();
-    } else if (tag.back() != '/' && !kVoid.count(name)) {
-      stack.push_back(name);
-      if (name == "style") in_style = true;
-    }
-  }
-  if (!stack.empty()) return "<" + stack.back() + "> never closed";
-  return "";
 }
 
 std::string fx(double v, int decimals) { return fmt::format("{:.{}f}", v, decimals); }
@@ -173,7 +117,7 @@ TEST(Report, HasTheFiveFiguresAsInlineSvg) {
   }
   // Figures 1 and 4 have two panels each.
   EXPECT_EQ(count(html, "<svg "), 7u);
-  EXPECT_EQ(html_problem(html), "");
+  EXPECT_EQ(test::markup_problem(html, test::Markup::kHtml), "");
 }
 
 TEST(Report, IsSelfContained) {
@@ -288,7 +232,7 @@ TEST(Report, WithoutTruthBudgetOrQualityItStillRenders) {
     in.evaluation = &ev;
     const ReportFiles r = make_report(in, "report");
     EXPECT_EQ(count(r.html, "<figure "), 5u);
-    EXPECT_EQ(html_problem(r.html), "");
+    EXPECT_EQ(test::markup_problem(r.html, test::Markup::kHtml), "");
     EXPECT_FALSE(contains(r.html, "Against the simulated truth"));
     EXPECT_TRUE(contains(r.html, "No error budget"));
     EXPECT_TRUE(contains(r.html, "the platform: heading enc"));
@@ -311,7 +255,7 @@ TEST(Report, SessionWithoutEvalPhaseOrLevelPositions) {
   in.budget = nullptr;
   const ReportFiles r = make_report(in, "report");
   EXPECT_TRUE(contains(r.html, "no eval phase"));
-  EXPECT_EQ(html_problem(r.html), "");
+  EXPECT_EQ(test::markup_problem(r.html, test::Markup::kHtml), "");
   EXPECT_EQ(csv_lines(r.csv[0].second).size() - 1, group_by_position(s).size());
 
   // Only tilted positions: no level figure data and no deviation card, said so.
@@ -322,7 +266,7 @@ TEST(Report, SessionWithoutEvalPhaseOrLevelPositions) {
   in.session = &t;
   in.evaluation = &evt;
   const ReportFiles rt = make_report(in, "report");
-  EXPECT_EQ(html_problem(rt.html), "");
+  EXPECT_EQ(test::markup_problem(rt.html, test::Markup::kHtml), "");
   EXPECT_TRUE(contains(rt.html, "no level positions in the evaluation"));
   EXPECT_TRUE(contains(rt.html, "No deviation card"));
   EXPECT_EQ(csv_lines(rt.csv[1].second).size(), 1u);  // header only
@@ -346,7 +290,7 @@ TEST(Report, EscapesTextFromTheInputs) {
   EXPECT_FALSE(contains(r.html, "<i>m"));
   EXPECT_TRUE(contains(r.html, "&lt;script&gt;"));
   EXPECT_TRUE(contains(r.html, "1 &lt; 2 &amp; 3 &gt; 2"));
-  EXPECT_EQ(html_problem(r.html), "");
+  EXPECT_EQ(test::markup_problem(r.html, test::Markup::kHtml), "");
 }
 
 }  // namespace

@@ -5,6 +5,8 @@
 
 #include <gtest/gtest.h>
 
+#include "support/text.hpp"
+
 #include <algorithm>
 #include <cmath>
 #include <limits>
@@ -16,60 +18,8 @@
 namespace compasscal::report {
 namespace {
 
-bool contains(const std::string& s, const std::string& part) { return s.find(part) != std::string::npos; }
+using compasscal::test::contains;
 
-/// Empty when `xml` is a well-formed fragment: every tag closed in order, attribute values quoted, '&' only in the
-/// five entities; otherwise what is wrong.
-std::string xml_problem(const std::string& xml) {
-  std::vector<std::string> stack;
-  std::size_t i = 0;
-  while (i < xml.size()) {
-    if (xml[i] == '&') {
-      static const std::regex entity("^&(amp|lt|gt|quot|#39|#[0-9]+);");
-      if (!std::regex_search(xml.substr(i, 8), entity)) return "bare & at " + std::to_string(i);
-      ++i;
-      continue;
-    }
-    if (xml[i] == '>') return "bare > at " + std::to_string(i);
-    if (xml[i] != '<') {
-      ++i;
-      continue;
-    }
-    // A tag: find its end outside quoted attribute values.
-    std::size_t j = i + 1;
-    char quote = 0;
-    for (; j < xml.size(); ++j) {
-      if (quote) {
-        if (xml[j] == quote) quote = 0;
-        else if (xml[j] == '<') return "< inside an attribute at " + std::to_string(j);
-      } else if (xml[j] == '"' || xml[j] == '\'') {
-        quote = xml[j];
-      } else if (xml[j] == '>') {
-        break;
-      } else if (xml[j] == '<') {
-        return "< inside a tag at " + std::to_string(j);
-      }
-    }
-    if (j >= xml.size()) return "unterminated tag at " + std::to_string(i);
-    const std::string tag = xml.substr(i + 1, j - i - 1);
-    i = j + 1;
-    if (tag.empty()) return "empty tag";
-    if (tag[0] == '!' || tag[0] == '?') continue;
-    const bool closing = tag[0] == '/';
-    const bool self_closing = tag.back() == '/';
-    const std::string body = closing ? tag.substr(1) : tag;
-    const std::string name = body.substr(0, body.find_first_of(" \t\n/"));
-    if (closing) {
-      if (stack.empty() || stack.back() != name)
-        return "</" + name + "> closes " + (stack.empty() ? std::string("nothing") : "<" + stack.back() + ">");
-      stack.pop_back();
-    } else if (!self_closing) {
-      stack.push_back(name);
-    }
-  }
-  if (!stack.empty()) return "<" + stack.back() + "> never closed";
-  return "";
-}
 
 Plot simple_plot() {
   Plot p;
@@ -192,7 +142,7 @@ TEST(XmlEscape, EscapesTheFiveSpecialCharacters) {
 
 TEST(Plot, IsWellFormedWithTitleLabelsAndLegend) {
   const std::string svg = simple_plot().to_svg(640, 400);
-  EXPECT_EQ(xml_problem(svg), "");
+  EXPECT_EQ(test::markup_problem(svg, test::Markup::kXml), "");
   EXPECT_EQ(svg.rfind("<svg", 0), 0u);
   EXPECT_TRUE(contains(svg, "viewBox=\"0 0 640 400\""));
   EXPECT_TRUE(contains(svg, "Heading error &lt;raw&gt; &amp; &quot;all&quot;"));
@@ -217,7 +167,7 @@ TEST(Plot, LegendNeverOverlapsThePlotArea) {
         p.series.push_back({"pitch -60\u00b0, roll -60\u00b0 series " + std::to_string(k),
                             {{0, double(k)}, {360, -double(k)}}, SeriesStyle::kLine, -1, false});
       const std::string svg = p.to_svg(width, 420);
-      ASSERT_EQ(xml_problem(svg), "");
+      ASSERT_EQ(test::markup_problem(svg, test::Markup::kXml), "");
       const Frame f = plot_frame(svg);
       const std::size_t legend = svg.find("class=\"legend\"");
       ASSERT_NE(legend, std::string::npos);
@@ -250,7 +200,7 @@ TEST(Plot, SeriesGetDistinctColourAndMarkerPairs) {
   for (int i = 0; i < 9; ++i) p.series.push_back({"s" + std::to_string(i), {{0, double(i)}, {1, double(i)}},
                                                   SeriesStyle::kMarkers, -1, false});
   const std::string svg = p.to_svg(800, 400);
-  EXPECT_EQ(xml_problem(svg), "");
+  EXPECT_EQ(test::markup_problem(svg, test::Markup::kXml), "");
   for (int i = 0; i < kPaletteSize; ++i) EXPECT_TRUE(contains(svg, palette_colour(i)));
   EXPECT_TRUE(contains(svg, "<circle"));
   EXPECT_TRUE(contains(svg, "<rect x"));
@@ -261,7 +211,7 @@ TEST(Plot, NonFinitePointsAreSkippedAndBreakTheLine) {
   Plot p;
   p.series.push_back({"gap", {{0, 0}, {1, 1}, {2, std::nan("")}, {3, 0}, {4, 1}}, SeriesStyle::kLine, -1, false});
   const std::string svg = p.to_svg(400, 300);
-  EXPECT_EQ(xml_problem(svg), "");
+  EXPECT_EQ(test::markup_problem(svg, test::Markup::kXml), "");
   EXPECT_FALSE(contains(svg, "nan"));
   EXPECT_FALSE(contains(svg, "inf"));
   // Two sub-paths: one "M" to start, one after the gap.
@@ -278,7 +228,7 @@ TEST(Plot, EmptyPlotSaysSoAndFixedRangesAreKept) {
   p.x.step = 45;
   p.empty_message = "no level positions";
   const std::string svg = p.to_svg(500, 300);
-  EXPECT_EQ(xml_problem(svg), "");
+  EXPECT_EQ(test::markup_problem(svg, test::Markup::kXml), "");
   EXPECT_TRUE(contains(svg, ">no level positions</text>"));
   EXPECT_TRUE(contains(svg, ">360</text>"));
   EXPECT_TRUE(contains(svg, ">315</text>"));
