@@ -43,7 +43,7 @@ double expected_max_factor(int n) {
 /// Variance of the heading at one attitude by group (B1-B2): numerical derivative of the heading with respect to
 /// each uncertain quantity, times its standard deviation, squared and summed within the group.
 std::array<double, kBudgetGroupCount> heading_variance(const Compass& cal, const CalibrationUncertainty& u,
-                                                       const Mat3& R_l_b, bool against_platform) {
+                                                       const Mat3& R_l_b, int readings, bool against_platform) {
   const Vec3 mag = cal.mag.distort(R_l_b.transpose() * cal.field.H_l());
   const Vec3 acc = cal.acc.raw_from_specific_force(R_l_b.transpose() * Vec3(0, 0, -1));
   const double psi0 = solve_heading(cal, mag, acc).heading_deg;
@@ -53,7 +53,7 @@ std::array<double, kBudgetGroupCount> heading_variance(const Compass& cal, const
     const double d = wrap_deg_180(solve_heading(c, m, a).heading_deg - psi0) / step;
     var[int(g)] += d * d * sigma * sigma;
   };
-  const double n_rep = std::max(1, u.repeats);
+  const double n_rep = std::max(1, readings);
   for (int i = 0; i < 3; ++i) {
     Compass c = cal;
     const double hb = 1e-3;
@@ -117,7 +117,6 @@ CalibrationUncertainty uncertainty_of(const CalibrationResult& r) {
   }
   u.mag_noise_lsb = q.mag_noise_lsb;
   u.acc_noise_lsb = q.acc_noise_lsb;
-  u.repeats = std::max(1, q.repeats_min);
   return u;
 }
 
@@ -139,7 +138,7 @@ ErrorBudget predict_error_budget(const Compass& cal, const CalibrationUncertaint
     // The attitude at which the compass is used: the reference one (heading_ref is magnetic, yaw = heading + D).
     const Mat3 R = R_l_b_from_euler(deg2rad(p.heading_ref_deg + cal.field.declination_deg), deg2rad(p.pitch_ref_deg),
                                     deg2rad(p.roll_ref_deg));
-    const auto var = heading_variance(cal, u, R, against_platform);
+    const auto var = heading_variance(cal, u, R, p.readings, against_platform);
     for (int g = 0; g < kBudgetGroupCount; ++g) sums[p.attitude][g] += var[g], total_sum[g] += var[g];
     ++b.rows[p.attitude].n;
     ++total_n;

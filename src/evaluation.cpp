@@ -59,19 +59,25 @@ Evaluation evaluate(const Compass& cal, const Session& session, const Evaluation
     EvaluatedPosition e;
     e.position = g.position;
     e.phase = g.phase;
-    e.nominal_pitch_deg = g.enc_deg.y();
-    e.nominal_roll_deg = g.enc_deg.x();
-    const Vec3 mag = g.mean_mag(), acc = g.mean_acc();
-    if (options.truth) {
-      const Euler t = euler_from_R_l_b(options.truth->platform.R_l_b(g.enc_deg));
-      e.heading_ref_deg = wrap_deg_360(rad2deg(t.yaw_rad) - options.truth->field.declination_deg);
-      e.pitch_ref_deg = rad2deg(t.pitch_rad);
-      e.roll_ref_deg = rad2deg(t.roll_rad);
-    } else {
-      e.heading_ref_deg = wrap_deg_360(g.enc_deg.z() - cal.field.declination_deg);
-      e.pitch_ref_deg = g.enc_deg.y();
-      e.roll_ref_deg = g.enc_deg.x();
+    e.readings = int(g.readings.size());
+    // The attitude group: pitch and roll of the perfect chain, to 0.1 deg (-0 folded into 0).
+    const Euler nominal = euler_from_R_l_b(nominal_R_l_b(g.enc_deg));
+    const long long key_p = std::llround(rad2deg(nominal.pitch_rad) * 10.0);
+    long long key_r = std::llround(wrap_deg_180(rad2deg(nominal.roll_rad)) * 10.0);
+    if (key_r == 1800) key_r = -1800;  // roll +-180 deg is one attitude
+    e.nominal_pitch_deg = double(key_p) / 10.0 + 0.0;
+    e.nominal_roll_deg = double(key_r) / 10.0 + 0.0;
+    // The reference attitude: the truth's chain and field, or the calibration's platform model and D.
+    const Compass& ref = options.truth ? *options.truth : cal;
+    const Euler t = euler_from_R_l_b(ref.platform.R_l_b(g.enc_deg));
+    if (std::abs(rad2deg(t.pitch_rad)) > 89.0) {
+      ++ev.skipped_near_vertical;
+      continue;
     }
+    e.heading_ref_deg = wrap_deg_360(rad2deg(t.yaw_rad) - ref.field.declination_deg);
+    e.pitch_ref_deg = rad2deg(t.pitch_rad);
+    e.roll_ref_deg = rad2deg(t.roll_rad);
+    const Vec3 mag = g.mean_mag(), acc = g.mean_acc();
     for (MagStage s : kAllMagStages) {
       const HeadingSolution h = solve_heading(cal, mag, acc, s);
       e.heading_deg[int(s)] = h.heading_deg;
@@ -94,7 +100,7 @@ Evaluation evaluate(const Compass& cal, const Session& session, const Evaluation
       ev.noise_floor->add(e.true_cal_heading_error_deg);
       ev.calibration_error->add(e.calibration_heading_error_deg);
     }
-    const auto key = std::make_pair(std::llround(e.nominal_pitch_deg * 10.0), std::llround(e.nominal_roll_deg * 10.0));
+    const auto key = std::make_pair(key_p, key_r);
     auto [it, inserted] = attitude_index.try_emplace(key, ev.attitudes.size());
     if (inserted) {
       AttitudeGroup a;
@@ -127,7 +133,7 @@ Evaluation evaluate(const Compass& cal, const Session& session, const Evaluation
   std::array<std::vector<double>, kStageCount> err;
   std::vector<double> ref;
   for (const auto& e : ev.positions) {
-    if (std::abs(e.nominal_pitch_deg) > 1e-6 || std::abs(e.nominal_roll_deg) > 1e-6) continue;
+    if (!ev.attitudes[e.attitude].is_level()) continue;
     ref.push_back(e.heading_ref_deg);
     for (int s = 0; s < kStageCount; ++s) err[s].push_back(e.heading_error_deg[s]);
   }

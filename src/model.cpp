@@ -54,15 +54,26 @@ Mat3 nominal_R_l_b(const Vec3& enc_deg) {
   return R_l_b_from_euler(deg2rad(enc_deg.z()), deg2rad(enc_deg.y()), deg2rad(enc_deg.x()));
 }
 
-Mat3 PlatformModel::R_l_b(const Vec3& enc_deg) const {
-  if (is_perfect()) return nominal_R_l_b(enc_deg);
+PlatformModel::Split PlatformModel::split(int axis, const Vec3& enc_deg) const {
   const Mat3 R_base = Ry(deg2rad(base_tilt_y_deg)) * Rx(deg2rad(base_tilt_x_deg));
   const Vec3 a_y = Vec3(0.0, 1.0, std::tan(deg2rad(nonperp_yz_deg))).normalized();
   const Vec3 a_x =
       Vec3(1.0, std::tan(deg2rad(nonperp_xy_deg)), std::tan(deg2rad(nonperp_xz_deg))).normalized();
   const Mat3 R_mount = R_l_b_from_euler(deg2rad(mount_deg.z()), deg2rad(mount_deg.y()), deg2rad(mount_deg.x()));
-  return R_base * Rz(deg2rad(enc_deg.z())) * Eigen::AngleAxisd(deg2rad(enc_deg.y()), a_y).toRotationMatrix() *
-         Eigen::AngleAxisd(deg2rad(enc_deg.x()), a_x).toRotationMatrix() * R_mount;
+  const Mat3 Rz_ = Rz(deg2rad(enc_deg.z()));
+  const Mat3 Ry_ = Eigen::AngleAxisd(deg2rad(enc_deg.y()), a_y).toRotationMatrix();
+  const Mat3 Rx_ = Eigen::AngleAxisd(deg2rad(enc_deg.x()), a_x).toRotationMatrix();
+  switch (axis) {
+    case 0: return {R_base * Rz_ * Ry_, a_x, R_mount};
+    case 1: return {R_base * Rz_, a_y, Rx_ * R_mount};
+    default: return {R_base, Vec3::UnitZ(), Ry_ * Rx_ * R_mount};
+  }
+}
+
+Mat3 PlatformModel::R_l_b(const Vec3& enc_deg) const {
+  if (is_perfect()) return nominal_R_l_b(enc_deg);
+  const Split s = split(2, enc_deg);
+  return s.P * Rz(deg2rad(enc_deg.z())) * s.Q;
 }
 
 Mat3 axes_from_angles_deg(const Mat3& angles_deg) {

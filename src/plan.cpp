@@ -15,7 +15,8 @@ bool PlanOptions::validate(std::string* error) const {
     const double n = 360.0 / step;
     return std::abs(n - std::round(n)) < 1e-9;
   };
-  if (!divides_360(sweep_step_deg)) return fail("sweep step must divide 360 deg into at least 3 positions");
+  if (!divides_360(sweep_step_deg) || 360.0 / sweep_step_deg < 6.0 - 1e-9)
+    return fail("sweep step must divide 360 deg into at least 6 positions (a sweep needs 6 for its harmonic fit)");
   if (!divides_360(eval_step_deg)) return fail("evaluation step must divide 360 deg into at least 3 positions");
   if (3 * std::lround(360.0 / sweep_step_deg) + 6 > 60)
     return fail("sweep step too small: the calibration would need more than 60 positions");

@@ -36,7 +36,7 @@ void add_apply(CLI::App& app) {
     if (!s.has_acc && !o->assume_level)
       throw io::InputError(fmt::format("{}: no accelerometer columns (acc_x, acc_y, acc_z): tilt cannot be "
                                        "compensated; pass --assume-level for a compass held level",
-                                       o->input == "-" ? "<stdin>" : o->input));
+                                       io::display_name(o->input)));
     const MagStage stage = *mag_stage_from_string(o->stage);
     std::string out;
     out += s.has_platform ? "position,phase,heading_deg,pitch_deg,roll_deg\n" : "heading_deg,pitch_deg,roll_deg\n";

@@ -1,6 +1,6 @@
 #include "commands.hpp"
 
-#include "compasscal/calibration/error_separation.hpp"
+#include "compasscal/calibration/methods.hpp"
 #include "compasscal/io/calibration_json.hpp"
 #include "compasscal/io/compass_json.hpp"
 #include "compasscal/io/csv.hpp"
@@ -20,7 +20,7 @@ void add_calibrate(CLI::App& app) {
     std::string method = "error-separation";
     std::string out = "-";
     std::string platform;
-    ErrorSeparationOptions es;
+    MethodOptions methods;
   };
   auto o = std::make_shared<Opts>();
   CLI::App* sub = app.add_subcommand("calibrate", "Calibrate the compass from a session, writing a calibration file");
@@ -31,16 +31,17 @@ void add_calibrate(CLI::App& app) {
   sub->add_option("--out", o->out, "Calibration file (JSON), or - for standard output")->capture_default_str();
   sub->add_option("--platform", o->platform,
                   "Compass file whose 'platform' object describes the platform's known imperfections");
-  sub->add_option("--mag-saturation", o->es.mag_saturation_lsb,
+  sub->add_option("--mag-saturation", o->methods.error_separation.mag_saturation_lsb,
                   "Magnetometer saturation level, LSB (default: the session's mag_saturation_lsb metadata)");
-  sub->add_option("--acc-saturation", o->es.acc_saturation_lsb,
+  sub->add_option("--acc-saturation", o->methods.error_separation.acc_saturation_lsb,
                   "Accelerometer saturation level, LSB (default: the session's acc_saturation_lsb metadata)");
   sub->callback([o] {
+    if (!o->platform.empty()) o->methods.error_separation.platform = io::read_compass(o->platform).platform;
     std::string error;
-    if (!o->es.validate(&error)) throw io::InputError("calibrate: " + error);
-    if (!o->platform.empty()) o->es.platform = io::read_compass(o->platform).platform;
+    const std::unique_ptr<Calibrator> calibrator = make_calibrator(o->method, o->methods, &error);
+    if (!calibrator) throw io::InputError("calibrate: " + error);
     const Session s = io::read_session(o->session);
-    const CalibrationResult r = ErrorSeparationCalibrator(o->es).calibrate(s);
+    const CalibrationResult r = calibrator->calibrate(s);
     if (!r.ok) throw CommandFailure(r.message);
     std::map<std::string, std::string> source{{"session", o->session}};
     for (const char* k : {"generator", "compass", "seed", "repeats"})

@@ -52,7 +52,7 @@ Run calibrate_and_evaluate(const Compass& truth, const Plan& plan, std::uint64_t
 
 double level_max(const Evaluation& ev, MagStage s) {
   for (const auto& a : ev.attitudes)
-    if (a.pitch_deg == 0.0 && a.roll_deg == 0.0) return a.heading[int(s)].max;
+    if (a.is_level()) return a.heading[int(s)].max;
   return NAN;
 }
 
@@ -114,7 +114,8 @@ void add_demo(CLI::App& app) {
       ->capture_default_str()
       ->check(CLI::IsMember({"calibration", "integration"}));
   sub->add_option("--platform-std", o->platform_std_deg, "Platform attitude 1-sigma for the error budget, deg")
-      ->capture_default_str();
+      ->capture_default_str()
+      ->check(kFiniteNonNegative);
   sub->callback([o] {
     const auto t0 = std::chrono::steady_clock::now();
     std::error_code ec;

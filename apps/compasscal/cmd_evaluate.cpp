@@ -29,8 +29,12 @@ void require_platform_session(const Session& s, const std::string& path) {
 EvaluatedSession load_and_evaluate(const std::string& cal_path, const std::string& session_path,
                                    const std::string& truth_path, bool eval_phase_only, double platform_std_deg) {
   EvaluatedSession e;
-  e.cal = io::read_compass(cal_path);
-  if (!builtin_compass(cal_path)) e.cal_text = io::read_text(cal_path);
+  if (auto builtin = builtin_compass(cal_path)) {
+    e.cal = *builtin;
+  } else {
+    e.cal_text = io::read_text(cal_path);  // once: it may be standard input
+    e.cal = io::compass_from_json(e.cal_text, io::display_name(cal_path));
+  }
   if (!truth_path.empty()) e.truth = io::read_compass(truth_path);
   e.session = io::read_session(session_path);
   require_platform_session(e.session, session_path);
@@ -63,7 +67,8 @@ void add_evaluate(CLI::App& app) {
   sub->add_flag("--all-positions", o->all_positions, "Evaluate on every position, not only the eval phase");
   sub->add_option("--platform-std", o->platform_std_deg,
                   "1-sigma attitude error of the platform for the error budget, deg (the paper's: about 0.03)")
-      ->capture_default_str();
+      ->capture_default_str()
+      ->check(kFiniteNonNegative);
   sub->callback([o] {
     const EvaluatedSession e =
         load_and_evaluate(o->cal, o->session, o->truth, !o->all_positions, o->platform_std_deg);

@@ -36,7 +36,8 @@ void add_report(CLI::App& app) {
       ->required();
   sub->add_option("--platform-std", o->platform_std_deg,
                   "1-sigma attitude error of the platform for the error budget, deg")
-      ->capture_default_str();
+      ->capture_default_str()
+      ->check(kFiniteNonNegative);
   sub->callback([o] {
     namespace fs = std::filesystem;
     if (o->out == "-" || o->out.empty() || fs::path(o->out).filename().empty())

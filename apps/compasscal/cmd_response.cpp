@@ -33,7 +33,7 @@ void add_response(CLI::App& app) {
       ->required();
   sub->add_flag("--json", o->json, "Print the fit as JSON instead of a table");
   sub->callback([o] {
-    const std::string source = o->input == "-" ? "<stdin>" : o->input;
+    const std::string source = io::display_name(o->input);
     const io::CsvTable t = io::parse_csv(io::read_text(o->input), source);
     int c_out[3], c_true[3];
     for (int j = 0; j < 3; ++j) {

@@ -9,6 +9,7 @@
 
 #include <CLI/CLI.hpp>
 
+#include <cmath>
 #include <optional>
 #include <stdexcept>
 #include <string>
@@ -20,6 +21,19 @@ class CommandFailure : public std::runtime_error {
  public:
   using std::runtime_error::runtime_error;
 };
+
+/// A CLI11 check: a finite number >= 0.
+inline const CLI::Validator kFiniteNonNegative(
+    [](std::string& v) {
+      try {
+        std::size_t n = 0;
+        const double x = std::stod(v, &n);
+        if (n == v.size() && std::isfinite(x) && x >= 0.0) return std::string();
+      } catch (...) {
+      }
+      return std::string("must be a finite number >= 0, not '") + v + "'";
+    },
+    "FLOAT >= 0");
 
 void add_plan(CLI::App& app);
 void add_simulate(CLI::App& app);

@@ -21,15 +21,14 @@ struct CalibrationUncertainty {
   double declination_std_deg = 0.0;     ///< enters the heading against the platform reference
   Mat3 acc_matrix_std = Mat3::Zero();
   Vec3 acc_offset_std_g = Vec3::Zero();
-  double mag_noise_lsb = 0.0;  ///< per reading
+  double mag_noise_lsb = 0.0;  ///< per reading (divided by the root of the readings averaged at each position)
   double acc_noise_lsb = 0.0;  ///< per reading
-  int repeats = 1;             ///< readings averaged per position when the compass is used
   /// 1-sigma error of the platform's attitude about each body axis (its axes' non-perpendicularity, levelling and
   /// the case's mounting). The paper's platform, perpendicular to better than 0.05 deg, is about 0.03 deg.
   double platform_std_deg = 0.0;
 };
 
-/// The uncertainties of a calibration result; `repeats` is the fewest readings it averaged per position.
+/// The uncertainties of a calibration result.
 CalibrationUncertainty uncertainty_of(const CalibrationResult& result);
 
 /// The error groups of the budget.

@@ -3,8 +3,10 @@
 // stages of magnetometer correction (raw, bias, bias_scale, all; the accelerometer always corrected), grouped by
 // attitude, and the pitch and roll errors. Readings at one position are averaged first (paper eq. 5).
 //
-// The reference is the platform (heading enc_z - D with D as calibrated, pitch enc_y, roll enc_x) or, given the
-// simulated truth, the true attitude of the case (truth.platform's chain) and the true field.
+// The reference is the platform — the attitude its chain gives for the encoders (the calibration's platform model;
+// for a perfect platform and |enc_y| <= 90 deg: heading enc_z - D with D as calibrated, pitch enc_y, roll enc_x) —
+// or, given the simulated truth, the true attitude of the case (truth.platform's chain) and the true field.
+// Positions within 1 deg of pitch +-90 deg, where heading is undefined, are left out and counted.
 
 #include "compasscal/model.hpp"
 #include "compasscal/session.hpp"
@@ -35,8 +37,9 @@ struct EvaluatedPosition {
   int position = 0;
   std::string phase;
   double pitch_ref_deg = 0.0, roll_ref_deg = 0.0, heading_ref_deg = 0.0;
-  double nominal_pitch_deg = 0.0, nominal_roll_deg = 0.0;  ///< the attitude group (encoder pitch and roll)
+  double nominal_pitch_deg = 0.0, nominal_roll_deg = 0.0;  ///< of its attitude group (perfect chain, to 0.1 deg)
   std::size_t attitude = 0;                                 ///< index of its group in Evaluation::attitudes
+  int readings = 1;                                         ///< readings averaged
   std::array<double, kStageCount> heading_deg{};            ///< per MagStage
   std::array<double, kStageCount> heading_error_deg{};      ///< wrapped to [-180, 180)
   double pitch_deg = 0.0, roll_deg = 0.0, pitch_error_deg = 0.0, roll_error_deg = 0.0;
@@ -47,7 +50,8 @@ struct EvaluatedPosition {
 };
 
 struct AttitudeGroup {
-  double pitch_deg = 0.0, roll_deg = 0.0;
+  double pitch_deg = 0.0, roll_deg = 0.0;  ///< nominal (perfect chain), rounded to 0.1 deg
+  bool is_level() const { return pitch_deg == 0.0 && roll_deg == 0.0; }
   int n = 0;
   std::array<ErrorStats, kStageCount> heading;
   ErrorStats pitch, roll;
@@ -63,6 +67,7 @@ struct DeviationCard {
 
 struct Evaluation {
   bool used_eval_phase = false;  ///< the session's eval phase (true), or all its positions (false)
+  int skipped_near_vertical = 0;  ///< positions left out: pitch within 1 deg of +-90 deg
   bool against_truth = false;
   std::vector<EvaluatedPosition> positions;
   std::vector<AttitudeGroup> attitudes;  ///< in order of first appearance

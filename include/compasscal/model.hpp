@@ -87,6 +87,15 @@ struct PlatformModel {
   bool is_perfect() const;
   /// Attitude of the case for the encoder angles (x, y, z) in degrees.
   Mat3 R_l_b(const Vec3& enc_deg) const;
+
+  /// The chain split about one encoder (0: x, 1: y, 2: z): R_l_b(enc) = P * Rot(enc[axis], a) * Q, with P the stages
+  /// outside that axis, a its unit direction in the stage that carries it, Q the stages inside it (M2).
+  struct Split {
+    Mat3 P = Mat3::Identity();
+    Vec3 a = Vec3::UnitZ();
+    Mat3 Q = Mat3::Identity();
+  };
+  Split split(int axis, const Vec3& enc_deg) const;
 };
 
 /// R_l_b of a perfect platform (C5): Rz(enc_z) Ry(enc_y) Rx(enc_x).

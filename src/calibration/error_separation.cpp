@@ -152,8 +152,9 @@ bool ErrorSeparationOptions::validate(std::string* error) const {
   };
   if (mag_saturation_lsb < 0 || acc_saturation_lsb < 0) return fail("saturation levels must not be negative");
   if (!(max_repeat_ratio > 1.0)) return fail("max_repeat_ratio must exceed 1");
+  if (!(min_repeat_spread_fraction >= 0.0)) return fail("min_repeat_spread_fraction must not be negative");
   if (!(min_field_range > 0.0 && min_field_range < 2.0)) return fail("min_field_range must lie in (0, 2)");
-  if (sweeps.min_positions < 4) return fail("a sweep needs at least 4 positions for a harmonic fit with residuals");
+  if (!sweeps.validate(error)) return false;
   return true;
 }
 
@@ -188,13 +189,17 @@ AxesAndField separate_axes_and_field(const std::vector<SweepReport>& sweeps, con
     return r;
   }
   // A sensor axis whose output follows no sweep is dead (or disconnected), whatever the protocol.
+  double largest = 0.0;
+  for (const auto& s : sweeps)
+    for (const auto& h : s.axes) largest = std::max(largest, h.amplitude());
   for (int i = 0; i < 3; ++i) {
-    double amp = 0.0, noise = 0.5;
+    double amp = 0.0, noise = 0.0;
     for (const auto& s : sweeps) amp = std::max(amp, s.axes[i].amplitude()), noise = std::max(noise, s.axes[i].residual_std);
-    if (amp < 20.0 * noise) {
+    if (amp < 20.0 * noise || amp < 1e-3 * largest) {
       r.message = fmt::format("sensor axis {} does not respond to the field: its output swings by at most {:.2f} LSB "
-                              "in every sweep against {:.2f} LSB of noise; a dead or disconnected sensor?",
-                              kAxisName[i], amp, noise);
+                              "in every sweep against {:.2f} LSB of noise and {:.0f} LSB on the other axes; a dead or "
+                              "disconnected sensor?",
+                              kAxisName[i], amp, noise, largest);
       return r;
     }
   }
@@ -383,6 +388,17 @@ CalibrationResult ErrorSeparationCalibrator::calibrate(const Session& session) c
   }
   Vec3 mag_noise, acc_noise;
   for (int i = 0; i < 3; ++i) mag_noise[i] = median(mag_std[i]), acc_noise[i] = median(acc_std[i]);
+  // The smallest spread worth calling a disturbance, relative to each output's swing over the positions.
+  Vec3 mag_floor, acc_floor;
+  for (int i = 0; i < 3; ++i) {
+    double mlo = std::numeric_limits<double>::infinity(), mhi = -mlo, alo = mlo, ahi = -mlo;
+    for (const auto& g : groups) {
+      const Vec3 m = g.mean_mag(), a = g.mean_acc();
+      mlo = std::min(mlo, m[i]), mhi = std::max(mhi, m[i]), alo = std::min(alo, a[i]), ahi = std::max(ahi, a[i]);
+    }
+    mag_floor[i] = options_.min_repeat_spread_fraction * 0.5 * (mhi - mlo);
+    acc_floor[i] = options_.min_repeat_spread_fraction * 0.5 * (ahi - alo);
+  }
   q.mag_noise_lsb = mag_noise.mean();
   q.acc_noise_lsb = session.has_acc ? acc_noise.mean() : 0.0;
   for (std::size_t k = 0; k < q.repeats.size(); ++k) {
@@ -391,13 +407,13 @@ CalibrationResult ErrorSeparationCalibrator::calibrate(const Session& session) c
     for (int i = 0; i < 3; ++i) {
       const double ratio = rs.mag_std_lsb[i] / std::max(mag_noise[i], 1e-12);
       if (ratio > q.worst_repeat_ratio) q.worst_repeat_ratio = ratio, q.worst_repeat_position = rs.position;
-      if (rs.mag_std_lsb[i] > std::max(options_.max_repeat_ratio * mag_noise[i], options_.min_repeat_spread_lsb))
+      if (rs.mag_std_lsb[i] > std::max(options_.max_repeat_ratio * mag_noise[i], mag_floor[i]))
         return refuse(fmt::format(
             "position {} (phase {}, {}): the {} repeated readings of {} disagree far beyond the noise (std {:.1f} LSB "
             "against {:.1f} LSB typical): a magnetic disturbance during the reading? Read that position again",
             rs.position, rs.phase, lines_of(groups[k]), rs.repeats, kMagCol[i], rs.mag_std_lsb[i], mag_noise[i]));
       if (session.has_acc &&
-          rs.acc_std_lsb[i] > std::max(options_.max_repeat_ratio * acc_noise[i], options_.min_repeat_spread_lsb))
+          rs.acc_std_lsb[i] > std::max(options_.max_repeat_ratio * acc_noise[i], acc_floor[i]))
         return refuse(fmt::format(
             "position {} (phase {}, {}): the {} repeated readings of {} disagree far beyond the noise (std {:.1f} LSB "
             "against {:.1f} LSB typical): the compass moved during the reading? Read that position again",
@@ -409,7 +425,7 @@ CalibrationResult ErrorSeparationCalibrator::calibrate(const Session& session) c
   std::vector<Vec3> enc;
   std::vector<Vec3> mean_mag;
   for (const auto& g : groups) enc.push_back(g.enc_deg), mean_mag.push_back(g.mean_mag());
-  const std::vector<Sweep> sweeps = find_sweeps(enc, options_.sweeps);
+  const std::vector<Sweep> sweeps = find_sweeps(enc, options_.platform, options_.sweeps);
   if (sweeps.empty())
     return refuse(fmt::format("no sweep among the {} calibration positions (a sweep is at least {} positions that "
                               "differ only in one encoder, round the full circle); add the phases sweep_z, sweep_y "
@@ -461,6 +477,15 @@ CalibrationResult ErrorSeparationCalibrator::calibrate(const Session& session) c
   const ResponseFitResult fit = fit_response(out, Htrue);
   if (!fit.ok) return refuse("step (c): " + fit.message);
   q.response = fit.axes;
+  const bool have_repeats = !mag_std[0].empty();
+  if (!have_repeats) {
+    // No repeats to measure the noise by: the response lines' residuals stand in (they also hold model errors).
+    q.mag_noise_lsb = std::sqrt(double(q.repeats_min)) *
+                      (fit.axes[0].residual_std + fit.axes[1].residual_std + fit.axes[2].residual_std) / 3.0;
+    res.notes.push_back(fmt::format("no repeated readings: the magnetometer noise ({:.2f} LSB) is taken from the "
+                                    "response fit's residuals, which also hold any model error; read each position "
+                                    "3-5 times to measure it and to detect disturbances", q.mag_noise_lsb));
+  }
 
   // Step (d): the compass file.
   Compass& c = res.compass;
@@ -483,6 +508,8 @@ CalibrationResult ErrorSeparationCalibrator::calibrate(const Session& session) c
     AccelCalibrationResult acc = calibrate_accelerometer(sp);
     if (!acc.ok) return refuse("accelerometer: " + acc.message);
     c.acc = acc.model;
+    if (!have_repeats)
+      q.acc_noise_lsb = std::sqrt(double(q.repeats_min)) * acc.residual_rms_g / acc.model.matrix.diagonal().cwiseAbs().mean();
     c.acc.noise_lsb = q.acc_noise_lsb;
     res.notes.push_back(fmt::format(
         "accelerometer: six-position least squares (paper eq. 12) on all {} static positions with a known "
@@ -502,14 +529,6 @@ CalibrationResult ErrorSeparationCalibrator::calibrate(const Session& session) c
   res.ok = true;
   res.message = fmt::format("calibrated from {} positions ({} readings)", q.positions_used, q.readings_used);
   return res;
-}
-
-std::vector<std::string> calibration_methods() { return {"error-separation"}; }
-
-std::unique_ptr<Calibrator> make_calibrator(const std::string& method, std::string* error) {
-  if (method == "error-separation") return std::make_unique<ErrorSeparationCalibrator>();
-  if (error) *error = fmt::format("unknown method '{}' (known: error-separation)", method);
-  return nullptr;
 }
 
 }  // namespace compasscal

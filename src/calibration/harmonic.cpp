@@ -7,7 +7,6 @@
 #include <algorithm>
 #include <cassert>
 #include <cmath>
-#include <map>
 
 namespace compasscal {
 
@@ -39,22 +38,16 @@ HarmonicFit fit_harmonic(std::span<const double> angle_rad, std::span<const doub
   return f;
 }
 
-Mat3 Sweep::P() const {
-  const Vec3& e = fixed_enc_deg;
-  switch (turning_axis) {
-    case 0: return Rz(deg2rad(e.z())) * Ry(deg2rad(e.y()));
-    case 1: return Rz(deg2rad(e.z()));
-    default: return Mat3::Identity();
+bool SweepSearchOptions::validate(std::string* error) const {
+  if (min_positions < 4) {
+    if (error) *error = "a sweep needs at least 4 positions for a harmonic fit with residuals";
+    return false;
   }
-}
-
-Mat3 Sweep::Q() const {
-  const Vec3& e = fixed_enc_deg;
-  switch (turning_axis) {
-    case 0: return Mat3::Identity();
-    case 1: return Rx(deg2rad(e.x()));
-    default: return Ry(deg2rad(e.y())) * Rx(deg2rad(e.x()));
+  if (!(max_gap_deg > 0.0 && max_gap_deg < 180.0) || !(same_angle_tol_deg > 0.0 && same_angle_tol_deg < 5.0)) {
+    if (error) *error = "max_gap_deg must lie in (0, 180) and same_angle_tol_deg in (0, 5)";
+    return false;
   }
+  return true;
 }
 
 const char* platform_axis_name(int axis) {
@@ -62,29 +55,47 @@ const char* platform_axis_name(int axis) {
   return names[std::clamp(axis, 0, 2)];
 }
 
-std::vector<Sweep> find_sweeps(const std::vector<Vec3>& enc_deg, const SweepSearchOptions& o) {
+std::vector<Sweep> find_sweeps(const std::vector<Vec3>& enc_deg, const PlatformModel& platform,
+                               const SweepSearchOptions& o) {
   std::vector<Sweep> sweeps;
-  auto key = [&](double v) { return std::llround(wrap_deg_360(v) / o.same_angle_tol_deg); };
+  auto close = [&](double a, double b) { return std::abs(wrap_deg_180(a - b)) <= o.same_angle_tol_deg; };
   for (int t = 2; t >= 0; --t) {
     const int u = (t + 1) % 3, v = (t + 2) % 3;
-    std::map<std::pair<long long, long long>, std::vector<std::size_t>> groups;
-    for (std::size_t i = 0; i < enc_deg.size(); ++i) groups[{key(enc_deg[i][u]), key(enc_deg[i][v])}].push_back(i);
-    for (auto& [k, members] : groups) {
+    // Cluster the positions by their two fixed encoders, compared on the circle.
+    std::vector<std::vector<std::size_t>> clusters;
+    for (std::size_t i = 0; i < enc_deg.size(); ++i) {
+      auto it = std::find_if(clusters.begin(), clusters.end(), [&](const std::vector<std::size_t>& c) {
+        return close(enc_deg[c.front()][u], enc_deg[i][u]) && close(enc_deg[c.front()][v], enc_deg[i][v]);
+      });
+      if (it == clusters.end()) clusters.push_back({i});
+      else it->push_back(i);
+    }
+    for (auto& members : clusters) {
       std::vector<double> angles;
       for (std::size_t i : members) angles.push_back(wrap_deg_360(enc_deg[i][t]));
       std::sort(angles.begin(), angles.end());
       angles.erase(std::unique(angles.begin(), angles.end(),
                                [&](double a, double b) { return std::abs(a - b) < o.same_angle_tol_deg; }),
                    angles.end());
+      if (angles.size() > 1 && angles.back() - angles.front() > 360.0 - o.same_angle_tol_deg) angles.pop_back();
       if (int(angles.size()) < o.min_positions) continue;
       double gap = angles.front() + 360.0 - angles.back();
       for (std::size_t j = 1; j < angles.size(); ++j) gap = std::max(gap, angles[j] - angles[j - 1]);
       if (gap > o.max_gap_deg) continue;
       Sweep s;
       s.turning_axis = t;
-      s.fixed_enc_deg = enc_deg[members.front()];
+      // The mean setting of the fixed encoders, taken relative to the first member (they differ by <= tol).
+      const Vec3 ref = enc_deg[members.front()];
+      Vec3 mean = Vec3::Zero();
+      for (std::size_t i : members) {
+        mean[u] += wrap_deg_180(enc_deg[i][u] - ref[u]);
+        mean[v] += wrap_deg_180(enc_deg[i][v] - ref[v]);
+      }
+      s.fixed_enc_deg[u] = ref[u] + mean[u] / double(members.size());
+      s.fixed_enc_deg[v] = ref[v] + mean[v] / double(members.size());
       s.fixed_enc_deg[t] = 0.0;
-      s.members = members;
+      s.chain = platform.split(t, s.fixed_enc_deg);
+      s.members = std::move(members);
       sweeps.push_back(std::move(s));
     }
   }

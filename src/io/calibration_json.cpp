@@ -108,28 +108,31 @@ std::optional<CalibrationUncertainty> uncertainty_from_calibration_json(const st
     return j.is_object() && j.contains(key) && j[key].is_number() ? j[key].get<double>() : 0.0;
   };
   if (!doc.is_object() || !doc.contains("quality") || !doc["quality"].is_object()) return std::nullopt;
-  const json& q = doc["quality"];
-  u.mag_noise_lsb = num(q, "mag_noise_lsb");
-  u.acc_noise_lsb = num(q, "acc_noise_lsb");
-  if (q.contains("repeats_averaged")) u.repeats = std::max(1, int(num(q["repeats_averaged"], "min")));
-  if (q.contains("field")) u.declination_std_deg = num(q["field"], "declination_std_deg");
-  if (q.contains("magnetometer") && q["magnetometer"].contains("axes") && q["magnetometer"]["axes"].is_array()) {
-    const json& axes = q["magnetometer"]["axes"];
-    for (std::size_t i = 0; i < std::min<std::size_t>(3, axes.size()); ++i) {
-      u.bias_std_lsb[i] = num(axes[i], "bias_std");
-      u.sensitivity_std[i] = num(axes[i], "sensitivity_std");
-      u.axis_std_deg[i] = num(axes[i], "axis_std_deg");
+  try {
+    const json& q = doc["quality"];
+    u.mag_noise_lsb = num(q, "mag_noise_lsb");
+    u.acc_noise_lsb = num(q, "acc_noise_lsb");
+    if (q.contains("field")) u.declination_std_deg = num(q["field"], "declination_std_deg");
+    if (q.contains("magnetometer") && q["magnetometer"].contains("axes") && q["magnetometer"]["axes"].is_array()) {
+      const json& axes = q["magnetometer"]["axes"];
+      for (std::size_t i = 0; i < std::min<std::size_t>(3, axes.size()); ++i) {
+        u.bias_std_lsb[i] = num(axes[i], "bias_std");
+        u.sensitivity_std[i] = num(axes[i], "sensitivity_std");
+        u.axis_std_deg[i] = num(axes[i], "axis_std_deg");
+      }
     }
-  }
-  if (q.contains("accelerometer") && q["accelerometer"].is_object()) {
-    const json& a = q["accelerometer"];
-    if (a.contains("matrix_std") && a["matrix_std"].is_array())
-      for (std::size_t i = 0; i < std::min<std::size_t>(3, a["matrix_std"].size()); ++i)
-        for (std::size_t j = 0; j < std::min<std::size_t>(3, a["matrix_std"][i].size()); ++j)
-          if (a["matrix_std"][i][j].is_number()) u.acc_matrix_std(i, j) = a["matrix_std"][i][j].get<double>();
-    if (a.contains("offset_std_g") && a["offset_std_g"].is_array())
-      for (std::size_t i = 0; i < std::min<std::size_t>(3, a["offset_std_g"].size()); ++i)
-        if (a["offset_std_g"][i].is_number()) u.acc_offset_std_g[i] = a["offset_std_g"][i].get<double>();
+    if (q.contains("accelerometer") && q["accelerometer"].is_object()) {
+      const json& a = q["accelerometer"];
+      if (a.contains("matrix_std") && a["matrix_std"].is_array())
+        for (std::size_t i = 0; i < std::min<std::size_t>(3, a["matrix_std"].size()); ++i)
+          for (std::size_t j = 0; j < std::min<std::size_t>(3, a["matrix_std"][i].size()); ++j)
+            if (a["matrix_std"][i][j].is_number()) u.acc_matrix_std(i, j) = a["matrix_std"][i][j].get<double>();
+      if (a.contains("offset_std_g") && a["offset_std_g"].is_array())
+        for (std::size_t i = 0; i < std::min<std::size_t>(3, a["offset_std_g"].size()); ++i)
+          if (a["offset_std_g"][i].is_number()) u.acc_offset_std_g[i] = a["offset_std_g"][i].get<double>();
+    }
+  } catch (const json::exception& e) {
+    throw InputError::at_path(source, "quality", fmt::format("not of the calibration file's form: {}", e.what()));
   }
   return u;
 }
@@ -149,10 +152,12 @@ std::string calibration_summary(const CalibrationResult& r) {
                      kAxis[i], f.slope, f.slope_std, f.intercept, f.intercept_std, f.residual_std, ang(i, 0),
                      ang(i, 1), ang(i, 2), q.axis_std_deg[i]);
   }
-  s += fmt::format("  noise: magnetometer {:.2f} LSB, accelerometer {:.2f} LSB per reading; {}-{} repeats averaged; "
-                   "worst repeat spread {:.1f} x noise (position {})\n",
-                   q.mag_noise_lsb, q.acc_noise_lsb, q.repeats_min, q.repeats_max, q.worst_repeat_ratio,
-                   q.worst_repeat_position);
+  s += fmt::format("  noise: magnetometer {:.2f} LSB, accelerometer {:.2f} LSB per reading; {}-{} readings averaged per "
+                   "position",
+                   q.mag_noise_lsb, q.acc_noise_lsb, q.repeats_min, q.repeats_max);
+  s += q.repeats_max > 1 ? fmt::format("; worst repeat spread {:.1f} x noise (position {})\n", q.worst_repeat_ratio,
+                                       q.worst_repeat_position)
+                         : "; no repeats to check for disturbances\n";
   for (const auto& n : r.notes) s += "  note: " + n + "\n";
   return s;
 }

@@ -102,7 +102,14 @@ void write_files_atomically(const std::string& dir, const std::vector<std::pair<
     for (const auto& [tmp, target] : staged) fs::remove(tmp, ec);
     throw;
   }
-  for (const auto& [tmp, target] : staged) commit(tmp, target);
+  for (std::size_t k = 0; k < staged.size(); ++k) {
+    try {
+      commit(staged[k].first, staged[k].second);
+    } catch (...) {
+      for (std::size_t m = k + 1; m < staged.size(); ++m) fs::remove(staged[m].first, ec);
+      throw;
+    }
+  }
 }
 
 }  // namespace compasscal::io

@@ -71,7 +71,6 @@ std::string csv_text(std::string s) {
   return s;
 }
 
-bool is_level(double pitch_deg, double roll_deg) { return std::abs(pitch_deg) < 1e-6 && std::abs(roll_deg) < 1e-6; }
 
 // ---- the calibration file's JSON, tolerant of missing keys -------------------------------------------------------
 
@@ -189,13 +188,7 @@ struct AttitudeSeries {
 std::vector<AttitudeSeries> attitude_series(const Evaluation& ev) {
   std::vector<AttitudeSeries> out;
   for (const AttitudeGroup& a : ev.attitudes) out.push_back({a.pitch_deg, a.roll_deg, {}});
-  for (const EvaluatedPosition& e : ev.positions) {
-    auto it = std::find_if(out.begin(), out.end(), [&](const AttitudeSeries& a) {
-      return std::abs(a.pitch_deg - e.nominal_pitch_deg) < 0.05 && std::abs(a.roll_deg - e.nominal_roll_deg) < 0.05;
-    });
-    if (it == out.end()) it = out.insert(out.end(), AttitudeSeries{e.nominal_pitch_deg, e.nominal_roll_deg, {}});
-    it->positions.push_back(&e);
-  }
+  for (const EvaluatedPosition& e : ev.positions) out[e.attitude].positions.push_back(&e);
   for (auto& a : out)
     std::stable_sort(a.positions.begin(), a.positions.end(),
                      [](const EvaluatedPosition* p, const EvaluatedPosition* q) {
@@ -243,11 +236,9 @@ ReportFiles make_report(const ReportInput& in, const std::string& stem) {
   for (const auto& g : groups) session_has_eval |= g.phase == kPhaseEval;
   const std::vector<AttitudeSeries> attitudes = attitude_series(ev);
   const AttitudeSeries* level = nullptr;
-  for (const auto& a : attitudes)
-    if (is_level(a.pitch_deg, a.roll_deg)) level = &a;
   const AttitudeGroup* level_group = nullptr;
-  for (const auto& a : ev.attitudes)
-    if (is_level(a.pitch_deg, a.roll_deg)) level_group = &a;
+  for (std::size_t k = 0; k < ev.attitudes.size(); ++k)
+    if (ev.attitudes[k].is_level()) level = &attitudes[k], level_group = &ev.attitudes[k];
 
   const std::string reference_html =
       ev.against_truth

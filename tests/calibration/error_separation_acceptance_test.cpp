@@ -65,7 +65,7 @@ TEST_P(Acceptance, FiftySeedsMeetThePaperFigures) {
     double lvl = 0.0, t60 = 0.0;
     for (const auto& a : ev.attitudes) {
       const double m = a.heading[int(MagStage::kAll)].max;
-      if (a.pitch_deg == 0.0 && a.roll_deg == 0.0) lvl = std::max(lvl, m);
+      if (a.is_level()) lvl = std::max(lvl, m);
       if (std::abs(a.pitch_deg) == 60.0) t60 = std::max(t60, m);
     }
     level_max.add(lvl);

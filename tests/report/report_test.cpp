@@ -150,7 +150,7 @@ TEST(Report, EveryFigureHasACsvWithAHeaderAndOneRowPerPoint) {
   ASSERT_EQ(r.csv.size(), 5u);
   std::size_t cal_positions = 0, level = 0;
   for (const auto& g : group_by_position(f.session)) cal_positions += g.phase != kPhaseEval;
-  for (const auto& e : f.ev.positions) level += e.nominal_pitch_deg == 0.0 && e.nominal_roll_deg == 0.0;
+  for (const auto& e : f.ev.positions) level += f.ev.attitudes[e.attitude].is_level();
   ASSERT_GT(level, 5u);
   const std::size_t expected_rows[] = {cal_positions, level, f.ev.positions.size(), f.ev.positions.size(), 73};
   const char* expected_header_start[] = {"position,phase,enc_x_deg", "position,phase,heading_ref_deg,error_raw_deg",

@@ -71,9 +71,4 @@ class Calibrator {
   virtual CalibrationResult calibrate(const Session& session) const = 0;
 };
 
-/// Names of the methods make_calibrator knows.
-std::vector<std::string> calibration_methods();
-/// The method of that name with its default options, or nullptr with *error set.
-std::unique_ptr<Calibrator> make_calibrator(const std::string& method, std::string* error);
-
 }  // namespace compasscal

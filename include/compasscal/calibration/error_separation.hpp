@@ -24,7 +24,9 @@ struct ErrorSeparationOptions {
   double mag_saturation_lsb = 0.0;   ///< 0: from the session's "mag_saturation_lsb" metadata; none: unchecked
   double acc_saturation_lsb = 0.0;   ///< 0: from "acc_saturation_lsb"
   double max_repeat_ratio = 10.0;    ///< refuse when a position's repeats spread more than this x the noise
-  double min_repeat_spread_lsb = 5.0;  ///< ... and more than this (quantisation, noise-free data)
+  /// ... and more than this fraction of the output's swing over the positions (quantisation, noise-free data;
+  /// relative, so that outputs in any unit are judged alike: 1.5e-3 is 5 LSB on a 3300 LSB swing)
+  double min_repeat_spread_fraction = 1.5e-3;
   double min_field_range = 0.5;      ///< step (c): each axis must see a true-component range of this (|H| = 1)
   double min_identifiability = 1e-7; ///< step (b): smallest / largest singular value of the scaled Jacobian
   SweepSearchOptions sweeps;

@@ -17,7 +17,9 @@ std::string read_text(const std::string& path);
 /// Writes `content` to `path` atomically ("-" writes to standard output). Throws std::runtime_error on failure.
 void write_text_atomically(const std::string& path, const std::string& content);
 
-/// Writes several files, each atomically, only after all contents are ready; the directory is created.
+/// Writes several files into `dir` (created when missing): each is first written under a temporary name, and only
+/// when all are written are they renamed into place, so a failed write leaves none of them. Each file is atomic;
+/// the set is not (a rename failing half-way, which disk space cannot cause, leaves the earlier ones renamed).
 void write_files_atomically(const std::string& dir, const std::vector<std::pair<std::string, std::string>>& files);
 
 }  // namespace compasscal::io

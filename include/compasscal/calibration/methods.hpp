@@ -1,0 +1,25 @@
+#pragma once
+// The calibration methods by name (house style 3: a factory by method name, each method with its Options).
+
+#include "compasscal/calibration/calibration.hpp"
+#include "compasscal/calibration/error_separation.hpp"
+
+#include <memory>
+#include <string>
+#include <vector>
+
+namespace compasscal {
+
+/// The options of every method; each method reads its own.
+struct MethodOptions {
+  ErrorSeparationOptions error_separation;
+};
+
+/// Names of the methods make_calibrator knows.
+std::vector<std::string> calibration_methods();
+
+/// The method of that name with its options, or nullptr with *error set (an unknown name or invalid options).
+std::unique_ptr<Calibrator> make_calibrator(const std::string& method, const MethodOptions& options,
+                                            std::string* error);
+
+}  // namespace compasscal

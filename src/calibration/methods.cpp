@@ -1,0 +1,20 @@
+#include "compasscal/calibration/methods.hpp"
+
+#include <fmt/format.h>
+#include <fmt/ranges.h>
+
+namespace compasscal {
+
+std::vector<std::string> calibration_methods() { return {"error-separation"}; }
+
+std::unique_ptr<Calibrator> make_calibrator(const std::string& method, const MethodOptions& options,
+                                            std::string* error) {
+  if (method == "error-separation") {
+    if (!options.error_separation.validate(error)) return nullptr;
+    return std::make_unique<ErrorSeparationCalibrator>(options.error_separation);
+  }
+  if (error) *error = fmt::format("unknown method '{}' (known: {})", method, fmt::join(calibration_methods(), ", "));
+  return nullptr;
+}
+
+}  // namespace compasscal
