@@ -112,16 +112,105 @@ TEST(ErrorSeparationStepB, TheSignIsFixedByTheAxesNearTheirBodyAxes) {
   EXPECT_NEAR(af.inclination_deg, -50.0, 1e-7);
 }
 
-TEST(ErrorSeparationStepC, TrueComponentsMatchTheNoiseFreeOutputs) {
+TEST(ErrorSeparationStepC, LevelTrueComponentsAreThePapersEq7) {
+  // Paper eq. 7, for a level case turned about z_p to alpha (clockwise here, hence the sign of the sine term):
+  // H_i = u_ix cos I cos(alpha - D) - u_iy cos I sin(alpha - D) + u_iz sin I.
   const Compass c = paper_compass();
   std::vector<Mat3> R;
-  for (const Vec3& e : {Vec3(0, 0, 0), Vec3(30, -45, 120), Vec3(-170, 80, 359)}) R.push_back(c.platform.R_l_b(e));
-  const Eigen::MatrixX3d H = true_field_components(c.mag.axes, c.field.H_l(), R);
-  for (std::size_t p = 0; p < R.size(); ++p) {
-    const Vec3 raw = c.mag.distort(R[p].transpose() * c.field.H_l());
-    for (int i = 0; i < 3; ++i)
-      EXPECT_NEAR(raw[i], c.mag.sensitivity_lsb_per_unit[i] * H(Eigen::Index(p), i) + c.mag.bias_lsb[i], 1e-9);
+  std::vector<double> alpha;
+  for (int k = 0; k < 24; ++k) {
+    alpha.push_back(15.0 * k);
+    R.push_back(nominal_R_l_b(Vec3(0.0, 0.0, alpha.back())));
   }
+  const Eigen::MatrixX3d H = true_field_components(c.mag.axes, c.field.H_l(), R);
+  const double I = deg2rad(c.field.inclination_deg), D = deg2rad(c.field.declination_deg);
+  for (std::size_t p = 0; p < R.size(); ++p)
+    for (int i = 0; i < 3; ++i) {
+      const Vec3 u = c.mag.axes.row(i).transpose();
+      const double a = deg2rad(alpha[p]);
+      EXPECT_NEAR(H(Eigen::Index(p), i), u.x() * std::cos(I) * std::cos(a - D) - u.y() * std::cos(I) * std::sin(a - D) +
+                                              u.z() * std::sin(I),
+                  1e-12);
+    }
+}
+
+TEST(ErrorSeparation, AKnownImperfectPlatformIsUsedByEveryStep) {
+  // A badly made platform (0.5 deg axes, 1-2 deg mounting, a tilted base), known to the method: noise-free data
+  // give back the truth exactly.
+  Compass truth = paper_compass();
+  truth.mag.noise_lsb = truth.mag.resolution_lsb = 0.0;
+  truth.acc.noise_lsb = truth.acc.resolution_lsb = 0.0;
+  truth.platform.nonperp_yz_deg = 0.5;
+  truth.platform.nonperp_xz_deg = -0.4;
+  truth.platform.nonperp_xy_deg = 0.3;
+  truth.platform.base_tilt_x_deg = 0.2;
+  truth.platform.base_tilt_y_deg = -0.3;
+  truth.platform.mount_deg = Vec3(1.0, -1.5, 2.0);
+  truth.platform.encoder_resolution_deg = 0.0;
+  const Session s = simulate(truth, default_plan(), {1, 1});
+  ErrorSeparationOptions o;
+  o.platform = truth.platform;
+  const CalibrationResult r = ErrorSeparationCalibrator(o).calibrate(s);
+  ASSERT_TRUE(r.ok) << r.message;
+  EXPECT_NEAR(r.compass.field.declination_deg, 2.7, 1e-6);
+  EXPECT_NEAR(r.compass.field.inclination_deg, 44.1, 1e-6);
+  for (int i = 0; i < 3; ++i) {
+    EXPECT_NEAR(r.compass.mag.bias_lsb[i], truth.mag.bias_lsb[i], 1e-5);
+    EXPECT_NEAR(r.compass.mag.sensitivity_lsb_per_unit[i], truth.mag.sensitivity_lsb_per_unit[i], 1e-5);
+    EXPECT_LT(axis_angle_deg(r.compass.mag.axes.row(i), truth.mag.axes.row(i)), 1e-6);
+    EXPECT_LT(r.quality.response[i].residual_std, 1e-6);
+  }
+  // Without the platform model the same data leave visible misfit.
+  const CalibrationResult naive = ErrorSeparationCalibrator().calibrate(s);
+  ASSERT_TRUE(naive.ok) << naive.message;
+  EXPECT_GT(naive.quality.response[0].residual_std, 1.0);
+}
+
+TEST(ErrorSeparation, AHandSetPlatformsSettingErrorsKeepTheSweeps) {
+  Compass truth = paper_compass();
+  truth.platform.setting_error_deg = 0.01;  // the operator sets each encoder to 0.01 deg (1 sigma)
+  const Session s = simulate(truth, default_plan(), {5, 8});
+  const CalibrationResult r = ErrorSeparationCalibrator().calibrate(s);
+  ASSERT_TRUE(r.ok) << r.message;
+  EXPECT_EQ(r.quality.sweeps.size(), 3u);
+  EXPECT_NEAR(r.compass.field.declination_deg, 2.7, 0.1);
+  EXPECT_NEAR(r.compass.field.inclination_deg, 44.1, 0.1);
+  for (int i = 0; i < 3; ++i) {
+    EXPECT_NEAR(r.compass.mag.bias_lsb[i], truth.mag.bias_lsb[i], 3.0);
+    EXPECT_LT(axis_angle_deg(r.compass.mag.axes.row(i), truth.mag.axes.row(i)), 0.1);
+  }
+}
+
+TEST(ErrorSeparation, WithoutRepeatsTheNoiseComesFromTheResiduals) {
+  const Session s = simulate(paper_compass(), default_plan(), {1, 9});
+  const CalibrationResult r = ErrorSeparationCalibrator().calibrate(s);
+  ASSERT_TRUE(r.ok) << r.message;
+  EXPECT_GT(r.quality.mag_noise_lsb, 1.0);  // the truth is 2 LSB per reading
+  EXPECT_LT(r.quality.mag_noise_lsb, 4.0);
+  EXPECT_GT(r.quality.acc_noise_lsb, 0.4);  // the truth is 1 LSB
+  EXPECT_LT(r.quality.acc_noise_lsb, 2.5);
+  bool noted = false;
+  for (const auto& n : r.notes) noted |= n.find("no repeated readings") != std::string::npos;
+  EXPECT_TRUE(noted);
+}
+
+TEST(ErrorSeparation, OutputsInAnyUnitAreJudgedAlike) {
+  // The same session with the outputs scaled to another unit (as a driver reporting uT or gauss would).
+  Session s = simulate(paper_compass(), default_plan(), {5, 10});
+  for (Reading& r : s.readings) r.mag *= 1e-3;
+  s.metadata.erase("mag_saturation_lsb");
+  const CalibrationResult r = ErrorSeparationCalibrator().calibrate(s);
+  ASSERT_TRUE(r.ok) << r.message;
+  EXPECT_NEAR(r.compass.mag.sensitivity_lsb_per_unit.x(), 3.269025, 0.01);
+  // and a disturbance is still found
+  for (Reading& rd : s.readings)
+    if (rd.position == 5) {
+      rd.mag.x() += 0.25;
+      break;
+    }
+  const CalibrationResult d = ErrorSeparationCalibrator().calibrate(s);
+  ASSERT_FALSE(d.ok);
+  EXPECT_NE(d.message.find("disagree far beyond the noise"), std::string::npos) << d.message;
 }
 
 }  // namespace

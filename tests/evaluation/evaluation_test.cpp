@@ -22,22 +22,23 @@ Compass ideal_compass() {
   return c;
 }
 
-const std::array<DeviationCard, kStageCount>& cards(const Evaluation& ev) {
+/// The deviation card of one stage, by value (the evaluation it comes from is a temporary).
+DeviationCard card(const Evaluation& ev, MagStage stage) {
   EXPECT_TRUE(ev.deviation.has_value());
-  return *ev.deviation;
+  return ev.deviation ? (*ev.deviation)[int(stage)] : DeviationCard{};
 }
 
 TEST(DeviationCard, HardIronOnlyGivesTheOneCycleTerms) {
   Compass c = ideal_compass();
   c.mag.bias_lsb = Vec3(60.0, -40.0, 30.0);  // small against the 2150 LSB horizontal field: a linear regime
   const Session s = simulate(c, default_plan(), {1, 1});
-  const DeviationCard& raw = cards(evaluate(c, s))[int(MagStage::kRaw)];
+  const DeviationCard raw = card(evaluate(c, s), MagStage::kRaw);
   const double one = std::hypot(raw.B, raw.C);
   EXPECT_GT(one, 1.0);
   EXPECT_LT(std::abs(raw.A), 0.05 * one);
   EXPECT_LT(std::hypot(raw.D, raw.E), 0.05 * one);
   // Removing the bias removes them.
-  const DeviationCard& bias = cards(evaluate(c, s))[int(MagStage::kBias)];
+  const DeviationCard bias = card(evaluate(c, s), MagStage::kBias);
   EXPECT_LT(std::hypot(bias.B, bias.C), 1e-9);
 }
 
@@ -45,7 +46,7 @@ TEST(DeviationCard, ScaleMismatchOnlyGivesTheTwoCycleSineTerm) {
   Compass c = ideal_compass();
   c.mag.sensitivity_lsb_per_unit = Vec3(3000.0 * 1.04, 3000.0, 3000.0);
   const Session s = simulate(c, default_plan(), {1, 1});
-  const DeviationCard& raw = cards(evaluate(c, s))[int(MagStage::kRaw)];
+  const DeviationCard raw = card(evaluate(c, s), MagStage::kRaw);
   // delta psi = atan2(sin psi, (1 + e) cos psi) - psi ~ -(e / 2) sin 2 psi: D = -1.15 deg for e = 0.04.
   EXPECT_NEAR(raw.D, -rad2deg(0.02), 0.05);
   EXPECT_LT(std::abs(raw.A) + std::abs(raw.B) + std::abs(raw.C) + std::abs(raw.E), 0.05 * std::abs(raw.D));
@@ -70,13 +71,44 @@ TEST(Evaluation, PaperCompassStagesFallAsInFig5AndFig6) {
 }
 
 TEST(Evaluation, TruthReferenceSeparatesNoiseFromCalibration) {
-  Compass truth = paper_compass();
+  const Compass truth = paper_compass();
   const Session s = simulate(truth, default_plan(), {5, 4});
-  const Evaluation ev = evaluate(truth, s, {&truth, true});
-  // Evaluating the truth itself: the calibration costs nothing, the noise floor is all there is.
-  EXPECT_LT(ev.calibration_error->max, 1e-9);
-  EXPECT_NEAR(ev.noise_floor->rms, ev.heading[int(MagStage::kAll)].rms, 1e-12);
+  const Evaluation floor_only = evaluate(truth, s, {&truth, true});
+  // A calibration whose only error is 20 LSB of bias on x_m: at level its heading error against the true
+  // calibration is one-cycle, of amplitude about 20 / (k_x H cos I) rad, whatever the noise.
+  Compass cal = truth;
+  cal.mag.bias_lsb.x() += 20.0;
+  const Evaluation ev = evaluate(cal, s, {&truth, true});
+  const double expected_deg = rad2deg(20.0 / (truth.mag.sensitivity_lsb_per_unit.x() * std::cos(deg2rad(44.1))));
+  double level_max = 0.0;
+  for (const EvaluatedPosition& p : ev.positions)
+    if (ev.attitudes[p.attitude].is_level())
+      level_max = std::max(level_max, std::abs(p.calibration_heading_error_deg));
+  EXPECT_NEAR(level_max, expected_deg, 0.05 * expected_deg);
+  // The noise floor depends on the readings and the truth only, not on the calibration evaluated.
+  EXPECT_DOUBLE_EQ(ev.noise_floor->rms, floor_only.noise_floor->rms);
   EXPECT_GT(ev.noise_floor->rms, 0.0);
+  EXPECT_GT(ev.calibration_error->rms, 0.3 * expected_deg);
+}
+
+TEST(Evaluation, AllPositionsOfASessionWithoutAnEvalPhase) {
+  // Sweep positions beyond 90 deg of pitch are the same attitudes as pitch < 90 with roll and yaw turned by 180:
+  // the platform reference comes from the chain's Euler angles. Pitch +-90 (heading undefined) is left out.
+  const Compass truth = paper_compass();
+  PlanOptions po;
+  po.evaluation = false;
+  const Session s = simulate(truth, default_plan(po), {5, 6});
+  const CalibrationResult r = ErrorSeparationCalibrator().calibrate(s);
+  ASSERT_TRUE(r.ok) << r.message;
+  for (const Compass* ref : {static_cast<const Compass*>(nullptr), &truth}) {
+    const Evaluation ev = evaluate(r.compass, s, {ref, true});
+    EXPECT_FALSE(ev.used_eval_phase);
+    EXPECT_EQ(ev.skipped_near_vertical, 4);  // sweep_y and accel at pitch +90 and -90
+    EXPECT_EQ(ev.positions.size(), 42u - 4u);
+    EXPECT_LT(ev.heading[int(MagStage::kAll)].max, 0.5);
+    EXPECT_LT(ev.pitch.max, 0.2);
+    EXPECT_LT(ev.roll.max, 0.5);
+  }
 }
 
 TEST(ErrorBudget, PredictsTheMeasuredRmsWithinAFactorOf1Point5Over50Seeds) {
