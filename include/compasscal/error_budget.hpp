@@ -53,7 +53,7 @@ struct ErrorBudget {
 };
 
 /// Predicts the heading error of `cal` at the evaluated positions of `ev` (their reference attitudes and headings),
-/// with the measured figures of `ev` beside. `against_platform`: the reference is enc_z - D, so D's uncertainty
+/// with the measured figures of `ev` beside. `against_platform`: the reference is the platform's yaw - D, so D's uncertainty
 /// counts.
 ErrorBudget predict_error_budget(const Compass& cal, const CalibrationUncertainty& u, const Evaluation& ev,
                                  bool against_platform);

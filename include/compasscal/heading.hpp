@@ -20,7 +20,7 @@ Tilt tilt_from_specific_force(const Vec3& f_b);
 Vec3 level_field(const Vec3& h_b, const Tilt& tilt);
 
 /// Magnetic heading (rad, [0, 2 pi)) clockwise from magnetic north seen from above:
-/// psi_m = atan2(-h_h,y, h_h,x)  (H3). For a perfect platform psi_m = enc_z - D.
+/// psi_m = atan2(-h_h,y, h_h,x)  (H3). For a perfect platform and |enc_y| <= 90 deg, psi_m = enc_z - D.
 double magnetic_heading_rad(const Vec3& h_b, const Tilt& tilt);
 
 /// Heading, pitch and roll of one reading, in degrees: heading in [0, 360), pitch in [-90, 90],

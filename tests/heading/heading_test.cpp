@@ -3,6 +3,7 @@
 
 #include <gtest/gtest.h>
 
+#include <cstdio>
 #include <random>
 
 namespace compasscal {
@@ -86,6 +87,10 @@ double paper_level_max_error(MagStage stage) {
 TEST(Heading, PaperCompassRawLevelErrorIsAbout17Point7Degrees) {
   // paper-notes: about 17.7 deg uncorrected, 2.4 deg with only the bias removed, 2.0 deg with bias and scale,
   // 0 with all three (the shape of Fig. 5).
+  std::printf("paper compass, noise-free, level, 360 x 1 deg: max heading error raw %.2f, bias %.2f, bias_scale %.2f, "
+              "all %.2g deg\n",
+              paper_level_max_error(MagStage::kRaw), paper_level_max_error(MagStage::kBias),
+              paper_level_max_error(MagStage::kBiasScale), paper_level_max_error(MagStage::kAll));
   EXPECT_NEAR(paper_level_max_error(MagStage::kRaw), 17.7, 0.15);
   EXPECT_NEAR(paper_level_max_error(MagStage::kBias), 2.4, 0.1);
   EXPECT_NEAR(paper_level_max_error(MagStage::kBiasScale), 2.0, 0.1);
