@@ -9,14 +9,22 @@ namespace compasscal {
 
 const char* to_string(BudgetGroup g) {
   switch (g) {
-    case BudgetGroup::kBias: return "bias";
-    case BudgetGroup::kScale: return "scale";
-    case BudgetGroup::kAxes: return "axes";
-    case BudgetGroup::kDeclination: return "declination";
-    case BudgetGroup::kAccelerometer: return "accelerometer";
-    case BudgetGroup::kMagNoise: return "mag_noise";
-    case BudgetGroup::kAccNoise: return "acc_noise";
-    case BudgetGroup::kPlatform: return "platform";
+    case BudgetGroup::kBias:
+      return "bias";
+    case BudgetGroup::kScale:
+      return "scale";
+    case BudgetGroup::kAxes:
+      return "axes";
+    case BudgetGroup::kDeclination:
+      return "declination";
+    case BudgetGroup::kAccelerometer:
+      return "accelerometer";
+    case BudgetGroup::kMagNoise:
+      return "mag_noise";
+    case BudgetGroup::kAccNoise:
+      return "acc_noise";
+    case BudgetGroup::kPlatform:
+      return "platform";
   }
   return "?";
 }
@@ -40,10 +48,11 @@ double expected_max_factor(int n) {
   return normal_quantile(0.5 * (1.0 + q));
 }
 
-/// Variance of the heading at one attitude by group (B1-B2): numerical derivative of the heading with respect to
-/// each uncertain quantity, times its standard deviation, squared and summed within the group.
+/// Variance of the heading at one attitude by group (B1-B2): numerical derivative of the heading with respect
+/// to each uncertain quantity, times its standard deviation, squared and summed within the group.
 std::array<double, kBudgetGroupCount> heading_variance(const Compass& cal, const CalibrationUncertainty& u,
-                                                       const Mat3& R_l_b, int readings, bool against_platform) {
+                                                       const Mat3& R_l_b, int readings,
+                                                       bool against_platform) {
   const Vec3 mag = cal.mag.distort(R_l_b.transpose() * cal.field.H_l());
   const Vec3 acc = cal.acc.raw_from_specific_force(R_l_b.transpose() * Vec3(0, 0, -1));
   const double psi0 = solve_heading(cal, mag, acc).heading_deg;
@@ -135,16 +144,17 @@ ErrorBudget predict_error_budget(const Compass& cal, const CalibrationUncertaint
   std::array<double, kBudgetGroupCount> total_sum{};
   int total_n = 0;
   for (const EvaluatedPosition& p : ev.positions) {
-    // The attitude at which the compass is used: the reference one (heading_ref is magnetic, yaw = heading + D).
-    const Mat3 R = R_l_b_from_euler(deg2rad(p.heading_ref_deg + cal.field.declination_deg), deg2rad(p.pitch_ref_deg),
-                                    deg2rad(p.roll_ref_deg));
+    // The attitude at which the compass is used: the reference one (heading_ref is magnetic, yaw = heading +
+    // D).
+    const Mat3 R = R_l_b_from_euler(deg2rad(p.heading_ref_deg + cal.field.declination_deg),
+                                    deg2rad(p.pitch_ref_deg), deg2rad(p.roll_ref_deg));
     const auto var = heading_variance(cal, u, R, p.readings, against_platform);
     for (int g = 0; g < kBudgetGroupCount; ++g) sums[p.attitude][g] += var[g], total_sum[g] += var[g];
     ++b.rows[p.attitude].n;
     ++total_n;
   }
-  auto finish = [](const std::array<double, kBudgetGroupCount>& s, int n, std::array<double, kBudgetGroupCount>* rms,
-                   double* total, BudgetGroup* dominant) {
+  auto finish = [](const std::array<double, kBudgetGroupCount>& s, int n,
+                   std::array<double, kBudgetGroupCount>* rms, double* total, BudgetGroup* dominant) {
     double t = 0.0, best = -1.0;
     for (int g = 0; g < kBudgetGroupCount; ++g) {
       (*rms)[g] = std::sqrt(s[g] / std::max(1, n));

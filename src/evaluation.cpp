@@ -16,7 +16,9 @@ void ErrorStats::add(double e) {
   ++n;
 }
 
-void ErrorStats::finish() { rms = n > 0 ? std::sqrt(sum_sq_ / n) : 0.0; }
+void ErrorStats::finish() {
+  rms = n > 0 ? std::sqrt(sum_sq_ / n) : 0.0;
+}
 
 std::optional<DeviationCard> fit_deviation_card(const std::vector<double>& heading_ref_deg,
                                                 const std::vector<double>& error_deg) {
@@ -111,7 +113,8 @@ Evaluation evaluate(const Compass& cal, const Session& session, const Evaluation
     e.attitude = it->second;
     AttitudeGroup& a = ev.attitudes[it->second];
     ++a.n;
-    for (int s = 0; s < kStageCount; ++s) a.heading[s].add(e.heading_error_deg[s]), ev.heading[s].add(e.heading_error_deg[s]);
+    for (int s = 0; s < kStageCount; ++s)
+      a.heading[s].add(e.heading_error_deg[s]), ev.heading[s].add(e.heading_error_deg[s]);
     a.pitch.add(e.pitch_error_deg);
     a.roll.add(e.roll_error_deg);
     ev.pitch.add(e.pitch_error_deg);
@@ -126,7 +129,8 @@ Evaluation evaluate(const Compass& cal, const Session& session, const Evaluation
   for (auto& h : ev.heading) h.finish();
   ev.pitch.finish();
   ev.roll.finish();
-  for (auto* st : {&ev.noise_floor, &ev.calibration_error, &ev.calibration_pitch_error, &ev.calibration_roll_error})
+  for (auto* st :
+       {&ev.noise_floor, &ev.calibration_error, &ev.calibration_pitch_error, &ev.calibration_roll_error})
     if (st->has_value()) (*st)->finish();
 
   // Deviation card on the level positions.

@@ -11,7 +11,9 @@ Tilt tilt_from_specific_force(const Vec3& f_b) {
   return t;
 }
 
-Vec3 level_field(const Vec3& h_b, const Tilt& tilt) { return Ry(tilt.pitch_rad) * (Rx(tilt.roll_rad) * h_b); }
+Vec3 level_field(const Vec3& h_b, const Tilt& tilt) {
+  return Ry(tilt.pitch_rad) * (Rx(tilt.roll_rad) * h_b);
+}
 
 double magnetic_heading_rad(const Vec3& h_b, const Tilt& tilt) {
   const Vec3 h = level_field(h_b, tilt);

@@ -14,10 +14,14 @@ Vec3 Field::H_l() const {
 
 const char* to_string(MagStage stage) {
   switch (stage) {
-    case MagStage::kRaw: return "raw";
-    case MagStage::kBias: return "bias";
-    case MagStage::kBiasScale: return "bias_scale";
-    case MagStage::kAll: return "all";
+    case MagStage::kRaw:
+      return "raw";
+    case MagStage::kBias:
+      return "bias";
+    case MagStage::kBiasScale:
+      return "bias_scale";
+    case MagStage::kAll:
+      return "all";
   }
   return "?";
 }
@@ -59,14 +63,18 @@ PlatformModel::Split PlatformModel::split(int axis, const Vec3& enc_deg) const {
   const Vec3 a_y = Vec3(0.0, 1.0, std::tan(deg2rad(nonperp_yz_deg))).normalized();
   const Vec3 a_x =
       Vec3(1.0, std::tan(deg2rad(nonperp_xy_deg)), std::tan(deg2rad(nonperp_xz_deg))).normalized();
-  const Mat3 R_mount = R_l_b_from_euler(deg2rad(mount_deg.z()), deg2rad(mount_deg.y()), deg2rad(mount_deg.x()));
+  const Mat3 R_mount =
+      R_l_b_from_euler(deg2rad(mount_deg.z()), deg2rad(mount_deg.y()), deg2rad(mount_deg.x()));
   const Mat3 Rz_ = Rz(deg2rad(enc_deg.z()));
   const Mat3 Ry_ = Eigen::AngleAxisd(deg2rad(enc_deg.y()), a_y).toRotationMatrix();
   const Mat3 Rx_ = Eigen::AngleAxisd(deg2rad(enc_deg.x()), a_x).toRotationMatrix();
   switch (axis) {
-    case 0: return {R_base * Rz_ * Ry_, a_x, R_mount};
-    case 1: return {R_base * Rz_, a_y, Rx_ * R_mount};
-    default: return {R_base, Vec3::UnitZ(), Ry_ * Rx_ * R_mount};
+    case 0:
+      return {R_base * Rz_ * Ry_, a_x, R_mount};
+    case 1:
+      return {R_base * Rz_, a_y, Rx_ * R_mount};
+    default:
+      return {R_base, Vec3::UnitZ(), Ry_ * Rx_ * R_mount};
   }
 }
 
@@ -196,6 +204,8 @@ std::optional<Compass> builtin_compass(const std::string& name) {
   return std::nullopt;
 }
 
-std::vector<std::string> builtin_compass_names() { return {"paper", "high-dip", "rough"}; }
+std::vector<std::string> builtin_compass_names() {
+  return {"paper", "high-dip", "rough"};
+}
 
 }  // namespace compasscal

@@ -16,8 +16,10 @@ bool PlanOptions::validate(std::string* error) const {
     return std::abs(n - std::round(n)) < 1e-9;
   };
   if (!divides_360(sweep_step_deg) || 360.0 / sweep_step_deg < 6.0 - 1e-9)
-    return fail("sweep step must divide 360 deg into at least 6 positions (a sweep needs 6 for its harmonic fit)");
-  if (!divides_360(eval_step_deg)) return fail("evaluation step must divide 360 deg into at least 3 positions");
+    return fail(
+        "sweep step must divide 360 deg into at least 6 positions (a sweep needs 6 for its harmonic fit)");
+  if (!divides_360(eval_step_deg))
+    return fail("evaluation step must divide 360 deg into at least 3 positions");
   if (3 * std::lround(360.0 / sweep_step_deg) + 6 > 60)
     return fail("sweep step too small: the calibration would need more than 60 positions");
   return true;
@@ -33,8 +35,10 @@ Plan default_plan(const PlanOptions& o) {
   for (int k = 0; k < n; ++k) add(kPhaseSweepZ, 0.0, 0.0, k * o.sweep_step_deg);
   // Angles beyond 180 deg are written as negative encoder readings: the platform turns through +-180 deg.
   auto signed_angle = [](double a) { return a > 180.0 ? a - 360.0 : a; };
-  for (int k = 0; k < n; ++k) add(kPhaseSweepY, 0.0, signed_angle(k * o.sweep_step_deg), o.sweep_y_azimuth_deg);
-  for (int k = 0; k < n; ++k) add(kPhaseSweepX, signed_angle(k * o.sweep_step_deg), 0.0, o.sweep_x_azimuth_deg);
+  for (int k = 0; k < n; ++k)
+    add(kPhaseSweepY, 0.0, signed_angle(k * o.sweep_step_deg), o.sweep_y_azimuth_deg);
+  for (int k = 0; k < n; ++k)
+    add(kPhaseSweepX, signed_angle(k * o.sweep_step_deg), 0.0, o.sweep_x_azimuth_deg);
   const std::pair<double, double> six[] = {{0, 0}, {180, 0}, {0, 90}, {0, -90}, {90, 0}, {-90, 0}};
   for (auto [x, y] : six) add(kPhaseAccel, x, y, 0.0);
   if (o.evaluation) {
@@ -43,7 +47,8 @@ Plan default_plan(const PlanOptions& o) {
       for (double p : {0.0, 30.0, -30.0, 60.0, -60.0})
         for (double r : {0.0, 30.0, -30.0, 60.0, -60.0}) attitudes.emplace_back(p, r);
     } else {
-      attitudes = {{0, 0}, {30, 30}, {30, -30}, {-30, 30}, {-30, -30}, {60, 60}, {60, -60}, {-60, 60}, {-60, -60}};
+      attitudes = {{0, 0},   {30, 30},  {30, -30}, {-30, 30}, {-30, -30},
+                   {60, 60}, {60, -60}, {-60, 60}, {-60, -60}};
     }
     const int m = int(std::lround(360.0 / o.eval_step_deg));
     for (auto [p, r] : attitudes)

@@ -20,9 +20,12 @@ bool SimulationOptions::validate(std::string* error) const {
 
 namespace {
 
-double quantise(double x, double step) { return step > 0.0 ? step * std::round(x / step) : x; }
+double quantise(double x, double step) {
+  return step > 0.0 ? step * std::round(x / step) : x;
+}
 
-Vec3 read_sensor(const Vec3& ideal, double noise, double resolution, double saturation, std::mt19937_64& rng) {
+Vec3 read_sensor(const Vec3& ideal, double noise, double resolution, double saturation,
+                 std::mt19937_64& rng) {
   std::normal_distribution<double> n(0.0, 1.0);
   Vec3 out;
   for (int i = 0; i < 3; ++i) {
@@ -36,7 +39,9 @@ Vec3 read_sensor(const Vec3& ideal, double noise, double resolution, double satu
 
 }  // namespace
 
-Mat3 true_R_l_b(const Compass& truth, const Vec3& enc_deg) { return truth.platform.R_l_b(enc_deg); }
+Mat3 true_R_l_b(const Compass& truth, const Vec3& enc_deg) {
+  return truth.platform.R_l_b(enc_deg);
+}
 
 Session simulate(const Compass& truth, const Plan& plan, const SimulationOptions& options) {
   std::mt19937_64 rng(options.seed);
@@ -49,8 +54,10 @@ Session simulate(const Compass& truth, const Plan& plan, const SimulationOptions
   s.metadata["compass"] = truth.name;
   s.metadata["seed"] = std::to_string(options.seed);
   s.metadata["repeats"] = std::to_string(options.repeats);
-  if (truth.mag.saturation_lsb > 0) s.metadata["mag_saturation_lsb"] = fmt::format("{}", truth.mag.saturation_lsb);
-  if (truth.acc.saturation_lsb > 0) s.metadata["acc_saturation_lsb"] = fmt::format("{}", truth.acc.saturation_lsb);
+  if (truth.mag.saturation_lsb > 0)
+    s.metadata["mag_saturation_lsb"] = fmt::format("{}", truth.mag.saturation_lsb);
+  if (truth.acc.saturation_lsb > 0)
+    s.metadata["acc_saturation_lsb"] = fmt::format("{}", truth.acc.saturation_lsb);
   const Vec3 H_l = truth.field.H_l();
   const Vec3 g_l(0.0, 0.0, -1.0);  // specific force at rest, in g
   for (const PlanPosition& p : plan.positions) {
@@ -67,8 +74,10 @@ Session simulate(const Compass& truth, const Plan& plan, const SimulationOptions
       r.position = p.position;
       r.phase = p.phase;
       r.enc_deg = enc_read;
-      r.mag = read_sensor(mag_ideal, truth.mag.noise_lsb, truth.mag.resolution_lsb, truth.mag.saturation_lsb, rng);
-      r.acc = read_sensor(acc_ideal, truth.acc.noise_lsb, truth.acc.resolution_lsb, truth.acc.saturation_lsb, rng);
+      r.mag = read_sensor(mag_ideal, truth.mag.noise_lsb, truth.mag.resolution_lsb, truth.mag.saturation_lsb,
+                          rng);
+      r.acc = read_sensor(acc_ideal, truth.acc.noise_lsb, truth.acc.resolution_lsb, truth.acc.saturation_lsb,
+                          rng);
       s.readings.push_back(std::move(r));
     }
   }

@@ -34,14 +34,17 @@ void add_apply(CLI::App& app) {
     const Compass cal = io::read_compass(o->cal);
     const Session s = io::read_session(o->input);
     if (!s.has_acc && !o->assume_level)
-      throw io::InputError(fmt::format("{}: no accelerometer columns (acc_x, acc_y, acc_z): tilt cannot be "
-                                       "compensated; pass --assume-level for a compass held level",
-                                       io::display_name(o->input)));
+      throw io::InputError(
+          fmt::format("{}: no accelerometer columns (acc_x, acc_y, acc_z): tilt cannot be "
+                      "compensated; pass --assume-level for a compass held level",
+                      io::display_name(o->input)));
     const MagStage stage = *mag_stage_from_string(o->stage);
     std::string out;
-    out += s.has_platform ? "position,phase,heading_deg,pitch_deg,roll_deg\n" : "heading_deg,pitch_deg,roll_deg\n";
+    out += s.has_platform ? "position,phase,heading_deg,pitch_deg,roll_deg\n"
+                          : "heading_deg,pitch_deg,roll_deg\n";
     for (const Reading& r : s.readings) {
-      const HeadingSolution h = s.has_acc ? solve_heading(cal, r.mag, r.acc, stage) : solve_heading_level(cal, r.mag, stage);
+      const HeadingSolution h =
+          s.has_acc ? solve_heading(cal, r.mag, r.acc, stage) : solve_heading_level(cal, r.mag, stage);
       if (s.has_platform) out += fmt::format("{},{},", r.position, r.phase);
       out += fmt::format("{},{},{}\n", io::format_number(h.heading_deg), io::format_number(h.pitch_deg),
                          io::format_number(h.roll_deg));

@@ -23,12 +23,14 @@ void add_calibrate(CLI::App& app) {
     MethodOptions methods;
   };
   auto o = std::make_shared<Opts>();
-  CLI::App* sub = app.add_subcommand("calibrate", "Calibrate the compass from a session, writing a calibration file");
+  CLI::App* sub =
+      app.add_subcommand("calibrate", "Calibrate the compass from a session, writing a calibration file");
   sub->add_option("session", o->session, "Session file (CSV), or - for standard input")->required();
   sub->add_option("--method", o->method, "Calibration method")
       ->capture_default_str()
       ->check(CLI::IsMember(calibration_methods()));
-  sub->add_option("--out", o->out, "Calibration file (JSON), or - for standard output")->capture_default_str();
+  sub->add_option("--out", o->out, "Calibration file (JSON), or - for standard output")
+      ->capture_default_str();
   sub->add_option("--platform", o->platform,
                   "Compass file whose 'platform' object describes the platform's known imperfections");
   sub->add_option("--mag-saturation", o->methods.error_separation.mag_saturation_lsb,
@@ -45,7 +47,8 @@ void add_calibrate(CLI::App& app) {
     if (!r.ok) throw CommandFailure(r.message);
     std::map<std::string, std::string> source{{"session", o->session}};
     for (const char* k : {"generator", "compass", "seed", "repeats"})
-      if (auto it = s.metadata.find(k); it != s.metadata.end()) source[std::string("session_") + k] = it->second;
+      if (auto it = s.metadata.find(k); it != s.metadata.end())
+        source[std::string("session_") + k] = it->second;
     io::write_text_atomically(o->out, io::calibration_to_json(r, source));
     std::FILE* summary = o->out == "-" ? stderr : stdout;
     fmt::print(summary, "{}", io::calibration_summary(r));

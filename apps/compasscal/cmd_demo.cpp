@@ -38,7 +38,8 @@ struct Run {
   ErrorBudget budget;
 };
 
-Run calibrate_and_evaluate(const Compass& truth, const Plan& plan, std::uint64_t seed, double platform_std_deg) {
+Run calibrate_and_evaluate(const Compass& truth, const Plan& plan, std::uint64_t seed,
+                           double platform_std_deg) {
   Run r;
   r.session = simulate(truth, plan, {5, seed});
   r.cal = ErrorSeparationCalibrator().calibrate(r.session);
@@ -59,26 +60,29 @@ double level_max(const Evaluation& ev, MagStage s) {
 std::string truth_comparison(const Compass& truth, const CalibrationResult& r) {
   const Compass& c = r.compass;
   const auto& q = r.quality;
-  std::string s = "Estimated against the simulated truth:\n"
-                  "  axis   bias error (LSB)   sensitivity error (%)   axis error (deg)\n";
+  std::string s =
+      "Estimated against the simulated truth:\n"
+      "  axis   bias error (LSB)   sensitivity error (%)   axis error (deg)\n";
   const char* names[] = {"x_m", "y_m", "z_m"};
   for (int i = 0; i < 3; ++i) {
     const Vec3 a = c.mag.axes.row(i), b = truth.mag.axes.row(i);
-    s += fmt::format("  {}   {:+8.3f} (+- {:.3f})   {:+8.4f} (+- {:.4f})    {:7.4f} (+- {:.4f})\n", names[i],
-                     c.mag.bias_lsb[i] - truth.mag.bias_lsb[i], q.response[i].intercept_std,
-                     100.0 * (c.mag.sensitivity_lsb_per_unit[i] / truth.mag.sensitivity_lsb_per_unit[i] - 1.0),
-                     100.0 * q.response[i].slope_std / truth.mag.sensitivity_lsb_per_unit[i],
-                     rad2deg(std::atan2(a.cross(b).norm(), a.dot(b))), q.axis_std_deg[i]);
+    s +=
+        fmt::format("  {}   {:+8.3f} (+- {:.3f})   {:+8.4f} (+- {:.4f})    {:7.4f} (+- {:.4f})\n", names[i],
+                    c.mag.bias_lsb[i] - truth.mag.bias_lsb[i], q.response[i].intercept_std,
+                    100.0 * (c.mag.sensitivity_lsb_per_unit[i] / truth.mag.sensitivity_lsb_per_unit[i] - 1.0),
+                    100.0 * q.response[i].slope_std / truth.mag.sensitivity_lsb_per_unit[i],
+                    rad2deg(std::atan2(a.cross(b).norm(), a.dot(b))), q.axis_std_deg[i]);
   }
-  s += fmt::format("  D error {:+.4f} deg (+- {:.4f}), I error {:+.4f} deg (+- {:.4f})  [the platform's own axes are "
-                   "perpendicular only to ~0.05 deg]\n",
-                   c.field.declination_deg - truth.field.declination_deg, q.declination_std_deg,
-                   c.field.inclination_deg - truth.field.inclination_deg, q.inclination_std_deg);
+  s += fmt::format(
+      "  D error {:+.4f} deg (+- {:.4f}), I error {:+.4f} deg (+- {:.4f})  [the platform's own axes are "
+      "perpendicular only to ~0.05 deg]\n",
+      c.field.declination_deg - truth.field.declination_deg, q.declination_std_deg,
+      c.field.inclination_deg - truth.field.inclination_deg, q.inclination_std_deg);
   return s;
 }
 
-void add_report(Files& files, const std::string& stem, const Compass& truth, const Run& r, const std::string& cal_json,
-                const std::string& cal_name, const std::string& session_name) {
+void add_report(Files& files, const std::string& stem, const Compass& truth, const Run& r,
+                const std::string& cal_json, const std::string& cal_name, const std::string& session_name) {
   report::ReportInput in;
   in.cal = &r.cal.compass;
   in.cal_json = cal_json;
@@ -109,11 +113,13 @@ void add_demo(CLI::App& app) {
   sub->add_option("--out", o->out, "Directory for the files the demo writes")->capture_default_str();
   sub->add_option("--seed", o->seed, "Seed of the simulation")->capture_default_str();
   sub->add_option("--scenario", o->scenario,
-                  "calibration: plan, simulate, calibrate, evaluate; integration: also the paper's Fig. 7, the compass "
+                  "calibration: plan, simulate, calibrate, evaluate; integration: also the paper's Fig. 7, "
+                  "the compass "
                   "mounted on a device that adds a hard-iron field, then calibrated again")
       ->capture_default_str()
       ->check(CLI::IsMember({"calibration", "integration"}));
-  sub->add_option("--platform-std", o->platform_std_deg, "Platform attitude 1-sigma for the error budget, deg")
+  sub->add_option("--platform-std", o->platform_std_deg,
+                  "Platform attitude 1-sigma for the error budget, deg")
       ->capture_default_str()
       ->check(kFiniteNonNegative);
   sub->callback([o] {
@@ -123,19 +129,23 @@ void add_demo(CLI::App& app) {
       throw io::InputError(fmt::format("demo: --out {}: exists and is not a directory", o->out));
     const Compass truth = paper_compass();
     const Plan plan = default_plan();
-    fmt::print("compasscal demo: the paper's compass (Tables 1, 3, 4; D = {} deg, I = {} deg) on a simulated "
-               "three-axis platform\n",
-               truth.field.declination_deg, truth.field.inclination_deg);
-    fmt::print("plan: {} positions, {} for the calibration (sweeps about z_p, y_p, x_p; six accelerometer positions) "
-               "and {} for the evaluation\n",
-               plan.positions.size(), calibration_position_count(plan),
-               plan.positions.size() - std::size_t(calibration_position_count(plan)));
-    fmt::print("simulate: 5 readings per position, seed {}; noise {} LSB (magnetometer), {} LSB (accelerometer); "
-               "platform axes perpendicular to 0.05 deg\n\n",
-               o->seed, truth.mag.noise_lsb, truth.acc.noise_lsb);
+    fmt::print(
+        "compasscal demo: the paper's compass (Tables 1, 3, 4; D = {} deg, I = {} deg) on a simulated "
+        "three-axis platform\n",
+        truth.field.declination_deg, truth.field.inclination_deg);
+    fmt::print(
+        "plan: {} positions, {} for the calibration (sweeps about z_p, y_p, x_p; six accelerometer "
+        "positions) "
+        "and {} for the evaluation\n",
+        plan.positions.size(), calibration_position_count(plan),
+        plan.positions.size() - std::size_t(calibration_position_count(plan)));
+    fmt::print(
+        "simulate: 5 readings per position, seed {}; noise {} LSB (magnetometer), {} LSB (accelerometer); "
+        "platform axes perpendicular to 0.05 deg\n\n",
+        o->seed, truth.mag.noise_lsb, truth.acc.noise_lsb);
     const Run run = calibrate_and_evaluate(truth, plan, o->seed, o->platform_std_deg);
-    const std::map<std::string, std::string> source{{"session", "session.csv"}, {"session_compass", "paper"},
-                                                    {"session_seed", std::to_string(o->seed)}};
+    const std::map<std::string, std::string> source{
+        {"session", "session.csv"}, {"session_compass", "paper"}, {"session_seed", std::to_string(o->seed)}};
     const std::string cal_json = io::calibration_to_json(run.cal, source);
     fmt::print("{}\n{}\n", io::calibration_summary(run.cal), truth_comparison(truth, run.cal));
     fmt::print("{}", io::evaluation_table(run.ev, &run.budget));
@@ -148,37 +158,42 @@ void add_demo(CLI::App& app) {
     add_report(files, "report", truth, run, cal_json, "calibration.json", "session.csv");
 
     if (o->scenario == "integration") {
-      // Paper Fig. 7: the calibrated compass mounted on another device, whose magnetised parts add a hard-iron
-      // field (in b, in units of the earth field): the bias changes, nothing else.
+      // Paper Fig. 7: the calibrated compass mounted on another device, whose magnetised parts add a
+      // hard-iron field (in b, in units of the earth field): the bias changes, nothing else.
       Compass mounted = truth;
       mounted.name = "paper, mounted on a device";
       const Vec3 hard_iron_b(0.035, -0.030, 0.020);
-      mounted.mag.bias_lsb += mounted.mag.sensitivity_lsb_per_unit.asDiagonal() * (mounted.mag.axes * hard_iron_b);
+      mounted.mag.bias_lsb +=
+          mounted.mag.sensitivity_lsb_per_unit.asDiagonal() * (mounted.mag.axes * hard_iron_b);
       const Run again = calibrate_and_evaluate(mounted, plan, o->seed + 1000, o->platform_std_deg);
       const Evaluation old_on_mounted = evaluate(run.cal.compass, again.session, {&mounted, true});
       const CalibrationDiff diff = compare_calibrations(run.cal.compass, again.cal.compass);
       fmt::print("\nRe-calibration after integration (paper Fig. 7), maximum heading error at level:\n");
-      fmt::print("  the compass alone, before calibration (raw)      {:7.3f} deg\n", level_max(run.ev, MagStage::kRaw));
-      fmt::print("  the compass alone, after calibration             {:7.3f} deg\n", level_max(run.ev, MagStage::kAll));
+      fmt::print("  the compass alone, before calibration (raw)      {:7.3f} deg\n",
+                 level_max(run.ev, MagStage::kRaw));
+      fmt::print("  the compass alone, after calibration             {:7.3f} deg\n",
+                 level_max(run.ev, MagStage::kAll));
       fmt::print("  mounted on the device, the old calibration       {:7.3f} deg\n",
                  level_max(old_on_mounted, MagStage::kAll));
       fmt::print("  mounted on the device, calibrated again          {:7.3f} deg\n\n",
                  level_max(again.ev, MagStage::kAll));
       fmt::print("{}", diff_table(diff));
       const std::string cal2 = io::calibration_to_json(again.cal, {{"session", "session_integrated.csv"}});
-      files.insert(files.end(), {{"truth_integrated.json", io::compass_to_json(mounted)},
-                                 {"session_integrated.csv", io::session_to_csv(again.session)},
-                                 {"calibration_integrated.json", cal2},
-                                 {"evaluation_integrated.json", io::evaluation_to_json(again.ev, &again.budget)},
-                                 {"evaluation_old_calibration_integrated.json",
-                                  io::evaluation_to_json(old_on_mounted, nullptr)},
-                                 {"diff.json", diff_to_json(diff)}});
+      files.insert(
+          files.end(),
+          {{"truth_integrated.json", io::compass_to_json(mounted)},
+           {"session_integrated.csv", io::session_to_csv(again.session)},
+           {"calibration_integrated.json", cal2},
+           {"evaluation_integrated.json", io::evaluation_to_json(again.ev, &again.budget)},
+           {"evaluation_old_calibration_integrated.json", io::evaluation_to_json(old_on_mounted, nullptr)},
+           {"diff.json", diff_to_json(diff)}});
     }
     io::write_files_atomically(o->out, files);
     const double secs = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-    fmt::print("\nwrote {} files into {}/ (report.html and its figure data, plan, truth, session, calibration, "
-               "evaluation) in {:.2f} s\n",
-               files.size(), o->out, secs);
+    fmt::print(
+        "\nwrote {} files into {}/ (report.html and its figure data, plan, truth, session, calibration, "
+        "evaluation) in {:.2f} s\n",
+        files.size(), o->out, secs);
   });
 }
 

@@ -24,10 +24,12 @@ std::string diff_to_json(const CalibrationDiff& d) {
 }
 
 std::string diff_table(const CalibrationDiff& d) {
-  std::string s = "What changed, error group by error group, and the heading error of the old calibration on the\n"
-                  "compass as it is now (that group alone; level and pitch/roll to +-60 deg, max / rms deg):\n";
+  std::string s =
+      "What changed, error group by error group, and the heading error of the old calibration on the\n"
+      "compass as it is now (that group alone; level and pitch/roll to +-60 deg, max / rms deg):\n";
   for (const auto& g : d.groups)
-    s += fmt::format("  {:<14} {:7.3f} / {:6.3f}   {}\n", g.group, g.heading_max_deg, g.heading_rms_deg, g.description);
+    s += fmt::format("  {:<14} {:7.3f} / {:6.3f}   {}\n", g.group, g.heading_max_deg, g.heading_rms_deg,
+                     g.description);
   s += fmt::format("  {:<14} {:7.3f} / {:6.3f}   all groups together; the largest effect: {}\n", "all",
                    d.heading_max_deg, d.heading_rms_deg, d.largest);
   return s;
@@ -39,7 +41,8 @@ void add_diff(CLI::App& app) {
     bool json = false;
   };
   auto o = std::make_shared<Opts>();
-  CLI::App* sub = app.add_subcommand("diff", "What changed between two calibrations, and what it does to heading");
+  CLI::App* sub =
+      app.add_subcommand("diff", "What changed between two calibrations, and what it does to heading");
   sub->add_option("old", o->a, "The earlier calibration (compass file)")->required();
   sub->add_option("new", o->b, "The later calibration (compass file)")->required();
   sub->add_flag("--json", o->json, "Print JSON");

@@ -18,16 +18,20 @@ namespace compasscal::cli {
 
 void require_platform_session(const Session& s, const std::string& path) {
   if (!s.has_platform)
-    throw io::InputError(fmt::format("{}: no platform columns (position, enc_x_deg, enc_y_deg, enc_z_deg): the "
-                                     "evaluation needs the platform's attitude as its reference",
-                                     io::display_name(path)));
+    throw io::InputError(
+        fmt::format("{}: no platform columns (position, enc_x_deg, enc_y_deg, enc_z_deg): the "
+                    "evaluation needs the platform's attitude as its reference",
+                    io::display_name(path)));
   if (!s.has_acc)
-    throw io::InputError(fmt::format("{}: no accelerometer columns (acc_x, acc_y, acc_z): the evaluation compensates "
-                                     "tilt with the calibrated accelerometer", io::display_name(path)));
+    throw io::InputError(
+        fmt::format("{}: no accelerometer columns (acc_x, acc_y, acc_z): the evaluation compensates "
+                    "tilt with the calibrated accelerometer",
+                    io::display_name(path)));
 }
 
 EvaluatedSession load_and_evaluate(const std::string& cal_path, const std::string& session_path,
-                                   const std::string& truth_path, bool eval_phase_only, double platform_std_deg) {
+                                   const std::string& truth_path, bool eval_phase_only,
+                                   double platform_std_deg) {
   EvaluatedSession e;
   if (auto builtin = builtin_compass(cal_path)) {
     e.cal = *builtin;
@@ -44,7 +48,8 @@ EvaluatedSession load_and_evaluate(const std::string& cal_path, const std::strin
   e.ev = evaluate(e.cal, e.session, eo);
   if (e.ev.positions.empty())
     throw CommandFailure(fmt::format("{}: no positions to evaluate", io::display_name(session_path)));
-  if (auto u = e.cal_text.empty() ? std::nullopt : io::uncertainty_from_calibration_json(e.cal_text, cal_path)) {
+  if (auto u =
+          e.cal_text.empty() ? std::nullopt : io::uncertainty_from_calibration_json(e.cal_text, cal_path)) {
     u->platform_std_deg = platform_std_deg;
     e.budget = predict_error_budget(e.cal, *u, e.ev, !e.truth);
   }
@@ -62,11 +67,13 @@ void add_evaluate(CLI::App& app) {
       "evaluate", "Heading error at each stage of correction (raw, bias, bias_scale, all), by attitude");
   sub->add_option("--cal", o->cal, "Calibration (compass file, JSON)")->required();
   sub->add_option("session", o->session, "Platform session (CSV), or - for standard input")->required();
-  sub->add_option("--truth", o->truth, "The simulated truth (compass file) as the reference instead of the platform");
+  sub->add_option("--truth", o->truth,
+                  "The simulated truth (compass file) as the reference instead of the platform");
   sub->add_flag("--json", o->json, "Print JSON instead of the table");
   sub->add_flag("--all-positions", o->all_positions, "Evaluate on every position, not only the eval phase");
-  sub->add_option("--platform-std", o->platform_std_deg,
-                  "1-sigma attitude error of the platform for the error budget, deg (the paper's: about 0.03)")
+  sub->add_option(
+         "--platform-std", o->platform_std_deg,
+         "1-sigma attitude error of the platform for the error budget, deg (the paper's: about 0.03)")
       ->capture_default_str()
       ->check(kFiniteNonNegative);
   sub->callback([o] {

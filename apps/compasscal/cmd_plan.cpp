@@ -18,7 +18,8 @@ void add_plan(CLI::App& app) {
     bool no_eval = false;
   };
   auto o = std::make_shared<Opts>();
-  CLI::App* sub = app.add_subcommand("plan", "Write the platform positions of the calibration protocol (CSV)");
+  CLI::App* sub =
+      app.add_subcommand("plan", "Write the platform positions of the calibration protocol (CSV)");
   sub->add_option("--out", o->out, "Output file, or - for standard output")->capture_default_str();
   sub->add_option("--step", o->plan.sweep_step_deg, "Step of the three calibration sweeps, deg")
       ->capture_default_str();

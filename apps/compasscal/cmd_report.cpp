@@ -27,10 +27,12 @@ void add_report(CLI::App& app) {
   };
   auto o = std::make_shared<Opts>();
   CLI::App* sub = app.add_subcommand(
-      "report", "Write a self-contained HTML report of a calibration on a session, with each figure's data as CSV");
+      "report",
+      "Write a self-contained HTML report of a calibration on a session, with each figure's data as CSV");
   sub->add_option("--cal", o->cal, "Calibration (compass file, JSON)")->required();
   sub->add_option("session", o->session, "Platform session (CSV), or - for standard input")->required();
-  sub->add_option("--truth", o->truth, "The simulated truth (compass file) as the reference instead of the platform");
+  sub->add_option("--truth", o->truth,
+                  "The simulated truth (compass file) as the reference instead of the platform");
   sub->add_option("--out", o->out,
                   "Report file (HTML); the figures' data are written beside it as <stem>_<figure>.csv")
       ->required();
@@ -41,9 +43,10 @@ void add_report(CLI::App& app) {
   sub->callback([o] {
     namespace fs = std::filesystem;
     if (o->out == "-" || o->out.empty() || fs::path(o->out).filename().empty())
-      throw io::InputError(fmt::format("report: --out '{}': must name a file (the figures' CSV files are written "
-                                       "beside it)",
-                                       o->out));
+      throw io::InputError(
+          fmt::format("report: --out '{}': must name a file (the figures' CSV files are written "
+                      "beside it)",
+                      o->out));
     const EvaluatedSession e = load_and_evaluate(o->cal, o->session, o->truth, true, o->platform_std_deg);
     report::ReportInput in;
     in.cal = &e.cal;

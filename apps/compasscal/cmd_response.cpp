@@ -27,9 +27,10 @@ void add_response(CLI::App& app) {
   auto o = std::make_shared<Opts>();
   CLI::App* sub = app.add_subcommand(
       "response", "Fit each sensor axis's averaged output against the true field component (paper eq. 8)");
-  sub->add_option("input", o->input,
-                  "CSV with columns out_x,out_y,out_z (LSB) and true_x,true_y,true_z (field units), one row per "
-                  "position, or - for standard input")
+  sub->add_option(
+         "input", o->input,
+         "CSV with columns out_x,out_y,out_z (LSB) and true_x,true_y,true_z (field units), one row per "
+         "position, or - for standard input")
       ->required();
   sub->add_flag("--json", o->json, "Print the fit as JSON instead of a table");
   sub->callback([o] {
@@ -42,7 +43,8 @@ void add_response(CLI::App& app) {
         if (*c < 0)
           throw io::InputError::at_line(source, t.lines.empty() ? 0 : t.lines.front() - 1,
                                         fmt::format("missing column '{}' (a response file has out_x, out_y, "
-                                                    "out_z, true_x, true_y and true_z)", name));
+                                                    "out_z, true_x, true_y and true_z)",
+                                                    name));
       }
     }
     if (t.rows.empty()) throw io::InputError::at_line(source, 0, "no rows (only a header)");
@@ -59,16 +61,16 @@ void add_response(CLI::App& app) {
       nlohmann::ordered_json axes = nlohmann::ordered_json::array();
       for (const LinearFit& f : r.axes)
         axes.push_back(nlohmann::ordered_json{{"sensitivity", f.slope},
-                        {"bias", f.intercept},
-                        {"residual_std", f.residual_std},
-                        {"sensitivity_std", f.slope_std},
-                        {"bias_std", f.intercept_std},
-                        {"n", f.n}});
+                                              {"bias", f.intercept},
+                                              {"residual_std", f.residual_std},
+                                              {"sensitivity_std", f.slope_std},
+                                              {"bias_std", f.intercept_std},
+                                              {"n", f.n}});
       fmt::print("{}\n", nlohmann::ordered_json{{"axes", axes}}.dump(2));
       return;
     }
-    fmt::print("linear response per sensor axis (paper eq. 8): out = sensitivity * true + bias, {} positions\n",
-               n);
+    fmt::print(
+        "linear response per sensor axis (paper eq. 8): out = sensitivity * true + bias, {} positions\n", n);
     fmt::print("{:<5}{:>14}{:>12}{:>15}{:>18}{:>12}\n", "axis", "sensitivity", "bias", "residual_std",
                "sensitivity_std", "bias_std");
     fmt::print("{:<5}{:>14}{:>12}{:>15}{:>18}{:>12}\n", "", "LSB/unit", "LSB", "LSB", "LSB/unit", "LSB");

@@ -22,8 +22,10 @@ void add_simulate(CLI::App& app) {
     bool noise_free = false;
   };
   auto o = std::make_shared<Opts>();
-  CLI::App* sub = app.add_subcommand("simulate", "Simulate the compass on the rotation platform, writing a session");
-  sub->add_option("--compass", o->compass, "Compass file (JSON), or 'paper' for the built-in compass")->required();
+  CLI::App* sub =
+      app.add_subcommand("simulate", "Simulate the compass on the rotation platform, writing a session");
+  sub->add_option("--compass", o->compass, "Compass file (JSON), or 'paper' for the built-in compass")
+      ->required();
   sub->add_option("--plan", o->plan, "Plan file (CSV); default: the protocol of 'compasscal plan'");
   sub->add_option("--repeats", o->sim.repeats, "Readings per position")->capture_default_str();
   sub->add_option("--seed", o->sim.seed, "Seed of the random stream")->capture_default_str();
@@ -45,7 +47,8 @@ void add_simulate(CLI::App& app) {
     if (o->noise_free) s.metadata["noise_free"] = "true";
     io::write_text_atomically(o->out, io::session_to_csv(s));
     if (o->out != "-")
-      fmt::print(stderr, "wrote {}: {} readings at {} positions\n", o->out, s.readings.size(), plan.positions.size());
+      fmt::print(stderr, "wrote {}: {} readings at {} positions\n", o->out, s.readings.size(),
+                 plan.positions.size());
   });
 }
 

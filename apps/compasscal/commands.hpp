@@ -1,6 +1,7 @@
 #pragma once
 // The subcommands of the compasscal tool, one file each (cmd_<name>.cpp). Each registers itself on the app;
-// its callback throws io::InputError for bad input (exit 2) and CommandFailure when a computation fails (exit 1).
+// its callback throws io::InputError for bad input (exit 2) and CommandFailure when a computation fails (exit
+// 1).
 
 #include "compasscal/compare.hpp"
 #include "compasscal/error_budget.hpp"
@@ -46,9 +47,9 @@ void add_diff(CLI::App& app);
 /// Throws io::InputError unless the session has platform and accelerometer columns.
 void require_platform_session(const Session& s, const std::string& path);
 
-/// What `evaluate` and `report` both read and compute: the calibration (and its file's text, empty for a built-in
-/// compass), the optional truth, the session, the evaluation and, when the calibration file reports its
-/// uncertainties, the error budget.
+/// What `evaluate` and `report` both read and compute: the calibration (and its file's text, empty for a
+/// built-in compass), the optional truth, the session, the evaluation and, when the calibration file reports
+/// its uncertainties, the error budget.
 struct EvaluatedSession {
   Compass cal;
   std::string cal_text;
@@ -58,7 +59,8 @@ struct EvaluatedSession {
   std::optional<ErrorBudget> budget;
 };
 EvaluatedSession load_and_evaluate(const std::string& cal_path, const std::string& session_path,
-                                   const std::string& truth_path, bool eval_phase_only, double platform_std_deg);
+                                   const std::string& truth_path, bool eval_phase_only,
+                                   double platform_std_deg);
 std::string diff_to_json(const CalibrationDiff& d);
 std::string diff_table(const CalibrationDiff& d);
 void add_response(CLI::App& app);

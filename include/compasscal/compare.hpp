@@ -1,6 +1,6 @@
 #pragma once
-// Re-calibration after integration (paper Fig. 7): what changed between two calibrations, error group by error
-// group, and what each change does to heading.
+// Re-calibration after integration (paper Fig. 7): what changed between two calibrations, error group by
+// error group, and what each change does to heading.
 
 #include "compasscal/model.hpp"
 
@@ -13,7 +13,8 @@ struct GroupChange {
   std::string group;        ///< "bias", "scale", "axes", "field", "accelerometer"
   std::string description;  ///< the change in words and figures
   double size = 0.0;        ///< a scalar size of the change in the group's unit (see description)
-  double heading_max_deg = 0.0, heading_rms_deg = 0.0;  ///< heading error of A on a compass that is now B, this group only
+  double heading_max_deg = 0.0,
+         heading_rms_deg = 0.0;  ///< heading error of A on a compass that is now B, this group only
 };
 
 struct CalibrationDiff {
@@ -22,9 +23,9 @@ struct CalibrationDiff {
   std::string largest;  ///< the group whose change alone costs the most heading
 };
 
-/// Compares calibration `a` (old) with `b` (new). The heading effect is the error that correcting with `a` gives
-/// on noise-free readings of a compass whose true parameters are `b` (with only that group of `b` for the
-/// per-group figures), level through 360 deg in 5 deg steps and at pitch and roll of +-30 and +-60 deg.
+/// Compares calibration `a` (old) with `b` (new). The heading effect is the error that correcting with `a`
+/// gives on noise-free readings of a compass whose true parameters are `b` (with only that group of `b` for
+/// the per-group figures), level through 360 deg in 5 deg steps and at pitch and roll of +-30 and +-60 deg.
 CalibrationDiff compare_calibrations(const Compass& a, const Compass& b);
 
 }  // namespace compasscal

@@ -1,7 +1,7 @@
 #pragma once
 // The error budget: the heading error predicted at each attitude from a calibration's standard errors and the
-// sensors' noise, by linear propagation (docs/model.md, B1-B3), beside the measured one, with the contribution of
-// each error group.
+// sensors' noise, by linear propagation (docs/model.md, B1-B3), beside the measured one, with the
+// contribution of each error group.
 
 #include "compasscal/calibration/calibration.hpp"
 #include "compasscal/evaluation.hpp"
@@ -21,10 +21,12 @@ struct CalibrationUncertainty {
   double declination_std_deg = 0.0;     ///< enters the heading against the platform reference
   Mat3 acc_matrix_std = Mat3::Zero();
   Vec3 acc_offset_std_g = Vec3::Zero();
-  double mag_noise_lsb = 0.0;  ///< per reading (divided by the root of the readings averaged at each position)
+  double mag_noise_lsb =
+      0.0;  ///< per reading (divided by the root of the readings averaged at each position)
   double acc_noise_lsb = 0.0;  ///< per reading
-  /// 1-sigma error of the platform's attitude about each body axis (its axes' non-perpendicularity, levelling and
-  /// the case's mounting). The paper's platform, perpendicular to better than 0.05 deg, is about 0.03 deg.
+  /// 1-sigma error of the platform's attitude about each body axis (its axes' non-perpendicularity, levelling
+  /// and the case's mounting). The paper's platform, perpendicular to better than 0.05 deg, is about 0.03
+  /// deg.
   double platform_std_deg = 0.0;
 };
 
@@ -32,7 +34,16 @@ struct CalibrationUncertainty {
 CalibrationUncertainty uncertainty_of(const CalibrationResult& result);
 
 /// The error groups of the budget.
-enum class BudgetGroup { kBias, kScale, kAxes, kDeclination, kAccelerometer, kMagNoise, kAccNoise, kPlatform };
+enum class BudgetGroup {
+  kBias,
+  kScale,
+  kAxes,
+  kDeclination,
+  kAccelerometer,
+  kMagNoise,
+  kAccNoise,
+  kPlatform
+};
 inline constexpr int kBudgetGroupCount = 8;
 const char* to_string(BudgetGroup g);
 
@@ -47,14 +58,14 @@ struct BudgetRow {
 };
 
 struct ErrorBudget {
-  std::vector<BudgetRow> rows;  ///< one per attitude of the evaluation
+  std::vector<BudgetRow> rows;                             ///< one per attitude of the evaluation
   double predicted_rms_deg = 0.0, measured_rms_deg = 0.0;  ///< over all evaluated positions
   BudgetGroup dominant = BudgetGroup::kMagNoise;
 };
 
-/// Predicts the heading error of `cal` at the evaluated positions of `ev` (their reference attitudes and headings),
-/// with the measured figures of `ev` beside. `against_platform`: the reference is the platform's yaw - D, so D's uncertainty
-/// counts.
+/// Predicts the heading error of `cal` at the evaluated positions of `ev` (their reference attitudes and
+/// headings), with the measured figures of `ev` beside. `against_platform`: the reference is the platform's
+/// yaw - D, so D's uncertainty counts.
 ErrorBudget predict_error_budget(const Compass& cal, const CalibrationUncertainty& u, const Evaluation& ev,
                                  bool against_platform);
 

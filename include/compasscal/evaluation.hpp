@@ -1,12 +1,12 @@
 #pragma once
 // Evaluation of a calibration by error separation (paper section 5, Figs. 4-6): the heading error at four
-// stages of magnetometer correction (raw, bias, bias_scale, all; the accelerometer always corrected), grouped by
-// attitude, and the pitch and roll errors. Readings at one position are averaged first (paper eq. 5).
+// stages of magnetometer correction (raw, bias, bias_scale, all; the accelerometer always corrected), grouped
+// by attitude, and the pitch and roll errors. Readings at one position are averaged first (paper eq. 5).
 //
-// The reference is the platform — the attitude its chain gives for the encoders (the calibration's platform model;
-// for a perfect platform and |enc_y| <= 90 deg: heading enc_z - D with D as calibrated, pitch enc_y, roll enc_x) —
-// or, given the simulated truth, the true attitude of the case (truth.platform's chain) and the true field.
-// Positions within 1 deg of pitch +-90 deg, where heading is undefined, are left out and counted.
+// The reference is the platform — the attitude its chain gives for the encoders (the calibration's platform
+// model; for a perfect platform and |enc_y| <= 90 deg: heading enc_z - D with D as calibrated, pitch enc_y,
+// roll enc_x) — or, given the simulated truth, the true attitude of the case (truth.platform's chain) and the
+// true field. Positions within 1 deg of pitch +-90 deg, where heading is undefined, are left out and counted.
 
 #include "compasscal/model.hpp"
 #include "compasscal/session.hpp"
@@ -37,13 +37,14 @@ struct EvaluatedPosition {
   int position = 0;
   std::string phase;
   double pitch_ref_deg = 0.0, roll_ref_deg = 0.0, heading_ref_deg = 0.0;
-  double nominal_pitch_deg = 0.0, nominal_roll_deg = 0.0;  ///< of its attitude group (perfect chain, to 0.1 deg)
-  std::size_t attitude = 0;                                 ///< index of its group in Evaluation::attitudes
-  int readings = 1;                                         ///< readings averaged
-  std::array<double, kStageCount> heading_deg{};            ///< per MagStage
-  std::array<double, kStageCount> heading_error_deg{};      ///< wrapped to [-180, 180)
+  double nominal_pitch_deg = 0.0,
+         nominal_roll_deg = 0.0;                        ///< of its attitude group (perfect chain, to 0.1 deg)
+  std::size_t attitude = 0;                             ///< index of its group in Evaluation::attitudes
+  int readings = 1;                                     ///< readings averaged
+  std::array<double, kStageCount> heading_deg{};        ///< per MagStage
+  std::array<double, kStageCount> heading_error_deg{};  ///< wrapped to [-180, 180)
   double pitch_deg = 0.0, roll_deg = 0.0, pitch_error_deg = 0.0, roll_error_deg = 0.0;
-  double true_cal_heading_error_deg = 0.0;  ///< with the truth: the true calibration's error (noise alone)
+  double true_cal_heading_error_deg = 0.0;     ///< with the truth: the true calibration's error (noise alone)
   double calibration_heading_error_deg = 0.0;  ///< with the truth: estimated minus true calibration's heading
   double calibration_pitch_error_deg = 0.0;    ///< with the truth: estimated minus true calibration's pitch
   double calibration_roll_error_deg = 0.0;     ///< with the truth: estimated minus true calibration's roll
@@ -66,17 +67,17 @@ struct DeviationCard {
 };
 
 struct Evaluation {
-  bool used_eval_phase = false;  ///< the session's eval phase (true), or all its positions (false)
+  bool used_eval_phase = false;   ///< the session's eval phase (true), or all its positions (false)
   int skipped_near_vertical = 0;  ///< positions left out: pitch within 1 deg of +-90 deg
   bool against_truth = false;
   std::vector<EvaluatedPosition> positions;
   std::vector<AttitudeGroup> attitudes;  ///< in order of first appearance
   std::array<ErrorStats, kStageCount> heading;
   ErrorStats pitch, roll;
-  std::optional<ErrorStats> noise_floor;        ///< with the truth
-  std::optional<ErrorStats> calibration_error;  ///< with the truth
+  std::optional<ErrorStats> noise_floor;                                      ///< with the truth
+  std::optional<ErrorStats> calibration_error;                                ///< with the truth
   std::optional<ErrorStats> calibration_pitch_error, calibration_roll_error;  ///< with the truth
-  std::optional<std::array<DeviationCard, kStageCount>> deviation;  ///< when >= 5 level headings
+  std::optional<std::array<DeviationCard, kStageCount>> deviation;            ///< when >= 5 level headings
 };
 
 struct EvaluationOptions {
@@ -87,7 +88,8 @@ struct EvaluationOptions {
 /// Evaluates `cal` on a platform session. Precondition: session.has_platform and session.has_acc.
 Evaluation evaluate(const Compass& cal, const Session& session, const EvaluationOptions& options = {});
 
-/// Least-squares deviation card of (reference heading, error) pairs; nullopt when fewer than 5 distinct headings.
+/// Least-squares deviation card of (reference heading, error) pairs; nullopt when fewer than 5 distinct
+/// headings.
 std::optional<DeviationCard> fit_deviation_card(const std::vector<double>& heading_ref_deg,
                                                 const std::vector<double>& error_deg);
 

@@ -11,8 +11,8 @@
 namespace compasscal {
 
 /// The magnetic field in the level frame l (docs/model.md, M1):
-/// H_l = magnitude * (cos I cos D, cos I sin D, sin I), D clockwise from the platform's azimuth zero seen from
-/// above, I positive downward.
+/// H_l = magnitude * (cos I cos D, cos I sin D, sin I), D clockwise from the platform's azimuth zero seen
+/// from above, I positive downward.
 struct Field {
   double declination_deg = 0.0;
   double inclination_deg = 0.0;
@@ -42,9 +42,9 @@ struct MagnetometerModel {
   Vec3 sensitivity_lsb_per_unit = Vec3::Ones();
   Mat3 axes = Mat3::Identity();
   Mat3 soft_iron = Mat3::Identity();
-  double noise_lsb = 0.0;        ///< standard deviation of white noise per reading; 0 = none
-  double resolution_lsb = 0.0;   ///< quantisation step; 0 = none
-  double saturation_lsb = 0.0;   ///< |raw| at which the output clips; 0 = never
+  double noise_lsb = 0.0;       ///< standard deviation of white noise per reading; 0 = none
+  double resolution_lsb = 0.0;  ///< quantisation step; 0 = none
+  double saturation_lsb = 0.0;  ///< |raw| at which the output clips; 0 = never
 
   /// Noise-free, unquantised output for the field h_b (in field units, in b).
   Vec3 distort(const Vec3& h_b) const;
@@ -88,8 +88,9 @@ struct PlatformModel {
   /// Attitude of the case for the encoder angles (x, y, z) in degrees.
   Mat3 R_l_b(const Vec3& enc_deg) const;
 
-  /// The chain split about one encoder (0: x, 1: y, 2: z): R_l_b(enc) = P * Rot(enc[axis], a) * Q, with P the stages
-  /// outside that axis, a its unit direction in the stage that carries it, Q the stages inside it (M2).
+  /// The chain split about one encoder (0: x, 1: y, 2: z): R_l_b(enc) = P * Rot(enc[axis], a) * Q, with P the
+  /// stages outside that axis, a its unit direction in the stage that carries it, Q the stages inside it
+  /// (M2).
   struct Split {
     Mat3 P = Mat3::Identity();
     Vec3 a = Vec3::UnitZ();
@@ -123,8 +124,8 @@ Mat3 angles_deg_from_axes(const Mat3& axes);
 Compass paper_compass();
 
 /// Built-in compasses by name: "paper" (above); "high-dip": other errors in a field of D = -12.5 deg,
-/// I = 65 deg; "rough": a poorly made triad (axes off by up to 3 deg, 8 % sensitivity spread, large hard iron) in a
-/// field of D = 35 deg, I = 20 deg. nullopt for an unknown name.
+/// I = 65 deg; "rough": a poorly made triad (axes off by up to 3 deg, 8 % sensitivity spread, large hard
+/// iron) in a field of D = 35 deg, I = 20 deg. nullopt for an unknown name.
 std::optional<Compass> builtin_compass(const std::string& name);
 std::vector<std::string> builtin_compass_names();
 

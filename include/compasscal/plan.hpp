@@ -15,7 +15,7 @@ inline constexpr const char* kPhaseAccel = "accel";     ///< six positions: each
 inline constexpr const char* kPhaseEval = "eval";       ///< evaluation only, never used for fitting
 
 struct PlanOptions {
-  double sweep_step_deg = 30.0;  ///< step of the three calibration sweeps (360 / step positions each)
+  double sweep_step_deg = 30.0;       ///< step of the three calibration sweeps (360 / step positions each)
   double sweep_y_azimuth_deg = 0.0;   ///< enc_z during the pitch sweep
   double sweep_x_azimuth_deg = 90.0;  ///< enc_z during the roll sweep
   bool evaluation = true;             ///< append the evaluation set

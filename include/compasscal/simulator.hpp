@@ -10,8 +10,8 @@
 namespace compasscal {
 
 struct SimulationOptions {
-  int repeats = 5;          ///< readings per position (the paper reads each position 3-5 times)
-  std::uint64_t seed = 1;   ///< the random stream; the same seed gives the same session
+  int repeats = 5;         ///< readings per position (the paper reads each position 3-5 times)
+  std::uint64_t seed = 1;  ///< the random stream; the same seed gives the same session
 
   bool validate(std::string* error) const;
 };

@@ -2,9 +2,9 @@
 
 #include "compasscal/plan.hpp"
 
+#include <fmt/format.h>
 #include <Eigen/QR>
 #include <Eigen/SVD>
-#include <fmt/format.h>
 
 #include <cmath>
 
@@ -45,8 +45,9 @@ AccelCalibrationResult calibrate_accelerometer(const std::vector<StaticPosition>
   r.positions_used = int(n);
   for (const StaticPosition& p : positions) r.accel_phase_positions += p.phase == kPhaseAccel;
   if (n < 6)
-    return refuse(r, fmt::format("{} static position{}; the six-position method (paper eq. 12) needs at least 6: {}",
-                                 n, n == 1 ? "" : "s", kAddAccelPhase));
+    return refuse(
+        r, fmt::format("{} static position{}; the six-position method (paper eq. 12) needs at least 6: {}", n,
+                       n == 1 ? "" : "s", kAddAccelPhase));
 
   Eigen::MatrixX3d raw(n, 3), f_ref(n, 3);
   for (Eigen::Index i = 0; i < n; ++i) {
@@ -76,10 +77,11 @@ AccelCalibrationResult calibrate_accelerometer(const std::vector<StaticPosition>
       what = fmt::format("varies only along {}", describe_direction(V.col(0)));
     else
       what = fmt::format("never varies along {}", describe_direction(V.col(2)));
-    return refuse(r, fmt::format("the {} static positions do not determine the 12 accelerometer parameters: the "
-                                 "specific force from the platform's attitude {} (the design [raw 1] has rank {} "
-                                 "< 4); {}",
-                                 n, what, excited + 1, kAddAccelPhase));
+    return refuse(
+        r, fmt::format("the {} static positions do not determine the 12 accelerometer parameters: the "
+                       "specific force from the platform's attitude {} (the design [raw 1] has rank {} "
+                       "< 4); {}",
+                       n, what, excited + 1, kAddAccelPhase));
   }
 
   const Eigen::RowVector3d raw_mean = raw.colwise().mean();
@@ -88,15 +90,17 @@ AccelCalibrationResult calibrate_accelerometer(const std::vector<StaticPosition>
   for (int j = 0; j < 3; ++j) {
     scale[j] = std::sqrt(raw_c.col(j).squaredNorm() / double(n));
     if (!(scale[j] > kMinRelativeRawSpread * raw.col(j).cwiseAbs().maxCoeff()))
-      return refuse(r, fmt::format("raw output {} is the same at every position although the attitude changes "
-                                   "(a dead or clipped sensor axis?): the design [raw 1] has rank < 4",
-                                   "xyz"[j]));
+      return refuse(r,
+                    fmt::format("raw output {} is the same at every position although the attitude changes "
+                                "(a dead or clipped sensor axis?): the design [raw 1] has rank < 4",
+                                "xyz"[j]));
   }
   const Eigen::MatrixX3d raw_s = raw_c * scale.cwiseInverse().asDiagonal();
   const Vec3 sv = Eigen::JacobiSVD<Eigen::MatrixX3d>(raw_s).singularValues();
   if (!(sv[2] > kMinRawConditionRatio * sv[0]))
-    return refuse(r, "the raw outputs vary along fewer than three independent directions although the attitude "
-                     "changes (a dead or clipped sensor axis?): the design [raw 1] has rank < 4");
+    return refuse(r,
+                  "the raw outputs vary along fewer than three independent directions although the attitude "
+                  "changes (a dead or clipped sensor axis?): the design [raw 1] has rank < 4");
 
   // Centred, column-scaled problem raw_s * B = f_c, B = diag(scale) * A^T; then A0 = f_mean - A * raw_mean.
   const Eigen::HouseholderQR<Eigen::MatrixX3d> qr(raw_s);

@@ -29,8 +29,8 @@ Eigen::Matrix<T, 3, 1> field_direction(const T& D, const T& I) {
 
 /// The two design vectors of a sweep (E3): c1 = g . p, s1 = g . q.
 template <typename T>
-void sweep_design(const Mat3& P, const Vec3& a, const Mat3& Q, const T& D, const T& I, Eigen::Matrix<T, 3, 1>* p,
-                  Eigen::Matrix<T, 3, 1>* q) {
+void sweep_design(const Mat3& P, const Vec3& a, const Mat3& Q, const T& D, const T& I,
+                  Eigen::Matrix<T, 3, 1>* p, Eigen::Matrix<T, 3, 1>* q) {
   const Eigen::Matrix<T, 3, 1> w = P.transpose().cast<T>() * field_direction(D, I);
   const Eigen::Matrix<T, 3, 1> aT = a.cast<T>();
   const Eigen::Matrix<T, 3, 1> w_perp = w - aT * aT.dot(w);
@@ -71,7 +71,8 @@ std::vector<Observation> observations(const std::vector<SweepReport>& sweeps) {
       const HarmonicFit& h = s.axes[i];
       // A floor keeps noise-free data finite; it only matters when the true spread is below it.
       const double floor = 1e-9 * scale;
-      obs.push_back({&s, i, std::max(std::sqrt(h.covariance(1, 1)), floor), std::max(std::sqrt(h.covariance(2, 2)), floor)});
+      obs.push_back({&s, i, std::max(std::sqrt(h.covariance(1, 1)), floor),
+                     std::max(std::sqrt(h.covariance(2, 2)), floor)});
     }
   return obs;
 }
@@ -158,7 +159,8 @@ bool ErrorSeparationOptions::validate(std::string* error) const {
   return true;
 }
 
-AxesAndField separate_axes_and_field(const std::vector<SweepReport>& sweeps, const ErrorSeparationOptions& options) {
+AxesAndField separate_axes_and_field(const std::vector<SweepReport>& sweeps,
+                                     const ErrorSeparationOptions& options) {
   AxesAndField r;
   if (sweeps.empty()) {
     r.message = "no sweep: the method needs turns about the platform axes (phases sweep_z, sweep_y, sweep_x)";
@@ -181,8 +183,10 @@ AxesAndField separate_axes_and_field(const std::vector<SweepReport>& sweeps, con
     const Vec3 b_l = sweeps.front().sweep.P() * sweeps.front().sweep.a();
     const bool vertical = std::abs(b_l.z()) > std::cos(deg2rad(20.0));
     r.message = fmt::format(
-        "every sweep turns the compass about its {}_b axis{}: sensor axis {} is not excited (it sees an almost "
-        "constant field, so only the parts of the sensor axes across {}_b are seen), and {} cannot be separated "
+        "every sweep turns the compass about its {}_b axis{}: sensor axis {} is not excited (it sees an "
+        "almost "
+        "constant field, so only the parts of the sensor axes across {}_b are seen), and {} cannot be "
+        "separated "
         "from a common turn of the sensor triad about that axis; {}",
         "xyz"[k], vertical ? " (a turn about the vertical)" : "", kAxisName[k], "xyz"[k],
         vertical ? "the declination D" : "the field direction", kHorizontalSweepHint);
@@ -194,12 +198,14 @@ AxesAndField separate_axes_and_field(const std::vector<SweepReport>& sweeps, con
     for (const auto& h : s.axes) largest = std::max(largest, h.amplitude());
   for (int i = 0; i < 3; ++i) {
     double amp = 0.0, noise = 0.0;
-    for (const auto& s : sweeps) amp = std::max(amp, s.axes[i].amplitude()), noise = std::max(noise, s.axes[i].residual_std);
+    for (const auto& s : sweeps)
+      amp = std::max(amp, s.axes[i].amplitude()), noise = std::max(noise, s.axes[i].residual_std);
     if (amp < 20.0 * noise || amp < 1e-3 * largest) {
-      r.message = fmt::format("sensor axis {} does not respond to the field: its output swings by at most {:.2f} LSB "
-                              "in every sweep against {:.2f} LSB of noise and {:.0f} LSB on the other axes; a dead or "
-                              "disconnected sensor?",
-                              kAxisName[i], amp, noise, largest);
+      r.message = fmt::format(
+          "sensor axis {} does not respond to the field: its output swings by at most {:.2f} LSB "
+          "in every sweep against {:.2f} LSB of noise and {:.0f} LSB on the other axes; a dead or "
+          "disconnected sensor?",
+          kAxisName[i], amp, noise, largest);
       return r;
     }
   }
@@ -259,13 +265,16 @@ AxesAndField separate_axes_and_field(const std::vector<SweepReport>& sweeps, con
     if (std::abs(null[9]) > 0.1) {
       r.message = fmt::format(
           "the declination D cannot be separated from a common turn of the sensor triad about the vertical: "
-          "the sweeps turn the compass only about the vertical; {}", kHorizontalSweepHint);
+          "the sweeps turn the compass only about the vertical; {}",
+          kHorizontalSweepHint);
     } else {
       int worst = 0;
       for (int i = 1; i < 3; ++i)
         if (null.segment<3>(3 * i).norm() > null.segment<3>(3 * worst).norm()) worst = i;
-      r.message = fmt::format("sensor axis {} is not determined by the sweeps (it is not excited in every "
-                              "direction); {}", kAxisName[worst], kHorizontalSweepHint);
+      r.message = fmt::format(
+          "sensor axis {} is not determined by the sweeps (it is not excited in every "
+          "direction); {}",
+          kAxisName[worst], kHorizontalSweepHint);
     }
     return r;
   }
@@ -308,21 +317,22 @@ AxesAndField separate_axes_and_field(const std::vector<SweepReport>& sweeps, con
 
 Eigen::MatrixX3d true_field_components(const Mat3& axes, const Vec3& H_l, const std::vector<Mat3>& R_l_b) {
   Eigen::MatrixX3d H(Eigen::Index(R_l_b.size()), 3);
-  for (std::size_t p = 0; p < R_l_b.size(); ++p) H.row(Eigen::Index(p)) = (axes * (R_l_b[p].transpose() * H_l)).transpose();
+  for (std::size_t p = 0; p < R_l_b.size(); ++p)
+    H.row(Eigen::Index(p)) = (axes * (R_l_b[p].transpose() * H_l)).transpose();
   return H;
 }
 
 CalibrationResult ErrorSeparationCalibrator::calibrate(const Session& session) const {
   CalibrationResult res;
   res.method = name();
-  res.assumptions = {
-      "no soft iron (S = I): the error model is raw = Mk Mo h_b + b (paper eq. 4)",
-      "static positions; the field and the sensor errors constant over the session",
-      options_.platform.is_perfect() ? "a perfect platform: R_l_b = Rz(enc_z) Ry(enc_y) Rx(enc_x)"
-                                     : "the platform's kinematic chain as given (imperfections known)",
-      "each sensor axis within 90 deg of the body axis of the same name",
-      "the field unit is the field's own magnitude (|H| = 1)",
-      "the evaluation phase is never used for fitting"};
+  res.assumptions = {"no soft iron (S = I): the error model is raw = Mk Mo h_b + b (paper eq. 4)",
+                     "static positions; the field and the sensor errors constant over the session",
+                     options_.platform.is_perfect()
+                         ? "a perfect platform: R_l_b = Rz(enc_z) Ry(enc_y) Rx(enc_x)"
+                         : "the platform's kinematic chain as given (imperfections known)",
+                     "each sensor axis within 90 deg of the body axis of the same name",
+                     "the field unit is the field's own magnitude (|H| = 1)",
+                     "the evaluation phase is never used for fitting"};
   auto refuse = [&](std::string m) {
     res.ok = false;
     res.message = "error-separation: " + m;
@@ -331,17 +341,19 @@ CalibrationResult ErrorSeparationCalibrator::calibrate(const Session& session) c
   std::string error;
   if (!options_.validate(&error)) return refuse("bad options: " + error);
   if (!session.has_platform)
-    return refuse("the session has no platform columns (position, enc_x_deg, enc_y_deg, enc_z_deg): the method "
-                  "needs the platform's encoder angles at every reading");
+    return refuse(
+        "the session has no platform columns (position, enc_x_deg, enc_y_deg, enc_z_deg): the method "
+        "needs the platform's encoder angles at every reading");
 
   std::vector<PositionGroup> all = group_by_position(session);
   std::vector<PositionGroup> groups;
   for (auto& g : all)
     if (g.phase != "eval") groups.push_back(std::move(g));
   if (groups.size() < 12)
-    return refuse(fmt::format("only {} calibration positions (outside the eval phase); the protocol of "
-                              "`compasscal plan` has 42: three sweeps and the six accelerometer positions",
-                              groups.size()));
+    return refuse(
+        fmt::format("only {} calibration positions (outside the eval phase); the protocol of "
+                    "`compasscal plan` has 42: three sweeps and the six accelerometer positions",
+                    groups.size()));
 
   // Saturation: a clipped reading says nothing of the field.
   const double mag_sat = options_.mag_saturation_lsb > 0 ? options_.mag_saturation_lsb
@@ -352,16 +364,18 @@ CalibrationResult ErrorSeparationCalibrator::calibrate(const Session& session) c
     for (const Reading* rd : g.readings)
       for (int i = 0; i < 3; ++i) {
         if (mag_sat > 0 && std::abs(rd->mag[i]) >= mag_sat)
-          return refuse(fmt::format("{}{} = {} LSB reaches the saturation level ({} LSB) at position {} (phase {}): "
-                                    "the magnetometer is saturated there and its output says nothing of the field; "
-                                    "remove the magnetic source or lower the sensor's gain",
-                                    rd->line ? fmt::format("line {}: ", rd->line) : "", kMagCol[i], rd->mag[i],
-                                    mag_sat, g.position, g.phase));
+          return refuse(
+              fmt::format("{}{} = {} LSB reaches the saturation level ({} LSB) at position {} (phase {}): "
+                          "the magnetometer is saturated there and its output says nothing of the field; "
+                          "remove the magnetic source or lower the sensor's gain",
+                          rd->line ? fmt::format("line {}: ", rd->line) : "", kMagCol[i], rd->mag[i], mag_sat,
+                          g.position, g.phase));
         if (session.has_acc && acc_sat > 0 && std::abs(rd->acc[i]) >= acc_sat)
-          return refuse(fmt::format("{}{} = {} LSB reaches the saturation level ({} LSB) at position {} (phase {}): "
-                                    "the accelerometer is saturated there",
-                                    rd->line ? fmt::format("line {}: ", rd->line) : "", kAccCol[i], rd->acc[i],
-                                    acc_sat, g.position, g.phase));
+          return refuse(
+              fmt::format("{}{} = {} LSB reaches the saturation level ({} LSB) at position {} (phase {}): "
+                          "the accelerometer is saturated there",
+                          rd->line ? fmt::format("line {}: ", rd->line) : "", kAccCol[i], rd->acc[i], acc_sat,
+                          g.position, g.phase));
       }
 
   // Repeats: their spread measures the noise; a position whose repeats disagree far beyond it was disturbed.
@@ -394,7 +408,8 @@ CalibrationResult ErrorSeparationCalibrator::calibrate(const Session& session) c
     double mlo = std::numeric_limits<double>::infinity(), mhi = -mlo, alo = mlo, ahi = -mlo;
     for (const auto& g : groups) {
       const Vec3 m = g.mean_mag(), a = g.mean_acc();
-      mlo = std::min(mlo, m[i]), mhi = std::max(mhi, m[i]), alo = std::min(alo, a[i]), ahi = std::max(ahi, a[i]);
+      mlo = std::min(mlo, m[i]), mhi = std::max(mhi, m[i]), alo = std::min(alo, a[i]),
+      ahi = std::max(ahi, a[i]);
     }
     mag_floor[i] = options_.min_repeat_spread_fraction * 0.5 * (mhi - mlo);
     acc_floor[i] = options_.min_repeat_spread_fraction * 0.5 * (ahi - alo);
@@ -408,16 +423,21 @@ CalibrationResult ErrorSeparationCalibrator::calibrate(const Session& session) c
       const double ratio = rs.mag_std_lsb[i] / std::max(mag_noise[i], 1e-12);
       if (ratio > q.worst_repeat_ratio) q.worst_repeat_ratio = ratio, q.worst_repeat_position = rs.position;
       if (rs.mag_std_lsb[i] > std::max(options_.max_repeat_ratio * mag_noise[i], mag_floor[i]))
-        return refuse(fmt::format(
-            "position {} (phase {}, {}): the {} repeated readings of {} disagree far beyond the noise (std {:.1f} LSB "
-            "against {:.1f} LSB typical): a magnetic disturbance during the reading? Read that position again",
-            rs.position, rs.phase, lines_of(groups[k]), rs.repeats, kMagCol[i], rs.mag_std_lsb[i], mag_noise[i]));
+        return refuse(
+            fmt::format("position {} (phase {}, {}): the {} repeated readings of {} disagree far beyond the "
+                        "noise (std {:.1f} LSB "
+                        "against {:.1f} LSB typical): a magnetic disturbance during the reading? Read that "
+                        "position again",
+                        rs.position, rs.phase, lines_of(groups[k]), rs.repeats, kMagCol[i], rs.mag_std_lsb[i],
+                        mag_noise[i]));
       if (session.has_acc &&
           rs.acc_std_lsb[i] > std::max(options_.max_repeat_ratio * acc_noise[i], acc_floor[i]))
         return refuse(fmt::format(
-            "position {} (phase {}, {}): the {} repeated readings of {} disagree far beyond the noise (std {:.1f} LSB "
+            "position {} (phase {}, {}): the {} repeated readings of {} disagree far beyond the noise (std "
+            "{:.1f} LSB "
             "against {:.1f} LSB typical): the compass moved during the reading? Read that position again",
-            rs.position, rs.phase, lines_of(groups[k]), rs.repeats, kAccCol[i], rs.acc_std_lsb[i], acc_noise[i]));
+            rs.position, rs.phase, lines_of(groups[k]), rs.repeats, kAccCol[i], rs.acc_std_lsb[i],
+            acc_noise[i]));
     }
   }
 
@@ -427,9 +447,11 @@ CalibrationResult ErrorSeparationCalibrator::calibrate(const Session& session) c
   for (const auto& g : groups) enc.push_back(g.enc_deg), mean_mag.push_back(g.mean_mag());
   const std::vector<Sweep> sweeps = find_sweeps(enc, options_.platform, options_.sweeps);
   if (sweeps.empty())
-    return refuse(fmt::format("no sweep among the {} calibration positions (a sweep is at least {} positions that "
-                              "differ only in one encoder, round the full circle); add the phases sweep_z, sweep_y "
-                              "and sweep_x of `compasscal plan`", groups.size(), options_.sweeps.min_positions));
+    return refuse(
+        fmt::format("no sweep among the {} calibration positions (a sweep is at least {} positions that "
+                    "differ only in one encoder, round the full circle); add the phases sweep_z, sweep_y "
+                    "and sweep_x of `compasscal plan`",
+                    groups.size(), options_.sweeps.min_positions));
   for (const Sweep& s : sweeps) {
     SweepReport sr;
     sr.sweep = s;
@@ -470,21 +492,25 @@ CalibrationResult ErrorSeparationCalibrator::calibrate(const Session& session) c
   for (int i = 0; i < 3; ++i) {
     const double range = Htrue.col(i).maxCoeff() - Htrue.col(i).minCoeff();
     if (range < options_.min_field_range)
-      return refuse(fmt::format("sensor axis {} saw a true field range of only {:.3f} of the field over the "
-                                "calibration positions (at least {} is needed to fit its sensitivity and bias); {}",
-                                kAxisName[i], range, options_.min_field_range, kHorizontalSweepHint));
+      return refuse(
+          fmt::format("sensor axis {} saw a true field range of only {:.3f} of the field over the "
+                      "calibration positions (at least {} is needed to fit its sensitivity and bias); {}",
+                      kAxisName[i], range, options_.min_field_range, kHorizontalSweepHint));
   }
   const ResponseFitResult fit = fit_response(out, Htrue);
   if (!fit.ok) return refuse("step (c): " + fit.message);
   q.response = fit.axes;
   const bool have_repeats = !mag_std[0].empty();
   if (!have_repeats) {
-    // No repeats to measure the noise by: the response lines' residuals stand in (they also hold model errors).
+    // No repeats to measure the noise by: the response lines' residuals stand in (they also hold model
+    // errors).
     q.mag_noise_lsb = std::sqrt(double(q.repeats_min)) *
                       (fit.axes[0].residual_std + fit.axes[1].residual_std + fit.axes[2].residual_std) / 3.0;
-    res.notes.push_back(fmt::format("no repeated readings: the magnetometer noise ({:.2f} LSB) is taken from the "
-                                    "response fit's residuals, which also hold any model error; read each position "
-                                    "3-5 times to measure it and to detect disturbances", q.mag_noise_lsb));
+    res.notes.push_back(
+        fmt::format("no repeated readings: the magnetometer noise ({:.2f} LSB) is taken from the "
+                    "response fit's residuals, which also hold any model error; read each position "
+                    "3-5 times to measure it and to detect disturbances",
+                    q.mag_noise_lsb));
   }
 
   // Step (d): the compass file.
@@ -504,27 +530,32 @@ CalibrationResult ErrorSeparationCalibrator::calibrate(const Session& session) c
   if (session.has_acc) {
     std::vector<StaticPosition> sp;
     for (std::size_t p = 0; p < groups.size(); ++p)
-      sp.push_back({groups[p].mean_acc(), R[p], groups[p].phase, int(groups[p].readings.size()), groups[p].position});
+      sp.push_back(
+          {groups[p].mean_acc(), R[p], groups[p].phase, int(groups[p].readings.size()), groups[p].position});
     AccelCalibrationResult acc = calibrate_accelerometer(sp);
     if (!acc.ok) return refuse("accelerometer: " + acc.message);
     c.acc = acc.model;
     if (!have_repeats)
-      q.acc_noise_lsb = std::sqrt(double(q.repeats_min)) * acc.residual_rms_g / acc.model.matrix.diagonal().cwiseAbs().mean();
+      q.acc_noise_lsb = std::sqrt(double(q.repeats_min)) * acc.residual_rms_g /
+                        acc.model.matrix.diagonal().cwiseAbs().mean();
     c.acc.noise_lsb = q.acc_noise_lsb;
     res.notes.push_back(fmt::format(
         "accelerometer: six-position least squares (paper eq. 12) on all {} static positions with a known "
-        "attitude, {} of them in the accel phase", acc.positions_used, acc.accel_phase_positions));
+        "attitude, {} of them in the accel phase",
+        acc.positions_used, acc.accel_phase_positions));
     q.acc = std::move(acc);
   } else {
-    res.notes.push_back("no accelerometer columns: the accelerometer is not calibrated (identity, no offset)");
+    res.notes.push_back(
+        "no accelerometer columns: the accelerometer is not calibrated (identity, no offset)");
   }
   res.notes.push_back(fmt::format("step (a): {} sweeps fitted by the harmonic model", q.sweeps.size()));
   for (int i = 0; i < 3; ++i) {
     const double rel = q.harmonic_gain_lsb[i] / c.mag.sensitivity_lsb_per_unit[i] - 1.0;
     if (std::abs(rel) > 0.01)
-      res.notes.push_back(fmt::format("axis {}: the harmonic amplitude implies k = {:.1f} LSB/He, {:+.2f} % from the "
-                                      "response fit; soft iron or a non-linear response?",
-                                      kAxisName[i], q.harmonic_gain_lsb[i], 100.0 * rel));
+      res.notes.push_back(
+          fmt::format("axis {}: the harmonic amplitude implies k = {:.1f} LSB/He, {:+.2f} % from the "
+                      "response fit; soft iron or a non-linear response?",
+                      kAxisName[i], q.harmonic_gain_lsb[i], 100.0 * rel));
   }
   res.ok = true;
   res.message = fmt::format("calibrated from {} positions ({} readings)", q.positions_used, q.readings_used);

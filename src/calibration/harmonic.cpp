@@ -10,9 +10,13 @@
 
 namespace compasscal {
 
-double HarmonicFit::amplitude() const { return std::hypot(c1, s1); }
+double HarmonicFit::amplitude() const {
+  return std::hypot(c1, s1);
+}
 
-double HarmonicFit::max_angle_deg() const { return wrap_deg_360(rad2deg(std::atan2(s1, c1))); }
+double HarmonicFit::max_angle_deg() const {
+  return wrap_deg_360(rad2deg(std::atan2(s1, c1)));
+}
 
 HarmonicFit fit_harmonic(std::span<const double> angle_rad, std::span<const double> out) {
   assert(angle_rad.size() == out.size() && angle_rad.size() >= 3);
@@ -43,7 +47,8 @@ bool SweepSearchOptions::validate(std::string* error) const {
     if (error) *error = "a sweep needs at least 4 positions for a harmonic fit with residuals";
     return false;
   }
-  if (!(max_gap_deg > 0.0 && max_gap_deg < 180.0) || !(same_angle_tol_deg > 0.0 && same_angle_tol_deg < 5.0)) {
+  if (!(max_gap_deg > 0.0 && max_gap_deg < 180.0) ||
+      !(same_angle_tol_deg > 0.0 && same_angle_tol_deg < 5.0)) {
     if (error) *error = "max_gap_deg must lie in (0, 180) and same_angle_tol_deg in (0, 5)";
     return false;
   }
@@ -67,8 +72,10 @@ std::vector<Sweep> find_sweeps(const std::vector<Vec3>& enc_deg, const PlatformM
       auto it = std::find_if(clusters.begin(), clusters.end(), [&](const std::vector<std::size_t>& c) {
         return close(enc_deg[c.front()][u], enc_deg[i][u]) && close(enc_deg[c.front()][v], enc_deg[i][v]);
       });
-      if (it == clusters.end()) clusters.push_back({i});
-      else it->push_back(i);
+      if (it == clusters.end())
+        clusters.push_back({i});
+      else
+        it->push_back(i);
     }
     for (auto& members : clusters) {
       std::vector<double> angles;
@@ -77,7 +84,8 @@ std::vector<Sweep> find_sweeps(const std::vector<Vec3>& enc_deg, const PlatformM
       angles.erase(std::unique(angles.begin(), angles.end(),
                                [&](double a, double b) { return std::abs(a - b) < o.same_angle_tol_deg; }),
                    angles.end());
-      if (angles.size() > 1 && angles.back() - angles.front() > 360.0 - o.same_angle_tol_deg) angles.pop_back();
+      if (angles.size() > 1 && angles.back() - angles.front() > 360.0 - o.same_angle_tol_deg)
+        angles.pop_back();
       if (int(angles.size()) < o.min_positions) continue;
       double gap = angles.front() + 360.0 - angles.back();
       for (std::size_t j = 1; j < angles.size(); ++j) gap = std::max(gap, angles[j] - angles[j - 1]);

@@ -5,7 +5,9 @@
 
 namespace compasscal {
 
-std::vector<std::string> calibration_methods() { return {"error-separation"}; }
+std::vector<std::string> calibration_methods() {
+  return {"error-separation"};
+}
 
 std::unique_ptr<Calibrator> make_calibrator(const std::string& method, const MethodOptions& options,
                                             std::string* error) {
@@ -13,7 +15,8 @@ std::unique_ptr<Calibrator> make_calibrator(const std::string& method, const Met
     if (!options.error_separation.validate(error)) return nullptr;
     return std::make_unique<ErrorSeparationCalibrator>(options.error_separation);
   }
-  if (error) *error = fmt::format("unknown method '{}' (known: {})", method, fmt::join(calibration_methods(), ", "));
+  if (error)
+    *error = fmt::format("unknown method '{}' (known: {})", method, fmt::join(calibration_methods(), ", "));
   return nullptr;
 }
 

@@ -33,7 +33,8 @@ LinearFitResult fit_line(std::span<const double> x, std::span<const double> y) {
   }
   const std::size_t n = x.size();
   if (n < 3) {
-    r.message = fmt::format("{} point{}: a line with a residual spread needs at least 3", n, n == 1 ? "" : "s");
+    r.message =
+        fmt::format("{} point{}: a line with a residual spread needs at least 3", n, n == 1 ? "" : "s");
     return r;
   }
   for (std::size_t i = 0; i < n; ++i)

@@ -16,7 +16,9 @@ namespace {
 
 const char* kAxis[] = {"x_m", "y_m", "z_m"};
 
-json vec(const Vec3& v) { return json::array({v.x(), v.y(), v.z()}); }
+json vec(const Vec3& v) {
+  return json::array({v.x(), v.y(), v.z()});
+}
 json mat(const Mat3& m) {
   json a = json::array();
   for (int i = 0; i < 3; ++i) a.push_back(vec(m.row(i).transpose()));
@@ -25,7 +27,8 @@ json mat(const Mat3& m) {
 
 }  // namespace
 
-std::string calibration_to_json(const CalibrationResult& r, const std::map<std::string, std::string>& source) {
+std::string calibration_to_json(const CalibrationResult& r,
+                                const std::map<std::string, std::string>& source) {
   const CalibrationQuality& q = r.quality;
   json extra;
   extra["method"] = r.method;
@@ -87,8 +90,9 @@ std::string calibration_to_json(const CalibrationResult& r, const std::map<std::
                     {"repeats", s.repeats},
                     {"mag_std_lsb", vec(s.mag_std_lsb)},
                     {"acc_std_lsb", vec(s.acc_std_lsb)}});
-  quality["repeat_disagreement"] = {
-      {"worst_ratio_to_noise", q.worst_repeat_ratio}, {"worst_position", q.worst_repeat_position}, {"positions", reps}};
+  quality["repeat_disagreement"] = {{"worst_ratio_to_noise", q.worst_repeat_ratio},
+                                    {"worst_position", q.worst_repeat_position},
+                                    {"positions", reps}};
   extra["quality"] = quality;
   extra["assumptions"] = r.assumptions;
   extra["notes"] = r.notes;
@@ -96,7 +100,8 @@ std::string calibration_to_json(const CalibrationResult& r, const std::map<std::
   return compass_to_json(r.compass, extra.dump());
 }
 
-std::optional<CalibrationUncertainty> uncertainty_from_calibration_json(const std::string& text, const std::string& source) {
+std::optional<CalibrationUncertainty> uncertainty_from_calibration_json(const std::string& text,
+                                                                        const std::string& source) {
   json doc;
   try {
     doc = json::parse(text);
@@ -113,7 +118,8 @@ std::optional<CalibrationUncertainty> uncertainty_from_calibration_json(const st
     u.mag_noise_lsb = num(q, "mag_noise_lsb");
     u.acc_noise_lsb = num(q, "acc_noise_lsb");
     if (q.contains("field")) u.declination_std_deg = num(q["field"], "declination_std_deg");
-    if (q.contains("magnetometer") && q["magnetometer"].contains("axes") && q["magnetometer"]["axes"].is_array()) {
+    if (q.contains("magnetometer") && q["magnetometer"].contains("axes") &&
+        q["magnetometer"]["axes"].is_array()) {
       const json& axes = q["magnetometer"]["axes"];
       for (std::size_t i = 0; i < std::min<std::size_t>(3, axes.size()); ++i) {
         u.bias_std_lsb[i] = num(axes[i], "bias_std");
@@ -126,13 +132,15 @@ std::optional<CalibrationUncertainty> uncertainty_from_calibration_json(const st
       if (a.contains("matrix_std") && a["matrix_std"].is_array())
         for (std::size_t i = 0; i < std::min<std::size_t>(3, a["matrix_std"].size()); ++i)
           for (std::size_t j = 0; j < std::min<std::size_t>(3, a["matrix_std"][i].size()); ++j)
-            if (a["matrix_std"][i][j].is_number()) u.acc_matrix_std(i, j) = a["matrix_std"][i][j].get<double>();
+            if (a["matrix_std"][i][j].is_number())
+              u.acc_matrix_std(i, j) = a["matrix_std"][i][j].get<double>();
       if (a.contains("offset_std_g") && a["offset_std_g"].is_array())
         for (std::size_t i = 0; i < std::min<std::size_t>(3, a["offset_std_g"].size()); ++i)
           if (a["offset_std_g"][i].is_number()) u.acc_offset_std_g[i] = a["offset_std_g"][i].get<double>();
     }
   } catch (const json::exception& e) {
-    throw InputError::at_path(source, "quality", fmt::format("not of the calibration file's form: {}", e.what()));
+    throw InputError::at_path(source, "quality",
+                              fmt::format("not of the calibration file's form: {}", e.what()));
   }
   return u;
 }
@@ -143,20 +151,23 @@ std::string calibration_summary(const CalibrationResult& r) {
   std::string s = fmt::format("{}: {}\n", r.method, r.message);
   s += "  (+- : 1-sigma from the noise alone; a platform's own errors, unknown to the method, add to it)\n";
   s += fmt::format("  field: D = {:.3f} +- {:.3f} deg, I = {:.3f} +- {:.3f} deg (relative to the platform)\n",
-                   c.field.declination_deg, q.declination_std_deg, c.field.inclination_deg, q.inclination_std_deg);
+                   c.field.declination_deg, q.declination_std_deg, c.field.inclination_deg,
+                   q.inclination_std_deg);
   s += "  axis   k (LSB/He)            b (LSB)            residual  axis angles to x_b y_b z_b (deg)\n";
   const Mat3 ang = angles_deg_from_axes(c.mag.axes);
   for (int i = 0; i < 3; ++i) {
     const LinearFit& f = q.response[i];
-    s += fmt::format("  {}  {:9.3f} +- {:<6.3f}  {:9.3f} +- {:<6.3f}  {:6.2f}    {:8.4f} {:8.4f} {:8.4f}  (+- {:.4f})\n",
-                     kAxis[i], f.slope, f.slope_std, f.intercept, f.intercept_std, f.residual_std, ang(i, 0),
-                     ang(i, 1), ang(i, 2), q.axis_std_deg[i]);
+    s += fmt::format(
+        "  {}  {:9.3f} +- {:<6.3f}  {:9.3f} +- {:<6.3f}  {:6.2f}    {:8.4f} {:8.4f} {:8.4f}  (+- {:.4f})\n",
+        kAxis[i], f.slope, f.slope_std, f.intercept, f.intercept_std, f.residual_std, ang(i, 0), ang(i, 1),
+        ang(i, 2), q.axis_std_deg[i]);
   }
-  s += fmt::format("  noise: magnetometer {:.2f} LSB, accelerometer {:.2f} LSB per reading; {}-{} readings averaged per "
-                   "position",
-                   q.mag_noise_lsb, q.acc_noise_lsb, q.repeats_min, q.repeats_max);
-  s += q.repeats_max > 1 ? fmt::format("; worst repeat spread {:.1f} x noise (position {})\n", q.worst_repeat_ratio,
-                                       q.worst_repeat_position)
+  s += fmt::format(
+      "  noise: magnetometer {:.2f} LSB, accelerometer {:.2f} LSB per reading; {}-{} readings averaged per "
+      "position",
+      q.mag_noise_lsb, q.acc_noise_lsb, q.repeats_min, q.repeats_max);
+  s += q.repeats_max > 1 ? fmt::format("; worst repeat spread {:.1f} x noise (position {})\n",
+                                       q.worst_repeat_ratio, q.worst_repeat_position)
                          : "; no repeats to check for disturbances\n";
   for (const auto& n : r.notes) s += "  note: " + n + "\n";
   return s;

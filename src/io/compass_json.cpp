@@ -23,7 +23,8 @@ class Reader {
     throw InputError::at_path(source_, path, problem);
   }
 
-  const json& object(const json& parent, const std::string& key, const std::string& path, bool required) const {
+  const json& object(const json& parent, const std::string& key, const std::string& path,
+                     bool required) const {
     static const json kNull;
     if (!parent.contains(key)) {
       if (required) fail(path, "missing");
@@ -41,7 +42,8 @@ class Reader {
     return x;
   }
 
-  double number_or(const json& parent, const std::string& key, const std::string& path, double fallback) const {
+  double number_or(const json& parent, const std::string& key, const std::string& path,
+                   double fallback) const {
     if (parent.is_null() || !parent.contains(key)) return fallback;
     return number(parent.at(key), path);
   }
@@ -74,7 +76,9 @@ class Reader {
   std::string source_;
 };
 
-json to_json(const Vec3& v) { return json::array({v.x(), v.y(), v.z()}); }
+json to_json(const Vec3& v) {
+  return json::array({v.x(), v.y(), v.z()});
+}
 json to_json(const Mat3& m) {
   json a = json::array();
   for (int i = 0; i < 3; ++i) a.push_back(to_json(Vec3(m.row(i).transpose())));
@@ -95,14 +99,16 @@ Compass compass_from_json(const std::string& text, const std::string& source) {
   if (!doc.is_object()) rd.fail("$", "expected a JSON object");
   if (!doc.contains("format")) rd.fail("format", fmt::format("missing (expected \"{}\")", kCompassFormat));
   if (!doc["format"].is_string() || doc["format"].get<std::string>() != kCompassFormat)
-    rd.fail("format", fmt::format("unknown format {} (expected \"{}\")", doc["format"].dump(), kCompassFormat));
+    rd.fail("format",
+            fmt::format("unknown format {} (expected \"{}\")", doc["format"].dump(), kCompassFormat));
 
   Compass c;
   if (doc.contains("name") && doc["name"].is_string()) c.name = doc["name"].get<std::string>();
 
   const json& m = rd.object(doc, "magnetometer", "magnetometer", true);
   c.mag.bias_lsb = rd.vec3(m, "bias_lsb", "magnetometer.bias_lsb");
-  c.mag.sensitivity_lsb_per_unit = rd.vec3(m, "sensitivity_lsb_per_unit", "magnetometer.sensitivity_lsb_per_unit");
+  c.mag.sensitivity_lsb_per_unit =
+      rd.vec3(m, "sensitivity_lsb_per_unit", "magnetometer.sensitivity_lsb_per_unit");
   for (int i = 0; i < 3; ++i)
     if (!(std::abs(c.mag.sensitivity_lsb_per_unit[i]) > 0.0))
       rd.fail(fmt::format("magnetometer.sensitivity_lsb_per_unit[{}]", i), "must not be zero");
@@ -114,7 +120,8 @@ Compass compass_from_json(const std::string& text, const std::string& source) {
       rd.fail(fmt::format("magnetometer.axes[{}]", i),
               fmt::format("a sensor axis must be a unit vector, this row has norm {:.9f}", n));
   }
-  if (std::abs(c.mag.axes.determinant()) < 1e-6) rd.fail("magnetometer.axes", "the three sensor axes are coplanar");
+  if (std::abs(c.mag.axes.determinant()) < 1e-6)
+    rd.fail("magnetometer.axes", "the three sensor axes are coplanar");
   if (m.contains("soft_iron")) c.mag.soft_iron = rd.mat3(m["soft_iron"], "magnetometer.soft_iron");
   if (std::abs(c.mag.soft_iron.determinant()) < 1e-9) rd.fail("magnetometer.soft_iron", "singular matrix");
   c.mag.noise_lsb = rd.number_or(m, "noise_lsb", "magnetometer.noise_lsb", 0.0);
@@ -141,7 +148,8 @@ Compass compass_from_json(const std::string& text, const std::string& source) {
     c.field.declination_deg = rd.number_or(f, "declination_deg", "field.declination_deg", 0.0);
     c.field.inclination_deg = rd.number_or(f, "inclination_deg", "field.inclination_deg", 0.0);
     c.field.magnitude = rd.number_or(f, "magnitude", "field.magnitude", 1.0);
-    if (std::abs(c.field.inclination_deg) > 90.0) rd.fail("field.inclination_deg", "must be within [-90, 90]");
+    if (std::abs(c.field.inclination_deg) > 90.0)
+      rd.fail("field.inclination_deg", "must be within [-90, 90]");
     if (!(c.field.magnitude > 0.0)) rd.fail("field.magnitude", "must be positive");
     if (f.contains("unit")) {
       if (!f["unit"].is_string()) rd.fail("field.unit", "expected a string");
@@ -156,7 +164,8 @@ Compass compass_from_json(const std::string& text, const std::string& source) {
       c.platform.base_tilt_x_deg = t.x();
       c.platform.base_tilt_y_deg = t.y();
     }
-    const json& np = rd.object(p, "axis_nonperpendicularity_deg", "platform.axis_nonperpendicularity_deg", false);
+    const json& np =
+        rd.object(p, "axis_nonperpendicularity_deg", "platform.axis_nonperpendicularity_deg", false);
     if (!np.is_null()) {
       c.platform.nonperp_yz_deg = rd.number_or(np, "yz", "platform.axis_nonperpendicularity_deg.yz", 0.0);
       c.platform.nonperp_xz_deg = rd.number_or(np, "xz", "platform.axis_nonperpendicularity_deg.xz", 0.0);
@@ -202,8 +211,9 @@ std::string compass_to_json(const Compass& c, const std::string& extra_json) {
   if (!c.platform.is_perfect() || c.platform.encoder_resolution_deg > 0 || c.platform.setting_error_deg > 0) {
     json& p = doc["platform"];
     p["base_tilt_deg"] = json::array({c.platform.base_tilt_x_deg, c.platform.base_tilt_y_deg});
-    p["axis_nonperpendicularity_deg"] = {
-        {"yz", c.platform.nonperp_yz_deg}, {"xz", c.platform.nonperp_xz_deg}, {"xy", c.platform.nonperp_xy_deg}};
+    p["axis_nonperpendicularity_deg"] = {{"yz", c.platform.nonperp_yz_deg},
+                                         {"xz", c.platform.nonperp_xz_deg},
+                                         {"xy", c.platform.nonperp_xy_deg}};
     p["mount_deg"] = to_json(c.platform.mount_deg);
     p["encoder_resolution_deg"] = c.platform.encoder_resolution_deg;
     p["setting_error_deg"] = c.platform.setting_error_deg;

@@ -39,7 +39,8 @@ const char* kEnc[] = {"enc_x_deg", "enc_y_deg", "enc_z_deg"};
 
 int require_column(const CsvTable& t, const std::string& name, const std::string& why) {
   const int c = t.column(name);
-  if (c < 0) throw InputError::at_line(t.source, t.header_line, fmt::format("missing column '{}' ({})", name, why));
+  if (c < 0)
+    throw InputError::at_line(t.source, t.header_line, fmt::format("missing column '{}' ({})", name, why));
   return c;
 }
 
@@ -57,9 +58,9 @@ int parse_int(const CsvTable& t, std::size_t row, int col) {
 void check_format(const CsvTable& t, const std::string& expected) {
   const auto it = t.metadata.find("format");
   if (it != t.metadata.end() && it->second != expected)
-    throw InputError::at_line(t.source, 0,
-                              fmt::format("unknown format '{}' in its '# format:' line (expected '{}')", it->second,
-                                          expected));
+    throw InputError::at_line(
+        t.source, 0,
+        fmt::format("unknown format '{}' in its '# format:' line (expected '{}')", it->second, expected));
 }
 
 }  // namespace
@@ -99,7 +100,8 @@ CsvTable parse_csv(const std::string& text, const std::string& source) {
       std::set<std::string> seen;
       for (const auto& f : fields) {
         if (f.empty()) throw InputError::at_line(source, line_no, "empty column name in the header");
-        if (!seen.insert(f).second) throw InputError::at_line(source, line_no, fmt::format("column '{}' appears twice", f));
+        if (!seen.insert(f).second)
+          throw InputError::at_line(source, line_no, fmt::format("column '{}' appears twice", f));
       }
       t.header = std::move(fields);
       t.header_line = line_no;
@@ -107,12 +109,14 @@ CsvTable parse_csv(const std::string& text, const std::string& source) {
       continue;
     }
     if (fields.size() != t.header.size())
-      throw InputError::at_line(source, line_no,
-                                fmt::format("{} fields, but the header has {} columns", fields.size(), t.header.size()));
+      throw InputError::at_line(
+          source, line_no,
+          fmt::format("{} fields, but the header has {} columns", fields.size(), t.header.size()));
     t.rows.push_back(std::move(fields));
     t.lines.push_back(line_no);
   }
-  if (!have_header) throw InputError::at_line(source, 0, "no header row (the file is empty or only comments)");
+  if (!have_header)
+    throw InputError::at_line(source, 0, "no header row (the file is empty or only comments)");
   return t;
 }
 
@@ -137,7 +141,8 @@ Session session_from_csv(const CsvTable& t) {
   s.source = t.source;
   s.metadata = t.metadata;
   int mag[3], acc[3] = {-1, -1, -1}, enc[3] = {-1, -1, -1};
-  for (int i = 0; i < 3; ++i) mag[i] = require_column(t, kMag[i], "every session has the magnetometer's raw output");
+  for (int i = 0; i < 3; ++i)
+    mag[i] = require_column(t, kMag[i], "every session has the magnetometer's raw output");
   int n_acc = 0, n_enc = 0;
   for (int i = 0; i < 3; ++i) {
     n_acc += (acc[i] = t.column(kAcc[i])) >= 0;
@@ -177,9 +182,11 @@ Session session_from_csv(const CsvTable& t) {
     for (std::size_t r = 0; r < s.readings.size(); ++r) {
       auto [it, inserted] = first.try_emplace(s.readings[r].position, r);
       if (!inserted && (s.readings[it->second].enc_deg - s.readings[r].enc_deg).cwiseAbs().maxCoeff() > 1e-9)
-        throw InputError::at_line(t.source, s.readings[r].line,
-                                  fmt::format("position {} has encoder angles different from its first reading "
-                                              "on line {}", s.readings[r].position, s.readings[it->second].line));
+        throw InputError::at_line(
+            t.source, s.readings[r].line,
+            fmt::format("position {} has encoder angles different from its first reading "
+                        "on line {}",
+                        s.readings[r].position, s.readings[it->second].line));
     }
   }
   return s;
@@ -189,7 +196,9 @@ Session read_session(const std::string& path) {
   return session_from_csv(parse_csv(read_text(path), display_name(path)));
 }
 
-std::string format_number(double x) { return fmt::format("{}", x); }
+std::string format_number(double x) {
+  return fmt::format("{}", x);
+}
 
 namespace {
 void write_metadata(std::string& out, const std::map<std::string, std::string>& metadata) {
@@ -209,9 +218,11 @@ std::string session_to_csv(const Session& s) {
     if (s.has_platform)
       out += fmt::format("{},{},{},{},{},", r.position, r.phase, format_number(r.enc_deg.x()),
                          format_number(r.enc_deg.y()), format_number(r.enc_deg.z()));
-    out += fmt::format("{},{},{}", format_number(r.mag.x()), format_number(r.mag.y()), format_number(r.mag.z()));
+    out +=
+        fmt::format("{},{},{}", format_number(r.mag.x()), format_number(r.mag.y()), format_number(r.mag.z()));
     if (s.has_acc)
-      out += fmt::format(",{},{},{}", format_number(r.acc.x()), format_number(r.acc.y()), format_number(r.acc.z()));
+      out += fmt::format(",{},{},{}", format_number(r.acc.x()), format_number(r.acc.y()),
+                         format_number(r.acc.z()));
     out += '\n';
   }
   return out;
@@ -239,7 +250,9 @@ Plan plan_from_csv(const CsvTable& t) {
   return p;
 }
 
-Plan read_plan(const std::string& path) { return plan_from_csv(parse_csv(read_text(path), display_name(path))); }
+Plan read_plan(const std::string& path) {
+  return plan_from_csv(parse_csv(read_text(path), display_name(path)));
+}
 
 std::string plan_to_csv(const Plan& p) {
   std::string out;

@@ -9,7 +9,9 @@ using json = nlohmann::ordered_json;
 
 namespace {
 
-json stats(const ErrorStats& s) { return {{"max", s.max}, {"rms", s.rms}}; }
+json stats(const ErrorStats& s) {
+  return {{"max", s.max}, {"rms", s.rms}};
+}
 
 json stage_stats(const std::array<ErrorStats, kStageCount>& a) {
   json j = json::object();
@@ -17,7 +19,9 @@ json stage_stats(const std::array<ErrorStats, kStageCount>& a) {
   return j;
 }
 
-std::string attitude_label(double pitch, double roll) { return fmt::format("{:+5.0f} {:+5.0f}", pitch, roll); }
+std::string attitude_label(double pitch, double roll) {
+  return fmt::format("{:+5.0f} {:+5.0f}", pitch, roll);
+}
 
 }  // namespace
 
@@ -49,8 +53,9 @@ std::string evaluation_to_json(const Evaluation& ev, const ErrorBudget* budget) 
     json d = json::object();
     for (MagStage s : kAllMagStages) {
       const DeviationCard& c = (*ev.deviation)[int(s)];
-      d[to_string(s)] = {{"A", c.A}, {"B", c.B}, {"C", c.C}, {"D", c.D}, {"E", c.E},
-                         {"residual_rms_deg", c.residual_rms_deg}, {"n", c.n}};
+      d[to_string(s)] = {{"A", c.A}, {"B", c.B}, {"C", c.C},
+                         {"D", c.D}, {"E", c.E}, {"residual_rms_deg", c.residual_rms_deg},
+                         {"n", c.n}};
     }
     doc["deviation_card"] = d;
   }
@@ -77,10 +82,11 @@ std::string evaluation_to_json(const Evaluation& ev, const ErrorBudget* budget) 
 
 std::string evaluation_table(const Evaluation& ev, const ErrorBudget* budget) {
   std::string s;
-  s += fmt::format("Heading error by stage of magnetometer correction, max / rms in deg over the headings of each "
-                   "attitude\n(reference: {}; positions: {}; readings averaged per position)\n\n",
-                   ev.against_truth ? "the simulated truth" : "the platform, enc_z - D",
-                   ev.used_eval_phase ? "the eval phase" : "all");
+  s += fmt::format(
+      "Heading error by stage of magnetometer correction, max / rms in deg over the headings of each "
+      "attitude\n(reference: {}; positions: {}; readings averaged per position)\n\n",
+      ev.against_truth ? "the simulated truth" : "the platform, enc_z - D",
+      ev.used_eval_phase ? "the eval phase" : "all");
   s += " pitch  roll    n        raw            bias         bias_scale         all\n";
   auto row = [&](const std::string& label, int n, const std::array<ErrorStats, kStageCount>& h) {
     s += fmt::format("{:>11} {:>4}", label, n);
@@ -89,31 +95,34 @@ std::string evaluation_table(const Evaluation& ev, const ErrorBudget* budget) {
   };
   for (const AttitudeGroup& a : ev.attitudes) row(attitude_label(a.pitch_deg, a.roll_deg), a.n, a.heading);
   row("all", int(ev.positions.size()), ev.heading);
-  s += fmt::format("\npitch error: max {:.3f} / rms {:.3f} deg; roll error: max {:.3f} / rms {:.3f} deg\n", ev.pitch.max,
-                   ev.pitch.rms, ev.roll.max, ev.roll.rms);
+  s += fmt::format("\npitch error: max {:.3f} / rms {:.3f} deg; roll error: max {:.3f} / rms {:.3f} deg\n",
+                   ev.pitch.max, ev.pitch.rms, ev.roll.max, ev.roll.rms);
   if (ev.noise_floor)
-    s += fmt::format("noise floor (the true calibration on the same readings): max {:.3f} / rms {:.3f} deg\n"
-                     "calibration's own heading error (estimated vs true calibration): max {:.3f} / rms {:.3f} deg\n",
-                     ev.noise_floor->max, ev.noise_floor->rms, ev.calibration_error->max, ev.calibration_error->rms);
+    s += fmt::format(
+        "noise floor (the true calibration on the same readings): max {:.3f} / rms {:.3f} deg\n"
+        "calibration's own heading error (estimated vs true calibration): max {:.3f} / rms {:.3f} deg\n",
+        ev.noise_floor->max, ev.noise_floor->rms, ev.calibration_error->max, ev.calibration_error->rms);
   if (ev.deviation) {
     s += "\nDeviation card at level, d_psi = A + B sin psi + C cos psi + D sin 2psi + E cos 2psi (deg):\n";
     s += "  stage           A        B        C        D        E   resid rms\n";
     for (MagStage st : kAllMagStages) {
       const DeviationCard& c = (*ev.deviation)[int(st)];
-      s += fmt::format("  {:<10} {:8.3f} {:8.3f} {:8.3f} {:8.3f} {:8.3f}   {:8.3f}\n", to_string(st), c.A, c.B, c.C, c.D,
-                       c.E, c.residual_rms_deg);
+      s += fmt::format("  {:<10} {:8.3f} {:8.3f} {:8.3f} {:8.3f} {:8.3f}   {:8.3f}\n", to_string(st), c.A,
+                       c.B, c.C, c.D, c.E, c.residual_rms_deg);
     }
   }
   if (budget) {
-    s += "\nError budget (stage all): predicted from the calibration's standard errors and the noise, beside the "
+    s += "\nError budget (stage all): predicted from the calibration's standard errors and the noise, beside "
+         "the "
          "measured\n pitch  roll   predicted rms/max    measured rms/max   dominant\n";
     for (const BudgetRow& r : budget->rows)
-      s += fmt::format("{:>11}   {:6.3f} / {:6.3f}     {:6.3f} / {:6.3f}   {}\n", attitude_label(r.pitch_deg, r.roll_deg),
-                       r.predicted_rms_deg, r.predicted_max_deg, r.measured_rms_deg, r.measured_max_deg,
-                       to_string(r.dominant));
-    s += fmt::format("        all   {:6.3f} rms            {:6.3f} rms        {} (ratio predicted/measured {:.2f})\n",
-                     budget->predicted_rms_deg, budget->measured_rms_deg, to_string(budget->dominant),
-                     budget->measured_rms_deg > 0 ? budget->predicted_rms_deg / budget->measured_rms_deg : 0.0);
+      s += fmt::format("{:>11}   {:6.3f} / {:6.3f}     {:6.3f} / {:6.3f}   {}\n",
+                       attitude_label(r.pitch_deg, r.roll_deg), r.predicted_rms_deg, r.predicted_max_deg,
+                       r.measured_rms_deg, r.measured_max_deg, to_string(r.dominant));
+    s += fmt::format(
+        "        all   {:6.3f} rms            {:6.3f} rms        {} (ratio predicted/measured {:.2f})\n",
+        budget->predicted_rms_deg, budget->measured_rms_deg, to_string(budget->dominant),
+        budget->measured_rms_deg > 0 ? budget->predicted_rms_deg / budget->measured_rms_deg : 0.0);
   }
   return s;
 }

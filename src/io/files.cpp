@@ -19,7 +19,9 @@ namespace compasscal::io {
 
 namespace fs = std::filesystem;
 
-std::string display_name(const std::string& path) { return path == "-" ? "<stdin>" : path; }
+std::string display_name(const std::string& path) {
+  return path == "-" ? "<stdin>" : path;
+}
 
 std::string read_text(const std::string& path) {
   if (path == "-") {
@@ -45,11 +47,13 @@ fs::path temporary_beside(const fs::path& target) {
 
 namespace {
 
-/// Writes `content` to a temporary file beside `target` and returns its path; removes it and throws on failure.
+/// Writes `content` to a temporary file beside `target` and returns its path; removes it and throws on
+/// failure.
 fs::path stage(const fs::path& target, const std::string& content) {
   const fs::path tmp = temporary_beside(target);
   std::ofstream out(tmp, std::ios::binary | std::ios::trunc);
-  if (!out) throw std::runtime_error(fmt::format("{}: cannot create: {}", target.string(), std::strerror(errno)));
+  if (!out)
+    throw std::runtime_error(fmt::format("{}: cannot create: {}", target.string(), std::strerror(errno)));
   out << content;
   out.flush();
   if (!out) {
@@ -84,14 +88,16 @@ void write_text_atomically(const std::string& path, const std::string& content) 
   commit(stage(target, content), target);
 }
 
-void write_files_atomically(const std::string& dir, const std::vector<std::pair<std::string, std::string>>& files) {
+void write_files_atomically(const std::string& dir,
+                            const std::vector<std::pair<std::string, std::string>>& files) {
   std::error_code ec;
   if (fs::exists(dir, ec) && !fs::is_directory(dir, ec))
     throw std::runtime_error(fmt::format("{}: exists and is not a directory", dir));
   fs::create_directories(dir, ec);
   if (ec) throw std::runtime_error(fmt::format("{}: cannot create directory: {}", dir, ec.message()));
-  // Every file is written under a temporary name first; only when all are written are they renamed into place,
-  // so a failed write leaves none of them (a rename, which does not fail for want of space, comes last).
+  // Every file is written under a temporary name first; only when all are written are they renamed into
+  // place, so a failed write leaves none of them (a rename, which does not fail for want of space, comes
+  // last).
   std::vector<std::pair<fs::path, fs::path>> staged;
   try {
     for (const auto& [name, content] : files) {

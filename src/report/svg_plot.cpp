@@ -11,8 +11,8 @@ namespace compasscal::report {
 
 namespace {
 
-// Okabe & Ito (2008), "Color universal design": blue, vermillion, bluish green, orange, reddish purple, sky blue,
-// black. Their yellow is left out: it cannot be read on white.
+// Okabe & Ito (2008), "Color universal design": blue, vermillion, bluish green, orange, reddish purple, sky
+// blue, black. Their yellow is left out: it cannot be read on white.
 constexpr const char* kPalette[kPaletteSize] = {"#0072B2", "#D55E00", "#009E73", "#E69F00",
                                                 "#CC79A7", "#56B4E9", "#000000"};
 
@@ -28,7 +28,9 @@ std::size_t text_length(std::string_view s) {
 }
 
 /// Estimated width of text in a sans-serif font of size `px` (average glyph about 0.6 em).
-double text_width(std::string_view s, double px) { return double(text_length(s)) * px * 0.6; }
+double text_width(std::string_view s, double px) {
+  return double(text_length(s)) * px * 0.6;
+}
 
 std::string num(double v) {
   std::string s = fmt::format("{:.2f}", v);
@@ -36,7 +38,9 @@ std::string num(double v) {
   return s;
 }
 
-bool finite(const Point& p) { return std::isfinite(p.x) && std::isfinite(p.y); }
+bool finite(const Point& p) {
+  return std::isfinite(p.x) && std::isfinite(p.y);
+}
 
 struct Range {
   double lo = std::numeric_limits<double>::infinity();
@@ -89,30 +93,46 @@ void marker_svg(std::string& out, Marker m, double cx, double cy) {
       out += fmt::format("<circle cx=\"{}\" cy=\"{}\" r=\"{}\"/>", num(cx), num(cy), num(s * 0.9));
       break;
     case Marker::kSquare:
-      out += fmt::format("<rect x=\"{}\" y=\"{}\" width=\"{}\" height=\"{}\"/>", num(cx - s * 0.8), num(cy - s * 0.8),
-                         num(s * 1.6), num(s * 1.6));
+      out += fmt::format("<rect x=\"{}\" y=\"{}\" width=\"{}\" height=\"{}\"/>", num(cx - s * 0.8),
+                         num(cy - s * 0.8), num(s * 1.6), num(s * 1.6));
       break;
-    case Marker::kTriangleUp: poly({{0, -s * 1.1}, {s, s * 0.75}, {-s, s * 0.75}}); break;
-    case Marker::kTriangleDown: poly({{0, s * 1.1}, {s, -s * 0.75}, {-s, -s * 0.75}}); break;
-    case Marker::kDiamond: poly({{0, -s * 1.15}, {s * 0.85, 0}, {0, s * 1.15}, {-s * 0.85, 0}}); break;
+    case Marker::kTriangleUp:
+      poly({{0, -s * 1.1}, {s, s * 0.75}, {-s, s * 0.75}});
+      break;
+    case Marker::kTriangleDown:
+      poly({{0, s * 1.1}, {s, -s * 0.75}, {-s, -s * 0.75}});
+      break;
+    case Marker::kDiamond:
+      poly({{0, -s * 1.15}, {s * 0.85, 0}, {0, s * 1.15}, {-s * 0.85, 0}});
+      break;
     case Marker::kPlus:
-      out += fmt::format("<path class=\"stroke\" d=\"M{} {}H{}M{} {}V{}\"/>", num(cx - s), num(cy), num(cx + s), num(cx),
-                         num(cy - s), num(cy + s));
+      out += fmt::format("<path class=\"stroke\" d=\"M{} {}H{}M{} {}V{}\"/>", num(cx - s), num(cy),
+                         num(cx + s), num(cx), num(cy - s), num(cy + s));
       break;
     case Marker::kCross:
-      out += fmt::format("<path class=\"stroke\" d=\"M{} {}L{} {}M{} {}L{} {}\"/>", num(cx - s * 0.8), num(cy - s * 0.8),
-                         num(cx + s * 0.8), num(cy + s * 0.8), num(cx - s * 0.8), num(cy + s * 0.8), num(cx + s * 0.8),
-                         num(cy - s * 0.8));
+      out += fmt::format("<path class=\"stroke\" d=\"M{} {}L{} {}M{} {}L{} {}\"/>", num(cx - s * 0.8),
+                         num(cy - s * 0.8), num(cx + s * 0.8), num(cy + s * 0.8), num(cx - s * 0.8),
+                         num(cy + s * 0.8), num(cx + s * 0.8), num(cy - s * 0.8));
       break;
-    case Marker::kStar: regular(5, s * 1.25, s * 0.55); break;
-    case Marker::kPentagon: regular(5, s * 1.0, 0.0); break;
+    case Marker::kStar:
+      regular(5, s * 1.25, s * 0.55);
+      break;
+    case Marker::kPentagon:
+      regular(5, s * 1.0, 0.0);
+      break;
   }
 }
 
-Marker marker_of(int index) { return Marker(((index % kMarkerCount) + kMarkerCount) % kMarkerCount); }
+Marker marker_of(int index) {
+  return Marker(((index % kMarkerCount) + kMarkerCount) % kMarkerCount);
+}
 
-bool has_line(SeriesStyle s) { return s != SeriesStyle::kMarkers; }
-bool has_markers(SeriesStyle s) { return s != SeriesStyle::kLine; }
+bool has_line(SeriesStyle s) {
+  return s != SeriesStyle::kMarkers;
+}
+bool has_markers(SeriesStyle s) {
+  return s != SeriesStyle::kLine;
+}
 
 /// One series' group: the line (split at non-finite points) and the markers.
 void series_svg(std::string& out, const Series& s, int index, double line_width, auto&& to_px) {
@@ -133,8 +153,9 @@ void series_svg(std::string& out, const Series& s, int index, double line_width,
       pen_down = true;
     }
     if (!d.empty())
-      out += fmt::format("<path d=\"{}\" fill=\"none\" stroke=\"{}\" stroke-width=\"{}\" stroke-linejoin=\"round\"{}/>",
-                         d, colour, num(line_width), s.dashed ? " stroke-dasharray=\"6 4\"" : "");
+      out += fmt::format(
+          "<path d=\"{}\" fill=\"none\" stroke=\"{}\" stroke-width=\"{}\" stroke-linejoin=\"round\"{}/>", d,
+          colour, num(line_width), s.dashed ? " stroke-dasharray=\"6 4\"" : "");
   }
   if (has_markers(s.style)) {
     if (stroked_marker)
@@ -155,8 +176,8 @@ void series_svg(std::string& out, const Series& s, int index, double line_width,
 void swatch_svg(std::string& out, const Series& s, int index, double x, double y) {
   const char* colour = palette_colour(index);
   if (has_line(s.style))
-    out += fmt::format("<path d=\"M{} {}H{}\" stroke=\"{}\" stroke-width=\"1.8\"{}/>", num(x), num(y), num(x + kSwatch),
-                       colour, s.dashed ? " stroke-dasharray=\"6 4\"" : "");
+    out += fmt::format("<path d=\"M{} {}H{}\" stroke=\"{}\" stroke-width=\"1.8\"{}/>", num(x), num(y),
+                       num(x + kSwatch), colour, s.dashed ? " stroke-dasharray=\"6 4\"" : "");
   if (has_markers(s.style)) {
     const Marker m = marker_of(index);
     if (m == Marker::kPlus || m == Marker::kCross)
@@ -170,7 +191,9 @@ void swatch_svg(std::string& out, const Series& s, int index, double x, double y
 
 }  // namespace
 
-const char* palette_colour(int index) { return kPalette[((index % kPaletteSize) + kPaletteSize) % kPaletteSize]; }
+const char* palette_colour(int index) {
+  return kPalette[((index % kPaletteSize) + kPaletteSize) % kPaletteSize];
+}
 
 double nice_step(double raw_step) {
   if (!(raw_step > 0) || !std::isfinite(raw_step)) return 1.0;
@@ -222,15 +245,27 @@ std::string xml_escape(std::string_view text) {
   out.reserve(text.size());
   for (char c : text) {
     switch (c) {
-      case '&': out += "&amp;"; break;
-      case '<': out += "&lt;"; break;
-      case '>': out += "&gt;"; break;
-      case '"': out += "&quot;"; break;
-      case '\'': out += "&#39;"; break;
+      case '&':
+        out += "&amp;";
+        break;
+      case '<':
+        out += "&lt;";
+        break;
+      case '>':
+        out += "&gt;";
+        break;
+      case '"':
+        out += "&quot;";
+        break;
+      case '\'':
+        out += "&#39;";
+        break;
       default:
         // Control characters other than tab and newline are not allowed in XML 1.0.
-        if (static_cast<unsigned char>(c) < 0x20 && c != '\t' && c != '\n') out += ' ';
-        else out += c;
+        if (static_cast<unsigned char>(c) < 0x20 && c != '\t' && c != '\n')
+          out += ' ';
+        else
+          out += c;
     }
   }
   return out;
@@ -265,12 +300,14 @@ Layout layout(const Plot& plot, double W, double H) {
   for (int i = 0; i < int(plot.series.size()); ++i)
     if (!plot.series[std::size_t(i)].name.empty()) L.entries.push_back(i);
   double longest = 0.0;
-  for (int i : L.entries) longest = std::max(longest, text_width(plot.series[std::size_t(i)].name, kLegendFont));
+  for (int i : L.entries)
+    longest = std::max(longest, text_width(plot.series[std::size_t(i)].name, kLegendFont));
   L.entry_w = kSwatch + 8 + longest + 18;
 
   // Margins: room for the title, the tick labels and the axis labels.
   double widest_ytick = 0.0;
-  for (double v : L.yt.values) widest_ytick = std::max(widest_ytick, text_width(format_tick(v, L.yt.step), kTickFont));
+  for (double v : L.yt.values)
+    widest_ytick = std::max(widest_ytick, text_width(format_tick(v, L.yt.step), kTickFont));
   L.top = plot.title.empty() ? 14.0 : 38.0;
   L.left = 14.0 + (plot.y.label.empty() ? 0.0 : kLabelFont + 8.0) + widest_ytick + 8.0;
   L.bottom_axes = 8.0 + kTickFont + 8.0 + (plot.x.label.empty() ? 0.0 : kLabelFont + 10.0) + 6.0;
@@ -331,22 +368,27 @@ std::string Plot::to_svg(int width, int height) const {
   const double py0 = top, py1 = std::max(top + 40.0, H - bottom);
 
   auto to_px = [&](const Point& p) {
-    return Point{px0 + (p.x - xt.lo) / (xt.hi - xt.lo) * (px1 - px0), py1 - (p.y - yt.lo) / (yt.hi - yt.lo) * (py1 - py0)};
+    return Point{px0 + (p.x - xt.lo) / (xt.hi - xt.lo) * (px1 - px0),
+                 py1 - (p.y - yt.lo) / (yt.hi - yt.lo) * (py1 - py0)};
   };
 
   std::string out;
   out.reserve(16384);
   out += fmt::format(
-      "<svg class=\"plot\" width=\"{0}\" height=\"{1}\" viewBox=\"0 0 {0} {1}\" role=\"img\" aria-labelledby=\"{2}-title\" "
+      "<svg class=\"plot\" width=\"{0}\" height=\"{1}\" viewBox=\"0 0 {0} {1}\" role=\"img\" "
+      "aria-labelledby=\"{2}-title\" "
       "font-family=\"{3}\">",
       int(W), int(H), xml_escape(id), kFont);
-  out += fmt::format("<title id=\"{}-title\">{}</title>", xml_escape(id), xml_escape(title.empty() ? id : title));
-  out += fmt::format("<defs><clipPath id=\"{}-clip\"><rect x=\"{}\" y=\"{}\" width=\"{}\" height=\"{}\"/></clipPath></defs>",
-                     xml_escape(id), num(px0 - 7), num(py0 - 7), num(px1 - px0 + 14), num(py1 - py0 + 14));
+  out += fmt::format("<title id=\"{}-title\">{}</title>", xml_escape(id),
+                     xml_escape(title.empty() ? id : title));
+  out += fmt::format(
+      "<defs><clipPath id=\"{}-clip\"><rect x=\"{}\" y=\"{}\" width=\"{}\" height=\"{}\"/></clipPath></defs>",
+      xml_escape(id), num(px0 - 7), num(py0 - 7), num(px1 - px0 + 14), num(py1 - py0 + 14));
   out += fmt::format("<rect x=\"0\" y=\"0\" width=\"{}\" height=\"{}\" fill=\"#ffffff\"/>", int(W), int(H));
   if (!title.empty())
-    out += fmt::format("<text x=\"{}\" y=\"{}\" font-size=\"{}\" font-weight=\"bold\" fill=\"#222222\">{}</text>",
-                       num(px0), num(top - 16), kTitleFont, xml_escape(title));
+    out += fmt::format(
+        "<text x=\"{}\" y=\"{}\" font-size=\"{}\" font-weight=\"bold\" fill=\"#222222\">{}</text>", num(px0),
+        num(top - 16), kTitleFont, xml_escape(title));
 
   // Gridlines and tick labels.
   out += "<g class=\"grid\" stroke=\"#e3e3e3\" stroke-width=\"1\">";
@@ -361,27 +403,30 @@ std::string Plot::to_svg(int width, int height) const {
   out += "</g>";
   if (yt.lo < 0 && yt.hi > 0) {
     const double Y = to_px({xt.lo, 0.0}).y;
-    out += fmt::format("<path class=\"zero\" d=\"M{} {}H{}\" stroke=\"#9a9a9a\" stroke-width=\"1\"/>", num(px0), num(Y),
-                       num(px1));
+    out += fmt::format("<path class=\"zero\" d=\"M{} {}H{}\" stroke=\"#9a9a9a\" stroke-width=\"1\"/>",
+                       num(px0), num(Y), num(px1));
   }
   out += fmt::format("<g class=\"ticks\" font-size=\"{}\" fill=\"#333333\">", kTickFont);
   for (double v : xt.values) {
     const double X = to_px({v, yt.lo}).x;
-    out += fmt::format("<text x=\"{}\" y=\"{}\" text-anchor=\"middle\">{}</text>", num(X), num(py1 + 8 + kTickFont),
-                       xml_escape(format_tick(v, xt.step)));
+    out += fmt::format("<text x=\"{}\" y=\"{}\" text-anchor=\"middle\">{}</text>", num(X),
+                       num(py1 + 8 + kTickFont), xml_escape(format_tick(v, xt.step)));
   }
   for (double v : yt.values) {
     const double Y = to_px({xt.lo, v}).y;
-    out += fmt::format("<text x=\"{}\" y=\"{}\" text-anchor=\"end\">{}</text>", num(px0 - 7), num(Y + kTickFont * 0.35),
-                       xml_escape(format_tick(v, yt.step)));
+    out += fmt::format("<text x=\"{}\" y=\"{}\" text-anchor=\"end\">{}</text>", num(px0 - 7),
+                       num(Y + kTickFont * 0.35), xml_escape(format_tick(v, yt.step)));
   }
   out += "</g>";
-  out += fmt::format("<rect x=\"{}\" y=\"{}\" width=\"{}\" height=\"{}\" fill=\"none\" stroke=\"#555555\" stroke-width=\"1\"/>",
-                     num(px0), num(py0), num(px1 - px0), num(py1 - py0));
+  out += fmt::format(
+      "<rect x=\"{}\" y=\"{}\" width=\"{}\" height=\"{}\" fill=\"none\" stroke=\"#555555\" "
+      "stroke-width=\"1\"/>",
+      num(px0), num(py0), num(px1 - px0), num(py1 - py0));
   // Axis labels.
   if (!x.label.empty())
-    out += fmt::format("<text x=\"{}\" y=\"{}\" font-size=\"{}\" text-anchor=\"middle\" fill=\"#222222\">{}</text>",
-                       num((px0 + px1) / 2), num(py1 + 8 + kTickFont + 10 + kLabelFont), kLabelFont, xml_escape(x.label));
+    out += fmt::format(
+        "<text x=\"{}\" y=\"{}\" font-size=\"{}\" text-anchor=\"middle\" fill=\"#222222\">{}</text>",
+        num((px0 + px1) / 2), num(py1 + 8 + kTickFont + 10 + kLabelFont), kLabelFont, xml_escape(x.label));
   if (!y.label.empty()) {
     const double lx = 14.0 + kLabelFont * 0.8, ly = (py0 + py1) / 2;
     out += fmt::format(
@@ -398,8 +443,9 @@ std::string Plot::to_svg(int width, int height) const {
   }
   out += "</g>";
   if (n_points == 0)
-    out += fmt::format("<text x=\"{}\" y=\"{}\" font-size=\"{}\" text-anchor=\"middle\" fill=\"#666666\">{}</text>",
-                       num((px0 + px1) / 2), num((py0 + py1) / 2), kLabelFont, xml_escape(empty_message));
+    out += fmt::format(
+        "<text x=\"{}\" y=\"{}\" font-size=\"{}\" text-anchor=\"middle\" fill=\"#666666\">{}</text>",
+        num((px0 + px1) / 2), num((py0 + py1) / 2), kLabelFont, xml_escape(empty_message));
 
   // Legend, outside the plot area.
   if (place == LegendPlacement::kRight || place == LegendPlacement::kBelow) {
@@ -417,8 +463,8 @@ std::string Plot::to_svg(int width, int height) const {
         ey = H - bottom + bottom_axes + 6 + double(row) * kLegendRow + kLegendRow / 2;
       }
       swatch_svg(out, s, s.style_index >= 0 ? s.style_index : i, ex, ey);
-      out += fmt::format("<text x=\"{}\" y=\"{}\">{}</text>", num(ex + kSwatch + 8), num(ey + kLegendFont * 0.35),
-                         xml_escape(s.name));
+      out += fmt::format("<text x=\"{}\" y=\"{}\">{}</text>", num(ex + kSwatch + 8),
+                         num(ey + kLegendFont * 0.35), xml_escape(s.name));
     }
     out += "</g>";
   }

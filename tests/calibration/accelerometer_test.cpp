@@ -66,15 +66,14 @@ TEST(AccelCalibration, SixPositionsNoiseFreeRecoverTable4) {
 TEST(AccelCalibration, ImperfectPlatformNoiseFreeWithTheTrueAttitude) {
   const Compass truth = noise_free_paper_compass();  // the paper's platform: axes off by up to 0.05 deg
   const Session s = simulate(truth, default_plan(), {});
-  const auto positions =
-      static_positions(s, kAccelOnly, [&](const Vec3& e) { return true_R_l_b(truth, e); });
+  const auto positions = static_positions(s, kAccelOnly, [&](const Vec3& e) { return true_R_l_b(truth, e); });
   const AccelCalibrationResult r = calibrate_accelerometer(positions);
   ASSERT_TRUE(r.ok) << r.message;
   EXPECT_LT(max_error_mg(r, truth.acc), 1e-9);
   // With the nominal attitude the platform's imperfection (angles up to 0.05 deg ~ 9e-4 rad) becomes an error
   // of the reference: visible, below 1 mg.
-  const AccelCalibrationResult nominal =
-      calibrate_accelerometer(static_positions(s, kAccelOnly, [](const Vec3& e) { return nominal_R_l_b(e); }));
+  const AccelCalibrationResult nominal = calibrate_accelerometer(
+      static_positions(s, kAccelOnly, [](const Vec3& e) { return nominal_R_l_b(e); }));
   ASSERT_TRUE(nominal.ok) << nominal.message;
   EXPECT_GT(max_error_mg(nominal, truth.acc), 1e-6);
   EXPECT_LT(max_error_mg(nominal, truth.acc), 1.0);
@@ -103,13 +102,14 @@ TEST(AccelCalibration, NoisyEstimatesLieWithinAFewStandardErrors) {
   SimulationOptions so;
   so.seed = 7;
   const Session s = simulate(truth, default_plan(), so);
-  const AccelCalibrationResult r =
-      calibrate_accelerometer(static_positions(s, kAllCalibration, [&](const Vec3& e) { return true_R_l_b(truth, e); }));
+  const AccelCalibrationResult r = calibrate_accelerometer(
+      static_positions(s, kAllCalibration, [&](const Vec3& e) { return true_R_l_b(truth, e); }));
   ASSERT_TRUE(r.ok) << r.message;
   for (int i = 0; i < 3; ++i) {
     for (int j = 0; j < 3; ++j) {
       EXPECT_GT(r.matrix_std(i, j), 0.0);
-      EXPECT_LT(std::abs(r.model.matrix(i, j) - truth.acc.matrix(i, j)), 4.0 * r.matrix_std(i, j)) << i << "," << j;
+      EXPECT_LT(std::abs(r.model.matrix(i, j) - truth.acc.matrix(i, j)), 4.0 * r.matrix_std(i, j))
+          << i << "," << j;
     }
     EXPECT_GT(r.offset_std_g[i], 0.0);
     EXPECT_LT(std::abs(r.model.offset_g[i] - truth.acc.offset_g[i]), 4.0 * r.offset_std_g[i]) << i;
@@ -120,8 +120,8 @@ TEST(AccelCalibration, NoisyEstimatesLieWithinAFewStandardErrors) {
 }
 
 TEST(AccelCalibration, SixPositionStandardErrorsMatchTheSpreadOverManySeeds) {
-  // Six positions leave two residual degrees of freedom per axis, so one run's standard errors are rough; over
-  // many seeds the RMS reported standard error must match the spread of the estimates (to 20 %).
+  // Six positions leave two residual degrees of freedom per axis, so one run's standard errors are rough;
+  // over many seeds the RMS reported standard error must match the spread of the estimates (to 20 %).
   const Compass truth = paper_compass();
   Plan six;
   for (const PlanPosition& p : default_plan().positions)
@@ -132,8 +132,8 @@ TEST(AccelCalibration, SixPositionStandardErrorsMatchTheSpreadOverManySeeds) {
   for (int seed = 1; seed <= kSeeds; ++seed) {
     SimulationOptions so;
     so.seed = std::uint64_t(seed);
-    const AccelCalibrationResult r = calibrate_accelerometer(
-        static_positions(simulate(truth, six, so), kAccelOnly, [&](const Vec3& e) { return true_R_l_b(truth, e); }));
+    const AccelCalibrationResult r = calibrate_accelerometer(static_positions(
+        simulate(truth, six, so), kAccelOnly, [&](const Vec3& e) { return true_R_l_b(truth, e); }));
     ASSERT_TRUE(r.ok) << r.message;
     const Mat3 da = r.model.matrix - truth.acc.matrix;
     const Vec3 dof = r.model.offset_g - truth.acc.offset_g;
@@ -206,7 +206,8 @@ TEST(AccelCalibrationRefuses, NonFiniteInput) {
   positions[2].acc_raw_mean.y() = std::numeric_limits<double>::quiet_NaN();
   const AccelCalibrationResult r = calibrate_accelerometer(positions);
   EXPECT_FALSE(r.ok);
-  EXPECT_NE(r.message.find("position " + std::to_string(positions[2].position)), std::string::npos) << r.message;
+  EXPECT_NE(r.message.find("position " + std::to_string(positions[2].position)), std::string::npos)
+      << r.message;
 }
 
 }  // namespace

@@ -1,5 +1,6 @@
 // Acceptance of the error-separation method against known truth: for each built-in compass, 50 seeds of the
-// default protocol with 5 repeats, realistic noise and an imperfect platform (axes perpendicular to 0.05 deg).
+// default protocol with 5 repeats, realistic noise and an imperfect platform (axes perpendicular to 0.05
+// deg).
 #include "compasscal/calibration/error_separation.hpp"
 #include "compasscal/evaluation.hpp"
 #include "compasscal/plan.hpp"
@@ -16,7 +17,9 @@ namespace {
 
 constexpr int kSeeds = 50;
 
-double axis_angle_deg(const Vec3& a, const Vec3& b) { return rad2deg(std::atan2(a.cross(b).norm(), a.dot(b))); }
+double axis_angle_deg(const Vec3& a, const Vec3& b) {
+  return rad2deg(std::atan2(a.cross(b).norm(), a.dot(b)));
+}
 
 struct Worst {
   std::vector<double> v;
@@ -37,7 +40,8 @@ class Acceptance : public ::testing::TestWithParam<std::string> {};
 TEST_P(Acceptance, FiftySeedsMeetThePaperFigures) {
   const Compass truth = *builtin_compass(GetParam());
   const Plan plan = default_plan();
-  Worst bias, sens, axis, decl, incl, pitch, roll, pitch_rms, roll_rms, pitch_cal, roll_cal, level_max, tilt60_max;
+  Worst bias, sens, axis, decl, incl, pitch, roll, pitch_rms, roll_rms, pitch_cal, roll_cal, level_max,
+      tilt60_max;
   for (int seed = 1; seed <= kSeeds; ++seed) {
     const Session s = simulate(truth, plan, {5, std::uint64_t(seed)});
     const CalibrationResult r = ErrorSeparationCalibrator().calibrate(s);
@@ -56,11 +60,12 @@ TEST_P(Acceptance, FiftySeedsMeetThePaperFigures) {
     pitch_rms.add(ev.pitch.rms);
     roll_rms.add(ev.roll.rms);
     pitch_cal.add(ev.calibration_pitch_error->max);
-    // Roll is ill-conditioned near +-90 deg pitch: a tilt error e moves roll by e / cos(pitch). The angle by which
-    // the roll error turns the down vector is roll error * cos(pitch).
+    // Roll is ill-conditioned near +-90 deg pitch: a tilt error e moves roll by e / cos(pitch). The angle by
+    // which the roll error turns the down vector is roll error * cos(pitch).
     double roll_tilt = 0.0;
     for (const auto& p : ev.positions)
-      roll_tilt = std::max(roll_tilt, std::abs(p.calibration_roll_error_deg) * std::cos(deg2rad(p.pitch_ref_deg)));
+      roll_tilt =
+          std::max(roll_tilt, std::abs(p.calibration_roll_error_deg) * std::cos(deg2rad(p.pitch_ref_deg)));
     roll_cal.add(roll_tilt);
     double lvl = 0.0, t60 = 0.0;
     for (const auto& a : ev.attitudes) {
@@ -78,9 +83,11 @@ TEST_P(Acceptance, FiftySeedsMeetThePaperFigures) {
   std::printf("  D error           %.4f / %.4f deg\n", decl.median(), decl.max());
   std::printf("  I error           %.4f / %.4f deg\n", incl.median(), incl.max());
   std::printf("  pitch error: max %.4f / %.4f, rms %.4f / %.4f, calibration's own %.4f / %.4f deg\n",
-              pitch.median(), pitch.max(), pitch_rms.median(), pitch_rms.max(), pitch_cal.median(), pitch_cal.max());
-  std::printf("  roll error:  max %.4f / %.4f, rms %.4f / %.4f, calibration's own x cos(pitch) %.4f / %.4f deg\n",
-              roll.median(), roll.max(), roll_rms.median(), roll_rms.max(), roll_cal.median(), roll_cal.max());
+              pitch.median(), pitch.max(), pitch_rms.median(), pitch_rms.max(), pitch_cal.median(),
+              pitch_cal.max());
+  std::printf(
+      "  roll error:  max %.4f / %.4f, rms %.4f / %.4f, calibration's own x cos(pitch) %.4f / %.4f deg\n",
+      roll.median(), roll.max(), roll_rms.median(), roll_rms.max(), roll_cal.median(), roll_cal.max());
   std::printf("  heading max level %.4f / %.4f deg (95th pct %.4f)\n", level_max.median(), level_max.max(),
               level_max.quantile(0.95));
   std::printf("  heading max +-60  %.4f / %.4f deg (95th pct %.4f)\n", tilt60_max.median(), tilt60_max.max(),
@@ -90,11 +97,11 @@ TEST_P(Acceptance, FiftySeedsMeetThePaperFigures) {
   EXPECT_LE(axis.max(), 0.1);
   EXPECT_LE(decl.max(), 0.1);
   EXPECT_LE(incl.max(), 0.1);
-  // Pitch and roll: what the calibration itself costs (estimated against true parameters on the same readings)
-  // stays within 0.1 deg at every evaluation position of every seed (roll as the tilt it causes, see above), and
-  // the RMS error against the truth too. The single worst position against the truth also holds the
-  // accelerometer's noise, which no calibration removes, amplified by 1 / cos(pitch) for roll at +-60 deg pitch:
-  // it is printed above, not bounded here.
+  // Pitch and roll: what the calibration itself costs (estimated against true parameters on the same
+  // readings) stays within 0.1 deg at every evaluation position of every seed (roll as the tilt it causes,
+  // see above), and the RMS error against the truth too. The single worst position against the truth also
+  // holds the accelerometer's noise, which no calibration removes, amplified by 1 / cos(pitch) for roll at
+  // +-60 deg pitch: it is printed above, not bounded here.
   EXPECT_LE(pitch_cal.max(), 0.1);
   EXPECT_LE(roll_cal.max(), 0.1);
   EXPECT_LE(pitch_rms.max(), 0.1);

@@ -18,7 +18,9 @@ Plan only_phases(const std::vector<std::string>& phases) {
   return p;
 }
 
-CalibrationResult calibrate(const Session& s) { return ErrorSeparationCalibrator().calibrate(s); }
+CalibrationResult calibrate(const Session& s) {
+  return ErrorSeparationCalibrator().calibrate(s);
+}
 
 TEST(ErrorSeparationRefuses, ALevelAzimuthSweepAloneLeavesTheVerticalAxisAndDUndetermined) {
   const Session s = simulate(paper_compass(), only_phases({kPhaseSweepZ, kPhaseAccel, kPhaseEval}), {5, 1});
@@ -42,7 +44,8 @@ TEST(ErrorSeparationRefuses, NoSweepAmongManyPositions) {
   int n = 0;
   for (double x : {0.0, 45.0, 90.0})
     for (double y : {0.0, 30.0, 60.0})
-      for (double z : {0.0, 100.0}) p.positions.push_back({++n, "scattered", Vec3(x + 7.0 * n, y, z + 3.0 * n)});
+      for (double z : {0.0, 100.0})
+        p.positions.push_back({++n, "scattered", Vec3(x + 7.0 * n, y, z + 3.0 * n)});
   const CalibrationResult r = calibrate(simulate(paper_compass(), p, {3, 1}));
   ASSERT_FALSE(r.ok);
   EXPECT_THAT(r.message, HasSubstr("no sweep"));
@@ -93,8 +96,8 @@ TEST(ErrorSeparationRefuses, ADeadSensorAxis) {
 
 TEST(ErrorSeparation, SweepsAboutZAndYAloneSuffice) {
   // The pitch sweep (a horizontal axis) separates D from a turn of the triad; no roll sweep is needed.
-  const Session s = simulate(paper_compass(), only_phases({kPhaseSweepZ, kPhaseSweepY, kPhaseAccel, kPhaseEval}),
-                             {5, 3});
+  const Session s =
+      simulate(paper_compass(), only_phases({kPhaseSweepZ, kPhaseSweepY, kPhaseAccel, kPhaseEval}), {5, 3});
   const CalibrationResult r = calibrate(s);
   ASSERT_TRUE(r.ok) << r.message;
   EXPECT_NEAR(r.compass.field.declination_deg, 2.7, 0.1);

@@ -101,7 +101,8 @@ TEST(ErrorSeparationStepB, AxesAndFieldFromExactHarmonics) {
 }
 
 TEST(ErrorSeparationStepB, TheSignIsFixedByTheAxesNearTheirBodyAxes) {
-  // Reversing all axes and the field gives the same harmonics; the solution keeps the axes near x_b, y_b, z_b.
+  // Reversing all axes and the field gives the same harmonics; the solution keeps the axes near x_b, y_b,
+  // z_b.
   Compass c = paper_compass();
   c.field.declination_deg = 170.0;
   c.field.inclination_deg = -50.0;
@@ -113,8 +114,8 @@ TEST(ErrorSeparationStepB, TheSignIsFixedByTheAxesNearTheirBodyAxes) {
 }
 
 TEST(ErrorSeparationStepC, LevelTrueComponentsAreThePapersEq7) {
-  // Paper eq. 7, for a level case turned about z_p to alpha (clockwise here, hence the sign of the sine term):
-  // H_i = u_ix cos I cos(alpha - D) - u_iy cos I sin(alpha - D) + u_iz sin I.
+  // Paper eq. 7, for a level case turned about z_p to alpha (clockwise here, hence the sign of the sine
+  // term): H_i = u_ix cos I cos(alpha - D) - u_iy cos I sin(alpha - D) + u_iz sin I.
   const Compass c = paper_compass();
   std::vector<Mat3> R;
   std::vector<double> alpha;
@@ -128,15 +129,16 @@ TEST(ErrorSeparationStepC, LevelTrueComponentsAreThePapersEq7) {
     for (int i = 0; i < 3; ++i) {
       const Vec3 u = c.mag.axes.row(i).transpose();
       const double a = deg2rad(alpha[p]);
-      EXPECT_NEAR(H(Eigen::Index(p), i), u.x() * std::cos(I) * std::cos(a - D) - u.y() * std::cos(I) * std::sin(a - D) +
-                                              u.z() * std::sin(I),
-                  1e-12);
+      EXPECT_NEAR(
+          H(Eigen::Index(p), i),
+          u.x() * std::cos(I) * std::cos(a - D) - u.y() * std::cos(I) * std::sin(a - D) + u.z() * std::sin(I),
+          1e-12);
     }
 }
 
 TEST(ErrorSeparation, AKnownImperfectPlatformIsUsedByEveryStep) {
-  // A badly made platform (0.5 deg axes, 1-2 deg mounting, a tilted base), known to the method: noise-free data
-  // give back the truth exactly.
+  // A badly made platform (0.5 deg axes, 1-2 deg mounting, a tilted base), known to the method: noise-free
+  // data give back the truth exactly.
   Compass truth = paper_compass();
   truth.mag.noise_lsb = truth.mag.resolution_lsb = 0.0;
   truth.acc.noise_lsb = truth.acc.resolution_lsb = 0.0;

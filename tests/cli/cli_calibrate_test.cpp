@@ -1,6 +1,7 @@
-// The calibration commands run as a user would (tests/support/cli.hpp): simulate -> calibrate -> evaluate, the
-// calibration file's keys, each refusal of the error-separation method (exit 1, the reason on stderr, nothing
-// written), the evaluation's JSON shape, diff after an added hard iron, and the demo with its acceptance figures.
+// The calibration commands run as a user would (tests/support/cli.hpp): simulate -> calibrate -> evaluate,
+// the calibration file's keys, each refusal of the error-separation method (exit 1, the reason on stderr,
+// nothing written), the evaluation's JSON shape, diff after an added hard iron, and the demo with its
+// acceptance figures.
 
 #include "support/cli.hpp"
 
@@ -11,8 +12,8 @@
 #include <fmt/format.h>
 #include <gtest/gtest.h>
 
-#include "support/text.hpp"
 #include <nlohmann/json.hpp>
+#include "support/text.hpp"
 
 #include <algorithm>
 #include <cmath>
@@ -36,7 +37,9 @@ using test::contains;
 
 using test::lines_of;
 
-int eval_position_count(const Plan& p) { return int(p.positions.size()) - calibration_position_count(p); }
+int eval_position_count(const Plan& p) {
+  return int(p.positions.size()) - calibration_position_count(p);
+}
 
 /// The default plan restricted to some phases.
 std::string plan_with_phases(const std::vector<std::string>& phases) {
@@ -88,7 +91,8 @@ class CliCalibrate : public ::testing::Test {
 std::unique_ptr<ScratchDir> CliCalibrate::shared_;
 CliResult CliCalibrate::calibrate_;
 
-// ---- calibrate -------------------------------------------------------------------------------------------------
+// ---- calibrate
+// -------------------------------------------------------------------------------------------------
 
 TEST_F(CliCalibrate, CalibrationFileHasTheSchemaAndTheQualityKeys) {
   const json doc = json::parse(slurp(shared_file("calibration.json")));
@@ -114,8 +118,10 @@ TEST_F(CliCalibrate, CalibrationFileHasTheSchemaAndTheQualityKeys) {
     ASSERT_EQ(ang[i].size(), 3u);
     for (int j = 0; j < 3; ++j) {
       const double a = ang[i][j].get<double>();
-      if (i == j) EXPECT_LT(a, 5.0) << i << j;
-      else EXPECT_NEAR(a, 90.0, 5.0) << i << j;
+      if (i == j)
+        EXPECT_LT(a, 5.0) << i << j;
+      else
+        EXPECT_NEAR(a, 90.0, 5.0) << i << j;
       EXPECT_NEAR(a, rad2deg(std::acos(std::clamp(c.mag.axes(i, j), -1.0, 1.0))), 1e-9);
     }
   }
@@ -194,16 +200,19 @@ TEST_F(CliCalibrate, ApplyWorksOnTheCalibration) {
   EXPECT_EQ(checked, 5 * eval_position_count(default_plan()));
 }
 
-// ---- refusals --------------------------------------------------------------------------------------------------
+// ---- refusals
+// --------------------------------------------------------------------------------------------------
 
-/// `calibrate IN --out cal.json` exits 1 with every `expected` part on stderr, without and with an existing file.
+/// `calibrate IN --out cal.json` exits 1 with every `expected` part on stderr, without and with an existing
+/// file.
 void expect_calibration_refused(const ScratchDir& dir, const std::string& session,
                                 const std::vector<std::string>& expected) {
   const std::size_t before = dir.count();
   const std::string args = "calibrate " + session + " --out cal.json";
   CliResult r = run_cli(args, dir);
   EXPECT_EQ(r.code, 1) << args << "\n" << r.out << r.err;
-  for (const std::string& e : expected) EXPECT_TRUE(contains(r.err, e)) << "expected: " << e << "\nstderr: " << r.err;
+  for (const std::string& e : expected)
+    EXPECT_TRUE(contains(r.err, e)) << "expected: " << e << "\nstderr: " << r.err;
   EXPECT_TRUE(r.out.empty()) << r.out;
   EXPECT_FALSE(std::filesystem::exists(dir.file("cal.json")));
   EXPECT_EQ(dir.count(), before) << "a file was left behind";
@@ -221,9 +230,10 @@ TEST(CliCalibrateRefuses, OnlyALevelSweepLeavesAnAxisUnexcitedAndDNotSeparable) 
   ScratchDir dir;
   dir.write("p.csv", plan_with_phases({kPhaseSweepZ, kPhaseAccel, kPhaseEval}));
   ASSERT_EQ(run_cli("simulate --compass paper --plan p.csv --seed 1 --out s.csv", dir).code, 0);
-  expect_calibration_refused(dir, "s.csv",
-                             {"compasscal: error-separation:", "z_m is not excited",
-                              "D cannot be separated from a common turn of the sensor triad", "sweep_y or sweep_x"});
+  expect_calibration_refused(
+      dir, "s.csv",
+      {"compasscal: error-separation:", "z_m is not excited",
+       "D cannot be separated from a common turn of the sensor triad", "sweep_y or sweep_x"});
 }
 
 TEST(CliCalibrateRefuses, TooFewPositions) {
@@ -247,8 +257,9 @@ TEST(CliCalibrateRefuses, RepeatsThatDisagreeFarBeyondTheNoise) {
       break;
     }
   dir.write("s.csv", io::session_to_csv(s));
-  expect_calibration_refused(dir, "s.csv",
-                             {"position 17 (phase sweep_y", "mag_y disagree far beyond the noise", "magnetic disturbance"});
+  expect_calibration_refused(
+      dir, "s.csv",
+      {"position 17 (phase sweep_y", "mag_y disagree far beyond the noise", "magnetic disturbance"});
 }
 
 TEST(CliCalibrateRefuses, ASaturatedReading) {
@@ -272,7 +283,8 @@ TEST(CliCalibrateRefuses, ASessionMissingAColumnIsBadInput) {
     }
     std::vector<std::string> f;
     std::size_t pos = 0;
-    for (std::size_t end; (end = line.find(',', pos)) != std::string::npos; pos = end + 1) f.push_back(line.substr(pos, end - pos));
+    for (std::size_t end; (end = line.find(',', pos)) != std::string::npos; pos = end + 1)
+      f.push_back(line.substr(pos, end - pos));
     f.push_back(line.substr(pos));
     ASSERT_EQ(f.size(), 11u) << line;
     f.erase(f.begin() + 7);
@@ -288,13 +300,16 @@ TEST(CliCalibrateRefuses, ASessionMissingAColumnIsBadInput) {
     EXPECT_EQ(r.code, 2) << r.err;
     EXPECT_TRUE(contains(r.err, "compasscal: error: bad.csv:")) << r.err;
     EXPECT_TRUE(contains(r.err, "missing column 'mag_z'")) << r.err;
-    if (existing) EXPECT_EQ(slurp(dir.file("cal.json")), "keep\n");
-    else EXPECT_FALSE(std::filesystem::exists(dir.file("cal.json")));
+    if (existing)
+      EXPECT_EQ(slurp(dir.file("cal.json")), "keep\n");
+    else
+      EXPECT_FALSE(std::filesystem::exists(dir.file("cal.json")));
   }
   EXPECT_EQ(dir.count(), 3u);
 }
 
-// ---- evaluate --------------------------------------------------------------------------------------------------
+// ---- evaluate
+// --------------------------------------------------------------------------------------------------
 
 TEST_F(CliCalibrate, EvaluateJsonHasExactlyTheShape) {
   ScratchDir dir;
@@ -370,8 +385,8 @@ TEST_F(CliCalibrate, EvaluateTableHasAHeaderRowWithTheFourStages) {
   for (const std::string& line : lines_of(r.out)) {
     const std::size_t a = line.find(" raw"), b = line.find(" bias "), c = line.find(" bias_scale"),
                       d = line.find(" all");
-    if (a != std::string::npos && b != std::string::npos && c != std::string::npos && d != std::string::npos &&
-        a < b && b < c && c < d)
+    if (a != std::string::npos && b != std::string::npos && c != std::string::npos &&
+        d != std::string::npos && a < b && b < c && c < d)
       header = true;
   }
   EXPECT_TRUE(header) << r.out;
@@ -379,7 +394,8 @@ TEST_F(CliCalibrate, EvaluateTableHasAHeaderRowWithTheFourStages) {
   EXPECT_EQ(dir.count(), 2u);
 }
 
-// ---- diff ------------------------------------------------------------------------------------------------------
+// ---- diff
+// ------------------------------------------------------------------------------------------------------
 
 TEST_F(CliCalibrate, DiffAfterAnAddedHardIronNamesBias) {
   ScratchDir dir;
@@ -400,8 +416,10 @@ TEST_F(CliCalibrate, DiffAfterAnAddedHardIronNamesBias) {
   double bias_max = -1, other_max = 0;
   for (const json& g : d["groups"]) {
     const double m = g.at("heading_error_deg").at("max").get<double>();
-    if (g.at("group") == "bias") bias_max = m;
-    else other_max = std::max(other_max, m);
+    if (g.at("group") == "bias")
+      bias_max = m;
+    else
+      other_max = std::max(other_max, m);
   }
   EXPECT_GT(bias_max, 2.0);
   EXPECT_GT(bias_max, 5.0 * other_max);
@@ -412,7 +430,8 @@ TEST_F(CliCalibrate, DiffAfterAnAddedHardIronNamesBias) {
   EXPECT_TRUE(contains(r.out, "the largest effect: bias")) << r.out;
 }
 
-// ---- demo ------------------------------------------------------------------------------------------------------
+// ---- demo
+// ------------------------------------------------------------------------------------------------------
 
 const json* attitude(const json& ev, double pitch, double roll) {
   for (const json& a : ev.at("attitudes"))
@@ -425,9 +444,10 @@ TEST(CliDemo, WritesTheFilesAndMeetsTheAcceptanceFigures) {
   const CliResult r = run_cli("demo --out out --seed 1", dir);
   ASSERT_EQ(r.code, 0) << r.err;
   std::set<std::string> files;
-  for (const auto& e : std::filesystem::directory_iterator(dir.path() / "out")) files.insert(e.path().filename().string());
-  std::set<std::string> expected = {"plan.csv", "truth.json", "session.csv", "calibration.json", "evaluation.json",
-                                    "report.html"};
+  for (const auto& e : std::filesystem::directory_iterator(dir.path() / "out"))
+    files.insert(e.path().filename().string());
+  std::set<std::string> expected = {"plan.csv",         "truth.json",      "session.csv",
+                                    "calibration.json", "evaluation.json", "report.html"};
   for (const char* f : {"response", "heading_stages", "heading_attitudes", "pitch_roll", "deviation"})
     expected.insert(std::string("report_") + f + ".csv");
   EXPECT_EQ(files, expected);
@@ -502,8 +522,8 @@ TEST(CliDemo, IntegrationScenarioPrintsTheFourFig7Lines) {
   const double old_cal = fig7_value(r.out, "mounted on the device, the old calibration");
   const double again = fig7_value(r.out, "mounted on the device, calibrated again");
   ASSERT_FALSE(std::isnan(raw) || std::isnan(alone) || std::isnan(old_cal) || std::isnan(again)) << r.out;
-  std::printf("Fig. 7: raw %.3f, calibrated %.3f, mounted old %.3f, recalibrated %.3f deg\n", raw, alone, old_cal,
-              again);
+  std::printf("Fig. 7: raw %.3f, calibrated %.3f, mounted old %.3f, recalibrated %.3f deg\n", raw, alone,
+              old_cal, again);
   EXPECT_NEAR(raw, 17.7, 0.3);
   EXPECT_LE(alone, 0.2);
   EXPECT_GT(old_cal, 2.0);

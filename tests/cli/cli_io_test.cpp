@@ -13,8 +13,8 @@
 
 #include <gtest/gtest.h>
 
-#include "support/text.hpp"
 #include <nlohmann/json.hpp>
+#include "support/text.hpp"
 
 #include <filesystem>
 #include <functional>
@@ -33,12 +33,17 @@ using test::contains;
 
 using test::lines_of;
 
-std::string truth_json() { return io::compass_to_json(paper_compass()); }
+std::string truth_json() {
+  return io::compass_to_json(paper_compass());
+}
 
 /// A small valid platform session (the default plan, one reading per position).
-std::string good_session_csv() { return io::session_to_csv(simulate(paper_compass(), default_plan(), {1, 7})); }
+std::string good_session_csv() {
+  return io::session_to_csv(simulate(paper_compass(), default_plan(), {1, 7}));
+}
 
-// ---- usage -----------------------------------------------------------------------------------------------------
+// ---- usage
+// -----------------------------------------------------------------------------------------------------
 
 TEST(CliIo, VersionPrintsTheVersionAndExitsZero) {
   ScratchDir dir;
@@ -49,8 +54,8 @@ TEST(CliIo, VersionPrintsTheVersionAndExitsZero) {
 
 TEST(CliIo, EveryHelpExitsZero) {
   ScratchDir dir;
-  for (const char* args : {"--help", "-h", "plan --help", "simulate --help", "apply --help", "demo --help",
-                           "apply -h"}) {
+  for (const char* args :
+       {"--help", "-h", "plan --help", "simulate --help", "apply --help", "demo --help", "apply -h"}) {
     const CliResult r = run_cli(args, dir);
     EXPECT_EQ(r.code, 0) << args << "\n" << r.err;
     EXPECT_TRUE(contains(r.out, "--")) << args << ": " << r.out;
@@ -63,10 +68,11 @@ TEST(CliIo, EveryHelpExitsZero) {
 TEST(CliIo, BadUsageExitsTwo) {
   ScratchDir dir;
   dir.write("truth.json", truth_json());
-  for (const char* args : {"", "frobnicate", "plan --bogus", "--bogus", "simulate", "simulate --compass",
-                           "simulate --compass paper --repeats abc", "simulate --compass paper --repeats 0",
-                           "simulate --compass paper --seed -1x", "apply", "apply --cal truth.json --stage wrong",
-                           "plan --step 0", "plan extra_positional"}) {
+  for (const char* args :
+       {"", "frobnicate", "plan --bogus", "--bogus", "simulate", "simulate --compass",
+        "simulate --compass paper --repeats abc", "simulate --compass paper --repeats 0",
+        "simulate --compass paper --seed -1x", "apply", "apply --cal truth.json --stage wrong",
+        "plan --step 0", "plan extra_positional"}) {
     const CliResult r = run_cli(args, dir);
     EXPECT_EQ(r.code, 2) << "'" << args << "'\n" << r.out << r.err;
     EXPECT_FALSE(r.err.empty()) << args;
@@ -74,7 +80,8 @@ TEST(CliIo, BadUsageExitsTwo) {
   EXPECT_EQ(dir.count(), 1u);
 }
 
-// ---- the plan -> simulate -> apply pipeline --------------------------------------------------------------------
+// ---- the plan -> simulate -> apply pipeline
+// --------------------------------------------------------------------
 
 TEST(CliIo, PlanSimulateApplyPipeline) {
   ScratchDir dir;
@@ -104,8 +111,9 @@ TEST(CliIo, PlanSimulateApplyPipeline) {
   for (std::size_t i = 0; i < s.readings.size(); ++i) {
     const Reading& rd = s.readings[i];
     const HeadingSolution sol = solve_heading(truth, rd.mag, rd.acc);
-    ASSERT_EQ(h[i + 1], std::to_string(rd.position) + "," + rd.phase + "," + io::format_number(sol.heading_deg) +
-                            "," + io::format_number(sol.pitch_deg) + "," + io::format_number(sol.roll_deg))
+    ASSERT_EQ(h[i + 1], std::to_string(rd.position) + "," + rd.phase + "," +
+                            io::format_number(sol.heading_deg) + "," + io::format_number(sol.pitch_deg) +
+                            "," + io::format_number(sol.roll_deg))
         << "row " << i + 1;
   }
 }
@@ -117,12 +125,14 @@ TEST(CliIo, StdinAndStdoutWithDash) {
   const CliResult to_stdout = run_cli("simulate --compass paper --repeats 1 --seed 5 --out -", dir);
   ASSERT_EQ(to_stdout.code, 0) << to_stdout.err;
   EXPECT_EQ(to_stdout.out, slurp(dir.file("s.csv")));
-  EXPECT_EQ(run_cli("simulate --compass paper --repeats 1 --seed 5", dir).out, to_stdout.out) << "stdout default";
+  EXPECT_EQ(run_cli("simulate --compass paper --repeats 1 --seed 5", dir).out, to_stdout.out)
+      << "stdout default";
   EXPECT_EQ(run_cli("plan", dir).out, io::plan_to_csv(default_plan()));
 
   ASSERT_EQ(run_cli("apply --cal truth.json s.csv --out h.csv", dir).code, 0);
   const std::string expected = slurp(dir.file("h.csv"));
-  for (const char* args : {"apply --cal truth.json - --out -", "apply --cal truth.json -", "apply --cal truth.json"}) {
+  for (const char* args :
+       {"apply --cal truth.json - --out -", "apply --cal truth.json -", "apply --cal truth.json"}) {
     const CliResult r = run_cli(args, dir, dir.file("s.csv"));
     EXPECT_EQ(r.code, 0) << args << "\n" << r.err;
     EXPECT_EQ(r.out, expected) << args;
@@ -159,7 +169,9 @@ TEST(CliIo, OutputOverwritesAnExistingFileOnSuccess) {
 TEST(CliIo, PlatformFreeSessions) {
   ScratchDir dir;
   dir.write("truth.json", truth_json());
-  dir.write("ma.csv", "mag_x,mag_y,mag_z,acc_x,acc_y,acc_z\n2778,-410,2503,12,-19,-1055\n2510,-1552,2508,13,-19,-1056\n");
+  dir.write(
+      "ma.csv",
+      "mag_x,mag_y,mag_z,acc_x,acc_y,acc_z\n2778,-410,2503,12,-19,-1055\n2510,-1552,2508,13,-19,-1056\n");
   dir.write("m.csv", "mag_x,mag_y,mag_z\n2778,-410,2503\n");
   CliResult r = run_cli("apply --cal truth.json ma.csv", dir);
   ASSERT_EQ(r.code, 0) << r.err;
@@ -179,7 +191,8 @@ TEST(CliIo, PlatformFreeSessions) {
   EXPECT_TRUE(h[1].ends_with(",0,0")) << h[1];
 }
 
-// ---- bad input -------------------------------------------------------------------------------------------------
+// ---- bad input
+// -------------------------------------------------------------------------------------------------
 
 struct BadCase {
   const char* name;
@@ -188,8 +201,8 @@ struct BadCase {
 };
 
 /// Runs `args` (which read `bad_file` and write `--out out`) twice, without and with an existing output file.
-void expect_refused(const std::string& args, const ScratchDir& dir, const std::string& out, const std::string& expected,
-                    const std::string& stdin_file = "") {
+void expect_refused(const std::string& args, const ScratchDir& dir, const std::string& out,
+                    const std::string& expected, const std::string& stdin_file = "") {
   const std::size_t before = dir.count();
   CliResult r = run_cli(args, dir, stdin_file);
   EXPECT_EQ(r.code, 2) << args << "\n" << r.err;
@@ -211,15 +224,22 @@ std::vector<BadCase> bad_sessions() {
   const std::string H = "position,phase,enc_x_deg,enc_y_deg,enc_z_deg,mag_x,mag_y,mag_z,acc_x,acc_y,acc_z\n";
   const std::string row = "1,a,0,0,0,1,2,3,4,5,-1000\n";
   return {
-      {"missing mag", "# k: v\nmag_x,mag_y,acc_x,acc_y,acc_z\n1,2,3,4,5\n", "bad.csv:2: missing column 'mag_z'"},
-      {"missing encoder", "position,phase,enc_x_deg,enc_z_deg,mag_x,mag_y,mag_z,acc_x,acc_y,acc_z\n1,a,0,0,1,2,3,4,5,6\n",
+      {"missing mag", "# k: v\nmag_x,mag_y,acc_x,acc_y,acc_z\n1,2,3,4,5\n",
+       "bad.csv:2: missing column 'mag_z'"},
+      {"missing encoder",
+       "position,phase,enc_x_deg,enc_z_deg,mag_x,mag_y,mag_z,acc_x,acc_y,acc_z\n1,a,0,0,1,2,3,4,5,6\n",
        "bad.csv:1: missing column 'enc_y_deg'"},
       {"partial acc", "mag_x,mag_y,mag_z,acc_x,acc_y\n1,2,3,4,5\n", "bad.csv:1: missing column 'acc_z'"},
-      {"non-number", H + row + "1,a,0,0,0,1,two,3,4,5,-1000\n", "bad.csv:3: column 'mag_y': 'two' is not a number"},
-      {"nan", H + row + row + "1,a,0,0,0,1,2,3,nan,5,-1000\n", "bad.csv:4: column 'acc_x': 'nan' is not a finite number"},
-      {"inf", H + "1,a,0,0,inf,1,2,3,4,5,-1000\n", "bad.csv:2: column 'enc_z_deg': 'inf' is not a finite number"},
-      {"1e999", H + "1,a,0,0,0,1e999,2,3,4,5,-1000\n", "bad.csv:2: column 'mag_x': '1e999' is not a finite number"},
-      {"field count", H + row + "1,a,0,0,0,1,2,3,4,5\n", "bad.csv:3: 10 fields, but the header has 11 columns"},
+      {"non-number", H + row + "1,a,0,0,0,1,two,3,4,5,-1000\n",
+       "bad.csv:3: column 'mag_y': 'two' is not a number"},
+      {"nan", H + row + row + "1,a,0,0,0,1,2,3,nan,5,-1000\n",
+       "bad.csv:4: column 'acc_x': 'nan' is not a finite number"},
+      {"inf", H + "1,a,0,0,inf,1,2,3,4,5,-1000\n",
+       "bad.csv:2: column 'enc_z_deg': 'inf' is not a finite number"},
+      {"1e999", H + "1,a,0,0,0,1e999,2,3,4,5,-1000\n",
+       "bad.csv:2: column 'mag_x': '1e999' is not a finite number"},
+      {"field count", H + row + "1,a,0,0,0,1,2,3,4,5\n",
+       "bad.csv:3: 10 fields, but the header has 11 columns"},
       {"duplicate column", "mag_x,mag_y,mag_z,mag_x\n1,2,3,4\n", "bad.csv:1: column 'mag_x' appears twice"},
       {"empty file", "", "bad.csv: no header row"},
       {"header only", "# seed: 1\n" + H, "bad.csv: no readings (only a header)"},
@@ -250,7 +270,9 @@ std::vector<BadCase> bad_compasses() {
        "bad.json: magnetometer.bias_lsb: expected an array of 3 numbers, got 2 elements"},
       {"wrong-length axes row", edited([](auto& d) { d["magnetometer"]["axes"][1].push_back(0.0); }),
        "bad.json: magnetometer.axes[1]: expected an array of 3 numbers, got 4 elements"},
-      {"non-unit axis", edited([](auto& d) { d["magnetometer"]["axes"][0] = {1.0, 1.0, 0.0}; }),
+      {"non-unit axis", edited([](auto& d) {
+         d["magnetometer"]["axes"][0] = {1.0, 1.0, 0.0};
+       }),
        "bad.json: magnetometer.axes[0]: a sensor axis must be a unit vector"},
       {"string for number", edited([](auto& d) { d["accelerometer"]["offset_g"][2] = "0.0168812"; }),
        "bad.json: accelerometer.offset_g[2]: expected a number, got \"0.0168812\""},
@@ -263,7 +285,8 @@ TEST(CliIoBadInput, BadSessionsThroughApply) {
   for (const BadCase& c : bad_sessions()) {
     SCOPED_TRACE(c.name);
     dir.write("bad.csv", c.content);
-    expect_refused("apply --cal truth.json bad.csv --out h.csv", dir, "h.csv", "compasscal: error: " + c.expected);
+    expect_refused("apply --cal truth.json bad.csv --out h.csv", dir, "h.csv",
+                   "compasscal: error: " + c.expected);
   }
   EXPECT_EQ(dir.count(), 2u);
 }
@@ -282,8 +305,10 @@ TEST(CliIoBadInput, BadCompassFilesThroughApplyAndSimulate) {
   for (const BadCase& c : bad_compasses()) {
     SCOPED_TRACE(c.name);
     dir.write("bad.json", c.content);
-    expect_refused("apply --cal bad.json good.csv --out h.csv", dir, "h.csv", "compasscal: error: " + c.expected);
-    expect_refused("simulate --compass bad.json --out s.csv", dir, "s.csv", "compasscal: error: " + c.expected);
+    expect_refused("apply --cal bad.json good.csv --out h.csv", dir, "h.csv",
+                   "compasscal: error: " + c.expected);
+    expect_refused("simulate --compass bad.json --out s.csv", dir, "s.csv",
+                   "compasscal: error: " + c.expected);
   }
   EXPECT_EQ(dir.count(), 2u);
 }
@@ -291,7 +316,8 @@ TEST(CliIoBadInput, BadCompassFilesThroughApplyAndSimulate) {
 TEST(CliIoBadInput, BadPlanThroughSimulate) {
   ScratchDir dir;
   const std::vector<BadCase> plans = {
-      {"missing encoder", "position,phase,enc_x_deg,enc_y_deg\n1,a,0,0\n", "bad.csv:1: missing column 'enc_z_deg'"},
+      {"missing encoder", "position,phase,enc_x_deg,enc_y_deg\n1,a,0,0\n",
+       "bad.csv:1: missing column 'enc_z_deg'"},
       {"duplicate position", "position,enc_x_deg,enc_y_deg,enc_z_deg\n1,0,0,0\n1,0,0,30\n",
        "bad.csv:3: position 1 appears twice"},
       {"inf", "position,enc_x_deg,enc_y_deg,enc_z_deg\n1,0,-inf,0\n",
@@ -310,7 +336,8 @@ TEST(CliIoBadInput, MissingInputFiles) {
   dir.write("good.csv", good_session_csv());
   expect_refused("apply --cal truth.json nope.csv --out h.csv", dir, "h.csv", "nope.csv: cannot open");
   expect_refused("apply --cal nope.json good.csv --out h.csv", dir, "h.csv", "nope.json: cannot open");
-  expect_refused("simulate --compass paper --plan nope.csv --out s.csv", dir, "s.csv", "nope.csv: cannot open");
+  expect_refused("simulate --compass paper --plan nope.csv --out s.csv", dir, "s.csv",
+                 "nope.csv: cannot open");
   expect_refused("apply --cal truth.json . --out h.csv", dir, "h.csv", ".: is a directory");
 }
 

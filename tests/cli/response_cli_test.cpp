@@ -8,7 +8,9 @@
 namespace compasscal::test {
 namespace {
 
-std::string table2_path() { return std::string(COMPASSCAL_SOURCE_DIR) + "/tests/data/paper_table2.csv"; }
+std::string table2_path() {
+  return std::string(COMPASSCAL_SOURCE_DIR) + "/tests/data/paper_table2.csv";
+}
 
 TEST(ResponseCli, HelpWorks) {
   ScratchDir dir;
@@ -22,8 +24,8 @@ TEST(ResponseCli, TableOfThePaperTable2) {
   ScratchDir dir;
   const CliResult r = run_cli("response '" + table2_path() + "'", dir);
   ASSERT_EQ(r.code, 0) << r.err;
-  for (const char* s : {"sensitivity", "bias", "residual_std", "sensitivity_std", "bias_std", "LSB/unit", "LSB",
-                        "3269.0250", "3164.3724", "3201.5393", "423.2436", "-480.5164", "301.2213"})
+  for (const char* s : {"sensitivity", "bias", "residual_std", "sensitivity_std", "bias_std", "LSB/unit",
+                        "LSB", "3269.0250", "3164.3724", "3201.5393", "423.2436", "-480.5164", "301.2213"})
     EXPECT_NE(r.out.find(s), std::string::npos) << s << "\n" << r.out;
   EXPECT_TRUE(r.err.empty()) << r.err;
 }
@@ -64,8 +66,9 @@ TEST(ResponseCli, MissingColumnIsBadInput) {
 
 TEST(ResponseCli, NonNumberIsBadInputNamingTheLine) {
   ScratchDir dir;
-  dir.write("r.csv", "# a comment\nout_x,out_y,out_z,true_x,true_y,true_z\n1,2,3,0.1,0.2,0.3\n"
-                     "2,3,4,0.2,abc,0.4\n3,4,5,0.3,0.4,0.5\n");
+  dir.write("r.csv",
+            "# a comment\nout_x,out_y,out_z,true_x,true_y,true_z\n1,2,3,0.1,0.2,0.3\n"
+            "2,3,4,0.2,abc,0.4\n3,4,5,0.3,0.4,0.5\n");
   const CliResult r = run_cli("response r.csv --json", dir);
   EXPECT_EQ(r.code, 2);
   EXPECT_NE(r.err.find("r.csv:4:"), std::string::npos) << r.err;
@@ -76,8 +79,9 @@ TEST(ResponseCli, NonNumberIsBadInputNamingTheLine) {
 
 TEST(ResponseCli, RefusedFitExitsOne) {
   ScratchDir dir;
-  dir.write("r.csv", "out_x,out_y,out_z,true_x,true_y,true_z\n1,2,3,0.1,0.2,0.5\n2,3,4,0.2,0.3,0.5\n"
-                     "3,4,5,0.3,0.4,0.5\n");
+  dir.write("r.csv",
+            "out_x,out_y,out_z,true_x,true_y,true_z\n1,2,3,0.1,0.2,0.5\n2,3,4,0.2,0.3,0.5\n"
+            "3,4,5,0.3,0.4,0.5\n");
   const CliResult r = run_cli("response r.csv", dir);
   EXPECT_EQ(r.code, 1);
   EXPECT_NE(r.err.find("axis z"), std::string::npos) << r.err;

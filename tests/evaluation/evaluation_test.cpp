@@ -1,7 +1,7 @@
+#include "compasscal/evaluation.hpp"
 #include "compasscal/calibration/error_separation.hpp"
 #include "compasscal/compare.hpp"
 #include "compasscal/error_budget.hpp"
-#include "compasscal/evaluation.hpp"
 #include "compasscal/plan.hpp"
 #include "compasscal/simulator.hpp"
 
@@ -79,7 +79,8 @@ TEST(Evaluation, TruthReferenceSeparatesNoiseFromCalibration) {
   Compass cal = truth;
   cal.mag.bias_lsb.x() += 20.0;
   const Evaluation ev = evaluate(cal, s, {&truth, true});
-  const double expected_deg = rad2deg(20.0 / (truth.mag.sensitivity_lsb_per_unit.x() * std::cos(deg2rad(44.1))));
+  const double expected_deg =
+      rad2deg(20.0 / (truth.mag.sensitivity_lsb_per_unit.x() * std::cos(deg2rad(44.1))));
   double level_max = 0.0;
   for (const EvaluatedPosition& p : ev.positions)
     if (ev.attitudes[p.attitude].is_level())
@@ -92,8 +93,9 @@ TEST(Evaluation, TruthReferenceSeparatesNoiseFromCalibration) {
 }
 
 TEST(Evaluation, AllPositionsOfASessionWithoutAnEvalPhase) {
-  // Sweep positions beyond 90 deg of pitch are the same attitudes as pitch < 90 with roll and yaw turned by 180:
-  // the platform reference comes from the chain's Euler angles. Pitch +-90 (heading undefined) is left out.
+  // Sweep positions beyond 90 deg of pitch are the same attitudes as pitch < 90 with roll and yaw turned by
+  // 180: the platform reference comes from the chain's Euler angles. Pitch +-90 (heading undefined) is left
+  // out.
   const Compass truth = paper_compass();
   PlanOptions po;
   po.evaluation = false;
@@ -139,7 +141,8 @@ TEST(ErrorBudget, PredictsTheMeasuredRmsWithinAFactorOf1Point5Over50Seeds) {
 TEST(Diff, AnAddedHardIronIsNamedAsTheBiasGroupWithItsHeadingEffect) {
   const Compass before = paper_compass();
   Compass after = before;
-  after.mag.bias_lsb += after.mag.sensitivity_lsb_per_unit.asDiagonal() * (after.mag.axes * Vec3(0.035, -0.03, 0.02));
+  after.mag.bias_lsb +=
+      after.mag.sensitivity_lsb_per_unit.asDiagonal() * (after.mag.axes * Vec3(0.035, -0.03, 0.02));
   const CalibrationResult a = ErrorSeparationCalibrator().calibrate(simulate(before, default_plan(), {5, 1}));
   const CalibrationResult b = ErrorSeparationCalibrator().calibrate(simulate(after, default_plan(), {5, 2}));
   ASSERT_TRUE(a.ok && b.ok);
@@ -148,7 +151,8 @@ TEST(Diff, AnAddedHardIronIsNamedAsTheBiasGroupWithItsHeadingEffect) {
   ASSERT_EQ(d.groups.front().group, "bias");
   EXPECT_GT(d.groups.front().heading_max_deg, 3.0);
   EXPECT_GT(d.heading_max_deg, 3.0);
-  for (std::size_t g = 1; g < d.groups.size(); ++g) EXPECT_LT(d.groups[g].heading_max_deg, 0.3) << d.groups[g].group;
+  for (std::size_t g = 1; g < d.groups.size(); ++g)
+    EXPECT_LT(d.groups[g].heading_max_deg, 0.3) << d.groups[g].group;
 }
 
 }  // namespace

@@ -24,8 +24,9 @@ Plan random_attitudes(int n, std::uint64_t seed) {
   Plan p;
   for (int i = 0; i < n; ++i) p.positions.push_back({i + 1, "random", Vec3(roll(rng), pitch(rng), yaw(rng))});
   // Edge cases: heading wrap at 0/360, pitch at the limits, roll at +-180.
-  const Vec3 edges[] = {{0, 0, 0},     {0, 0, 359.999999}, {0, 0, 2.7},    {0, 0, 2.699999},  {180, 0, 10},
-                        {-180, 0, 10}, {0, 89.9, 45},      {0, -89.9, 45}, {179.9, 89.9, 300}, {-179.9, -89.9, 1}};
+  const Vec3 edges[] = {{0, 0, 0},          {0, 0, 359.999999}, {0, 0, 2.7},   {0, 0, 2.699999},
+                        {180, 0, 10},       {-180, 0, 10},      {0, 89.9, 45}, {0, -89.9, 45},
+                        {179.9, 89.9, 300}, {-179.9, -89.9, 1}};
   for (const Vec3& e : edges) p.positions.push_back({int(p.positions.size()) + 1, "edge", e});
   return p;
 }
@@ -34,9 +35,11 @@ void expect_matches_reference(const Compass& truth, const Session& s) {
   for (const Reading& r : s.readings) {
     const HeadingSolution h = solve_heading(truth, r.mag, r.acc);
     const double ref_heading = wrap_deg_360(r.enc_deg.z() - truth.field.declination_deg);
-    ASSERT_NEAR(wrap_deg_180(h.heading_deg - ref_heading), 0.0, kAngleTolDeg) << "at " << r.enc_deg.transpose();
+    ASSERT_NEAR(wrap_deg_180(h.heading_deg - ref_heading), 0.0, kAngleTolDeg)
+        << "at " << r.enc_deg.transpose();
     ASSERT_NEAR(h.pitch_deg, r.enc_deg.y(), kAngleTolDeg) << "at " << r.enc_deg.transpose();
-    ASSERT_NEAR(wrap_deg_180(h.roll_deg - r.enc_deg.x()), 0.0, kAngleTolDeg) << "at " << r.enc_deg.transpose();
+    ASSERT_NEAR(wrap_deg_180(h.roll_deg - r.enc_deg.x()), 0.0, kAngleTolDeg)
+        << "at " << r.enc_deg.transpose();
     ASSERT_GE(h.heading_deg, 0.0);
     ASSERT_LT(h.heading_deg, 360.0);
   }
@@ -87,10 +90,12 @@ double paper_level_max_error(MagStage stage) {
 TEST(Heading, PaperCompassRawLevelErrorIsAbout17Point7Degrees) {
   // paper-notes: about 17.7 deg uncorrected, 2.4 deg with only the bias removed, 2.0 deg with bias and scale,
   // 0 with all three (the shape of Fig. 5).
-  std::printf("paper compass, noise-free, level, 360 x 1 deg: max heading error raw %.2f, bias %.2f, bias_scale %.2f, "
-              "all %.2g deg\n",
-              paper_level_max_error(MagStage::kRaw), paper_level_max_error(MagStage::kBias),
-              paper_level_max_error(MagStage::kBiasScale), paper_level_max_error(MagStage::kAll));
+  std::printf(
+      "paper compass, noise-free, level, 360 x 1 deg: max heading error raw %.2f, bias %.2f, bias_scale "
+      "%.2f, "
+      "all %.2g deg\n",
+      paper_level_max_error(MagStage::kRaw), paper_level_max_error(MagStage::kBias),
+      paper_level_max_error(MagStage::kBiasScale), paper_level_max_error(MagStage::kAll));
   EXPECT_NEAR(paper_level_max_error(MagStage::kRaw), 17.7, 0.15);
   EXPECT_NEAR(paper_level_max_error(MagStage::kBias), 2.4, 0.1);
   EXPECT_NEAR(paper_level_max_error(MagStage::kBiasScale), 2.0, 0.1);

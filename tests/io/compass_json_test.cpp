@@ -1,6 +1,6 @@
-// The compass file (docs/formats.md): JSON with "format": "compasscal/1". Round trips are exact, absent keys take
-// documented defaults, and every bad input is refused with a message naming the file, the JSON path and the
-// problem.
+// The compass file (docs/formats.md): JSON with "format": "compasscal/1". Round trips are exact, absent keys
+// take documented defaults, and every bad input is refused with a message naming the file, the JSON path and
+// the problem.
 
 #include "compasscal/io/compass_json.hpp"
 #include "compasscal/io/errors.hpp"
@@ -46,7 +46,9 @@ void expect_same_compass(const Compass& e, const Compass& a) {
   EXPECT_EQ(e.platform.setting_error_deg, a.platform.setting_error_deg);
 }
 
-Compass round_trip(const Compass& c) { return io::compass_from_json(io::compass_to_json(c), "c.json"); }
+Compass round_trip(const Compass& c) {
+  return io::compass_from_json(io::compass_to_json(c), "c.json");
+}
 
 /// A compass with every field away from its default, none exact in binary.
 Compass everything_set() {
@@ -76,7 +78,8 @@ Compass everything_set() {
   return c;
 }
 
-// ---- round trips and defaults ----------------------------------------------------------------------------------
+// ---- round trips and defaults
+// ----------------------------------------------------------------------------------
 
 TEST(CompassJson, PaperCompassRoundTripsExactly) {
   const Compass c = paper_compass();
@@ -100,9 +103,10 @@ TEST(CompassJson, WrittenKeysAreTheDocumentedSchema) {
   using S = std::set<std::string>;
   EXPECT_EQ(keys(doc), (S{"format", "name", "magnetometer", "accelerometer", "field", "platform"}));
   EXPECT_EQ(doc["format"], "compasscal/1");
-  EXPECT_EQ(keys(doc["magnetometer"]), (S{"bias_lsb", "sensitivity_lsb_per_unit", "axes", "soft_iron", "noise_lsb",
-                                          "resolution_lsb", "saturation_lsb"}));
-  EXPECT_EQ(keys(doc["accelerometer"]), (S{"matrix", "offset_g", "noise_lsb", "resolution_lsb", "saturation_lsb"}));
+  EXPECT_EQ(keys(doc["magnetometer"]), (S{"bias_lsb", "sensitivity_lsb_per_unit", "axes", "soft_iron",
+                                          "noise_lsb", "resolution_lsb", "saturation_lsb"}));
+  EXPECT_EQ(keys(doc["accelerometer"]),
+            (S{"matrix", "offset_g", "noise_lsb", "resolution_lsb", "saturation_lsb"}));
   EXPECT_EQ(keys(doc["field"]), (S{"declination_deg", "inclination_deg", "magnitude", "unit"}));
   EXPECT_EQ(keys(doc["platform"]), (S{"base_tilt_deg", "axis_nonperpendicularity_deg", "mount_deg",
                                       "encoder_resolution_deg", "setting_error_deg"}));
@@ -174,7 +178,8 @@ TEST(CompassJson, UnknownKeysAreIgnored) {
 }
 
 TEST(CompassJson, ExtraJsonKeysAreAddedOnWrite) {
-  const json doc = json::parse(io::compass_to_json(paper_compass(), R"({"summary": {"termination": "converged"}})"));
+  const json doc =
+      json::parse(io::compass_to_json(paper_compass(), R"({"summary": {"termination": "converged"}})"));
   EXPECT_EQ(doc["summary"]["termination"], "converged");
   EXPECT_EQ(doc["format"], "compasscal/1");
 }
@@ -183,7 +188,8 @@ TEST(CompassJson, ReadCompassPaperIsTheBuiltInCompass) {
   expect_same_compass(paper_compass(), io::read_compass("paper"));
 }
 
-// ---- bad input -------------------------------------------------------------------------------------------------
+// ---- bad input
+// -------------------------------------------------------------------------------------------------
 
 /// The message of the InputError thrown by reading `text` ("" when nothing is thrown).
 std::string json_error(const std::string& text) {
@@ -202,8 +208,12 @@ std::string edited_error(const std::function<void(json&)>& edit) {
   return json_error(doc.dump());
 }
 
-bool starts_with(const std::string& s, const std::string& prefix) { return s.rfind(prefix, 0) == 0; }
-bool contains(const std::string& s, const std::string& part) { return s.find(part) != std::string::npos; }
+bool starts_with(const std::string& s, const std::string& prefix) {
+  return s.rfind(prefix, 0) == 0;
+}
+bool contains(const std::string& s, const std::string& part) {
+  return s.find(part) != std::string::npos;
+}
 
 TEST(CompassJsonBadInput, NotJson) {
   const std::string e = json_error("this is not json");
@@ -218,7 +228,8 @@ TEST(CompassJsonBadInput, NotJson) {
 
 TEST(CompassJsonBadInput, NumberOverflowingADoubleIsBadInput) {
   // nlohmann reports this as out_of_range.406, not a parse_error; it must still be an InputError (exit 2).
-  const std::string e = json_error(R"({"format": "compasscal/1", "magnetometer": {"bias_lsb": [1e999, 0, 0]}})");
+  const std::string e =
+      json_error(R"({"format": "compasscal/1", "magnetometer": {"bias_lsb": [1e999, 0, 0]}})");
   EXPECT_TRUE(starts_with(e, "bad.json: not valid JSON: ")) << e;
   EXPECT_TRUE(contains(e, "1e999")) << e;
   // JSON has no NaN or infinity literals.
@@ -249,7 +260,8 @@ TEST(CompassJsonBadInput, MissingOrMistypedSections) {
   EXPECT_EQ(edited_error([](json& d) { d["magnetometer"] = json::array(); }),
             "bad.json: magnetometer: expected an object");
   EXPECT_EQ(edited_error([](json& d) { d["platform"] = 0; }), "bad.json: platform: expected an object");
-  EXPECT_EQ(edited_error([](json& d) { d["magnetometer"].erase("axes"); }), "bad.json: magnetometer.axes: missing");
+  EXPECT_EQ(edited_error([](json& d) { d["magnetometer"].erase("axes"); }),
+            "bad.json: magnetometer.axes: missing");
   EXPECT_EQ(edited_error([](json& d) { d["magnetometer"].erase("bias_lsb"); }),
             "bad.json: magnetometer.bias_lsb: missing");
   EXPECT_EQ(edited_error([](json& d) { d["accelerometer"].erase("offset_g"); }),
@@ -259,44 +271,66 @@ TEST(CompassJsonBadInput, MissingOrMistypedSections) {
 }
 
 TEST(CompassJsonBadInput, WrongLengthBias) {
-  EXPECT_EQ(edited_error([](json& d) { d["magnetometer"]["bias_lsb"] = {1.0, 2.0}; }),
+  EXPECT_EQ(edited_error([](json& d) {
+              d["magnetometer"]["bias_lsb"] = {1.0, 2.0};
+            }),
             "bad.json: magnetometer.bias_lsb: expected an array of 3 numbers, got 2 elements");
-  EXPECT_EQ(edited_error([](json& d) { d["magnetometer"]["bias_lsb"] = {1.0, 2.0, 3.0, 4.0}; }),
+  EXPECT_EQ(edited_error([](json& d) {
+              d["magnetometer"]["bias_lsb"] = {1.0, 2.0, 3.0, 4.0};
+            }),
             "bad.json: magnetometer.bias_lsb: expected an array of 3 numbers, got 4 elements");
   EXPECT_EQ(edited_error([](json& d) { d["magnetometer"]["bias_lsb"] = 5; }),
             "bad.json: magnetometer.bias_lsb: expected an array of 3 numbers, got 5");
   EXPECT_EQ(edited_error([](json& d) { d["accelerometer"]["offset_g"] = json::array(); }),
             "bad.json: accelerometer.offset_g: expected an array of 3 numbers, got 0 elements");
-  EXPECT_EQ(edited_error([](json& d) { d["platform"]["base_tilt_deg"] = {0.0, 0.0, 0.0}; }),
+  EXPECT_EQ(edited_error([](json& d) {
+              d["platform"]["base_tilt_deg"] = {0.0, 0.0, 0.0};
+            }),
             "bad.json: platform.base_tilt_deg: expected an array of 2 numbers, got 3 elements");
   EXPECT_EQ(edited_error([](json& d) { d["platform"]["mount_deg"] = {0.0}; }),
             "bad.json: platform.mount_deg: expected an array of 3 numbers, got 1 elements");
 }
 
 TEST(CompassJsonBadInput, WrongLengthRowOfAxes) {
-  EXPECT_EQ(edited_error([](json& d) { d["magnetometer"]["axes"][1] = {0.0, 1.0, 0.0, 0.0}; }),
+  EXPECT_EQ(edited_error([](json& d) {
+              d["magnetometer"]["axes"][1] = {0.0, 1.0, 0.0, 0.0};
+            }),
             "bad.json: magnetometer.axes[1]: expected an array of 3 numbers, got 4 elements");
   EXPECT_EQ(edited_error([](json& d) { d["magnetometer"]["axes"].erase(2); }),
             "bad.json: magnetometer.axes: expected an array of 3 rows, got 2 elements");
-  EXPECT_EQ(edited_error([](json& d) { d["accelerometer"]["matrix"][2] = {1.0, 0.0}; }),
+  EXPECT_EQ(edited_error([](json& d) {
+              d["accelerometer"]["matrix"][2] = {1.0, 0.0};
+            }),
             "bad.json: accelerometer.matrix[2]: expected an array of 3 numbers, got 2 elements");
   EXPECT_EQ(edited_error([](json& d) { d["magnetometer"]["soft_iron"][0] = "identity"; }),
             "bad.json: magnetometer.soft_iron[0]: expected an array of 3 numbers, got \"identity\"");
 }
 
 TEST(CompassJsonBadInput, NonUnitAxisRow) {
-  EXPECT_EQ(edited_error([](json& d) { d["magnetometer"]["axes"][2] = {0.0, 0.0, 2.0}; }),
-            "bad.json: magnetometer.axes[2]: a sensor axis must be a unit vector, this row has norm 2.000000000");
-  EXPECT_EQ(edited_error([](json& d) { d["magnetometer"]["axes"][0] = {0.6, 0.8, 0.1}; }),
-            "bad.json: magnetometer.axes[0]: a sensor axis must be a unit vector, this row has norm 1.004987562");
+  EXPECT_EQ(
+      edited_error([](json& d) {
+        d["magnetometer"]["axes"][2] = {0.0, 0.0, 2.0};
+      }),
+      "bad.json: magnetometer.axes[2]: a sensor axis must be a unit vector, this row has norm 2.000000000");
+  EXPECT_EQ(
+      edited_error([](json& d) {
+        d["magnetometer"]["axes"][0] = {0.6, 0.8, 0.1};
+      }),
+      "bad.json: magnetometer.axes[0]: a sensor axis must be a unit vector, this row has norm 1.004987562");
 }
 
 TEST(CompassJsonBadInput, CoplanarAxesAndSingularMatrices) {
-  EXPECT_EQ(edited_error([](json& d) { d["magnetometer"]["axes"] = {{1, 0, 0}, {0, 1, 0}, {1, 0, 0}}; }),
+  EXPECT_EQ(edited_error([](json& d) {
+              d["magnetometer"]["axes"] = {{1, 0, 0}, {0, 1, 0}, {1, 0, 0}};
+            }),
             "bad.json: magnetometer.axes: the three sensor axes are coplanar");
-  EXPECT_EQ(edited_error([](json& d) { d["magnetometer"]["soft_iron"] = {{1, 0, 0}, {0, 1, 0}, {0, 0, 0}}; }),
+  EXPECT_EQ(edited_error([](json& d) {
+              d["magnetometer"]["soft_iron"] = {{1, 0, 0}, {0, 1, 0}, {0, 0, 0}};
+            }),
             "bad.json: magnetometer.soft_iron: singular matrix");
-  EXPECT_EQ(edited_error([](json& d) { d["accelerometer"]["matrix"] = {{0, 0, 0}, {0, 0, 0}, {0, 0, 0}}; }),
+  EXPECT_EQ(edited_error([](json& d) {
+              d["accelerometer"]["matrix"] = {{0, 0, 0}, {0, 0, 0}, {0, 0, 0}};
+            }),
             "bad.json: accelerometer.matrix: singular matrix");
 }
 
@@ -325,7 +359,8 @@ TEST(CompassJsonBadInput, ValuesOutOfTheirDomain) {
             "bad.json: accelerometer: noise_lsb, resolution_lsb and saturation_lsb must not be negative");
   EXPECT_EQ(edited_error([](json& d) { d["field"]["inclination_deg"] = 90.5; }),
             "bad.json: field.inclination_deg: must be within [-90, 90]");
-  EXPECT_EQ(edited_error([](json& d) { d["field"]["magnitude"] = 0; }), "bad.json: field.magnitude: must be positive");
+  EXPECT_EQ(edited_error([](json& d) { d["field"]["magnitude"] = 0; }),
+            "bad.json: field.magnitude: must be positive");
   EXPECT_EQ(edited_error([](json& d) { d["platform"]["setting_error_deg"] = -0.1; }),
             "bad.json: platform: encoder_resolution_deg and setting_error_deg must not be negative");
 }

@@ -57,7 +57,8 @@ void expect_same_readings(const Session& expected, const Session& actual) {
   }
 }
 
-// ---- round trips -----------------------------------------------------------------------------------------------
+// ---- round trips
+// -----------------------------------------------------------------------------------------------
 
 TEST(SessionCsv, SimulatedSessionRoundTripsBitExact) {
   for (std::uint64_t seed : {1u, 2u, 99u}) {
@@ -77,8 +78,16 @@ TEST(SessionCsv, NumbersThatNeedAllSeventeenDigitsRoundTripBitExact) {
   Session s;
   s.has_platform = true;
   s.has_acc = true;
-  const double hard[] = {0.1,   1.0 / 3.0, -2.0 / 3.0, 1e-300, 5e-324 * 3, 1.7976931348623157e308, -0.0,
-                         123456789.123456789, 0.30000000000000004, 2.2250738585072014e-308};
+  const double hard[] = {0.1,
+                         1.0 / 3.0,
+                         -2.0 / 3.0,
+                         1e-300,
+                         5e-324 * 3,
+                         1.7976931348623157e308,
+                         -0.0,
+                         123456789.123456789,
+                         0.30000000000000004,
+                         2.2250738585072014e-308};
   int pos = 0;
   for (double x : hard) {
     Reading r;
@@ -121,7 +130,8 @@ TEST(PlanCsv, DefaultPlanRoundTripsBitExact) {
   }
 }
 
-// ---- metadata, extra columns, layouts --------------------------------------------------------------------------
+// ---- metadata, extra columns, layouts
+// --------------------------------------------------------------------------
 
 TEST(SessionCsv, MetadataLinesAreParsedAndCommentsIgnored) {
   const Session s = read(
@@ -215,7 +225,8 @@ TEST(SessionCsv, PhaseColumnIsOptionalAndRepeatsMayBeApart) {
   EXPECT_EQ(groups[0].readings.size(), 2u);
 }
 
-// ---- bad input -------------------------------------------------------------------------------------------------
+// ---- bad input
+// -------------------------------------------------------------------------------------------------
 
 TEST(SessionCsvBadInput, MissingMagColumn) {
   EXPECT_EQ(session_error("# c: 1\nmag_x,mag_y\n1,2\n"),
@@ -224,9 +235,11 @@ TEST(SessionCsvBadInput, MissingMagColumn) {
 
 TEST(SessionCsvBadInput, AnotherFormatIsRefusedNotMisread) {
   EXPECT_EQ(session_error("# format: compasscal-session/2\nmag_x,mag_y,mag_z\n1,2,3\n"),
-            "bad.csv: unknown format 'compasscal-session/2' in its '# format:' line (expected 'compasscal-session/1')");
+            "bad.csv: unknown format 'compasscal-session/2' in its '# format:' line (expected "
+            "'compasscal-session/1')");
   EXPECT_EQ(session_error("# format: compasscal-plan/1\nmag_x,mag_y,mag_z\n1,2,3\n"),
-            "bad.csv: unknown format 'compasscal-plan/1' in its '# format:' line (expected 'compasscal-session/1')");
+            "bad.csv: unknown format 'compasscal-plan/1' in its '# format:' line (expected "
+            "'compasscal-session/1')");
 }
 
 TEST(SessionCsvBadInput, MissingColumnNamesTheHeaderLineEvenWithCommentsBeforeTheData) {
@@ -257,12 +270,15 @@ TEST(SessionCsvBadInput, PartialAccColumns) {
 }
 
 TEST(SessionCsvBadInput, NonNumber) {
-  EXPECT_EQ(session_error("mag_x,mag_y,mag_z\n1,2,3\n1,abc,3\n"), "bad.csv:3: column 'mag_y': 'abc' is not a number");
+  EXPECT_EQ(session_error("mag_x,mag_y,mag_z\n1,2,3\n1,abc,3\n"),
+            "bad.csv:3: column 'mag_y': 'abc' is not a number");
   EXPECT_EQ(session_error("mag_x,mag_y,mag_z\n1,2,3x\n"), "bad.csv:2: column 'mag_z': '3x' is not a number");
   EXPECT_EQ(session_error("mag_x,mag_y,mag_z\n1,,3\n"), "bad.csv:2: column 'mag_y': '' is not a number");
-  EXPECT_EQ(session_error("mag_x,mag_y,mag_z\n+-1,2,3\n"), "bad.csv:2: column 'mag_x': '+-1' is not a number");
+  EXPECT_EQ(session_error("mag_x,mag_y,mag_z\n+-1,2,3\n"),
+            "bad.csv:2: column 'mag_x': '+-1' is not a number");
   EXPECT_EQ(session_error("mag_x,mag_y,mag_z\n+,2,3\n"), "bad.csv:2: column 'mag_x': '+' is not a number");
-  EXPECT_EQ(session_error("mag_x,mag_y,mag_z\n0x10,2,3\n"), "bad.csv:2: column 'mag_x': '0x10' is not a number");
+  EXPECT_EQ(session_error("mag_x,mag_y,mag_z\n0x10,2,3\n"),
+            "bad.csv:2: column 'mag_x': '0x10' is not a number");
   EXPECT_EQ(session_error("mag_x,mag_y,mag_z,acc_x,acc_y,acc_z\n1,2,3,4,5,six\n"),
             "bad.csv:2: column 'acc_z': 'six' is not a number");
   EXPECT_EQ(session_error(std::string(kPlatformHeader) + "1,a,0,zero,0,1,2,3,4,5,6\n"),
@@ -280,12 +296,15 @@ TEST(SessionCsvBadInput, NanInfAndOverflowAreNotFiniteNumbers) {
 }
 
 TEST(SessionCsvBadInput, WrongFieldCount) {
-  EXPECT_EQ(session_error("mag_x,mag_y,mag_z\n1,2,3\n1,2\n"), "bad.csv:3: 2 fields, but the header has 3 columns");
-  EXPECT_EQ(session_error("mag_x,mag_y,mag_z\n1,2,3,4\n"), "bad.csv:2: 4 fields, but the header has 3 columns");
+  EXPECT_EQ(session_error("mag_x,mag_y,mag_z\n1,2,3\n1,2\n"),
+            "bad.csv:3: 2 fields, but the header has 3 columns");
+  EXPECT_EQ(session_error("mag_x,mag_y,mag_z\n1,2,3,4\n"),
+            "bad.csv:2: 4 fields, but the header has 3 columns");
 }
 
 TEST(SessionCsvBadInput, DuplicateColumn) {
-  EXPECT_EQ(session_error("# k: v\nmag_x,mag_y,mag_z,mag_y\n1,2,3,4\n"), "bad.csv:2: column 'mag_y' appears twice");
+  EXPECT_EQ(session_error("# k: v\nmag_x,mag_y,mag_z,mag_y\n1,2,3,4\n"),
+            "bad.csv:2: column 'mag_y' appears twice");
 }
 
 TEST(SessionCsvBadInput, EmptyColumnName) {
@@ -315,10 +334,9 @@ TEST(SessionCsvBadInput, PositionNotAnInteger) {
 }
 
 TEST(SessionCsvBadInput, EncodersDifferingBetweenRepeatsOfAPosition) {
-  EXPECT_EQ(session_error(std::string(kPlatformHeader) +
-                          "1,a,0,0,0,1,2,3,4,5,6\n"
-                          "2,a,0,0,90,1,2,3,4,5,6\n"
-                          "1,a,0,0,0.001,1,2,3,4,5,6\n"),
+  EXPECT_EQ(session_error(std::string(kPlatformHeader) + "1,a,0,0,0,1,2,3,4,5,6\n"
+                                                         "2,a,0,0,90,1,2,3,4,5,6\n"
+                                                         "1,a,0,0,0.001,1,2,3,4,5,6\n"),
             "bad.csv:4: position 1 has encoder angles different from its first reading on line 2");
 }
 
@@ -344,8 +362,9 @@ TEST(SessionCsvBadInput, ErrorIsAnInputErrorNamingTheGivenSource) {
     io::session_from_csv(io::parse_csv("mag_x\n1\n", "dir/my session.csv"));
     FAIL() << "no error";
   } catch (const io::InputError& e) {
-    EXPECT_EQ(std::string(e.what()),
-              "dir/my session.csv:1: missing column 'mag_y' (every session has the magnetometer's raw output)");
+    EXPECT_EQ(
+        std::string(e.what()),
+        "dir/my session.csv:1: missing column 'mag_y' (every session has the magnetometer's raw output)");
   }
 }
 

@@ -73,7 +73,8 @@ TEST(Field, ComponentsFollowTheConvention) {
 TEST(PlatformModel, PerfectPlatformIsTheEulerChain) {
   const PlatformModel perfect;
   const Vec3 enc(20.0, -35.0, 123.0);
-  EXPECT_TRUE(perfect.R_l_b(enc).isApprox(R_l_b_from_euler(deg2rad(123.0), deg2rad(-35.0), deg2rad(20.0)), 1e-15));
+  EXPECT_TRUE(
+      perfect.R_l_b(enc).isApprox(R_l_b_from_euler(deg2rad(123.0), deg2rad(-35.0), deg2rad(20.0)), 1e-15));
 }
 
 TEST(PlatformModel, ImperfectionsAreSmallRotations) {

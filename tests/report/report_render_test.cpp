@@ -1,7 +1,7 @@
-// `compasscal report` run as a user would (tests/support/cli.hpp): the page and its five CSV files written beside
-// it, bad input refused with exit 2 and nothing written; then the page rendered in headless Chromium (Debian's
-// `chromium`): it must load without console messages, produce a screenshot, and its DOM must hold the five figures
-// with their captions. Skipped when /usr/bin/chromium is not installed.
+// `compasscal report` run as a user would (tests/support/cli.hpp): the page and its five CSV files written
+// beside it, bad input refused with exit 2 and nothing written; then the page rendered in headless Chromium
+// (Debian's `chromium`): it must load without console messages, produce a screenshot, and its DOM must hold
+// the five figures with their captions. Skipped when /usr/bin/chromium is not installed.
 
 #include "support/cli.hpp"
 
@@ -29,7 +29,8 @@ using test::ScratchDir;
 using test::slurp;
 
 constexpr const char* kChromium = "/usr/bin/chromium";
-constexpr const char* kFigures[] = {"response", "heading_stages", "heading_attitudes", "pitch_roll", "deviation"};
+constexpr const char* kFigures[] = {"response", "heading_stages", "heading_attitudes", "pitch_roll",
+                                    "deviation"};
 
 using test::contains;
 
@@ -119,7 +120,8 @@ TEST(ReportCli, BadInputExitsTwoAndWritesNothing) {
   EXPECT_EQ(usage.code, 2);
 }
 
-// ---- rendering in headless Chromium -----------------------------------------------------------------------------
+// ---- rendering in headless Chromium
+// -----------------------------------------------------------------------------
 
 /// Width and height of a PNG from its IHDR chunk; (0, 0) when it is not a PNG.
 std::pair<std::uint32_t, std::uint32_t> png_size(const std::string& png) {
@@ -133,11 +135,12 @@ std::pair<std::uint32_t, std::uint32_t> png_size(const std::string& png) {
 
 /// Runs headless Chromium on `url` with `mode` (--screenshot=... or --dump-dom), a fresh profile and HOME, no
 /// network services; standard output and error go to files in `dir`. Returns the exit code.
-int run_chromium(const ScratchDir& dir, const std::string& profile, const std::string& mode, const std::string& url,
-                 const std::string& out_file, const std::string& err_file) {
+int run_chromium(const ScratchDir& dir, const std::string& profile, const std::string& mode,
+                 const std::string& url, const std::string& out_file, const std::string& err_file) {
   fs::create_directories(dir.file(profile));
   const std::string cmd = fmt::format(
-      "cd '{0}' && HOME='{0}' timeout 180 {1} --headless --no-sandbox --disable-gpu --disable-quic --no-first-run "
+      "cd '{0}' && HOME='{0}' timeout 180 {1} --headless --no-sandbox --disable-gpu --disable-quic "
+      "--no-first-run "
       "--disable-background-networking --disable-component-update --disable-sync --user-data-dir='{2}' "
       "--enable-logging=stderr --v=0 {3} --window-size=1280,4000 '{4}' >'{5}' 2>'{6}' </dev/null",
       dir.path().string(), kChromium, dir.file(profile), mode, url, out_file, err_file);
@@ -163,7 +166,8 @@ TEST(ReportRender, RendersInHeadlessChromiumWithoutErrors) {
   EXPECT_EQ(w, 1280u);
   EXPECT_EQ(h, 4000u);
 
-  const int dump = run_chromium(dir, "profile-2", "--dump-dom", url, dir.file("dom.html"), dir.file("dom.err"));
+  const int dump =
+      run_chromium(dir, "profile-2", "--dump-dom", url, dir.file("dom.html"), dir.file("dom.err"));
   EXPECT_EQ(dump, 0) << slurp(dir.file("dom.err"));
   const std::string dom = slurp(dir.file("dom.html"));
   const std::string log = slurp(dir.file("shot.err")) + slurp(dir.file("dom.err"));

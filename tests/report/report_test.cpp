@@ -1,7 +1,7 @@
-// The HTML report (include/compasscal/report/html_report.hpp) of the paper's compass, simulated, calibrated by error
-// separation and evaluated against the truth: five figures as inline SVG, no scripts and no external references,
-// well-formed, the numbers it prints computed from the inputs, hostile text escaped, and one CSV per figure with a
-// header and one row per point.
+// The HTML report (include/compasscal/report/html_report.hpp) of the paper's compass, simulated, calibrated
+// by error separation and evaluated against the truth: five figures as inline SVG, no scripts and no external
+// references, well-formed, the numbers it prints computed from the inputs, hostile text escaped, and one CSV
+// per figure with a header and one row per point.
 
 #include "compasscal/calibration/error_separation.hpp"
 #include "compasscal/error_budget.hpp"
@@ -29,7 +29,6 @@ namespace {
 
 using compasscal::test::contains;
 
-
 std::size_t count(const std::string& s, const std::string& part) {
   std::size_t n = 0;
   for (std::size_t p = s.find(part); p != std::string::npos; p = s.find(part, p + part.size())) ++n;
@@ -55,10 +54,12 @@ std::vector<std::string> csv_lines(const std::string& text) {
   return l;
 }
 
-std::string fx(double v, int decimals) { return fmt::format("{:.{}f}", v, decimals); }
+std::string fx(double v, int decimals) {
+  return fmt::format("{:.{}f}", v, decimals);
+}
 
-/// The paper's compass simulated with the default plan (5 repeats, seed 1), calibrated by error separation and
-/// evaluated against the truth, with its error budget. Built once for all tests.
+/// The paper's compass simulated with the default plan (5 repeats, seed 1), calibrated by error separation
+/// and evaluated against the truth, with its error budget. Built once for all tests.
 struct Fixture {
   Compass truth = paper_compass();
   Session session;
@@ -95,7 +96,9 @@ const Fixture& fixture() {
   return f;
 }
 
-TEST(Report, CalibrationOfThePaperCompassSucceeds) { ASSERT_TRUE(fixture().result.ok) << fixture().result.message; }
+TEST(Report, CalibrationOfThePaperCompassSucceeds) {
+  ASSERT_TRUE(fixture().result.ok) << fixture().result.message;
+}
 
 TEST(Report, HasTheFiveFiguresAsInlineSvg) {
   const Fixture& f = fixture();
@@ -140,7 +143,8 @@ TEST(Report, IsSelfContained) {
   static const std::regex href("href=\"([^\"]*)\"");
   for (auto it = std::sregex_iterator(html.begin(), html.end(), href); it != std::sregex_iterator(); ++it) {
     const std::string target = (*it)[1];
-    EXPECT_TRUE(target.starts_with("#") || (target.starts_with("report_") && target.ends_with(".csv"))) << target;
+    EXPECT_TRUE(target.starts_with("#") || (target.starts_with("report_") && target.ends_with(".csv")))
+        << target;
   }
 }
 
@@ -152,10 +156,11 @@ TEST(Report, EveryFigureHasACsvWithAHeaderAndOneRowPerPoint) {
   for (const auto& g : group_by_position(f.session)) cal_positions += g.phase != kPhaseEval;
   for (const auto& e : f.ev.positions) level += f.ev.attitudes[e.attitude].is_level();
   ASSERT_GT(level, 5u);
-  const std::size_t expected_rows[] = {cal_positions, level, f.ev.positions.size(), f.ev.positions.size(), 73};
-  const char* expected_header_start[] = {"position,phase,enc_x_deg", "position,phase,heading_ref_deg,error_raw_deg",
-                                         "position,phase,nominal_pitch_deg", "position,phase,nominal_pitch_deg",
-                                         "heading_deg,card_all_deg"};
+  const std::size_t expected_rows[] = {cal_positions, level, f.ev.positions.size(), f.ev.positions.size(),
+                                       73};
+  const char* expected_header_start[] = {
+      "position,phase,enc_x_deg", "position,phase,heading_ref_deg,error_raw_deg",
+      "position,phase,nominal_pitch_deg", "position,phase,nominal_pitch_deg", "heading_deg,card_all_deg"};
   for (std::size_t k = 0; k < 5; ++k) {
     const auto& [name, text] = r.csv[k];
     SCOPED_TRACE(name);
@@ -176,7 +181,8 @@ TEST(Report, EveryFigureHasACsvWithAHeaderAndOneRowPerPoint) {
   }
   // The response CSV has the columns `compasscal response` reads.
   const std::string header = csv_lines(r.csv[0].second)[0];
-  for (const char* c : {"out_x", "out_y", "out_z", "true_x", "true_y", "true_z"}) EXPECT_TRUE(contains(header, c));
+  for (const char* c : {"out_x", "out_y", "out_z", "true_x", "true_y", "true_z"})
+    EXPECT_TRUE(contains(header, c));
 }
 
 TEST(Report, CsvNamesFollowTheStem) {
@@ -221,8 +227,9 @@ TEST(Report, PrintsTheEvaluationsNumbers) {
 TEST(Report, WithoutTruthBudgetOrQualityItStillRenders) {
   const Fixture& f = fixture();
   const Evaluation ev = evaluate(f.result.compass, f.session, {nullptr, true});
-  for (const std::string& cal_json : {std::string(), std::string("{}"), std::string("not json"),
-                                     std::string("{\"quality\": {\"magnetometer\": {\"axes\": [1, {}]}}}")}) {
+  for (const std::string& cal_json :
+       {std::string(), std::string("{}"), std::string("not json"),
+        std::string("{\"quality\": {\"magnetometer\": {\"axes\": [1, {}]}}}")}) {
     SCOPED_TRACE(cal_json);
     ReportInput in = f.input();
     in.cal_json = cal_json;

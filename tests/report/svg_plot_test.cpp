@@ -1,5 +1,6 @@
-// The SVG plot builder (include/compasscal/report/svg_plot.hpp): 1-2-5 ticks, tick labels, XML escaping, the legend
-// present and outside the plot area, distinct series styles, and well-formed output (balanced tags, escaped text).
+// The SVG plot builder (include/compasscal/report/svg_plot.hpp): 1-2-5 ticks, tick labels, XML escaping, the
+// legend present and outside the plot area, distinct series styles, and well-formed output (balanced tags,
+// escaped text).
 
 #include "compasscal/report/svg_plot.hpp"
 
@@ -19,7 +20,6 @@ namespace compasscal::report {
 namespace {
 
 using compasscal::test::contains;
-
 
 Plot simple_plot() {
   Plot p;
@@ -53,7 +53,8 @@ Frame plot_frame(const std::string& svg) {
   return {std::stod(m[1]), std::stod(m[2]), std::stod(m[3]), std::stod(m[4])};
 }
 
-// ---- ticks ---------------------------------------------------------------------------------------------------------
+// ---- ticks
+// ---------------------------------------------------------------------------------------------------------
 
 TEST(NiceStep, IsTheSmallestOneTwoFiveAtLeastTheRawStep) {
   EXPECT_DOUBLE_EQ(nice_step(1.0), 1.0);
@@ -67,21 +68,23 @@ TEST(NiceStep, IsTheSmallestOneTwoFiveAtLeastTheRawStep) {
 }
 
 TEST(NiceTicks, CoverTheRangeWithWholeStepsOfOneTwoOrFive) {
-  const std::pair<double, double> ranges[] = {{-0.18, 0.21}, {0, 1}, {-3612, 3544}, {0.0012, 0.0091}, {17, 23},
-                                              {-1e-3, 2e-4}, {-20, 20}};
+  const std::pair<double, double> ranges[] = {{-0.18, 0.21}, {0, 1},        {-3612, 3544}, {0.0012, 0.0091},
+                                              {17, 23},      {-1e-3, 2e-4}, {-20, 20}};
   for (auto [lo, hi] : ranges) {
     SCOPED_TRACE(testing::Message() << lo << " .. " << hi);
     const Ticks t = nice_ticks(lo, hi, 6);
     EXPECT_LE(t.lo, lo);
     EXPECT_GE(t.hi, hi);
     const double mantissa = t.step / std::pow(10.0, std::floor(std::log10(t.step)));
-    EXPECT_TRUE(std::abs(mantissa - 1) < 1e-9 || std::abs(mantissa - 2) < 1e-9 || std::abs(mantissa - 5) < 1e-9)
+    EXPECT_TRUE(std::abs(mantissa - 1) < 1e-9 || std::abs(mantissa - 2) < 1e-9 ||
+                std::abs(mantissa - 5) < 1e-9)
         << "step " << t.step;
     ASSERT_GE(t.values.size(), 2u);
     EXPECT_LE(t.values.size(), 13u);
     EXPECT_NEAR(t.values.front(), t.lo, 1e-12 * std::max(1.0, std::abs(t.lo)));
     EXPECT_NEAR(t.values.back(), t.hi, 1e-12 * std::max(1.0, std::abs(t.hi)));
-    for (std::size_t k = 1; k < t.values.size(); ++k) EXPECT_NEAR(t.values[k] - t.values[k - 1], t.step, 1e-9 * t.step);
+    for (std::size_t k = 1; k < t.values.size(); ++k)
+      EXPECT_NEAR(t.values[k] - t.values[k - 1], t.step, 1e-9 * t.step);
     // Whole multiples of the step.
     for (double v : t.values) EXPECT_NEAR(v / t.step, std::round(v / t.step), 1e-6);
   }
@@ -130,15 +133,19 @@ TEST(FormatTick, AsManyDecimalsAsTheStepAndNoNegativeZero) {
   EXPECT_EQ(format_tick(0.002, 0.002), "0.002");
 }
 
-// ---- text ----------------------------------------------------------------------------------------------------------
+// ---- text
+// ----------------------------------------------------------------------------------------------------------
 
 TEST(XmlEscape, EscapesTheFiveSpecialCharacters) {
   EXPECT_EQ(xml_escape("a<b & \"c\" 'd'>"), "a&lt;b &amp; &quot;c&quot; &#39;d&#39;&gt;");
   EXPECT_EQ(xml_escape("pitch 30\u00b0, roll -30\u00b0"), "pitch 30\u00b0, roll -30\u00b0");  // UTF-8 kept
-  EXPECT_EQ(xml_escape(std::string("a\x01" "b")), "a b");                                 // no control characters
+  EXPECT_EQ(xml_escape(std::string("a\x01"
+                                   "b")),
+            "a b");  // no control characters
 }
 
-// ---- the plot ------------------------------------------------------------------------------------------------------
+// ---- the plot
+// ------------------------------------------------------------------------------------------------------
 
 TEST(Plot, IsWellFormedWithTitleLabelsAndLegend) {
   const std::string svg = simple_plot().to_svg(640, 400);
@@ -165,7 +172,10 @@ TEST(Plot, LegendNeverOverlapsThePlotArea) {
       p.legend = place;
       for (int k = 0; k < 7; ++k)
         p.series.push_back({"pitch -60\u00b0, roll -60\u00b0 series " + std::to_string(k),
-                            {{0, double(k)}, {360, -double(k)}}, SeriesStyle::kLine, -1, false});
+                            {{0, double(k)}, {360, -double(k)}},
+                            SeriesStyle::kLine,
+                            -1,
+                            false});
       const std::string svg = p.to_svg(width, 420);
       ASSERT_EQ(test::markup_problem(svg, test::Markup::kXml), "");
       const Frame f = plot_frame(svg);
@@ -197,8 +207,9 @@ TEST(Plot, SeriesGetDistinctColourAndMarkerPairs) {
   EXPECT_EQ(styles.size(), 12u);
   // Nine series (the paper's attitudes) are drawn with nine different looks.
   Plot p;
-  for (int i = 0; i < 9; ++i) p.series.push_back({"s" + std::to_string(i), {{0, double(i)}, {1, double(i)}},
-                                                  SeriesStyle::kMarkers, -1, false});
+  for (int i = 0; i < 9; ++i)
+    p.series.push_back(
+        {"s" + std::to_string(i), {{0, double(i)}, {1, double(i)}}, SeriesStyle::kMarkers, -1, false});
   const std::string svg = p.to_svg(800, 400);
   EXPECT_EQ(test::markup_problem(svg, test::Markup::kXml), "");
   for (int i = 0; i < kPaletteSize; ++i) EXPECT_TRUE(contains(svg, palette_colour(i)));
@@ -209,15 +220,17 @@ TEST(Plot, SeriesGetDistinctColourAndMarkerPairs) {
 
 TEST(Plot, NonFinitePointsAreSkippedAndBreakTheLine) {
   Plot p;
-  p.series.push_back({"gap", {{0, 0}, {1, 1}, {2, std::nan("")}, {3, 0}, {4, 1}}, SeriesStyle::kLine, -1, false});
+  p.series.push_back(
+      {"gap", {{0, 0}, {1, 1}, {2, std::nan("")}, {3, 0}, {4, 1}}, SeriesStyle::kLine, -1, false});
   const std::string svg = p.to_svg(400, 300);
   EXPECT_EQ(test::markup_problem(svg, test::Markup::kXml), "");
   EXPECT_FALSE(contains(svg, "nan"));
   EXPECT_FALSE(contains(svg, "inf"));
   // Two sub-paths: one "M" to start, one after the gap.
   const std::size_t data = svg.find("class=\"series\"");
-  const std::string path = svg.substr(svg.find("<path d=\"", data), svg.find("/>", svg.find("<path d=\"", data)) -
-                                                                          svg.find("<path d=\"", data));
+  const std::string path =
+      svg.substr(svg.find("<path d=\"", data),
+                 svg.find("/>", svg.find("<path d=\"", data)) - svg.find("<path d=\"", data));
   EXPECT_EQ(std::count(path.begin(), path.end(), 'M'), 2);
 }
 

@@ -1,6 +1,7 @@
 #pragma once
 // Runs the compasscal tool as a user would, capturing its exit code, standard output and standard error.
 
+#include <sys/wait.h>
 #include <cstdio>
 #include <cstdlib>
 #include <filesystem>
@@ -8,7 +9,6 @@
 #include <iterator>
 #include <random>
 #include <string>
-#include <sys/wait.h>
 
 namespace compasscal::test {
 
@@ -28,7 +28,8 @@ class ScratchDir {
  public:
   ScratchDir() {
     std::random_device rd;
-    path_ = std::filesystem::temp_directory_path() / ("compasscal-test-" + std::to_string(rd()) + std::to_string(rd()));
+    path_ = std::filesystem::temp_directory_path() /
+            ("compasscal-test-" + std::to_string(rd()) + std::to_string(rd()));
     std::filesystem::create_directories(path_);
   }
   ~ScratchDir() {
@@ -54,9 +55,12 @@ class ScratchDir {
 /// Runs `compasscal ARGS` in `dir` (a shell command line; quote arguments yourself).
 inline CliResult run_cli(const std::string& args, const ScratchDir& dir, const std::string& stdin_file = "") {
   const std::string out = dir.file(".stdout"), err = dir.file(".stderr");
-  std::string cmd = "cd '" + dir.path().string() + "' && '" COMPASSCAL_CLI "' " + args + " >'" + out + "' 2>'" + err + "'";
-  if (!stdin_file.empty()) cmd += " <'" + stdin_file + "'";
-  else cmd += " </dev/null";
+  std::string cmd =
+      "cd '" + dir.path().string() + "' && '" COMPASSCAL_CLI "' " + args + " >'" + out + "' 2>'" + err + "'";
+  if (!stdin_file.empty())
+    cmd += " <'" + stdin_file + "'";
+  else
+    cmd += " </dev/null";
   const int status = std::system(cmd.c_str());
   CliResult r;
   r.code = WIFEXITED(status) ? WEXITSTATUS(status) : -1;

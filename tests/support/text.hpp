@@ -1,6 +1,6 @@
 #pragma once
-// Small text helpers shared by the tests: substring search, lines, and a well-formedness check for the SVG and
-// HTML the report writes.
+// Small text helpers shared by the tests: substring search, lines, and a well-formedness check for the SVG
+// and HTML the report writes.
 
 #include <regex>
 #include <set>
@@ -9,7 +9,9 @@
 
 namespace compasscal::test {
 
-inline bool contains(const std::string& s, const std::string& part) { return s.find(part) != std::string::npos; }
+inline bool contains(const std::string& s, const std::string& part) {
+  return s.find(part) != std::string::npos;
+}
 
 /// The lines of `text`, without their '\n'; no empty last line for a final '\n'.
 inline std::vector<std::string> lines_of(const std::string& text) {
@@ -26,9 +28,9 @@ inline std::vector<std::string> lines_of(const std::string& text) {
 
 enum class Markup { kXml, kHtml };
 
-/// Empty when `text` is well formed: every tag closed in order, attribute values quoted, '&' only in entities, no
-/// raw '<' inside a tag. As XML, a bare '>' in text is an error too; as HTML, the void elements need no closing
-/// tag and <style> holds CSS, not markup. Otherwise says what is wrong and where.
+/// Empty when `text` is well formed: every tag closed in order, attribute values quoted, '&' only in
+/// entities, no raw '<' inside a tag. As XML, a bare '>' in text is an error too; as HTML, the void elements
+/// need no closing tag and <style> holds CSS, not markup. Otherwise says what is wrong and where.
 inline std::string markup_problem(const std::string& text, Markup kind) {
   static const std::set<std::string> kVoid = {"meta", "br", "hr", "img", "link", "input", "wbr"};
   static const std::regex entity("^&(amp|lt|gt|quot|#39|#[0-9]+);");
@@ -55,8 +57,10 @@ inline std::string markup_problem(const std::string& text, Markup kind) {
     char quote = 0;
     for (; j < text.size(); ++j) {
       if (quote) {
-        if (text[j] == quote) quote = 0;
-        else if (text[j] == '<') return "< inside an attribute at " + std::to_string(j);
+        if (text[j] == quote)
+          quote = 0;
+        else if (text[j] == '<')
+          return "< inside an attribute at " + std::to_string(j);
       } else if (text[j] == '"' || text[j] == '\'') {
         quote = text[j];
       } else if (text[j] == '>') {
@@ -75,7 +79,8 @@ inline std::string markup_problem(const std::string& text, Markup kind) {
     const std::string name = body.substr(0, body.find_first_of(" \t\n/"));
     if (closing) {
       if (stack.empty() || stack.back() != name)
-        return "</" + name + "> closes " + (stack.empty() ? std::string("nothing") : "<" + stack.back() + ">");
+        return "</" + name + "> closes " +
+               (stack.empty() ? std::string("nothing") : "<" + stack.back() + ">");
       stack.pop_back();
     } else if (tag.back() != '/' && !(html && kVoid.count(name))) {
       stack.push_back(name);

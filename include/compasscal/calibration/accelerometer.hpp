@@ -1,10 +1,10 @@
 #pragma once
 // Multi-position accelerometer calibration (paper section 4, eq. 12-13): the twelve parameters of
-// f_b = A * raw + A0 (docs/model.md, M4; A in g per LSB, A0 in g) by linear least squares against the specific
-// force the platform's attitude implies at each static position.
+// f_b = A * raw + A0 (docs/model.md, M4; A in g per LSB, A0 in g) by linear least squares against the
+// specific force the platform's attitude implies at each static position.
 //
-// Reference (the accelerometer measures specific force): at rest f_b = R_l_b^T * (0, 0, -1) g, i.e. -1 g on z_b
-// when the case is level (z down). For each body axis j the row [A_j, A0_j] solves, over all positions,
+// Reference (the accelerometer measures specific force): at rest f_b = R_l_b^T * (0, 0, -1) g, i.e. -1 g on
+// z_b when the case is level (z down). For each body axis j the row [A_j, A0_j] solves, over all positions,
 //   [raw^T 1] * [A_j^T; A0_j] = f_ref_j          (one linear least-squares problem per axis, same design).
 // The paper uses six positions (each body axis up and down); any static positions whose reference specific
 // forces span all three body directions determine the twelve parameters, and more positions only help.
@@ -44,11 +44,12 @@ struct AccelCalibrationResult {
   Vec3 offset_std_g = Vec3::Zero();  ///< standard errors of A0, g
 };
 
-/// Fits A and A0 of paper eq. 12 to the static positions (see the file comment for the model and assumptions).
-/// Refuses (ok = false) when there are fewer than 6 positions, an input is not finite or a position has no
-/// readings, or the design [raw 1] has rank < 4: the reference specific forces (or the raw outputs) do not vary
-/// along some body direction, e.g. all positions level or a body axis never turned up and down. The refusal
-/// message then names the phase that supplies the missing information (the "accel" phase).
+/// Fits A and A0 of paper eq. 12 to the static positions (see the file comment for the model and
+/// assumptions). Refuses (ok = false) when there are fewer than 6 positions, an input is not finite or a
+/// position has no readings, or the design [raw 1] has rank < 4: the reference specific forces (or the raw
+/// outputs) do not vary along some body direction, e.g. all positions level or a body axis never turned up
+/// and down. The refusal message then names the phase that supplies the missing information (the "accel"
+/// phase).
 AccelCalibrationResult calibrate_accelerometer(const std::vector<StaticPosition>& positions);
 
 }  // namespace compasscal

@@ -1,8 +1,8 @@
 #pragma once
 // One interface for every calibration method (house style 3): Options with defaults and validate(); a factory
-// by method name; calibrate(const Session&) returning the parameters plus a summary of what was done, what was
-// assumed and how good it is. Data that cannot determine the parameters is an expected outcome: ok = false and
-// a message that says what is missing and which phase of the protocol would supply it.
+// by method name; calibrate(const Session&) returning the parameters plus a summary of what was done, what
+// was assumed and how good it is. Data that cannot determine the parameters is an expected outcome: ok =
+// false and a message that says what is missing and which phase of the protocol would supply it.
 
 #include "compasscal/calibration/accelerometer.hpp"
 #include "compasscal/calibration/harmonic.hpp"
@@ -37,7 +37,7 @@ struct CalibrationQuality {
   int positions_used = 0;  ///< platform positions used for fitting (the evaluation phase never is)
   int readings_used = 0;
   int repeats_min = 0, repeats_max = 0;  ///< readings averaged per position
-  double mag_noise_lsb = 0.0;  ///< pooled within-position standard deviation of one reading
+  double mag_noise_lsb = 0.0;            ///< pooled within-position standard deviation of one reading
   double acc_noise_lsb = 0.0;
   double worst_repeat_ratio = 0.0;  ///< largest per-position repeat std / pooled noise
   int worst_repeat_position = 0;
@@ -57,7 +57,7 @@ struct CalibrationResult {
   bool ok = false;
   std::string message;  ///< why it failed, or a one-line summary
   std::string method;
-  Compass compass;      ///< the estimated parameters (field: D and I as estimated, magnitude 1 unit)
+  Compass compass;  ///< the estimated parameters (field: D and I as estimated, magnitude 1 unit)
   CalibrationQuality quality;
   std::vector<std::string> assumptions;
   std::vector<std::string> notes;  ///< what was done beyond the minimum (e.g. extra accelerometer positions)

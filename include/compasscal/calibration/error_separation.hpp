@@ -1,34 +1,37 @@
 #pragma once
-// The error-separation method of the paper (section 3.3 and 4; docs/method-error-separation.md), step by step:
+// The error-separation method of the paper (section 3.3 and 4; docs/method-error-separation.md), step by
+// step:
 //   (a) sweeps about the platform axes and the harmonic fit of each sensor axis's output (harmonic.hpp);
-//   (b) the sensor axes as unit vectors in b and the field's D and I relative to the platform, jointly from the
-//       harmonic coefficients (E4): in a level z_p sweep only D - (azimuth of an axis) is seen, so neither can be
-//       found alone; turns about a horizontal axis separate them;
+//   (b) the sensor axes as unit vectors in b and the field's D and I relative to the platform, jointly from
+//   the
+//       harmonic coefficients (E4): in a level z_p sweep only D - (azimuth of an axis) is seen, so neither
+//       can be found alone; turns about a horizontal axis separate them;
 //   (c) the true field component on each sensor axis at every position from the whole kinematic chain,
-//       H_i = u_i^T R_l_b(enc)^T H_l (not the paper's eq. 7, which holds for one mounting only), and the per-axis
-//       line of averaged output against it (paper eq. 8): sensitivity k, bias b;
-//   (d) Mk, Mo, b assembled into a compass file; eq. 11 and each error group alone apply (model.hpp MagStage).
+//       H_i = u_i^T R_l_b(enc)^T H_l (not the paper's eq. 7, which holds for one mounting only), and the
+//       per-axis line of averaged output against it (paper eq. 8): sensitivity k, bias b;
+//   (d) Mk, Mo, b assembled into a compass file; eq. 11 and each error group alone apply (model.hpp
+//   MagStage).
 // The accelerometer is calibrated by the six-position method (accelerometer.hpp) on every static position.
 //
 // Assumptions: no soft iron (S = I); static positions; the field constant over the session; the platform's
-// kinematic chain known (by default perfect: R_l_b = Rz(enc_z) Ry(enc_y) Rx(enc_x)); each sensor axis within 90
-// deg of the body axis of the same name (this fixes the sign that the harmonics cannot: reversing all axes and
-// the field together gives the same outputs); the field unit is the field's own magnitude (|H| = 1).
+// kinematic chain known (by default perfect: R_l_b = Rz(enc_z) Ry(enc_y) Rx(enc_x)); each sensor axis within
+// 90 deg of the body axis of the same name (this fixes the sign that the harmonics cannot: reversing all axes
+// and the field together gives the same outputs); the field unit is the field's own magnitude (|H| = 1).
 
 #include "compasscal/calibration/calibration.hpp"
 
 namespace compasscal {
 
 struct ErrorSeparationOptions {
-  PlatformModel platform;            ///< kinematic chain used for R_l_b (default: a perfect platform)
-  double mag_saturation_lsb = 0.0;   ///< 0: from the session's "mag_saturation_lsb" metadata; none: unchecked
-  double acc_saturation_lsb = 0.0;   ///< 0: from "acc_saturation_lsb"
-  double max_repeat_ratio = 10.0;    ///< refuse when a position's repeats spread more than this x the noise
+  PlatformModel platform;           ///< kinematic chain used for R_l_b (default: a perfect platform)
+  double mag_saturation_lsb = 0.0;  ///< 0: from the session's "mag_saturation_lsb" metadata; none: unchecked
+  double acc_saturation_lsb = 0.0;  ///< 0: from "acc_saturation_lsb"
+  double max_repeat_ratio = 10.0;   ///< refuse when a position's repeats spread more than this x the noise
   /// ... and more than this fraction of the output's swing over the positions (quantisation, noise-free data;
   /// relative, so that outputs in any unit are judged alike: 1.5e-3 is 5 LSB on a 3300 LSB swing)
   double min_repeat_spread_fraction = 1.5e-3;
-  double min_field_range = 0.5;      ///< step (c): each axis must see a true-component range of this (|H| = 1)
-  double min_identifiability = 1e-7; ///< step (b): smallest / largest singular value of the scaled Jacobian
+  double min_field_range = 0.5;  ///< step (c): each axis must see a true-component range of this (|H| = 1)
+  double min_identifiability = 1e-7;  ///< step (b): smallest / largest singular value of the scaled Jacobian
   SweepSearchOptions sweeps;
 
   bool validate(std::string* error) const;
@@ -46,9 +49,11 @@ struct AxesAndField {
   double chi2_dof = 0.0;
 };
 
-/// Step (b): sensor axes and field direction from the harmonic fits of step (a). Refuses, with the reason, data
-/// whose sweeps cannot determine them (every sweep about one body axis; D not separable from a turn of the triad).
-AxesAndField separate_axes_and_field(const std::vector<SweepReport>& sweeps, const ErrorSeparationOptions& options);
+/// Step (b): sensor axes and field direction from the harmonic fits of step (a). Refuses, with the reason,
+/// data whose sweeps cannot determine them (every sweep about one body axis; D not separable from a turn of
+/// the triad).
+AxesAndField separate_axes_and_field(const std::vector<SweepReport>& sweeps,
+                                     const ErrorSeparationOptions& options);
 
 /// Step (c): the true component of the field on each sensor axis (columns) at each attitude (rows).
 Eigen::MatrixX3d true_field_components(const Mat3& axes, const Vec3& H_l, const std::vector<Mat3>& R_l_b);

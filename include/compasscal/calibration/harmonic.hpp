@@ -35,10 +35,10 @@ HarmonicFit fit_harmonic(std::span<const double> angle_rad, std::span<const doub
 
 /// A set of platform positions that differ only in one encoder (the turning axis).
 struct Sweep {
-  int turning_axis = 2;                ///< 0: x_p (roll), 1: y_p (pitch), 2: z_p (azimuth)
-  Vec3 fixed_enc_deg = Vec3::Zero();   ///< the mean of the two fixed encoders; the turning one is 0 here
-  std::vector<std::size_t> members;    ///< indices into the positions given to find_sweeps
-  std::vector<std::string> phases;     ///< the phases its positions came from
+  int turning_axis = 2;               ///< 0: x_p (roll), 1: y_p (pitch), 2: z_p (azimuth)
+  Vec3 fixed_enc_deg = Vec3::Zero();  ///< the mean of the two fixed encoders; the turning one is 0 here
+  std::vector<std::size_t> members;   ///< indices into the positions given to find_sweeps
+  std::vector<std::string> phases;    ///< the phases its positions came from
   /// The platform's chain split about the turning axis at the fixed encoders: R_l_b = P Rot(alpha, a) Q (E2).
   PlatformModel::Split chain;
 
@@ -48,17 +48,18 @@ struct Sweep {
 };
 
 struct SweepSearchOptions {
-  int min_positions = 6;           ///< at least this many distinct angles
-  double max_gap_deg = 120.0;      ///< largest gap between consecutive angles round the circle
-  double same_angle_tol_deg = 0.1; ///< fixed encoders within this of each other are "the same" setting
+  int min_positions = 6;            ///< at least this many distinct angles
+  double max_gap_deg = 120.0;       ///< largest gap between consecutive angles round the circle
+  double same_angle_tol_deg = 0.1;  ///< fixed encoders within this of each other are "the same" setting
 
   bool validate(std::string* error) const;
 };
 
-/// Finds the sweeps among positions given by their encoder angles (x, y, z), degrees, on `platform`. Positions
-/// whose fixed encoders agree within the tolerance (on the circle) form one sweep; a position may belong to several
-/// sweeps (the level zero position lies on all three). A hand-set platform's small setting differences within a
-/// sweep are ignored here (the sweep's chain is that of the mean setting); step (c) uses every position's own.
+/// Finds the sweeps among positions given by their encoder angles (x, y, z), degrees, on `platform`.
+/// Positions whose fixed encoders agree within the tolerance (on the circle) form one sweep; a position may
+/// belong to several sweeps (the level zero position lies on all three). A hand-set platform's small setting
+/// differences within a sweep are ignored here (the sweep's chain is that of the mean setting); step (c) uses
+/// every position's own.
 std::vector<Sweep> find_sweeps(const std::vector<Vec3>& enc_deg, const PlatformModel& platform = {},
                                const SweepSearchOptions& options = {});
 

@@ -32,21 +32,21 @@ struct LinearFitResult {
 };
 
 /// Fits y = slope * x + intercept by ordinary least squares, in the centred form
-/// slope = Sxy / Sxx, intercept = ybar - slope * xbar with Sxx = sum (x - xbar)^2, Sxy = sum (x - xbar)(y - ybar),
-/// and SSR summed from the residuals themselves (not Syy - slope * Sxy, which cancels).
-/// Refuses (ok = false, message says why) when x and y differ in length, n < 3 (no residual degree of freedom),
-/// an input is not finite, or x has no spread: sqrt(Sxx / n) <= 1e-10 * max |x| (all x equal to rounding).
+/// slope = Sxy / Sxx, intercept = ybar - slope * xbar with Sxx = sum (x - xbar)^2, Sxy = sum (x - xbar)(y -
+/// ybar), and SSR summed from the residuals themselves (not Syy - slope * Sxy, which cancels). Refuses (ok =
+/// false, message says why) when x and y differ in length, n < 3 (no residual degree of freedom), an input is
+/// not finite, or x has no spread: sqrt(Sxx / n) <= 1e-10 * max |x| (all x equal to rounding).
 LinearFitResult fit_line(std::span<const double> x, std::span<const double> y);
 
 struct ResponseFitResult {
   bool ok = false;
-  std::string message;  ///< names the failing axis (x, y or z) and why; empty when ok
+  std::string message;            ///< names the failing axis (x, y or z) and why; empty when ok
   std::array<LinearFit, 3> axes;  ///< per sensor axis: slope = sensitivity (LSB/unit), intercept = bias (LSB)
 };
 
-/// Paper eq. 8 for the three sensor axes: row i of `out_lsb` and `true_component` is position i, column j sensor
-/// axis j; axis j is fitted by fit_line(true_component.col(j), out_lsb.col(j)). Both matrices must have the
-/// same number of rows (otherwise refused).
+/// Paper eq. 8 for the three sensor axes: row i of `out_lsb` and `true_component` is position i, column j
+/// sensor axis j; axis j is fitted by fit_line(true_component.col(j), out_lsb.col(j)). Both matrices must
+/// have the same number of rows (otherwise refused).
 ResponseFitResult fit_response(const Eigen::MatrixX3d& out_lsb, const Eigen::MatrixX3d& true_component);
 
 }  // namespace compasscal

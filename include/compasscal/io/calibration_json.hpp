@@ -1,6 +1,6 @@
 #pragma once
-// The calibration file: the compass file schema (compass_json.hpp) with "method", "axis_angles_deg" (the paper's
-// Table 1 form), "quality", "assumptions", "notes" and "source" added (docs/formats.md).
+// The calibration file: the compass file schema (compass_json.hpp) with "method", "axis_angles_deg" (the
+// paper's Table 1 form), "quality", "assumptions", "notes" and "source" added (docs/formats.md).
 
 #include "compasscal/calibration/calibration.hpp"
 #include "compasscal/error_budget.hpp"
@@ -12,11 +12,14 @@
 namespace compasscal::io {
 
 /// The calibration file's text. `source` is written as the "source" object (e.g. session file name).
-std::string calibration_to_json(const CalibrationResult& result, const std::map<std::string, std::string>& source);
+std::string calibration_to_json(const CalibrationResult& result,
+                                const std::map<std::string, std::string>& source);
 
-/// The uncertainties a calibration file reports in its "quality" object (absent entries are 0); nullopt when it has
-/// none (e.g. a truth file). `source` names the file in messages. Throws InputError for text that is not JSON.
-std::optional<CalibrationUncertainty> uncertainty_from_calibration_json(const std::string& text, const std::string& source);
+/// The uncertainties a calibration file reports in its "quality" object (absent entries are 0); nullopt when
+/// it has none (e.g. a truth file). `source` names the file in messages. Throws InputError for text that is
+/// not JSON.
+std::optional<CalibrationUncertainty> uncertainty_from_calibration_json(const std::string& text,
+                                                                        const std::string& source);
 
 /// The short human summary printed by `compasscal calibrate`.
 std::string calibration_summary(const CalibrationResult& result);

@@ -1,6 +1,6 @@
 #pragma once
-// The compass file (docs/formats.md): JSON with "format": "compasscal/1". The same schema describes a simulated
-// compass's truth and a calibration result; unknown keys are ignored when reading.
+// The compass file (docs/formats.md): JSON with "format": "compasscal/1". The same schema describes a
+// simulated compass's truth and a calibration result; unknown keys are ignored when reading.
 
 #include "compasscal/model.hpp"
 

@@ -13,7 +13,8 @@ class InputError : public std::runtime_error {
  public:
   explicit InputError(const std::string& message) : std::runtime_error(message) {}
   static InputError at_line(const std::string& file, std::size_t line, const std::string& problem);
-  static InputError at_path(const std::string& file, const std::string& json_path, const std::string& problem);
+  static InputError at_path(const std::string& file, const std::string& json_path,
+                            const std::string& problem);
 };
 
 }  // namespace compasscal::io

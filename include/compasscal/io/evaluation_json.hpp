@@ -1,5 +1,6 @@
 #pragma once
-// The evaluation's JSON (the shape `compasscal evaluate --json` prints, docs/formats.md) and its readable table.
+// The evaluation's JSON (the shape `compasscal evaluate --json` prints, docs/formats.md) and its readable
+// table.
 
 #include "compasscal/error_budget.hpp"
 #include "compasscal/evaluation.hpp"

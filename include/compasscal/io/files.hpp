@@ -1,6 +1,6 @@
 #pragma once
-// Reading and writing whole files. Writes go to a temporary name beside the target and are renamed into place,
-// so a failed run leaves no partial file and never clobbers an existing one.
+// Reading and writing whole files. Writes go to a temporary name beside the target and are renamed into
+// place, so a failed run leaves no partial file and never clobbers an existing one.
 
 #include <string>
 #include <utility>
@@ -14,12 +14,15 @@ std::string display_name(const std::string& path);
 /// The whole file, or "-" for standard input. Throws InputError when it cannot be read.
 std::string read_text(const std::string& path);
 
-/// Writes `content` to `path` atomically ("-" writes to standard output). Throws std::runtime_error on failure.
+/// Writes `content` to `path` atomically ("-" writes to standard output). Throws std::runtime_error on
+/// failure.
 void write_text_atomically(const std::string& path, const std::string& content);
 
-/// Writes several files into `dir` (created when missing): each is first written under a temporary name, and only
-/// when all are written are they renamed into place, so a failed write leaves none of them. Each file is atomic;
-/// the set is not (a rename failing half-way, which disk space cannot cause, leaves the earlier ones renamed).
-void write_files_atomically(const std::string& dir, const std::vector<std::pair<std::string, std::string>>& files);
+/// Writes several files into `dir` (created when missing): each is first written under a temporary name, and
+/// only when all are written are they renamed into place, so a failed write leaves none of them. Each file is
+/// atomic; the set is not (a rename failing half-way, which disk space cannot cause, leaves the earlier ones
+/// renamed).
+void write_files_atomically(const std::string& dir,
+                            const std::vector<std::pair<std::string, std::string>>& files);
 
 }  // namespace compasscal::io

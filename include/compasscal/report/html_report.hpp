@@ -1,6 +1,6 @@
 #pragma once
-// The calibration report (`compasscal report`): one self-contained HTML5 page (inline CSS and SVG; no scripts, no
-// network) with the figures of the paper's evaluation, computed for a calibration on a session:
+// The calibration report (`compasscal report`): one self-contained HTML5 page (inline CSS and SVG; no
+// scripts, no network) with the figures of the paper's evaluation, computed for a calibration on a session:
 //   Figure 1, the response of each sensor axis against its true field component (paper Fig. 3, eq. 8);
 //   Figure 2, the level heading error at each stage of correction (paper Fig. 5);
 //   Figure 3, the heading error at each attitude (paper Fig. 6);
@@ -24,8 +24,9 @@ namespace compasscal::report {
 
 struct ReportInput {
   const Compass* cal = nullptr;  ///< the calibration (compass schema); required
-  /// The calibration file's text, for the quality tables ("method", "axis_angles_deg", "quality", "assumptions",
-  /// "notes", "source"); keys a method does not write are shown as not available. May be empty.
+  /// The calibration file's text, for the quality tables ("method", "axis_angles_deg", "quality",
+  /// "assumptions", "notes", "source"); keys a method does not write are shown as not available. May be
+  /// empty.
   std::string cal_json;
   std::string cal_source, session_source, truth_source;  ///< file names, for the provenance
   const Session* session = nullptr;                      ///< required: a platform session with accelerometer
@@ -40,11 +41,11 @@ struct ReportFiles {
 };
 
 /// Names of the CSV files, "<stem>_<figure>.csv", in the order of ReportFiles::csv.
-inline constexpr const char* kReportFigureNames[] = {"response", "heading_stages", "heading_attitudes", "pitch_roll",
-                                                     "deviation"};
+inline constexpr const char* kReportFigureNames[] = {"response", "heading_stages", "heading_attitudes",
+                                                     "pitch_roll", "deviation"};
 
-/// The report page and the data of its figures; `stem` is the HTML file's name without extension (the CSV names
-/// are "<stem>_response.csv", "<stem>_heading_stages.csv", "<stem>_heading_attitudes.csv",
+/// The report page and the data of its figures; `stem` is the HTML file's name without extension (the CSV
+/// names are "<stem>_response.csv", "<stem>_heading_stages.csv", "<stem>_heading_attitudes.csv",
 /// "<stem>_pitch_roll.csv", "<stem>_deviation.csv"). Preconditions: in.cal, in.session and in.evaluation set.
 ReportFiles make_report(const ReportInput& in, const std::string& stem);
 
