@@ -132,6 +132,7 @@ CalibrationUncertainty uncertainty_of(const CalibrationResult& r) {
 ErrorBudget predict_error_budget(const Compass& cal, const CalibrationUncertainty& u, const Evaluation& ev,
                                  bool against_platform) {
   ErrorBudget b;
+  b.platform_std_deg = u.platform_std_deg;
   for (const AttitudeGroup& a : ev.attitudes) {
     BudgetRow r;
     r.pitch_deg = a.pitch_deg;

@@ -61,6 +61,7 @@ struct ErrorBudget {
   std::vector<BudgetRow> rows;                             ///< one per attitude of the evaluation
   double predicted_rms_deg = 0.0, measured_rms_deg = 0.0;  ///< over all evaluated positions
   BudgetGroup dominant = BudgetGroup::kMagNoise;
+  double platform_std_deg = 0.0;  ///< the platform attitude uncertainty assumed (CalibrationUncertainty)
 };
 
 /// Predicts the heading error of `cal` at the evaluated positions of `ev` (their reference attitudes and

@@ -75,7 +75,8 @@ std::string evaluation_to_json(const Evaluation& ev, const ErrorBudget* budget) 
     doc["error_budget"] = {{"attitudes", rows},
                            {"predicted_rms_deg", budget->predicted_rms_deg},
                            {"measured_rms_deg", budget->measured_rms_deg},
-                           {"dominant", to_string(budget->dominant)}};
+                           {"dominant", to_string(budget->dominant)},
+                           {"platform_std_deg", budget->platform_std_deg}};
   }
   return doc.dump(2) + "\n";
 }
@@ -112,9 +113,11 @@ std::string evaluation_table(const Evaluation& ev, const ErrorBudget* budget) {
     }
   }
   if (budget) {
-    s += "\nError budget (stage all): predicted from the calibration's standard errors and the noise, beside "
-         "the "
-         "measured\n pitch  roll   predicted rms/max    measured rms/max   dominant\n";
+    s += fmt::format(
+        "\nError budget (stage all): predicted from the calibration's standard errors, the noise and a platform "
+        "attitude\nuncertainty of {:.3f} deg (--platform-std), beside the measured\n"
+        " pitch  roll   predicted rms/max    measured rms/max   dominant\n",
+        budget->platform_std_deg);
     for (const BudgetRow& r : budget->rows)
       s += fmt::format("{:>11}   {:6.3f} / {:6.3f}     {:6.3f} / {:6.3f}   {}\n",
                        attitude_label(r.pitch_deg, r.roll_deg), r.predicted_rms_deg, r.predicted_max_deg,
