@@ -414,8 +414,6 @@ CalibrationResult ErrorSeparationCalibrator::calibrate(const Session& session) c
     mag_floor[i] = options_.min_repeat_spread_fraction * 0.5 * (mhi - mlo);
     acc_floor[i] = options_.min_repeat_spread_fraction * 0.5 * (ahi - alo);
   }
-  q.mag_noise_lsb = mag_noise.mean();
-  q.acc_noise_lsb = session.has_acc ? acc_noise.mean() : 0.0;
   for (std::size_t k = 0; k < q.repeats.size(); ++k) {
     const RepeatSpread& rs = q.repeats[k];
     if (rs.repeats < 2) continue;
@@ -440,6 +438,18 @@ CalibrationResult ErrorSeparationCalibrator::calibrate(const Session& session) c
             acc_noise[i]));
     }
   }
+
+  // No position was disturbed: the noise of one reading is the pooled standard deviation of the repeats,
+  // sqrt(sum (n_p - 1) s_p^2 / sum (n_p - 1)) over the axes (the median above only screens for disturbances).
+  double mag_ss = 0.0, acc_ss = 0.0, dof = 0.0;
+  for (const RepeatSpread& rs : q.repeats) {
+    if (rs.repeats < 2) continue;
+    mag_ss += (rs.repeats - 1) * rs.mag_std_lsb.squaredNorm() / 3.0;
+    acc_ss += (rs.repeats - 1) * rs.acc_std_lsb.squaredNorm() / 3.0;
+    dof += rs.repeats - 1;
+  }
+  q.mag_noise_lsb = dof > 0 ? std::sqrt(mag_ss / dof) : 0.0;
+  q.acc_noise_lsb = dof > 0 && session.has_acc ? std::sqrt(acc_ss / dof) : 0.0;
 
   // Step (a): sweeps and their harmonic fits.
   std::vector<Vec3> enc;

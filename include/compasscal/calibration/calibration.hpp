@@ -39,7 +39,7 @@ struct CalibrationQuality {
   int repeats_min = 0, repeats_max = 0;  ///< readings averaged per position
   double mag_noise_lsb = 0.0;            ///< pooled within-position standard deviation of one reading
   double acc_noise_lsb = 0.0;
-  double worst_repeat_ratio = 0.0;  ///< largest per-position repeat std / pooled noise
+  double worst_repeat_ratio = 0.0;  ///< largest per-position repeat std / the median one (per axis)
   int worst_repeat_position = 0;
   std::vector<RepeatSpread> repeats;
 
