@@ -31,7 +31,7 @@ void add_apply(CLI::App& app) {
   sub->add_flag("--assume-level", o->assume_level,
                 "For a session without accelerometer columns: take pitch = roll = 0");
   sub->callback([o] {
-    const Compass cal = io::read_compass(o->cal);
+    const Compass cal = load_compass(o->cal);
     const Session s = io::read_session(o->input);
     if (!s.has_acc && !o->assume_level)
       throw io::InputError(

@@ -38,7 +38,7 @@ void add_calibrate(CLI::App& app) {
   sub->add_option("--acc-saturation", o->methods.error_separation.acc_saturation_lsb,
                   "Accelerometer saturation level, LSB (default: the session's acc_saturation_lsb metadata)");
   sub->callback([o] {
-    if (!o->platform.empty()) o->methods.error_separation.platform = io::read_compass(o->platform).platform;
+    if (!o->platform.empty()) o->methods.error_separation.platform = load_compass(o->platform).platform;
     std::string error;
     const std::unique_ptr<Calibrator> calibrator = make_calibrator(o->method, o->methods, &error);
     if (!calibrator) throw io::InputError("calibrate: " + error);

@@ -47,7 +47,7 @@ void add_diff(CLI::App& app) {
   sub->add_option("new", o->b, "The later calibration (compass file)")->required();
   sub->add_flag("--json", o->json, "Print JSON");
   sub->callback([o] {
-    const CalibrationDiff d = compare_calibrations(io::read_compass(o->a), io::read_compass(o->b));
+    const CalibrationDiff d = compare_calibrations(load_compass(o->a), load_compass(o->b));
     fmt::print("{}", o->json ? diff_to_json(d) : diff_table(d));
   });
 }

@@ -37,9 +37,9 @@ EvaluatedSession load_and_evaluate(const std::string& cal_path, const std::strin
     e.cal = *builtin;
   } else {
     e.cal_text = io::read_text(cal_path);  // once: it may be standard input
-    e.cal = io::compass_from_json(e.cal_text, io::display_name(cal_path));
+    e.cal = load_compass_text(e.cal_text, cal_path);
   }
-  if (!truth_path.empty()) e.truth = io::read_compass(truth_path);
+  if (!truth_path.empty()) e.truth = load_compass(truth_path);
   e.session = io::read_session(session_path);
   require_platform_session(e.session, session_path);
   EvaluationOptions eo;

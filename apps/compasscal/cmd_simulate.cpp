@@ -34,7 +34,7 @@ void add_simulate(CLI::App& app) {
   sub->callback([o] {
     std::string error;
     if (!o->sim.validate(&error)) throw io::InputError(fmt::format("simulate: {}", error));
-    Compass truth = io::read_compass(o->compass);
+    Compass truth = load_compass(o->compass);
     if (o->noise_free) {
       truth.mag.noise_lsb = truth.mag.resolution_lsb = 0.0;
       truth.acc.noise_lsb = truth.acc.resolution_lsb = 0.0;

@@ -36,6 +36,11 @@ inline const CLI::Validator kFiniteNonNegative(
     },
     "FLOAT >= 0");
 
+/// Reads a compass file (or a built-in name) as the CLI does: unknown keys are named on standard error.
+Compass load_compass(const std::string& path_or_name);
+/// The same for a compass file's text already read (e.g. from standard input).
+Compass load_compass_text(const std::string& text, const std::string& path);
+
 void add_plan(CLI::App& app);
 void add_simulate(CLI::App& app);
 void add_apply(CLI::App& app);

@@ -2,13 +2,39 @@
 
 #include "commands.hpp"
 
+#include "compasscal/io/compass_json.hpp"
 #include "compasscal/io/errors.hpp"
+#include "compasscal/io/files.hpp"
 #include "compasscal/version.hpp"
 
 #include <fmt/format.h>
 
 #include <cstdio>
 #include <exception>
+
+namespace compasscal::cli {
+
+namespace {
+void print_warnings(const std::vector<std::string>& warnings) {
+  for (const auto& w : warnings) fmt::print(stderr, "compasscal: warning: {}\n", w);
+}
+}  // namespace
+
+Compass load_compass(const std::string& path_or_name) {
+  std::vector<std::string> warnings;
+  Compass c = io::read_compass(path_or_name, &warnings);
+  print_warnings(warnings);
+  return c;
+}
+
+Compass load_compass_text(const std::string& text, const std::string& path) {
+  std::vector<std::string> warnings;
+  Compass c = io::compass_from_json(text, io::display_name(path), &warnings);
+  print_warnings(warnings);
+  return c;
+}
+
+}  // namespace compasscal::cli
 
 int main(int argc, char** argv) {
   CLI::App app{"compasscal: calibrate a tilt-compensated magnetic compass and tell how good the result is"};

@@ -7,6 +7,8 @@
 #include <nlohmann/json.hpp>
 
 #include <cmath>
+#include <map>
+#include <set>
 
 namespace compasscal::io {
 
@@ -85,9 +87,38 @@ json to_json(const Mat3& m) {
   return a;
 }
 
+/// The keys each object of the schema knows; calibration files add the top-level ones after "platform".
+void unknown_keys(const json& doc, const std::string& source, std::vector<std::string>* warnings) {
+  static const std::map<std::string, std::set<std::string>> kKnown = {
+      {"", {"format", "name", "magnetometer", "accelerometer", "field", "platform", "method", "axis_angles_deg",
+            "quality", "assumptions", "notes", "source"}},
+      {"magnetometer",
+       {"bias_lsb", "sensitivity_lsb_per_unit", "axes", "soft_iron", "noise_lsb", "resolution_lsb", "saturation_lsb"}},
+      {"accelerometer", {"matrix", "offset_g", "noise_lsb", "resolution_lsb", "saturation_lsb"}},
+      {"field", {"declination_deg", "inclination_deg", "magnitude", "unit"}},
+      {"platform",
+       {"base_tilt_deg", "axis_nonperpendicularity_deg", "mount_deg", "encoder_resolution_deg", "setting_error_deg"}},
+      {"platform.axis_nonperpendicularity_deg", {"yz", "xz", "xy"}}};
+  for (const auto& [path, known] : kKnown) {
+    const json* obj = &doc;
+    std::size_t start = 0;
+    while (obj && start < path.size()) {
+      const std::size_t dot = path.find('.', start);
+      const std::string key = path.substr(start, dot == std::string::npos ? std::string::npos : dot - start);
+      obj = obj->is_object() && obj->contains(key) ? &(*obj)[key] : nullptr;
+      start = dot == std::string::npos ? path.size() : dot + 1;
+    }
+    if (!obj || !obj->is_object()) continue;
+    for (auto it = obj->begin(); it != obj->end(); ++it)
+      if (!known.count(it.key()))
+        warnings->push_back(
+            fmt::format("{}: {}{}: unknown key, ignored", source, path.empty() ? "" : path + ".", it.key()));
+  }
+}
+
 }  // namespace
 
-Compass compass_from_json(const std::string& text, const std::string& source) {
+Compass compass_from_json(const std::string& text, const std::string& source, std::vector<std::string>* warnings) {
   json doc;
   try {
     doc = json::parse(text);
@@ -97,6 +128,7 @@ Compass compass_from_json(const std::string& text, const std::string& source) {
   }
   Reader rd(source);
   if (!doc.is_object()) rd.fail("$", "expected a JSON object");
+  if (warnings) unknown_keys(doc, source, warnings);
   if (!doc.contains("format")) rd.fail("format", fmt::format("missing (expected \"{}\")", kCompassFormat));
   if (!doc["format"].is_string() || doc["format"].get<std::string>() != kCompassFormat)
     rd.fail("format",
@@ -181,9 +213,9 @@ Compass compass_from_json(const std::string& text, const std::string& source) {
   return c;
 }
 
-Compass read_compass(const std::string& path_or_name) {
+Compass read_compass(const std::string& path_or_name, std::vector<std::string>* warnings) {
   if (auto c = builtin_compass(path_or_name)) return *c;
-  return compass_from_json(read_text(path_or_name), display_name(path_or_name));
+  return compass_from_json(read_text(path_or_name), display_name(path_or_name), warnings);
 }
 
 std::string compass_to_json(const Compass& c, const std::string& extra_json) {

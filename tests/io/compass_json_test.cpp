@@ -376,3 +376,26 @@ TEST(CompassJsonBadInput, ReadCompassNamesTheFile) {
 
 }  // namespace
 }  // namespace compasscal
+
+namespace compasscal::io {
+namespace {
+
+TEST(CompassJsonWarnings, AMisspeltKeyIsNamedNotSilentlyDefaulted) {
+  nlohmann::json doc = nlohmann::json::parse(compass_to_json(paper_compass()));
+  doc["platfrom"] = doc["platform"];                       // a misspelt section
+  doc["platform"]["mount_degs"] = doc["platform"]["mount_deg"];  // a misspelt key in a known section
+  doc["platform"]["axis_nonperpendicularity_deg"]["zy"] = 0.1;
+  doc["quality"] = nlohmann::json::object();               // a calibration file's keys are known
+  std::vector<std::string> warnings;
+  compass_from_json(doc.dump(), "typo.json", &warnings);
+  ASSERT_EQ(warnings.size(), 3u);
+  EXPECT_EQ(warnings[0], "typo.json: platfrom: unknown key, ignored");
+  EXPECT_EQ(warnings[1], "typo.json: platform.mount_degs: unknown key, ignored");
+  EXPECT_EQ(warnings[2], "typo.json: platform.axis_nonperpendicularity_deg.zy: unknown key, ignored");
+  std::vector<std::string> none;
+  compass_from_json(compass_to_json(paper_compass()), "good.json", &none);
+  EXPECT_TRUE(none.empty());
+}
+
+}  // namespace
+}  // namespace compasscal::io
