@@ -31,6 +31,7 @@ std::string evaluation_to_json(const Evaluation& ev, const ErrorBudget* budget) 
   for (MagStage s : kAllMagStages) doc["stages"].push_back(to_string(s));
   doc["reference"] = ev.against_truth ? "truth" : "platform";
   doc["positions"] = ev.used_eval_phase ? "eval" : "all";
+  doc["skipped_near_vertical"] = ev.skipped_near_vertical;
   json att = json::array();
   for (const AttitudeGroup& a : ev.attitudes)
     att.push_back({{"pitch_deg", a.pitch_deg},
@@ -86,7 +87,7 @@ std::string evaluation_table(const Evaluation& ev, const ErrorBudget* budget) {
   s += fmt::format(
       "Heading error by stage of magnetometer correction, max / rms in deg over the headings of each "
       "attitude\n(reference: {}; positions: {}; readings averaged per position)\n\n",
-      ev.against_truth ? "the simulated truth" : "the platform, enc_z - D",
+      ev.against_truth ? "the simulated truth" : "the platform's attitude, enc_z - D for |enc_y| <= 90",
       ev.used_eval_phase ? "the eval phase" : "all");
   s += " pitch  roll    n        raw            bias         bias_scale         all\n";
   auto row = [&](const std::string& label, int n, const std::array<ErrorStats, kStageCount>& h) {
@@ -96,6 +97,9 @@ std::string evaluation_table(const Evaluation& ev, const ErrorBudget* budget) {
   };
   for (const AttitudeGroup& a : ev.attitudes) row(attitude_label(a.pitch_deg, a.roll_deg), a.n, a.heading);
   row("all", int(ev.positions.size()), ev.heading);
+  if (ev.skipped_near_vertical > 0)
+    s += fmt::format("({} positions within 1 deg of pitch +-90 left out: heading is undefined there)\n",
+                     ev.skipped_near_vertical);
   s += fmt::format("\npitch error: max {:.3f} / rms {:.3f} deg; roll error: max {:.3f} / rms {:.3f} deg\n",
                    ev.pitch.max, ev.pitch.rms, ev.roll.max, ev.roll.rms);
   if (ev.noise_floor)
