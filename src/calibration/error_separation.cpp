@@ -104,7 +104,7 @@ double projected_cost(const std::vector<Observation>& obs, double D, double I, M
     Eigen::MatrixX3d A;
     Eigen::VectorXd y;
     axis_system(obs, i, D, I, &A, &y);
-    const Eigen::JacobiSVD<Eigen::MatrixX3d> svd(A, Eigen::ComputeThinU | Eigen::ComputeThinV);
+    const Eigen::JacobiSVD<Eigen::MatrixXd> svd(Eigen::MatrixXd(A), Eigen::ComputeThinU | Eigen::ComputeThinV);
     const Vec3 g = svd.solve(y);
     if (gains) gains->row(i) = g.transpose();
     cost += (A * g - y).squaredNorm();
