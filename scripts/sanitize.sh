@@ -8,4 +8,4 @@ cmake -S . -B build-asan -DCMAKE_BUILD_TYPE=Debug -DCOMPASSCAL_BUILD_BENCH=OFF \
   -DCMAKE_CXX_FLAGS="-fsanitize=address,undefined -fno-omit-frame-pointer -O1"
 cmake --build build-asan -j"$(nproc)"
 cd build-asan
-ASAN_OPTIONS=detect_leaks=1 UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1 exec ctest --output-on-failure -j"$(nproc)"
+ASAN_OPTIONS=detect_leaks=1 UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1 exec ctest --output-on-failure -j"$(nproc)" -E "^package\."  # the consumer is built without the sanitizers
