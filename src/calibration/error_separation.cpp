@@ -138,10 +138,18 @@ double metadata_number(const Session& s, const std::string& key) {
   }
 }
 
-std::string lines_of(const PositionGroup& g) {
+/// "FILE:LINE: " (or "line LINE: " without a file name), or nothing for a reading not read from a file.
+std::string where(const std::string& source, std::size_t line) {
+  if (line == 0) return "";
+  return source.empty() ? fmt::format("line {}: ", line) : fmt::format("{}:{}: ", source, line);
+}
+
+/// "FILE lines A-B" of a position's readings (empty when they were not read from a file).
+std::string lines_of(const std::string& source, const PositionGroup& g) {
   if (g.readings.empty() || g.readings.front()->line == 0) return "";
   const std::size_t a = g.readings.front()->line, b = g.readings.back()->line;
-  return a == b ? fmt::format("line {}", a) : fmt::format("lines {}-{}", a, b);
+  const std::string file = source.empty() ? "" : source + " ";
+  return a == b ? fmt::format("{}line {}", file, a) : fmt::format("{}lines {}-{}", file, a, b);
 }
 
 }  // namespace
@@ -368,13 +376,13 @@ CalibrationResult ErrorSeparationCalibrator::calibrate(const Session& session) c
               fmt::format("{}{} = {} LSB reaches the saturation level ({} LSB) at position {} (phase {}): "
                           "the magnetometer is saturated there and its output says nothing of the field; "
                           "remove the magnetic source or lower the sensor's gain",
-                          rd->line ? fmt::format("line {}: ", rd->line) : "", kMagCol[i], rd->mag[i], mag_sat,
+                          where(session.source, rd->line), kMagCol[i], rd->mag[i], mag_sat,
                           g.position, g.phase));
         if (session.has_acc && acc_sat > 0 && std::abs(rd->acc[i]) >= acc_sat)
           return refuse(
               fmt::format("{}{} = {} LSB reaches the saturation level ({} LSB) at position {} (phase {}): "
                           "the accelerometer is saturated there",
-                          rd->line ? fmt::format("line {}: ", rd->line) : "", kAccCol[i], rd->acc[i], acc_sat,
+                          where(session.source, rd->line), kAccCol[i], rd->acc[i], acc_sat,
                           g.position, g.phase));
       }
 
@@ -426,7 +434,7 @@ CalibrationResult ErrorSeparationCalibrator::calibrate(const Session& session) c
                         "noise (std {:.1f} LSB "
                         "against {:.1f} LSB typical): a magnetic disturbance during the reading? Read that "
                         "position again",
-                        rs.position, rs.phase, lines_of(groups[k]), rs.repeats, kMagCol[i], rs.mag_std_lsb[i],
+                        rs.position, rs.phase, lines_of(session.source, groups[k]), rs.repeats, kMagCol[i], rs.mag_std_lsb[i],
                         mag_noise[i]));
       if (session.has_acc &&
           rs.acc_std_lsb[i] > std::max(options_.max_repeat_ratio * acc_noise[i], acc_floor[i]))
@@ -434,7 +442,7 @@ CalibrationResult ErrorSeparationCalibrator::calibrate(const Session& session) c
             "position {} (phase {}, {}): the {} repeated readings of {} disagree far beyond the noise (std "
             "{:.1f} LSB "
             "against {:.1f} LSB typical): the compass moved during the reading? Read that position again",
-            rs.position, rs.phase, lines_of(groups[k]), rs.repeats, kAccCol[i], rs.acc_std_lsb[i],
+            rs.position, rs.phase, lines_of(session.source, groups[k]), rs.repeats, kAccCol[i], rs.acc_std_lsb[i],
             acc_noise[i]));
     }
   }
