@@ -567,6 +567,12 @@ CalibrationResult ErrorSeparationCalibrator::calibrate(const Session& session) c
         "no accelerometer columns: the accelerometer is not calibrated (identity, no offset)");
   }
   res.notes.push_back(fmt::format("step (a): {} sweeps fitted by the harmonic model", q.sweeps.size()));
+  if (q.harmonic_chi2_dof > 4.0)
+    res.notes.push_back(fmt::format(
+        "step (b): the sweeps' harmonics misfit the model beyond their noise (chi2 per degree of freedom {:.3g}, "
+        "about 1 when only noise is left): the platform's own errors (give them with --platform), soft iron or a "
+        "disturbed sweep? The uncertainties of the axes and of D and I are inflated by it",
+        q.harmonic_chi2_dof));
   for (int i = 0; i < 3; ++i) {
     const double rel = q.harmonic_gain_lsb[i] / c.mag.sensitivity_lsb_per_unit[i] - 1.0;
     if (std::abs(rel) > 0.01)
