@@ -104,7 +104,8 @@ double projected_cost(const std::vector<Observation>& obs, double D, double I, M
     Eigen::MatrixX3d A;
     Eigen::VectorXd y;
     axis_system(obs, i, D, I, &A, &y);
-    const Eigen::JacobiSVD<Eigen::MatrixXd> svd(Eigen::MatrixXd(A), Eigen::ComputeThinU | Eigen::ComputeThinV);
+    const Eigen::JacobiSVD<Eigen::MatrixXd> svd(Eigen::MatrixXd(A),
+                                                Eigen::ComputeThinU | Eigen::ComputeThinV);
     const Vec3 g = svd.solve(y);
     if (gains) gains->row(i) = g.transpose();
     cost += (A * g - y).squaredNorm();
@@ -372,18 +373,16 @@ CalibrationResult ErrorSeparationCalibrator::calibrate(const Session& session) c
     for (const Reading* rd : g.readings)
       for (int i = 0; i < 3; ++i) {
         if (mag_sat > 0 && std::abs(rd->mag[i]) >= mag_sat)
-          return refuse(
-              fmt::format("{}{} = {} LSB reaches the saturation level ({} LSB) at position {} (phase {}): "
-                          "the magnetometer is saturated there and its output says nothing of the field; "
-                          "remove the magnetic source or lower the sensor's gain",
-                          where(session.source, rd->line), kMagCol[i], rd->mag[i], mag_sat,
-                          g.position, g.phase));
+          return refuse(fmt::format(
+              "{}{} = {} LSB reaches the saturation level ({} LSB) at position {} (phase {}): "
+              "the magnetometer is saturated there and its output says nothing of the field; "
+              "remove the magnetic source or lower the sensor's gain",
+              where(session.source, rd->line), kMagCol[i], rd->mag[i], mag_sat, g.position, g.phase));
         if (session.has_acc && acc_sat > 0 && std::abs(rd->acc[i]) >= acc_sat)
-          return refuse(
-              fmt::format("{}{} = {} LSB reaches the saturation level ({} LSB) at position {} (phase {}): "
-                          "the accelerometer is saturated there",
-                          where(session.source, rd->line), kAccCol[i], rd->acc[i], acc_sat,
-                          g.position, g.phase));
+          return refuse(fmt::format(
+              "{}{} = {} LSB reaches the saturation level ({} LSB) at position {} (phase {}): "
+              "the accelerometer is saturated there",
+              where(session.source, rd->line), kAccCol[i], rd->acc[i], acc_sat, g.position, g.phase));
       }
 
   // Repeats: their spread measures the noise; a position whose repeats disagree far beyond it was disturbed.
@@ -434,16 +433,16 @@ CalibrationResult ErrorSeparationCalibrator::calibrate(const Session& session) c
                         "noise (std {:.1f} LSB "
                         "against {:.1f} LSB typical): a magnetic disturbance during the reading? Read that "
                         "position again",
-                        rs.position, rs.phase, lines_of(session.source, groups[k]), rs.repeats, kMagCol[i], rs.mag_std_lsb[i],
-                        mag_noise[i]));
+                        rs.position, rs.phase, lines_of(session.source, groups[k]), rs.repeats, kMagCol[i],
+                        rs.mag_std_lsb[i], mag_noise[i]));
       if (session.has_acc &&
           rs.acc_std_lsb[i] > std::max(options_.max_repeat_ratio * acc_noise[i], acc_floor[i]))
         return refuse(fmt::format(
             "position {} (phase {}, {}): the {} repeated readings of {} disagree far beyond the noise (std "
             "{:.1f} LSB "
             "against {:.1f} LSB typical): the compass moved during the reading? Read that position again",
-            rs.position, rs.phase, lines_of(session.source, groups[k]), rs.repeats, kAccCol[i], rs.acc_std_lsb[i],
-            acc_noise[i]));
+            rs.position, rs.phase, lines_of(session.source, groups[k]), rs.repeats, kAccCol[i],
+            rs.acc_std_lsb[i], acc_noise[i]));
     }
   }
 
@@ -568,11 +567,13 @@ CalibrationResult ErrorSeparationCalibrator::calibrate(const Session& session) c
   }
   res.notes.push_back(fmt::format("step (a): {} sweeps fitted by the harmonic model", q.sweeps.size()));
   if (q.harmonic_chi2_dof > 4.0)
-    res.notes.push_back(fmt::format(
-        "step (b): the sweeps' harmonics misfit the model beyond their noise (chi2 per degree of freedom {:.3g}, "
-        "about 1 when only noise is left): the platform's own errors (give them with --platform), soft iron or a "
-        "disturbed sweep? The uncertainties of the axes and of D and I are inflated by it",
-        q.harmonic_chi2_dof));
+    res.notes.push_back(
+        fmt::format("step (b): the sweeps' harmonics misfit the model beyond their noise (chi2 per degree of "
+                    "freedom {:.3g}, "
+                    "about 1 when only noise is left): the platform's own errors (give them with "
+                    "--platform), soft iron or a "
+                    "disturbed sweep? The uncertainties of the axes and of D and I are inflated by it",
+                    q.harmonic_chi2_dof));
   for (int i = 0; i < 3; ++i) {
     const double rel = q.harmonic_gain_lsb[i] / c.mag.sensitivity_lsb_per_unit[i] - 1.0;
     if (std::abs(rel) > 0.01)

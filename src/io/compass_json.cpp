@@ -90,14 +90,17 @@ json to_json(const Mat3& m) {
 /// The keys each object of the schema knows; calibration files add the top-level ones after "platform".
 void unknown_keys(const json& doc, const std::string& source, std::vector<std::string>* warnings) {
   static const std::map<std::string, std::set<std::string>> kKnown = {
-      {"", {"format", "name", "magnetometer", "accelerometer", "field", "platform", "method", "axis_angles_deg",
-            "quality", "assumptions", "notes", "source"}},
+      {"",
+       {"format", "name", "magnetometer", "accelerometer", "field", "platform", "method", "axis_angles_deg",
+        "quality", "assumptions", "notes", "source"}},
       {"magnetometer",
-       {"bias_lsb", "sensitivity_lsb_per_unit", "axes", "soft_iron", "noise_lsb", "resolution_lsb", "saturation_lsb"}},
+       {"bias_lsb", "sensitivity_lsb_per_unit", "axes", "soft_iron", "noise_lsb", "resolution_lsb",
+        "saturation_lsb"}},
       {"accelerometer", {"matrix", "offset_g", "noise_lsb", "resolution_lsb", "saturation_lsb"}},
       {"field", {"declination_deg", "inclination_deg", "magnitude", "unit"}},
       {"platform",
-       {"base_tilt_deg", "axis_nonperpendicularity_deg", "mount_deg", "encoder_resolution_deg", "setting_error_deg"}},
+       {"base_tilt_deg", "axis_nonperpendicularity_deg", "mount_deg", "encoder_resolution_deg",
+        "setting_error_deg"}},
       {"platform.axis_nonperpendicularity_deg", {"yz", "xz", "xy"}}};
   for (const auto& [path, known] : kKnown) {
     const json* obj = &doc;
@@ -118,7 +121,8 @@ void unknown_keys(const json& doc, const std::string& source, std::vector<std::s
 
 }  // namespace
 
-Compass compass_from_json(const std::string& text, const std::string& source, std::vector<std::string>* warnings) {
+Compass compass_from_json(const std::string& text, const std::string& source,
+                          std::vector<std::string>* warnings) {
   json doc;
   try {
     doc = json::parse(text);

@@ -118,7 +118,8 @@ std::string evaluation_table(const Evaluation& ev, const ErrorBudget* budget) {
   }
   if (budget) {
     s += fmt::format(
-        "\nError budget (stage all): predicted from the calibration's standard errors, the noise and a platform "
+        "\nError budget (stage all): predicted from the calibration's standard errors, the noise and a "
+        "platform "
         "attitude\nuncertainty of {:.3f} deg (--platform-std), beside the measured\n"
         " pitch  roll   predicted rms/max    measured rms/max   dominant\n",
         budget->platform_std_deg);

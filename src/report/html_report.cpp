@@ -259,8 +259,10 @@ ReportFiles make_report(const ReportInput& in, const std::string& stem) {
                 truth ? fx(truth->field.declination_deg, 3) : std::string(kDash))
           : fmt::format(
                 "the platform: heading enc<sub>z</sub> \u2212 D with the calibrated D = {}\u00b0, pitch "
-                "enc<sub>y</sub>, roll enc<sub>x</sub> (in general the Euler angles of the calibration's platform "
-                "chain: a pitch encoder beyond 90\u00b0 is the same attitude turned by 180\u00b0 in roll and yaw)",
+                "enc<sub>y</sub>, roll enc<sub>x</sub> (in general the Euler angles of the calibration's "
+                "platform "
+                "chain: a pitch encoder beyond 90\u00b0 is the same attitude turned by 180\u00b0 in roll and "
+                "yaw)",
                 fx(cal.field.declination_deg, 3));
 
   // ---- Figure 1: response curves (paper Fig. 3)

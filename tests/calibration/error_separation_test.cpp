@@ -166,6 +166,11 @@ TEST(ErrorSeparation, AKnownImperfectPlatformIsUsedByEveryStep) {
   const CalibrationResult naive = ErrorSeparationCalibrator().calibrate(s);
   ASSERT_TRUE(naive.ok) << naive.message;
   EXPECT_GT(naive.quality.response[0].residual_std, 1.0);
+  bool misfit_noted = false;
+  for (const auto& n : naive.notes)
+    misfit_noted |= n.find("misfit the model beyond their noise") != std::string::npos;
+  EXPECT_TRUE(misfit_noted);
+  for (const auto& n : r.notes) EXPECT_EQ(n.find("misfit the model"), std::string::npos) << n;
 }
 
 TEST(ErrorSeparation, AHandSetPlatformsSettingErrorsKeepTheSweeps) {

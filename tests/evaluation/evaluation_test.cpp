@@ -136,8 +136,8 @@ TEST(ErrorBudget, PredictsTheMeasuredRmsWithinAFactorOf1Point5Over50Seeds) {
       EXPECT_LT(ratio, 2.0) << name << " seed " << seed;
     }
     const double pooled = std::sqrt(sum_pred / sum_meas);
-    std::printf("[%s] predicted/measured RMS heading error: pooled %.3f, per seed %.3f .. %.3f\n", name, pooled, lo,
-                hi);
+    std::printf("[%s] predicted/measured RMS heading error: pooled %.3f, per seed %.3f .. %.3f\n", name,
+                pooled, lo, hi);
     EXPECT_GT(pooled, 1.0 / 1.5) << name;
     EXPECT_LT(pooled, 1.5) << name;
   }

@@ -382,10 +382,10 @@ namespace {
 
 TEST(CompassJsonWarnings, AMisspeltKeyIsNamedNotSilentlyDefaulted) {
   nlohmann::json doc = nlohmann::json::parse(compass_to_json(paper_compass()));
-  doc["platfrom"] = doc["platform"];                       // a misspelt section
+  doc["platfrom"] = doc["platform"];                             // a misspelt section
   doc["platform"]["mount_degs"] = doc["platform"]["mount_deg"];  // a misspelt key in a known section
   doc["platform"]["axis_nonperpendicularity_deg"]["zy"] = 0.1;
-  doc["quality"] = nlohmann::json::object();               // a calibration file's keys are known
+  doc["quality"] = nlohmann::json::object();  // a calibration file's keys are known
   std::vector<std::string> warnings;
   compass_from_json(doc.dump(), "typo.json", &warnings);
   ASSERT_EQ(warnings.size(), 3u);

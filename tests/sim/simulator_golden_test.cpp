@@ -19,7 +19,8 @@ TEST(SimulatorGolden, SeededSessionMatchesTheGoldenFile) {
   p.positions.push_back({99, "tilted", Vec3(-35.5, 48.25, 301.75)});
   Session s = simulate(paper_compass(), p, {2, 42});
   s.metadata.erase("generator");
-  const std::string golden_path = std::string(COMPASSCAL_SOURCE_DIR) + "/tests/data/golden_session_paper_seed42.csv";
+  const std::string golden_path =
+      std::string(COMPASSCAL_SOURCE_DIR) + "/tests/data/golden_session_paper_seed42.csv";
   std::string golden = test::slurp(golden_path);
   // The file's first two lines are its own comment.
   golden = golden.substr(golden.find('\n', golden.find('\n') + 1) + 1);

@@ -11,9 +11,9 @@ namespace compasscal::io {
 
 inline constexpr const char* kCompassFormat = "compasscal/1";
 
-/// Parses a compass file's text. Throws InputError naming the JSON path of the problem. Keys the schema does not
-/// know are ignored (files may carry more), but each is named in `warnings` when given ("FILE: platform.mount:
-/// unknown key, ignored"), since a misspelt key would otherwise silently take its default.
+/// Parses a compass file's text. Throws InputError naming the JSON path of the problem. Keys the schema does
+/// not know are ignored (files may carry more), but each is named in `warnings` when given ("FILE:
+/// platform.mount: unknown key, ignored"), since a misspelt key would otherwise silently take its default.
 Compass compass_from_json(const std::string& text, const std::string& source,
                           std::vector<std::string>* warnings = nullptr);
 /// Reads a compass file, or a built-in compass when `path_or_name` names one ("paper", "high-dip", "rough").
