@@ -54,7 +54,7 @@ TEST(ErrorSeparationRefuses, NoSweepAmongManyPositions) {
 
 TEST(ErrorSeparationRefuses, RepeatsThatDisagreeFarBeyondTheNoise) {
   Session s = simulate(paper_compass(), default_plan(), {5, 2});
-  // A magnetic disturbance during the third reading at position 17 (in sweep_y).
+  // A magnetic disturbance during the first reading at position 17 (in sweep_y).
   for (Reading& r : s.readings)
     if (r.position == 17) {
       r.mag.y() += 250.0;

@@ -14,6 +14,19 @@ double axis_angle_deg(const Vec3& a, const Vec3& b) {
   return rad2deg(std::atan2(a.cross(b).norm(), a.dot(b)));
 }
 
+/// The estimated magnetometer and field against the truth: bias and sensitivity to `tol_lsb` (LSB, LSB/unit),
+/// sensor axes, D and I to `tol_deg`.
+void expect_recovers(const Compass& est, const Compass& truth, double tol_lsb, double tol_deg) {
+  EXPECT_NEAR(est.field.declination_deg, truth.field.declination_deg, tol_deg);
+  EXPECT_NEAR(est.field.inclination_deg, truth.field.inclination_deg, tol_deg);
+  for (int i = 0; i < 3; ++i) {
+    EXPECT_NEAR(est.mag.bias_lsb[i], truth.mag.bias_lsb[i], tol_lsb) << "axis " << i;
+    EXPECT_NEAR(est.mag.sensitivity_lsb_per_unit[i], truth.mag.sensitivity_lsb_per_unit[i], tol_lsb)
+        << "axis " << i;
+    EXPECT_LT(axis_angle_deg(est.mag.axes.row(i), truth.mag.axes.row(i)), tol_deg) << "axis " << i;
+  }
+}
+
 TEST(Harmonic, RecoversCoefficientsAndMaximum) {
   std::vector<double> ang, out;
   for (int k = 0; k < 12; ++k) {
@@ -48,13 +61,7 @@ TEST(ErrorSeparation, NoiseFreeRecoversTheTruth) {
   const Session s = simulate(truth, default_plan(), {1, 1});
   const CalibrationResult r = ErrorSeparationCalibrator().calibrate(s);
   ASSERT_TRUE(r.ok) << r.message;
-  EXPECT_NEAR(r.compass.field.declination_deg, 2.7, 1e-7);
-  EXPECT_NEAR(r.compass.field.inclination_deg, 44.1, 1e-7);
-  for (int i = 0; i < 3; ++i) {
-    EXPECT_NEAR(r.compass.mag.bias_lsb[i], truth.mag.bias_lsb[i], 1e-6);
-    EXPECT_NEAR(r.compass.mag.sensitivity_lsb_per_unit[i], truth.mag.sensitivity_lsb_per_unit[i], 1e-6);
-    EXPECT_LT(axis_angle_deg(r.compass.mag.axes.row(i), truth.mag.axes.row(i)), 1e-7);
-  }
+  expect_recovers(r.compass, truth, 1e-6, 1e-7);
   EXPECT_TRUE(r.compass.acc.matrix.isApprox(truth.acc.matrix, 1e-9));
 }
 
@@ -154,14 +161,8 @@ TEST(ErrorSeparation, AKnownImperfectPlatformIsUsedByEveryStep) {
   o.platform = truth.platform;
   const CalibrationResult r = ErrorSeparationCalibrator(o).calibrate(s);
   ASSERT_TRUE(r.ok) << r.message;
-  EXPECT_NEAR(r.compass.field.declination_deg, 2.7, 1e-6);
-  EXPECT_NEAR(r.compass.field.inclination_deg, 44.1, 1e-6);
-  for (int i = 0; i < 3; ++i) {
-    EXPECT_NEAR(r.compass.mag.bias_lsb[i], truth.mag.bias_lsb[i], 1e-5);
-    EXPECT_NEAR(r.compass.mag.sensitivity_lsb_per_unit[i], truth.mag.sensitivity_lsb_per_unit[i], 1e-5);
-    EXPECT_LT(axis_angle_deg(r.compass.mag.axes.row(i), truth.mag.axes.row(i)), 1e-6);
-    EXPECT_LT(r.quality.response[i].residual_std, 1e-6);
-  }
+  expect_recovers(r.compass, truth, 1e-5, 1e-6);
+  for (int i = 0; i < 3; ++i) EXPECT_LT(r.quality.response[i].residual_std, 1e-6);
   // Without the platform model the same data leave visible misfit.
   const CalibrationResult naive = ErrorSeparationCalibrator().calibrate(s);
   ASSERT_TRUE(naive.ok) << naive.message;
