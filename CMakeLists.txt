@@ -26,31 +26,25 @@ find_package(nlohmann_json 3 REQUIRED)
 
 set(COMPASSCAL_WARNINGS -Wall -Wextra -Wpedantic)
 
-# ---- the library -----------------------------------------------------------
-file(GLOB_RECURSE COMPASSCAL_SOURCES CONFIGURE_DEPENDS ${PROJECT_SOURCE_DIR}/src/*.cpp)
-add_library(compasscal ${COMPASSCAL_SOURCES})
-add_library(compasscal::compasscal ALIAS compasscal)
-target_include_directories(compasscal PUBLIC
-  $<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}/include>
-  $<BUILD_INTERFACE:${PROJECT_BINARY_DIR}/include>
-  $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
-target_link_libraries(compasscal PUBLIC Eigen3::Eigen PRIVATE Ceres::ceres fmt::fmt nlohmann_json::nlohmann_json)
-target_compile_options(compasscal PRIVATE ${COMPASSCAL_WARNINGS})
-target_compile_features(compasscal PUBLIC cxx_std_20)
+# ---- the library, in layers (src/CMakeLists.txt) ---------------------------
+add_subdirectory(src)
 configure_file(cmake/version.hpp.in ${PROJECT_BINARY_DIR}/include/compasscal/version.hpp @ONLY)
 
 # ---- the command-line tool --------------------------------------------------
 if(COMPASSCAL_BUILD_APPS)
   find_package(CLI11 REQUIRED)
-  file(GLOB COMPASSCAL_APP_SOURCES CONFIGURE_DEPENDS ${PROJECT_SOURCE_DIR}/apps/compasscal/*.cpp)
-  add_executable(compasscal_cli ${COMPASSCAL_APP_SOURCES})
+  add_executable(compasscal_cli
+    apps/compasscal/main.cpp apps/compasscal/cmd_plan.cpp apps/compasscal/cmd_simulate.cpp
+    apps/compasscal/cmd_calibrate.cpp apps/compasscal/cmd_evaluate.cpp apps/compasscal/cmd_report.cpp
+    apps/compasscal/cmd_apply.cpp apps/compasscal/cmd_response.cpp apps/compasscal/cmd_diff.cpp
+    apps/compasscal/cmd_demo.cpp)
   set_target_properties(compasscal_cli PROPERTIES OUTPUT_NAME compasscal)
   target_link_libraries(compasscal_cli PRIVATE compasscal CLI11::CLI11 fmt::fmt nlohmann_json::nlohmann_json)
   target_compile_options(compasscal_cli PRIVATE ${COMPASSCAL_WARNINGS})
 endif()
 
 # ---- install and package ----------------------------------------------------
-install(TARGETS compasscal EXPORT compasscalTargets
+install(TARGETS compasscal ${COMPASSCAL_LAYERS} EXPORT compasscalTargets
         ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR}
         LIBRARY DESTINATION ${CMAKE_INSTALL_LIBDIR}
         RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})

@@ -2,10 +2,10 @@
 // evaluating the calibration, one heading solution, and the whole demo-like pipeline.
 
 #include "compasscal/calibration/error_separation.hpp"
-#include "compasscal/evaluation.hpp"
-#include "compasscal/heading.hpp"
-#include "compasscal/plan.hpp"
-#include "compasscal/simulator.hpp"
+#include "compasscal/evaluation/evaluation.hpp"
+#include "compasscal/core/heading.hpp"
+#include "compasscal/sim/plan.hpp"
+#include "compasscal/sim/simulator.hpp"
 
 #include <benchmark/benchmark.h>
 

@@ -1,6 +1,6 @@
 #include "commands.hpp"
 
-#include "compasscal/heading.hpp"
+#include "compasscal/core/heading.hpp"
 #include "compasscal/io/compass_json.hpp"
 #include "compasscal/io/csv.hpp"
 #include "compasscal/io/errors.hpp"

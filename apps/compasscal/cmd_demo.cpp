@@ -5,18 +5,18 @@
 #include "commands.hpp"
 
 #include "compasscal/calibration/error_separation.hpp"
-#include "compasscal/compare.hpp"
-#include "compasscal/error_budget.hpp"
-#include "compasscal/evaluation.hpp"
+#include "compasscal/evaluation/compare.hpp"
+#include "compasscal/evaluation/error_budget.hpp"
+#include "compasscal/evaluation/evaluation.hpp"
 #include "compasscal/io/calibration_json.hpp"
 #include "compasscal/io/compass_json.hpp"
 #include "compasscal/io/csv.hpp"
 #include "compasscal/io/errors.hpp"
 #include "compasscal/io/evaluation_json.hpp"
 #include "compasscal/io/files.hpp"
-#include "compasscal/plan.hpp"
+#include "compasscal/sim/plan.hpp"
 #include "compasscal/report/html_report.hpp"
-#include "compasscal/simulator.hpp"
+#include "compasscal/sim/simulator.hpp"
 
 #include <fmt/format.h>
 

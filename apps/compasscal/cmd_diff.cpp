@@ -1,6 +1,6 @@
 #include "commands.hpp"
 
-#include "compasscal/compare.hpp"
+#include "compasscal/evaluation/compare.hpp"
 #include "compasscal/io/compass_json.hpp"
 
 #include <fmt/format.h>

@@ -3,7 +3,7 @@
 #include "compasscal/io/csv.hpp"
 #include "compasscal/io/errors.hpp"
 #include "compasscal/io/files.hpp"
-#include "compasscal/plan.hpp"
+#include "compasscal/sim/plan.hpp"
 
 #include <fmt/format.h>
 

@@ -1,7 +1,7 @@
 #include "commands.hpp"
 
-#include "compasscal/error_budget.hpp"
-#include "compasscal/evaluation.hpp"
+#include "compasscal/evaluation/error_budget.hpp"
+#include "compasscal/evaluation/evaluation.hpp"
 #include "compasscal/io/calibration_json.hpp"
 #include "compasscal/io/compass_json.hpp"
 #include "compasscal/io/csv.hpp"

@@ -4,8 +4,8 @@
 #include "compasscal/io/csv.hpp"
 #include "compasscal/io/errors.hpp"
 #include "compasscal/io/files.hpp"
-#include "compasscal/plan.hpp"
-#include "compasscal/simulator.hpp"
+#include "compasscal/sim/plan.hpp"
+#include "compasscal/sim/simulator.hpp"
 
 #include <fmt/format.h>
 

@@ -1,9 +1,9 @@
 // The smallest use of the installed package: the built-in paper compass, one simulated level reading at
 // 90 deg on the platform, corrected with its own parameters. Exits non-zero when the heading is wrong.
-#include <compasscal/heading.hpp>
-#include <compasscal/model.hpp>
-#include <compasscal/plan.hpp>
-#include <compasscal/simulator.hpp>
+#include <compasscal/core/heading.hpp>
+#include <compasscal/core/model.hpp>
+#include <compasscal/sim/plan.hpp>
+#include <compasscal/sim/simulator.hpp>
 
 #include <cmath>
 #include <cstdio>

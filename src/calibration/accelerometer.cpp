@@ -1,6 +1,6 @@
 #include "compasscal/calibration/accelerometer.hpp"
 
-#include "compasscal/plan.hpp"
+#include "compasscal/core/phases.hpp"
 
 #include <fmt/format.h>
 #include <Eigen/QR>

@@ -1,6 +1,6 @@
 #include "compasscal/calibration/harmonic.hpp"
 
-#include "compasscal/model.hpp"
+#include "compasscal/core/model.hpp"
 
 #include <Eigen/Dense>
 

@@ -2,7 +2,7 @@
 
 #include "compasscal/calibration/error_separation.hpp"
 #include "compasscal/io/csv.hpp"
-#include "compasscal/plan.hpp"
+#include "compasscal/sim/plan.hpp"
 #include "compasscal/report/svg_plot.hpp"
 #include "compasscal/version.hpp"
 

@@ -1,7 +1,7 @@
 #include "compasscal/calibration/accelerometer.hpp"
 
-#include "compasscal/plan.hpp"
-#include "compasscal/simulator.hpp"
+#include "compasscal/sim/plan.hpp"
+#include "compasscal/sim/simulator.hpp"
 
 #include <gtest/gtest.h>
 

@@ -2,9 +2,9 @@
 // default protocol with 5 repeats, realistic noise and an imperfect platform (axes perpendicular to 0.05
 // deg).
 #include "compasscal/calibration/error_separation.hpp"
-#include "compasscal/evaluation.hpp"
-#include "compasscal/plan.hpp"
-#include "compasscal/simulator.hpp"
+#include "compasscal/evaluation/evaluation.hpp"
+#include "compasscal/sim/plan.hpp"
+#include "compasscal/sim/simulator.hpp"
 
 #include <gtest/gtest.h>
 

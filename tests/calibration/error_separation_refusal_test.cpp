@@ -1,7 +1,7 @@
 // Each refusal of the error-separation method, triggered by a session built for it, with its message checked.
 #include "compasscal/calibration/error_separation.hpp"
-#include "compasscal/plan.hpp"
-#include "compasscal/simulator.hpp"
+#include "compasscal/sim/plan.hpp"
+#include "compasscal/sim/simulator.hpp"
 
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>

@@ -1,7 +1,7 @@
 #include "compasscal/calibration/error_separation.hpp"
-#include "compasscal/heading.hpp"
-#include "compasscal/plan.hpp"
-#include "compasscal/simulator.hpp"
+#include "compasscal/core/heading.hpp"
+#include "compasscal/sim/plan.hpp"
+#include "compasscal/sim/simulator.hpp"
 
 #include <gtest/gtest.h>
 

@@ -7,7 +7,7 @@
 
 #include "compasscal/io/compass_json.hpp"
 #include "compasscal/io/csv.hpp"
-#include "compasscal/plan.hpp"
+#include "compasscal/sim/plan.hpp"
 
 #include <fmt/format.h>
 #include <gtest/gtest.h>

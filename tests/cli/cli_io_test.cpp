@@ -4,11 +4,11 @@
 
 #include "support/cli.hpp"
 
-#include "compasscal/heading.hpp"
+#include "compasscal/core/heading.hpp"
 #include "compasscal/io/compass_json.hpp"
 #include "compasscal/io/csv.hpp"
-#include "compasscal/plan.hpp"
-#include "compasscal/simulator.hpp"
+#include "compasscal/sim/plan.hpp"
+#include "compasscal/sim/simulator.hpp"
 #include "compasscal/version.hpp"
 
 #include <gtest/gtest.h>

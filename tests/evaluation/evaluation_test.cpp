@@ -1,9 +1,9 @@
-#include "compasscal/evaluation.hpp"
+#include "compasscal/evaluation/evaluation.hpp"
 #include "compasscal/calibration/error_separation.hpp"
-#include "compasscal/compare.hpp"
-#include "compasscal/error_budget.hpp"
-#include "compasscal/plan.hpp"
-#include "compasscal/simulator.hpp"
+#include "compasscal/evaluation/compare.hpp"
+#include "compasscal/evaluation/error_budget.hpp"
+#include "compasscal/sim/plan.hpp"
+#include "compasscal/sim/simulator.hpp"
 
 #include <gtest/gtest.h>
 

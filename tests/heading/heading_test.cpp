@@ -1,5 +1,5 @@
-#include "compasscal/heading.hpp"
-#include "compasscal/simulator.hpp"
+#include "compasscal/core/heading.hpp"
+#include "compasscal/sim/simulator.hpp"
 
 #include <gtest/gtest.h>
 

@@ -6,8 +6,8 @@
 #include "support/cli.hpp"
 
 #include "compasscal/io/csv.hpp"
-#include "compasscal/plan.hpp"
-#include "compasscal/simulator.hpp"
+#include "compasscal/sim/plan.hpp"
+#include "compasscal/sim/simulator.hpp"
 
 #include <fmt/format.h>
 #include <gtest/gtest.h>

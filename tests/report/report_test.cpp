@@ -4,12 +4,12 @@
 // per figure with a header and one row per point.
 
 #include "compasscal/calibration/error_separation.hpp"
-#include "compasscal/error_budget.hpp"
-#include "compasscal/evaluation.hpp"
+#include "compasscal/evaluation/error_budget.hpp"
+#include "compasscal/evaluation/evaluation.hpp"
 #include "compasscal/io/calibration_json.hpp"
-#include "compasscal/plan.hpp"
+#include "compasscal/sim/plan.hpp"
 #include "compasscal/report/html_report.hpp"
-#include "compasscal/simulator.hpp"
+#include "compasscal/sim/simulator.hpp"
 
 #include <fmt/format.h>
 #include <gtest/gtest.h>

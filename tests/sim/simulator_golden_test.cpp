@@ -2,8 +2,8 @@
 // format shows here (house style 6). Regenerate tests/data/golden_session_paper_seed42.csv only for an
 // intended change, and say so in the commit.
 #include "compasscal/io/csv.hpp"
-#include "compasscal/plan.hpp"
-#include "compasscal/simulator.hpp"
+#include "compasscal/sim/plan.hpp"
+#include "compasscal/sim/simulator.hpp"
 
 #include <gtest/gtest.h>
 

@@ -17,7 +17,7 @@
 //  - the model is linear (no clipping, no temperature or cross-axis nonlinearity) and its noise is white with
 //    one standard deviation per body axis; positions are weighted equally whatever their number of readings.
 
-#include "compasscal/model.hpp"
+#include "compasscal/core/model.hpp"
 
 #include <string>
 #include <vector>

@@ -7,8 +7,8 @@
 #include "compasscal/calibration/accelerometer.hpp"
 #include "compasscal/calibration/harmonic.hpp"
 #include "compasscal/calibration/response.hpp"
-#include "compasscal/model.hpp"
-#include "compasscal/session.hpp"
+#include "compasscal/core/model.hpp"
+#include "compasscal/core/session.hpp"
 
 #include <array>
 #include <memory>

@@ -9,7 +9,7 @@
 // The angle of maximum output is atan2(s1, c1), its amplitude hypot(c1, s1). Fitting all positions by least
 // squares is far more precise than picking the largest sample.
 
-#include "compasscal/model.hpp"
+#include "compasscal/core/model.hpp"
 
 #include <span>
 #include <string>

@@ -3,7 +3,7 @@
 // paper's Table 1 form), "quality", "assumptions", "notes" and "source" added (docs/formats.md).
 
 #include "compasscal/calibration/calibration.hpp"
-#include "compasscal/error_budget.hpp"
+#include "compasscal/evaluation/error_budget.hpp"
 
 #include <map>
 #include <optional>

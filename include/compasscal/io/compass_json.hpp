@@ -2,7 +2,7 @@
 // The compass file (docs/formats.md): JSON with "format": "compasscal/1". The same schema describes a
 // simulated compass's truth and a calibration result; unknown keys are ignored when reading.
 
-#include "compasscal/model.hpp"
+#include "compasscal/core/model.hpp"
 
 #include <string>
 #include <vector>

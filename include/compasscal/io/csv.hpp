@@ -2,7 +2,7 @@
 // The plan and session CSV files (docs/formats.md): "#" lines are comments or "# key: value" metadata, then a
 // header row, then one row per reading. Numbers are written with the shortest text that round-trips exactly.
 
-#include "compasscal/session.hpp"
+#include "compasscal/core/session.hpp"
 
 #include <string>
 #include <vector>

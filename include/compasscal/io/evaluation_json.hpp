@@ -2,8 +2,8 @@
 // The evaluation's JSON (the shape `compasscal evaluate --json` prints, docs/formats.md) and its readable
 // table.
 
-#include "compasscal/error_budget.hpp"
-#include "compasscal/evaluation.hpp"
+#include "compasscal/evaluation/error_budget.hpp"
+#include "compasscal/evaluation/evaluation.hpp"
 
 #include <string>
 

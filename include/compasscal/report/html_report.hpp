@@ -11,10 +11,10 @@
 //
 // The report only formats what it is given: every number it prints is computed from the inputs.
 
-#include "compasscal/error_budget.hpp"
-#include "compasscal/evaluation.hpp"
-#include "compasscal/model.hpp"
-#include "compasscal/session.hpp"
+#include "compasscal/evaluation/error_budget.hpp"
+#include "compasscal/evaluation/evaluation.hpp"
+#include "compasscal/core/model.hpp"
+#include "compasscal/core/session.hpp"
 
 #include <string>
 #include <utility>

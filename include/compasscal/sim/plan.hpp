@@ -1,18 +1,12 @@
 #pragma once
 // The calibration protocol: the platform positions an operator sets (docs/method-error-separation.md).
 
-#include "compasscal/session.hpp"
+#include "compasscal/core/phases.hpp"
+#include "compasscal/core/session.hpp"
 
 #include <string>
 
 namespace compasscal {
-
-/// Phase labels of the default protocol.
-inline constexpr const char* kPhaseSweepZ = "sweep_z";  ///< level, turned about the azimuth axis z_p
-inline constexpr const char* kPhaseSweepY = "sweep_y";  ///< turned about the pitch axis y_p
-inline constexpr const char* kPhaseSweepX = "sweep_x";  ///< turned about the roll axis x_p
-inline constexpr const char* kPhaseAccel = "accel";     ///< six positions: each body axis up and down
-inline constexpr const char* kPhaseEval = "eval";       ///< evaluation only, never used for fitting
 
 struct PlanOptions {
   double sweep_step_deg = 30.0;       ///< step of the three calibration sweeps (360 / step positions each)

@@ -2,7 +2,7 @@
 // Re-calibration after integration (paper Fig. 7): what changed between two calibrations, error group by
 // error group, and what each change does to heading.
 
-#include "compasscal/model.hpp"
+#include "compasscal/core/model.hpp"
 
 #include <string>
 #include <vector>

@@ -4,8 +4,8 @@
 // contribution of each error group.
 
 #include "compasscal/calibration/calibration.hpp"
-#include "compasscal/evaluation.hpp"
-#include "compasscal/model.hpp"
+#include "compasscal/evaluation/evaluation.hpp"
+#include "compasscal/core/model.hpp"
 
 #include <array>
 #include <string>

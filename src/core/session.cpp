@@ -1,4 +1,4 @@
-#include "compasscal/session.hpp"
+#include "compasscal/core/session.hpp"
 
 #include <unordered_map>
 

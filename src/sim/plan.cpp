@@ -1,4 +1,4 @@
-#include "compasscal/plan.hpp"
+#include "compasscal/sim/plan.hpp"
 
 #include <cmath>
 #include <utility>

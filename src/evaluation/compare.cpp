@@ -1,6 +1,6 @@
-#include "compasscal/compare.hpp"
+#include "compasscal/evaluation/compare.hpp"
 
-#include "compasscal/heading.hpp"
+#include "compasscal/core/heading.hpp"
 
 #include <fmt/format.h>
 

@@ -1,6 +1,6 @@
-#include "compasscal/evaluation.hpp"
+#include "compasscal/evaluation/evaluation.hpp"
 
-#include "compasscal/heading.hpp"
+#include "compasscal/core/heading.hpp"
 
 #include <Eigen/Dense>
 

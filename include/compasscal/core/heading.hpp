@@ -3,7 +3,7 @@
 // (docs/conventions.md C3, docs/model.md H1-H3). Replaces the paper's eq. 1-3 and 14-15, whose angle names
 // are swapped and whose quadrant rule is not usable (paper-notes).
 
-#include "compasscal/model.hpp"
+#include "compasscal/core/model.hpp"
 
 namespace compasscal {
 

@@ -1,4 +1,4 @@
-#include "compasscal/model.hpp"
+#include "compasscal/core/model.hpp"
 
 #include <algorithm>
 #include <cassert>

@@ -1,4 +1,4 @@
-#include "compasscal/heading.hpp"
+#include "compasscal/core/heading.hpp"
 
 #include <cmath>
 

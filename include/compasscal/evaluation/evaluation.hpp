@@ -8,8 +8,8 @@
 // roll enc_x) — or, given the simulated truth, the true attitude of the case (truth.platform's chain) and the
 // true field. Positions within 1 deg of pitch +-90 deg, where heading is undefined, are left out and counted.
 
-#include "compasscal/model.hpp"
-#include "compasscal/session.hpp"
+#include "compasscal/core/model.hpp"
+#include "compasscal/core/session.hpp"
 
 #include <array>
 #include <optional>

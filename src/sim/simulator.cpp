@@ -1,4 +1,4 @@
-#include "compasscal/simulator.hpp"
+#include "compasscal/sim/simulator.hpp"
 
 #include "compasscal/version.hpp"
 

@@ -1,7 +1,7 @@
 #pragma once
 // In-memory forms of the plan and session files (docs/formats.md).
 
-#include "compasscal/rotation.hpp"
+#include "compasscal/core/rotation.hpp"
 
 #include <map>
 #include <string>

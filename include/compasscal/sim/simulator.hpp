@@ -2,8 +2,8 @@
 // The virtual compass on the virtual platform (docs/model.md, S1-S3). The trajectory is a Plan (positions an
 // operator sets); the measurement generator draws noisy, quantised, clipped readings from a Compass's truth.
 
-#include "compasscal/model.hpp"
-#include "compasscal/session.hpp"
+#include "compasscal/core/model.hpp"
+#include "compasscal/core/session.hpp"
 
 #include <cstdint>
 

@@ -1,4 +1,4 @@
-#include "compasscal/rotation.hpp"
+#include "compasscal/core/rotation.hpp"
 
 #include <cmath>
 

@@ -1,6 +1,6 @@
-#include "compasscal/error_budget.hpp"
+#include "compasscal/evaluation/error_budget.hpp"
 
-#include "compasscal/heading.hpp"
+#include "compasscal/core/heading.hpp"
 
 #include <algorithm>
 #include <cmath>

@@ -2,7 +2,7 @@
 // The forward models of compasscal: the field, the magnetometer and accelerometer error models, the rotation
 // platform's kinematic chain and the compass that groups them. Every equation is numbered in docs/model.md.
 
-#include "compasscal/rotation.hpp"
+#include "compasscal/core/rotation.hpp"
 
 #include <optional>
 #include <string>

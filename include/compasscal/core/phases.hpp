@@ -1,0 +1,15 @@
+#pragma once
+// The phase labels of a session's rows (docs/formats.md): the vocabulary the protocol (sim/plan.hpp) writes
+// and the methods read. They live in the core so that a method can name a phase without depending on the
+// planner.
+
+namespace compasscal {
+
+/// Phase labels of the default protocol.
+inline constexpr const char* kPhaseSweepZ = "sweep_z";  ///< level, turned about the azimuth axis z_p
+inline constexpr const char* kPhaseSweepY = "sweep_y";  ///< turned about the pitch axis y_p
+inline constexpr const char* kPhaseSweepX = "sweep_x";  ///< turned about the roll axis x_p
+inline constexpr const char* kPhaseAccel = "accel";     ///< six positions: each body axis up and down
+inline constexpr const char* kPhaseEval = "eval";       ///< evaluation only, never used for fitting
+
+}  // namespace compasscal

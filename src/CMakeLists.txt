@@ -1,0 +1,51 @@
+# The library in layers, each a target of its own that depends only on the layers below it
+# (docs/architecture.md):
+#   core         rotations, the forward models, sessions, heading           Eigen
+#   sim          the protocol (plan) and the simulator                      core
+#   calibration  the calibration methods                                    core, Ceres
+#   evaluation   evaluation, error budget, comparison of calibrations       calibration
+#   io           CSV and JSON files, atomic writes, input errors            evaluation, sim
+#   report       the HTML report and its SVG figures                        io
+# `compasscal` is all of them.
+
+function(compasscal_layer name)
+  cmake_parse_arguments(L "" "" "SOURCES;PUBLIC;PRIVATE" ${ARGN})
+  add_library(compasscal_${name} ${L_SOURCES})
+  add_library(compasscal::${name} ALIAS compasscal_${name})
+  set_target_properties(compasscal_${name} PROPERTIES EXPORT_NAME ${name})
+  target_include_directories(compasscal_${name} PUBLIC
+    $<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}/include>
+    $<BUILD_INTERFACE:${PROJECT_BINARY_DIR}/include>
+    $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
+  target_link_libraries(compasscal_${name} PUBLIC ${L_PUBLIC} PRIVATE ${L_PRIVATE})
+  target_compile_options(compasscal_${name} PRIVATE ${COMPASSCAL_WARNINGS})
+  target_compile_features(compasscal_${name} PUBLIC cxx_std_20)
+endfunction()
+
+compasscal_layer(core
+  SOURCES core/rotation.cpp core/model.cpp core/session.cpp core/heading.cpp
+  PUBLIC Eigen3::Eigen)
+compasscal_layer(sim
+  SOURCES sim/plan.cpp sim/simulator.cpp
+  PUBLIC compasscal_core PRIVATE fmt::fmt)
+compasscal_layer(calibration
+  SOURCES calibration/accelerometer.cpp calibration/harmonic.cpp calibration/response.cpp
+          calibration/error_separation.cpp calibration/methods.cpp
+  PUBLIC compasscal_core PRIVATE Ceres::ceres fmt::fmt)
+compasscal_layer(evaluation
+  SOURCES evaluation/evaluation.cpp evaluation/error_budget.cpp evaluation/compare.cpp
+  PUBLIC compasscal_calibration PRIVATE fmt::fmt)
+compasscal_layer(io
+  SOURCES io/errors.cpp io/files.cpp io/csv.cpp io/compass_json.cpp io/calibration_json.cpp
+          io/evaluation_json.cpp
+  PUBLIC compasscal_evaluation compasscal_sim PRIVATE fmt::fmt nlohmann_json::nlohmann_json)
+compasscal_layer(report
+  SOURCES report/svg_plot.cpp report/html_report.cpp
+  PUBLIC compasscal_io PRIVATE fmt::fmt nlohmann_json::nlohmann_json)
+
+add_library(compasscal INTERFACE)
+add_library(compasscal::compasscal ALIAS compasscal)
+target_link_libraries(compasscal INTERFACE compasscal_core compasscal_sim compasscal_calibration
+                                           compasscal_evaluation compasscal_io compasscal_report)
+set(COMPASSCAL_LAYERS compasscal_core compasscal_sim compasscal_calibration compasscal_evaluation
+                      compasscal_io compasscal_report PARENT_SCOPE)
