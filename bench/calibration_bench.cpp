@@ -2,8 +2,8 @@
 // evaluating the calibration, one heading solution, and the whole demo-like pipeline.
 
 #include "compasscal/calibration/error_separation.hpp"
-#include "compasscal/evaluation/evaluation.hpp"
 #include "compasscal/core/heading.hpp"
+#include "compasscal/evaluation/evaluation.hpp"
 #include "compasscal/sim/plan.hpp"
 #include "compasscal/sim/simulator.hpp"
 
@@ -33,7 +33,7 @@ const Session& session() {
 const CalibrationResult& calibration() {
   static const CalibrationResult r = [] {
     CalibrationResult c = ErrorSeparationCalibrator().calibrate(session());
-    if (!c.ok) throw std::runtime_error("bench: calibration failed: " + c.message);
+    if (!c.ok()) throw std::runtime_error("bench: calibration failed: " + c.message);
     return c;
   }();
   return r;
@@ -55,7 +55,7 @@ void BM_ErrorSeparation(benchmark::State& state) {
   const ErrorSeparationCalibrator cal;
   for (auto _ : state) {
     CalibrationResult r = cal.calibrate(s);
-    if (!r.ok) state.SkipWithError(r.message.c_str());
+    if (!r.ok()) state.SkipWithError(r.message.c_str());
     benchmark::DoNotOptimize(r.compass.mag.bias_lsb.data());
   }
 }
@@ -89,7 +89,7 @@ void BM_DemoPipeline(benchmark::State& state) {
   for (auto _ : state) {
     const Session s = simulate(truth(), plan(), {5, seed++});
     const CalibrationResult r = ErrorSeparationCalibrator().calibrate(s);
-    if (!r.ok) {
+    if (!r.ok()) {
       state.SkipWithError(r.message.c_str());
       break;
     }

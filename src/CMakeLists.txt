@@ -29,12 +29,12 @@ compasscal_layer(sim
   SOURCES sim/plan.cpp sim/simulator.cpp
   PUBLIC compasscal_core PRIVATE fmt::fmt)
 compasscal_layer(calibration
-  SOURCES calibration/accelerometer.cpp calibration/harmonic.cpp calibration/response.cpp
+  SOURCES calibration/calibration.cpp calibration/accelerometer.cpp calibration/harmonic.cpp calibration/response.cpp
           calibration/error_separation.cpp calibration/methods.cpp
   PUBLIC compasscal_core PRIVATE Ceres::ceres fmt::fmt)
 compasscal_layer(evaluation
   SOURCES evaluation/evaluation.cpp evaluation/error_budget.cpp evaluation/compare.cpp
-  PUBLIC compasscal_calibration PRIVATE fmt::fmt)
+  PUBLIC compasscal_calibration PRIVATE Ceres::ceres fmt::fmt)
 compasscal_layer(io
   SOURCES io/errors.cpp io/files.cpp io/csv.cpp io/compass_json.cpp io/calibration_json.cpp
           io/evaluation_json.cpp

@@ -44,7 +44,9 @@ void add_calibrate(CLI::App& app) {
     if (!calibrator) throw io::InputError("calibrate: " + error);
     const Session s = io::read_session(o->session);
     const CalibrationResult r = calibrator->calibrate(s);
-    if (!r.ok) throw CommandFailure(r.message);
+    // Exit 2 for options the method cannot take (bad input), 1 for data that cannot determine it.
+    if (r.status == CalibrationStatus::kBadOptions) throw io::InputError(r.message);
+    if (!r.ok()) throw CommandFailure(r.message);
     std::map<std::string, std::string> source{{"session", o->session}};
     for (const char* k : {"generator", "compass", "seed", "repeats"})
       if (auto it = s.metadata.find(k); it != s.metadata.end())

@@ -14,8 +14,8 @@
 #include "compasscal/io/errors.hpp"
 #include "compasscal/io/evaluation_json.hpp"
 #include "compasscal/io/files.hpp"
-#include "compasscal/sim/plan.hpp"
 #include "compasscal/report/html_report.hpp"
+#include "compasscal/sim/plan.hpp"
 #include "compasscal/sim/simulator.hpp"
 
 #include <fmt/format.h>
@@ -43,7 +43,7 @@ Run calibrate_and_evaluate(const Compass& truth, const Plan& plan, std::uint64_t
   Run r;
   r.session = simulate(truth, plan, {5, seed});
   r.cal = ErrorSeparationCalibrator().calibrate(r.session);
-  if (!r.cal.ok) throw CommandFailure("demo: the calibration failed: " + r.cal.message);
+  if (!r.cal.ok()) throw CommandFailure("demo: the calibration failed: " + r.cal.message);
   r.ev = evaluate(r.cal.compass, r.session, {&truth, true});
   CalibrationUncertainty u = uncertainty_of(r.cal);
   u.platform_std_deg = platform_std_deg;
@@ -59,25 +59,26 @@ double level_max(const Evaluation& ev, MagStage s) {
 
 std::string truth_comparison(const Compass& truth, const CalibrationResult& r) {
   const Compass& c = r.compass;
-  const auto& q = r.quality;
+  const ParameterVector& pv = r.parameters;
   std::string s =
       "Estimated against the simulated truth:\n"
       "  axis   bias error (LSB)   sensitivity error (%)   axis error (deg)\n";
   const char* names[] = {"x_m", "y_m", "z_m"};
   for (int i = 0; i < 3; ++i) {
     const Vec3 a = c.mag.axes.row(i), b = truth.mag.axes.row(i);
+    const AxisUncertainty u = axis_uncertainty(pv, c.mag.matrix(), i);
     s +=
         fmt::format("  {}   {:+8.3f} (+- {:.3f})   {:+8.4f} (+- {:.4f})    {:7.4f} (+- {:.4f})\n", names[i],
-                    c.mag.bias_lsb[i] - truth.mag.bias_lsb[i], q.response[i].intercept_std,
+                    c.mag.bias_lsb[i] - truth.mag.bias_lsb[i], pv.std_dev(kParamMagB + i),
                     100.0 * (c.mag.sensitivity_lsb_per_unit[i] / truth.mag.sensitivity_lsb_per_unit[i] - 1.0),
-                    100.0 * q.response[i].slope_std / truth.mag.sensitivity_lsb_per_unit[i],
-                    rad2deg(std::atan2(a.cross(b).norm(), a.dot(b))), q.axis_std_deg[i]);
+                    100.0 * u.gain_std / truth.mag.sensitivity_lsb_per_unit[i],
+                    rad2deg(std::atan2(a.cross(b).norm(), a.dot(b))), u.direction_std_deg);
   }
   s += fmt::format(
       "  D error {:+.4f} deg (+- {:.4f}), I error {:+.4f} deg (+- {:.4f})  [the platform's own axes are "
       "perpendicular only to ~0.05 deg]\n",
-      c.field.declination_deg - truth.field.declination_deg, q.declination_std_deg,
-      c.field.inclination_deg - truth.field.inclination_deg, q.inclination_std_deg);
+      c.field.declination_deg - truth.field.declination_deg, pv.std_dev(kParamD),
+      c.field.inclination_deg - truth.field.inclination_deg, pv.std_dev(kParamI));
   return s;
 }
 

@@ -1,5 +1,7 @@
 #include "compasscal/calibration/error_separation.hpp"
 
+#include "compasscal/core/phases.hpp"
+
 #include <ceres/ceres.h>
 #include <fmt/format.h>
 
@@ -19,13 +21,6 @@ const char* kMagCol[] = {"mag_x", "mag_y", "mag_z"};
 const char* kAccCol[] = {"acc_x", "acc_y", "acc_z"};
 constexpr const char* kHorizontalSweepHint =
     "add a turn about a horizontal platform axis (phase sweep_y or sweep_x of `compasscal plan`)";
-
-template <typename T>
-Eigen::Matrix<T, 3, 1> field_direction(const T& D, const T& I) {
-  using std::cos;
-  using std::sin;
-  return Eigen::Matrix<T, 3, 1>(cos(I) * cos(D), cos(I) * sin(D), sin(I));
-}
 
 /// The two design vectors of a sweep (E3): c1 = g . p, s1 = g . q.
 template <typename T>
@@ -154,6 +149,31 @@ std::string lines_of(const std::string& source, const PositionGroup& g) {
 }
 
 }  // namespace
+
+ParameterVector error_separation_parameters(const Compass& c, const ErrorSeparationReport& es) {
+  ParameterVector p = core_parameters(c.mag, c.acc, c.field);
+  Eigen::MatrixXd& C = p.covariance;
+  for (int i = 0; i < 3; ++i) {
+    const Vec3 u = c.mag.axes.row(i).transpose();
+    const double k = c.mag.sensitivity_lsb_per_unit[i];
+    const double s_k = es.response[std::size_t(i)].slope_std;
+    const double s_t = k * deg2rad(es.axis_std_deg[i]) / std::sqrt(2.0);
+    const Mat3 uu = u * u.transpose();
+    C.block<3, 3>(kParamMagT + 3 * i, kParamMagT + 3 * i) =
+        s_k * s_k * uu + s_t * s_t * (Mat3::Identity() - uu);
+    const double s_b = es.response[std::size_t(i)].intercept_std;
+    C(kParamMagB + i, kParamMagB + i) = s_b * s_b;
+  }
+  if (es.acc)
+    for (int i = 0; i < 3; ++i) {
+      for (int j = 0; j < 3; ++j)
+        C(kParamAccA + 3 * i + j, kParamAccA + 3 * i + j) = std::pow(es.acc->matrix_std(i, j), 2);
+      C(kParamAccA0 + i, kParamAccA0 + i) = std::pow(es.acc->offset_std_g[i], 2);
+    }
+  C(kParamD, kParamD) = es.declination_std_deg * es.declination_std_deg;
+  C(kParamI, kParamI) = es.inclination_std_deg * es.inclination_std_deg;
+  return p;
+}
 
 bool ErrorSeparationOptions::validate(std::string* error) const {
   auto fail = [&](const char* m) {
@@ -342,27 +362,44 @@ CalibrationResult ErrorSeparationCalibrator::calibrate(const Session& session) c
                      "each sensor axis within 90 deg of the body axis of the same name",
                      "the field unit is the field's own magnitude (|H| = 1)",
                      "the evaluation phase is never used for fitting"};
-  auto refuse = [&](std::string m) {
-    res.ok = false;
+  auto refuse = [&](CalibrationStatus status, std::string m, StatusHint hint = {}) {
+    res.status = status;
+    res.hint = std::move(hint);
     res.message = "error-separation: " + m;
     return res;
   };
+  using St = CalibrationStatus;
   std::string error;
-  if (!options_.validate(&error)) return refuse("bad options: " + error);
+  if (!options_.validate(&error)) return refuse(St::kBadOptions, "bad options: " + error);
   if (!session.has_platform)
     return refuse(
+        St::kInsufficientData,
         "the session has no platform columns (position, enc_x_deg, enc_y_deg, enc_z_deg): the method "
         "needs the platform's encoder angles at every reading");
 
   std::vector<PositionGroup> all = group_by_position(session);
   std::vector<PositionGroup> groups;
-  for (auto& g : all)
-    if (g.phase != "eval") groups.push_back(std::move(g));
+  int other_mountings = 0;
+  for (auto& g : all) {
+    if (g.phase == kPhaseEval) continue;
+    // The method knows one kinematic chain: the case as first fixed. Positions in other mountings are for
+    // the joint method.
+    if (!is_first_mounting(g.mounting)) {
+      ++other_mountings;
+      continue;
+    }
+    groups.push_back(std::move(g));
+  }
+  if (other_mountings > 0)
+    res.notes.push_back(
+        fmt::format("{} positions in other mountings than 0 left out (the method uses one "
+                    "mounting; the joint method uses them all)",
+                    other_mountings));
   if (groups.size() < 12)
-    return refuse(
-        fmt::format("only {} calibration positions (outside the eval phase); the protocol of "
-                    "`compasscal plan` has 42: three sweeps and the six accelerometer positions",
-                    groups.size()));
+    return refuse(St::kInsufficientData,
+                  fmt::format("only {} calibration positions (outside the eval phase); the protocol of "
+                              "`compasscal plan` has 42: three sweeps and the six accelerometer positions",
+                              groups.size()));
 
   // Saturation: a clipped reading says nothing of the field.
   const double mag_sat = options_.mag_saturation_lsb > 0 ? options_.mag_saturation_lsb
@@ -373,20 +410,27 @@ CalibrationResult ErrorSeparationCalibrator::calibrate(const Session& session) c
     for (const Reading* rd : g.readings)
       for (int i = 0; i < 3; ++i) {
         if (mag_sat > 0 && std::abs(rd->mag[i]) >= mag_sat)
-          return refuse(fmt::format(
-              "{}{} = {} LSB reaches the saturation level ({} LSB) at position {} (phase {}): "
-              "the magnetometer is saturated there and its output says nothing of the field; "
-              "remove the magnetic source or lower the sensor's gain",
-              where(session.source, rd->line), kMagCol[i], rd->mag[i], mag_sat, g.position, g.phase));
+          return refuse(
+              St::kSaturated,
+              fmt::format("{}{} = {} LSB reaches the saturation level ({} LSB) at position {} (phase {}): "
+                          "the magnetometer is saturated there and its output says nothing of the field; "
+                          "remove the magnetic source or lower the sensor's gain",
+                          where(session.source, rd->line), kMagCol[i], rd->mag[i], mag_sat, g.position,
+                          g.phase),
+              {g.phase, g.position, rd->line, kMagCol[i]});
         if (session.has_acc && acc_sat > 0 && std::abs(rd->acc[i]) >= acc_sat)
-          return refuse(fmt::format(
-              "{}{} = {} LSB reaches the saturation level ({} LSB) at position {} (phase {}): "
-              "the accelerometer is saturated there",
-              where(session.source, rd->line), kAccCol[i], rd->acc[i], acc_sat, g.position, g.phase));
+          return refuse(
+              St::kSaturated,
+              fmt::format("{}{} = {} LSB reaches the saturation level ({} LSB) at position {} (phase {}): "
+                          "the accelerometer is saturated there",
+                          where(session.source, rd->line), kAccCol[i], rd->acc[i], acc_sat, g.position,
+                          g.phase),
+              {g.phase, g.position, rd->line, kAccCol[i]});
       }
 
   // Repeats: their spread measures the noise; a position whose repeats disagree far beyond it was disturbed.
   CalibrationQuality& q = res.quality;
+  ErrorSeparationReport& es = res.error_separation.emplace();
   q.positions_used = int(groups.size());
   q.repeats_min = std::numeric_limits<int>::max();
   std::array<std::vector<double>, 3> mag_std, acc_std;
@@ -429,20 +473,26 @@ CalibrationResult ErrorSeparationCalibrator::calibrate(const Session& session) c
       if (ratio > q.worst_repeat_ratio) q.worst_repeat_ratio = ratio, q.worst_repeat_position = rs.position;
       if (rs.mag_std_lsb[i] > std::max(options_.max_repeat_ratio * mag_noise[i], mag_floor[i]))
         return refuse(
+            St::kDisturbed,
             fmt::format("position {} (phase {}, {}): the {} repeated readings of {} disagree far beyond the "
                         "noise (std {:.1f} LSB "
                         "against {:.1f} LSB typical): a magnetic disturbance during the reading? Read that "
                         "position again",
                         rs.position, rs.phase, lines_of(session.source, groups[k]), rs.repeats, kMagCol[i],
-                        rs.mag_std_lsb[i], mag_noise[i]));
+                        rs.mag_std_lsb[i], mag_noise[i]),
+            {rs.phase, rs.position, groups[k].readings.front()->line, kMagCol[i]});
       if (session.has_acc &&
           rs.acc_std_lsb[i] > std::max(options_.max_repeat_ratio * acc_noise[i], acc_floor[i]))
-        return refuse(fmt::format(
-            "position {} (phase {}, {}): the {} repeated readings of {} disagree far beyond the noise (std "
-            "{:.1f} LSB "
-            "against {:.1f} LSB typical): the compass moved during the reading? Read that position again",
-            rs.position, rs.phase, lines_of(session.source, groups[k]), rs.repeats, kAccCol[i],
-            rs.acc_std_lsb[i], acc_noise[i]));
+        return refuse(
+            St::kDisturbed,
+            fmt::format(
+                "position {} (phase {}, {}): the {} repeated readings of {} disagree far beyond the noise "
+                "(std "
+                "{:.1f} LSB "
+                "against {:.1f} LSB typical): the compass moved during the reading? Read that position again",
+                rs.position, rs.phase, lines_of(session.source, groups[k]), rs.repeats, kAccCol[i],
+                rs.acc_std_lsb[i], acc_noise[i]),
+            {rs.phase, rs.position, groups[k].readings.front()->line, kAccCol[i]});
     }
   }
 
@@ -465,6 +515,7 @@ CalibrationResult ErrorSeparationCalibrator::calibrate(const Session& session) c
   const std::vector<Sweep> sweeps = find_sweeps(enc, options_.platform, options_.sweeps);
   if (sweeps.empty())
     return refuse(
+        St::kInsufficientData,
         fmt::format("no sweep among the {} calibration positions (a sweep is at least {} positions that "
                     "differ only in one encoder, round the full circle); add the phases sweep_z, sweep_y "
                     "and sweep_x of `compasscal plan`",
@@ -483,17 +534,17 @@ CalibrationResult ErrorSeparationCalibrator::calibrate(const Session& session) c
       for (std::size_t m : s.members) out.push_back(mean_mag[m][i]);
       sr.axes[i] = fit_harmonic(angle, out);
     }
-    q.sweeps.push_back(std::move(sr));
+    es.sweeps.push_back(std::move(sr));
   }
 
   // Step (b).
-  const AxesAndField af = separate_axes_and_field(q.sweeps, options_);
-  if (!af.ok) return refuse(af.message);
-  q.axis_std_deg = af.axis_std_deg;
-  q.declination_std_deg = af.declination_std_deg;
-  q.inclination_std_deg = af.inclination_std_deg;
-  q.harmonic_chi2_dof = af.chi2_dof;
-  for (int i = 0; i < 3; ++i) q.harmonic_gain_lsb[i] = af.gains.row(i).norm();
+  const AxesAndField af = separate_axes_and_field(es.sweeps, options_);
+  if (!af.ok) return refuse(St::kNotIdentifiable, af.message);
+  es.axis_std_deg = af.axis_std_deg;
+  es.declination_std_deg = af.declination_std_deg;
+  es.inclination_std_deg = af.inclination_std_deg;
+  es.harmonic_chi2_dof = af.chi2_dof;
+  for (int i = 0; i < 3; ++i) es.harmonic_gain_lsb[i] = af.gains.row(i).norm();
 
   // Step (c): true components from the whole kinematic chain, and the per-axis response line (eq. 8).
   Field field;
@@ -510,13 +561,15 @@ CalibrationResult ErrorSeparationCalibrator::calibrate(const Session& session) c
     const double range = Htrue.col(i).maxCoeff() - Htrue.col(i).minCoeff();
     if (range < options_.min_field_range)
       return refuse(
+          St::kNotIdentifiable,
           fmt::format("sensor axis {} saw a true field range of only {:.3f} of the field over the "
                       "calibration positions (at least {} is needed to fit its sensitivity and bias); {}",
-                      kAxisName[i], range, options_.min_field_range, kHorizontalSweepHint));
+                      kAxisName[i], range, options_.min_field_range, kHorizontalSweepHint),
+          {kPhaseSweepY, 0, 0, std::string("mag_k_") + "xyz"[i]});
   }
   const ResponseFitResult fit = fit_response(out, Htrue);
-  if (!fit.ok) return refuse("step (c): " + fit.message);
-  q.response = fit.axes;
+  if (!fit.ok) return refuse(St::kNotIdentifiable, "step (c): " + fit.message);
+  es.response = fit.axes;
   const bool have_repeats = !mag_std[0].empty();
   if (!have_repeats) {
     // No repeats to measure the noise by: the response lines' residuals stand in (they also hold model
@@ -550,7 +603,8 @@ CalibrationResult ErrorSeparationCalibrator::calibrate(const Session& session) c
       sp.push_back(
           {groups[p].mean_acc(), R[p], groups[p].phase, int(groups[p].readings.size()), groups[p].position});
     AccelCalibrationResult acc = calibrate_accelerometer(sp);
-    if (!acc.ok) return refuse("accelerometer: " + acc.message);
+    if (!acc.ok)
+      return refuse(St::kInsufficientData, "accelerometer: " + acc.message, {kPhaseAccel, 0, 0, "acc_A"});
     c.acc = acc.model;
     if (!have_repeats)
       q.acc_noise_lsb = std::sqrt(double(q.repeats_min)) * acc.residual_rms_g /
@@ -560,29 +614,30 @@ CalibrationResult ErrorSeparationCalibrator::calibrate(const Session& session) c
         "accelerometer: six-position least squares (paper eq. 12) on all {} static positions with a known "
         "attitude, {} of them in the accel phase",
         acc.positions_used, acc.accel_phase_positions));
-    q.acc = std::move(acc);
+    es.acc = std::move(acc);
   } else {
     res.notes.push_back(
         "no accelerometer columns: the accelerometer is not calibrated (identity, no offset)");
   }
-  res.notes.push_back(fmt::format("step (a): {} sweeps fitted by the harmonic model", q.sweeps.size()));
-  if (q.harmonic_chi2_dof > 4.0)
+  res.notes.push_back(fmt::format("step (a): {} sweeps fitted by the harmonic model", es.sweeps.size()));
+  if (es.harmonic_chi2_dof > 4.0)
     res.notes.push_back(
         fmt::format("step (b): the sweeps' harmonics misfit the model beyond their noise (chi2 per degree of "
                     "freedom {:.3g}, "
                     "about 1 when only noise is left): the platform's own errors (give them with "
                     "--platform), soft iron or a "
                     "disturbed sweep? The uncertainties of the axes and of D and I are inflated by it",
-                    q.harmonic_chi2_dof));
+                    es.harmonic_chi2_dof));
   for (int i = 0; i < 3; ++i) {
-    const double rel = q.harmonic_gain_lsb[i] / c.mag.sensitivity_lsb_per_unit[i] - 1.0;
+    const double rel = es.harmonic_gain_lsb[i] / c.mag.sensitivity_lsb_per_unit[i] - 1.0;
     if (std::abs(rel) > 0.01)
       res.notes.push_back(
           fmt::format("axis {}: the harmonic amplitude implies k = {:.1f} LSB/He, {:+.2f} % from the "
                       "response fit; soft iron or a non-linear response?",
-                      kAxisName[i], q.harmonic_gain_lsb[i], 100.0 * rel));
+                      kAxisName[i], es.harmonic_gain_lsb[i], 100.0 * rel));
   }
-  res.ok = true;
+  res.parameters = error_separation_parameters(c, es);
+  res.status = St::kOk;
   res.message = fmt::format("calibrated from {} positions ({} readings)", q.positions_used, q.readings_used);
   return res;
 }

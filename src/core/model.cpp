@@ -7,9 +7,7 @@
 namespace compasscal {
 
 Vec3 Field::H_l() const {
-  const double D = deg2rad(declination_deg);
-  const double I = deg2rad(inclination_deg);
-  return magnitude * Vec3(std::cos(I) * std::cos(D), std::cos(I) * std::sin(D), std::sin(I));
+  return magnitude * field_direction(deg2rad(declination_deg), deg2rad(inclination_deg));
 }
 
 const char* to_string(MagStage stage) {
@@ -33,7 +31,7 @@ std::optional<MagStage> mag_stage_from_string(const std::string& name) {
 }
 
 Vec3 MagnetometerModel::distort(const Vec3& h_b) const {
-  return sensitivity_lsb_per_unit.asDiagonal() * (axes * (soft_iron * h_b)) + bias_lsb;
+  return magnetometer_output<double>(matrix(), bias_lsb, h_b);
 }
 
 Vec3 MagnetometerModel::correct(const Vec3& raw, MagStage stage) const {
@@ -46,7 +44,7 @@ Vec3 MagnetometerModel::correct(const Vec3& raw, MagStage stage) const {
 }
 
 Vec3 AccelerometerModel::raw_from_specific_force(const Vec3& f_b) const {
-  return matrix.partialPivLu().solve(f_b - offset_g);
+  return accelerometer_output<double>(matrix, offset_g, f_b);
 }
 
 bool PlatformModel::is_perfect() const {
@@ -78,10 +76,52 @@ PlatformModel::Split PlatformModel::split(int axis, const Vec3& enc_deg) const {
   }
 }
 
-Mat3 PlatformModel::R_l_b(const Vec3& enc_deg) const {
-  if (is_perfect()) return nominal_R_l_b(enc_deg);
-  const Split s = split(2, enc_deg);
-  return s.P * Rz(deg2rad(enc_deg.z())) * s.Q;
+Mat3 PlatformModel::R_l_b(const Vec3& enc_deg, const Mat3& turn) const {
+  if (is_perfect()) return nominal_R_l_b(enc_deg) * turn;
+  const std::array<double, kPlatformErrorCount> e = errors_rad();
+  return platform_attitude<double>(enc_deg, e.data(), turn);
+}
+
+std::array<double, kPlatformErrorCount> PlatformModel::errors_rad() const {
+  std::array<double, kPlatformErrorCount> e{};
+  e[kBaseTiltX] = deg2rad(base_tilt_x_deg);
+  e[kBaseTiltY] = deg2rad(base_tilt_y_deg);
+  e[kNonperpYZ] = deg2rad(nonperp_yz_deg);
+  e[kNonperpXZ] = deg2rad(nonperp_xz_deg);
+  e[kNonperpXY] = deg2rad(nonperp_xy_deg);
+  for (int i = 0; i < 3; ++i) e[kMountX + i] = deg2rad(mount_deg[i]);
+  return e;
+}
+
+void PlatformModel::set_errors_rad(const std::array<double, kPlatformErrorCount>& e) {
+  base_tilt_x_deg = rad2deg(e[kBaseTiltX]);
+  base_tilt_y_deg = rad2deg(e[kBaseTiltY]);
+  nonperp_yz_deg = rad2deg(e[kNonperpYZ]);
+  nonperp_xz_deg = rad2deg(e[kNonperpXZ]);
+  nonperp_xy_deg = rad2deg(e[kNonperpXY]);
+  for (int i = 0; i < 3; ++i) mount_deg[i] = rad2deg(e[kMountX + i]);
+}
+
+std::optional<Mat3> mounting_turn(const std::string& name) {
+  if (is_first_mounting(name)) return Mat3::Identity();
+  Mat3 R = Mat3::Identity();
+  std::size_t i = 0;
+  while (i < name.size()) {
+    const char axis = name[i++];
+    if (axis != 'x' && axis != 'y' && axis != 'z') return std::nullopt;
+    std::size_t j = i;
+    while (j < name.size() && j - i < 4 && name[j] >= '0' && name[j] <= '9') ++j;
+    if (j == i || (j < name.size() && name[j] >= '0' && name[j] <= '9')) return std::nullopt;
+    const int deg = std::stoi(name.substr(i, j - i));
+    if (deg % 90 != 0 || deg <= 0 || deg >= 360) return std::nullopt;
+    const double a = deg2rad(double(deg));
+    Mat3 turn = axis == 'x' ? Rx(a) : axis == 'y' ? Ry(a) : Rz(a);
+    // Multiples of 90 deg: round to the exact integer matrix.
+    turn = turn.array().round().matrix();
+    R = R * turn;
+    i = j;
+  }
+  return R;
 }
 
 Mat3 axes_from_angles_deg(const Mat3& angles_deg) {

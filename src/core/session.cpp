@@ -26,6 +26,7 @@ std::vector<PositionGroup> group_by_position(const Session& session) {
       g.position = r.position;
       g.phase = r.phase;
       g.enc_deg = r.enc_deg;
+      g.mounting = r.mounting;
       groups.push_back(std::move(g));
     }
     groups[it->second].readings.push_back(&r);

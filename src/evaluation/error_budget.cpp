@@ -2,6 +2,8 @@
 
 #include "compasscal/core/heading.hpp"
 
+#include <ceres/jet.h>
+
 #include <algorithm>
 #include <cmath>
 
@@ -48,84 +50,109 @@ double expected_max_factor(int n) {
   return normal_quantile(0.5 * (1.0 + q));
 }
 
-/// Variance of the heading at one attitude by group (B1-B2): numerical derivative of the heading with respect
-/// to each uncertain quantity, times its standard deviation, squared and summed within the group.
-std::array<double, kBudgetGroupCount> heading_variance(const Compass& cal, const CalibrationUncertainty& u,
-                                                       const Mat3& R_l_b, int readings,
-                                                       bool against_platform) {
+// The inputs of one heading, in the order of the derivative vector (B2): the core calibration parameters,
+// then the raw magnetometer and accelerometer readings, then a small turn of the case about each body axis.
+constexpr int kReadMag = kCoreParameterCount, kReadAcc = kReadMag + 3, kTurn = kReadAcc + 3,
+              kInputs = kTurn + 3;
+using Jet = ceres::Jet<double, kInputs>;
+
+/// Derivative of the heading error (deg) at attitude R_l_b with respect to every input (B1-B2): the readings
+/// are those the calibration itself predicts there; against the platform the reference is yaw - D.
+Eigen::Matrix<double, kInputs, 1> heading_gradient(const Compass& cal, const ParameterVector& p,
+                                                   const Mat3& R_l_b, bool against_platform) {
+  std::array<Jet, kInputs> x;
+  for (int i = 0; i < kCoreParameterCount; ++i) x[std::size_t(i)] = Jet(p.value[i], i);
   const Vec3 mag = cal.mag.distort(R_l_b.transpose() * cal.field.H_l());
-  const Vec3 acc = cal.acc.raw_from_specific_force(R_l_b.transpose() * Vec3(0, 0, -1));
-  const double psi0 = solve_heading(cal, mag, acc).heading_deg;
-  std::array<double, kBudgetGroupCount> var{};
-  auto add = [&](BudgetGroup g, const Compass& c, const Vec3& m, const Vec3& a, double step, double sigma) {
-    if (sigma <= 0.0) return;
-    const double d = wrap_deg_180(solve_heading(c, m, a).heading_deg - psi0) / step;
-    var[int(g)] += d * d * sigma * sigma;
-  };
-  const double n_rep = std::max(1, readings);
+  const Vec3 acc = cal.acc.raw_from_specific_force(specific_force_at_rest<double>(R_l_b));
   for (int i = 0; i < 3; ++i) {
-    Compass c = cal;
-    const double hb = 1e-3;
-    c.mag.bias_lsb[i] += hb;
-    add(BudgetGroup::kBias, c, mag, acc, hb, u.bias_std_lsb[i]);
-    c = cal;
-    const double hk = 1e-6 * cal.mag.sensitivity_lsb_per_unit[i];
-    c.mag.sensitivity_lsb_per_unit[i] += hk;
-    add(BudgetGroup::kScale, c, mag, acc, hk, u.sensitivity_std[i]);
-    // The axis error is isotropic in the plane perpendicular to the axis: sigma / sqrt 2 in each direction.
-    const Vec3 ui = cal.mag.axes.row(i).transpose();
-    const Vec3 e1 = ui.unitOrthogonal(), e2 = ui.cross(e1);
-    for (const Vec3& e : {e1, e2}) {
-      c = cal;
-      const double ha = 1e-6;
-      c.mag.axes.row(i) = (ui + ha * e).normalized().transpose();
-      add(BudgetGroup::kAxes, c, mag, acc, rad2deg(ha), u.axis_std_deg[i] / std::sqrt(2.0));
-    }
-    Vec3 m = mag;
-    m[i] += 1e-3;
-    add(BudgetGroup::kMagNoise, cal, m, acc, 1e-3, u.mag_noise_lsb / std::sqrt(n_rep));
-    Vec3 a = acc;
-    a[i] += 1e-3;
-    add(BudgetGroup::kAccNoise, cal, mag, a, 1e-3, u.acc_noise_lsb / std::sqrt(n_rep));
+    x[std::size_t(kReadMag + i)] = Jet(mag[i], kReadMag + i);
+    x[std::size_t(kReadAcc + i)] = Jet(acc[i], kReadAcc + i);
+    x[std::size_t(kTurn + i)] = Jet(0.0, kTurn + i);
+  }
+  Matrix3T<Jet> T, A;
+  Vector3T<Jet> b, A0, m, a, turn;
+  for (int i = 0; i < 3; ++i) {
     for (int j = 0; j < 3; ++j) {
-      c = cal;
-      const double hA = 1e-6 * std::max(1e-12, cal.acc.matrix.cwiseAbs().maxCoeff());
-      c.acc.matrix(i, j) += hA;
-      add(BudgetGroup::kAccelerometer, c, mag, acc, hA, u.acc_matrix_std(i, j));
+      T(i, j) = x[std::size_t(kParamMagT + 3 * i + j)];
+      A(i, j) = x[std::size_t(kParamAccA + 3 * i + j)];
     }
-    c = cal;
-    c.acc.offset_g[i] += 1e-6;
-    add(BudgetGroup::kAccelerometer, c, mag, acc, 1e-6, u.acc_offset_std_g[i]);
+    b[i] = x[std::size_t(kParamMagB + i)];
+    A0[i] = x[std::size_t(kParamAccA0 + i)];
+    turn[i] = x[std::size_t(kTurn + i)];
   }
-  // The platform: the case's true attitude off the reference by a small turn about each body axis.
-  for (int k = 0; k < 3 && u.platform_std_deg > 0.0; ++k) {
-    const double h = 1e-6;
-    const Mat3 R2 = R_l_b * Eigen::AngleAxisd(h, Vec3::Unit(k)).toRotationMatrix();
-    const Vec3 m = cal.mag.distort(R2.transpose() * cal.field.H_l());
-    const Vec3 a = cal.acc.raw_from_specific_force(R2.transpose() * Vec3(0, 0, -1));
-    add(BudgetGroup::kPlatform, cal, m, a, rad2deg(h), u.platform_std_deg);
+  // A small turn of the true attitude, R -> R (I + [turn]x), changes the readings by the calibration's own
+  // model (linear in the turn).
+  Matrix3T<Jet> K;
+  K << Jet(0.0), -turn.z(), turn.y(), turn.z(), Jet(0.0), -turn.x(), -turn.y(), turn.x(), Jet(0.0);
+  const Vector3T<Jet> h_turn = K.transpose() * (R_l_b.transpose() * cal.field.H_l()).cast<Jet>();
+  const Vector3T<Jet> f_turn = K.transpose() * specific_force_at_rest<double>(R_l_b).cast<Jet>();
+  for (int i = 0; i < 3; ++i) {
+    m[i] = x[std::size_t(kReadMag + i)];
+    a[i] = x[std::size_t(kReadAcc + i)];
   }
-  if (against_platform) var[int(BudgetGroup::kDeclination)] = u.declination_std_deg * u.declination_std_deg;
+  m += cal.mag.matrix().cast<Jet>() * h_turn;
+  a += cal.acc.matrix.inverse().cast<Jet>() * f_turn;
+  const Vector3T<Jet> h_b = T.inverse() * (m - b);
+  const Vector3T<Jet> f_b = A * a + A0;
+  Jet psi = heading_rad(h_b, f_b) * Jet(180.0 / kPi);
+  // Against the platform the reference heading is yaw - D: its derivative with respect to D is -1, so the
+  // error's is +1.
+  if (against_platform) psi += x[std::size_t(kParamD)];
+  Eigen::Matrix<double, kInputs, 1> g = psi.v;
+  for (int i = kTurn; i < kInputs; ++i) g[i] *= kPi / 180.0;  // per degree of turn
+  return g;
+}
+
+/// Variance of the heading at one attitude by group, and in all (with the parameters' correlations).
+std::array<double, kBudgetGroupCount> heading_variance(const Compass& cal, const CalibrationUncertainty& u,
+                                                       const Mat3& R_l_b, int readings, bool against_platform,
+                                                       double* total) {
+  const ParameterVector& p = u.parameters;
+  const Eigen::Matrix<double, kInputs, 1> g = heading_gradient(cal, p, R_l_b, against_platform);
+  const Eigen::MatrixXd C = p.covariance.topLeftCorner(kCoreParameterCount, kCoreParameterCount);
+  std::array<double, kBudgetGroupCount> var{};
+  auto quad = [&](const Eigen::VectorXd& v) { return v.dot(C * v); };
+  auto part = [&](int from, int n) {
+    Eigen::VectorXd v = Eigen::VectorXd::Zero(kCoreParameterCount);
+    v.segment(from, n) = g.segment(from, n);
+    return v;
+  };
+  var[int(BudgetGroup::kBias)] = quad(part(kParamMagB, 3));
+  // T's rows split along each sensor axis (scale) and across it (the axis's direction).
+  Eigen::VectorXd scale = Eigen::VectorXd::Zero(kCoreParameterCount), axes = scale;
+  const Mat3 Tm = cal.mag.matrix();
+  for (int i = 0; i < 3; ++i) {
+    const Vec3 ui = Tm.row(i).transpose().normalized();
+    const Vec3 gi = g.segment<3>(kParamMagT + 3 * i);
+    scale.segment<3>(kParamMagT + 3 * i) = ui * ui.dot(gi);
+    axes.segment<3>(kParamMagT + 3 * i) = gi - ui * ui.dot(gi);
+  }
+  var[int(BudgetGroup::kScale)] = quad(scale);
+  var[int(BudgetGroup::kAxes)] = quad(axes);
+  Eigen::VectorXd accel = part(kParamAccA, 12);
+  var[int(BudgetGroup::kAccelerometer)] = quad(accel);
+  var[int(BudgetGroup::kDeclination)] = against_platform ? quad(part(kParamD, 1)) : 0.0;
+  const double n_rep = std::max(1, readings);
+  var[int(BudgetGroup::kMagNoise)] =
+      g.segment<3>(kReadMag).squaredNorm() * u.mag_noise_lsb * u.mag_noise_lsb / n_rep;
+  var[int(BudgetGroup::kAccNoise)] =
+      g.segment<3>(kReadAcc).squaredNorm() * u.acc_noise_lsb * u.acc_noise_lsb / n_rep;
+  var[int(BudgetGroup::kPlatform)] =
+      g.segment<3>(kTurn).squaredNorm() * u.platform_std_deg * u.platform_std_deg;
+  Eigen::VectorXd all = g.head(kCoreParameterCount);
+  if (!against_platform) all[kParamD] = 0.0;
+  *total = quad(all) + var[int(BudgetGroup::kMagNoise)] + var[int(BudgetGroup::kAccNoise)] +
+           var[int(BudgetGroup::kPlatform)];
   return var;
 }
 
 }  // namespace
 
 CalibrationUncertainty uncertainty_of(const CalibrationResult& r) {
-  const CalibrationQuality& q = r.quality;
   CalibrationUncertainty u;
-  for (int i = 0; i < 3; ++i) {
-    u.bias_std_lsb[i] = q.response[i].intercept_std;
-    u.sensitivity_std[i] = q.response[i].slope_std;
-  }
-  u.axis_std_deg = q.axis_std_deg;
-  u.declination_std_deg = q.declination_std_deg;
-  if (q.acc) {
-    u.acc_matrix_std = q.acc->matrix_std;
-    u.acc_offset_std_g = q.acc->offset_std_g;
-  }
-  u.mag_noise_lsb = q.mag_noise_lsb;
-  u.acc_noise_lsb = q.acc_noise_lsb;
+  u.parameters = r.parameters;
+  u.mag_noise_lsb = r.quality.mag_noise_lsb;
+  u.acc_noise_lsb = r.quality.acc_noise_lsb;
   return u;
 }
 
@@ -142,35 +169,43 @@ ErrorBudget predict_error_budget(const Compass& cal, const CalibrationUncertaint
     b.rows.push_back(r);
   }
   std::vector<std::array<double, kBudgetGroupCount>> sums(b.rows.size());
+  std::vector<double> totals(b.rows.size(), 0.0);
   std::array<double, kBudgetGroupCount> total_sum{};
+  double grand_total = 0.0;
   int total_n = 0;
+  CalibrationUncertainty uc = u;
+  if (uc.parameters.size() < kCoreParameterCount)
+    uc.parameters = core_parameters(cal.mag, cal.acc, cal.field);
   for (const EvaluatedPosition& p : ev.positions) {
     // The attitude at which the compass is used: the reference one (heading_ref is magnetic, yaw = heading +
     // D).
     const Mat3 R = R_l_b_from_euler(deg2rad(p.heading_ref_deg + cal.field.declination_deg),
                                     deg2rad(p.pitch_ref_deg), deg2rad(p.roll_ref_deg));
-    const auto var = heading_variance(cal, u, R, p.readings, against_platform);
+    double total = 0.0;
+    const auto var = heading_variance(cal, uc, R, p.readings, against_platform, &total);
     for (int g = 0; g < kBudgetGroupCount; ++g) sums[p.attitude][g] += var[g], total_sum[g] += var[g];
+    totals[p.attitude] += total;
+    grand_total += total;
     ++b.rows[p.attitude].n;
     ++total_n;
   }
-  auto finish = [](const std::array<double, kBudgetGroupCount>& s, int n,
+  // Each group's own share; the total is the whole quadratic form, with the correlations between groups.
+  auto finish = [](const std::array<double, kBudgetGroupCount>& s, double t, int n,
                    std::array<double, kBudgetGroupCount>* rms, double* total, BudgetGroup* dominant) {
-    double t = 0.0, best = -1.0;
+    double best = -1.0;
     for (int g = 0; g < kBudgetGroupCount; ++g) {
       (*rms)[g] = std::sqrt(s[g] / std::max(1, n));
-      t += s[g];
       if ((*rms)[g] > best) best = (*rms)[g], *dominant = BudgetGroup(g);
     }
-    *total = std::sqrt(t / std::max(1, n));
+    *total = std::sqrt(std::max(0.0, t) / std::max(1, n));
   };
   for (std::size_t k = 0; k < b.rows.size(); ++k) {
     BudgetRow& r = b.rows[k];
-    finish(sums[k], r.n, &r.group_rms_deg, &r.predicted_rms_deg, &r.dominant);
+    finish(sums[k], totals[k], r.n, &r.group_rms_deg, &r.predicted_rms_deg, &r.dominant);
     r.predicted_max_deg = r.predicted_rms_deg * expected_max_factor(r.n);
   }
   std::array<double, kBudgetGroupCount> rms{};
-  finish(total_sum, total_n, &rms, &b.predicted_rms_deg, &b.dominant);
+  finish(total_sum, grand_total, total_n, &rms, &b.predicted_rms_deg, &b.dominant);
   b.measured_rms_deg = ev.heading[int(MagStage::kAll)].rms;
   return b;
 }

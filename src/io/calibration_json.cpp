@@ -1,5 +1,7 @@
 #include "compasscal/io/calibration_json.hpp"
 
+#include "compasscal/calibration/error_separation.hpp"
+
 #include "compasscal/io/compass_json.hpp"
 #include "compasscal/io/errors.hpp"
 
@@ -7,6 +9,7 @@
 #include <nlohmann/json.hpp>
 
 #include <algorithm>
+#include <cmath>
 
 namespace compasscal::io {
 
@@ -32,6 +35,7 @@ std::string calibration_to_json(const CalibrationResult& r,
   const CalibrationQuality& q = r.quality;
   json extra;
   extra["method"] = r.method;
+  extra["status"] = to_string(r.status);
   extra["axis_angles_deg"] = mat(angles_deg_from_axes(r.compass.mag.axes));
   json quality;
   quality["positions_used"] = q.positions_used;
@@ -39,49 +43,114 @@ std::string calibration_to_json(const CalibrationResult& r,
   quality["repeats_averaged"] = {{"min", q.repeats_min}, {"max", q.repeats_max}};
   quality["mag_noise_lsb"] = q.mag_noise_lsb;
   quality["acc_noise_lsb"] = q.acc_noise_lsb;
-  json axes = json::array();
-  for (int i = 0; i < 3; ++i) {
-    const LinearFit& f = q.response[i];
-    axes.push_back({{"axis", kAxis[i]},
-                    {"sensitivity_lsb_per_unit", f.slope},
-                    {"sensitivity_std", f.slope_std},
-                    {"bias_lsb", f.intercept},
-                    {"bias_std", f.intercept_std},
-                    {"residual_std_lsb", f.residual_std},
-                    {"positions", f.n},
-                    {"axis_std_deg", q.axis_std_deg[i]},
-                    {"harmonic_gain_lsb_per_unit", q.harmonic_gain_lsb[i]}});
-  }
-  quality["magnetometer"] = {{"axes", axes}, {"harmonic_chi2_per_dof", q.harmonic_chi2_dof}};
-  quality["field"] = {{"declination_std_deg", q.declination_std_deg},
-                      {"inclination_std_deg", q.inclination_std_deg}};
-  json sweeps = json::array();
-  for (const SweepReport& s : q.sweeps) {
-    json ax = json::array();
+  const ParameterVector& pv = r.parameters;
+  auto std_of = [&](const std::string& name) { return pv.std_dev(pv.index(name)); };
+  if (r.error_separation) {
+    const ErrorSeparationReport& es = *r.error_separation;
+    json axes = json::array();
     for (int i = 0; i < 3; ++i) {
-      const HarmonicFit& h = s.axes[i];
-      ax.push_back({{"axis", kAxis[i]},
-                    {"max_output_angle_deg", h.max_angle_deg()},
-                    {"amplitude_lsb", h.amplitude()},
-                    {"mean_lsb", h.c0},
-                    {"residual_std_lsb", h.residual_std}});
+      const LinearFit& f = es.response[i];
+      axes.push_back({{"axis", kAxis[i]},
+                      {"sensitivity_lsb_per_unit", f.slope},
+                      {"sensitivity_std", f.slope_std},
+                      {"bias_lsb", f.intercept},
+                      {"bias_std", f.intercept_std},
+                      {"residual_std_lsb", f.residual_std},
+                      {"positions", f.n},
+                      {"axis_std_deg", es.axis_std_deg[i]},
+                      {"harmonic_gain_lsb_per_unit", es.harmonic_gain_lsb[i]}});
     }
-    json fixed = json::object();
-    for (int k = 0; k < 3; ++k)
-      if (k != s.sweep.turning_axis) fixed[fmt::format("enc_{}_deg", "xyz"[k])] = s.sweep.fixed_enc_deg[k];
-    sweeps.push_back({{"turning_axis", platform_axis_name(s.sweep.turning_axis)},
-                      {"fixed", fixed},
-                      {"phases", s.sweep.phases},
-                      {"positions", s.sweep.members.size()},
-                      {"axes", ax}});
+    quality["magnetometer"] = {{"axes", axes}, {"harmonic_chi2_per_dof", es.harmonic_chi2_dof}};
+    quality["field"] = {{"declination_std_deg", es.declination_std_deg},
+                        {"inclination_std_deg", es.inclination_std_deg}};
+    json sweeps = json::array();
+    for (const SweepReport& s : es.sweeps) {
+      json ax = json::array();
+      for (int i = 0; i < 3; ++i) {
+        const HarmonicFit& h = s.axes[i];
+        ax.push_back({{"axis", kAxis[i]},
+                      {"max_output_angle_deg", h.max_angle_deg()},
+                      {"amplitude_lsb", h.amplitude()},
+                      {"mean_lsb", h.c0},
+                      {"residual_std_lsb", h.residual_std}});
+      }
+      json fixed = json::object();
+      for (int k = 0; k < 3; ++k)
+        if (k != s.sweep.turning_axis) fixed[fmt::format("enc_{}_deg", "xyz"[k])] = s.sweep.fixed_enc_deg[k];
+      sweeps.push_back({{"turning_axis", platform_axis_name(s.sweep.turning_axis)},
+                        {"fixed", fixed},
+                        {"phases", s.sweep.phases},
+                        {"positions", s.sweep.members.size()},
+                        {"axes", ax}});
+    }
+    quality["sweeps"] = sweeps;
+    if (es.acc) {
+      quality["accelerometer"] = {{"positions_used", es.acc->positions_used},
+                                  {"accel_phase_positions", es.acc->accel_phase_positions},
+                                  {"residual_rms_g", es.acc->residual_rms_g},
+                                  {"matrix_std", mat(es.acc->matrix_std)},
+                                  {"offset_std_g", vec(es.acc->offset_std_g)}};
+    }
+  } else if (pv.size() >= kCoreParameterCount) {
+    // Any other method: the per-axis figures from the covariance, in the same keys.
+    const Mat3 T = r.compass.mag.matrix();
+    json axes = json::array();
+    for (int i = 0; i < 3; ++i) {
+      const AxisUncertainty a = axis_uncertainty(pv, T, i);
+      axes.push_back({{"axis", kAxis[i]},
+                      {"sensitivity_lsb_per_unit", a.gain},
+                      {"sensitivity_std", a.gain_std},
+                      {"bias_lsb", r.compass.mag.bias_lsb[i]},
+                      {"bias_std", pv.std_dev(kParamMagB + i)},
+                      {"axis_std_deg", a.direction_std_deg}});
+    }
+    quality["magnetometer"] = {{"axes", axes}};
+    quality["field"] = {{"declination_std_deg", std_of("field_D")},
+                        {"inclination_std_deg", std_of("field_I")}};
+    Mat3 a_std;
+    Vec3 a0_std;
+    for (int i = 0; i < 3; ++i) {
+      for (int j = 0; j < 3; ++j) a_std(i, j) = pv.std_dev(kParamAccA + 3 * i + j);
+      a0_std[i] = pv.std_dev(kParamAccA0 + i);
+    }
+    quality["accelerometer"] = {{"matrix_std", mat(a_std)}, {"offset_std_g", vec(a0_std)}};
   }
-  quality["sweeps"] = sweeps;
-  if (q.acc) {
-    quality["accelerometer"] = {{"positions_used", q.acc->positions_used},
-                                {"accel_phase_positions", q.acc->accel_phase_positions},
-                                {"residual_rms_g", q.acc->residual_rms_g},
-                                {"matrix_std", mat(q.acc->matrix_std)},
-                                {"offset_std_g", vec(q.acc->offset_std_g)}};
+  if (pv.size() > 0) {
+    json cov = json::array();
+    for (int i = 0; i < pv.size(); ++i) {
+      json row = json::array();
+      for (int j = 0; j < pv.size(); ++j) row.push_back(pv.covariance(i, j));
+      cov.push_back(row);
+    }
+    json stds = json::array(), vals = json::array();
+    for (int i = 0; i < pv.size(); ++i) stds.push_back(pv.std_dev(i)), vals.push_back(pv.value[i]);
+    quality["parameters"] = {
+        {"names", pv.names}, {"units", pv.units}, {"value", vals}, {"std", stds}, {"covariance", cov}};
+  }
+  if (r.joint) {
+    const JointReport& jr = *r.joint;
+    json outliers = json::array();
+    for (const Outlier& o : jr.outliers)
+      outliers.push_back({{"position", o.position},
+                          {"phase", o.phase},
+                          {"mounting", o.mounting},
+                          {"line", o.line},
+                          {"normalised_residual", o.normalised_residual},
+                          {"weight", o.weight}});
+    quality["joint"] = {{"termination", jr.termination},
+                        {"iterations", jr.iterations},
+                        {"initial_cost", jr.initial_cost},
+                        {"final_cost", jr.final_cost},
+                        {"chi2_per_dof", jr.chi2_dof},
+                        {"residuals", jr.residuals},
+                        {"free_parameters", jr.free_parameters},
+                        {"loss", jr.loss},
+                        {"soft_iron", jr.soft_iron},
+                        {"platform_freed", jr.platform_freed},
+                        {"platform_held", jr.platform_held},
+                        {"mountings", jr.mountings},
+                        {"outliers", outliers},
+                        {"solve_seconds", jr.solve_seconds}};
   }
   json reps = json::array();
   for (const RepeatSpread& s : q.repeats)
@@ -113,31 +182,72 @@ std::optional<CalibrationUncertainty> uncertainty_from_calibration_json(const st
     return j.is_object() && j.contains(key) && j[key].is_number() ? j[key].get<double>() : 0.0;
   };
   if (!doc.is_object() || !doc.contains("quality") || !doc["quality"].is_object()) return std::nullopt;
+  const Compass cal = compass_from_json(text, source);
   try {
     const json& q = doc["quality"];
     u.mag_noise_lsb = num(q, "mag_noise_lsb");
     u.acc_noise_lsb = num(q, "acc_noise_lsb");
-    if (q.contains("field")) u.declination_std_deg = num(q["field"], "declination_std_deg");
+    if (q.contains("parameters")) {
+      // The parameter vector with its dense covariance (every method since the joint one).
+      const json& p = q["parameters"];
+      const json& names = p.at("names");
+      const json& value = p.at("value");
+      const json& cov = p.at("covariance");
+      const std::size_t n = names.size();
+      if (n < std::size_t(kCoreParameterCount) || value.size() != n || cov.size() != n)
+        throw InputError::at_path(source, "quality.parameters",
+                                  fmt::format("names, value and covariance must have the same length, at "
+                                              "least {}",
+                                              kCoreParameterCount));
+      ParameterVector& pv = u.parameters;
+      pv.value.resize(Eigen::Index(n));
+      pv.covariance.resize(Eigen::Index(n), Eigen::Index(n));
+      for (std::size_t i = 0; i < n; ++i) {
+        pv.names.push_back(names[i].get<std::string>());
+        pv.value[Eigen::Index(i)] = value[i].get<double>();
+        if (cov[i].size() != n)
+          throw InputError::at_path(source, fmt::format("quality.parameters.covariance[{}]", i),
+                                    fmt::format("a row of {} numbers is needed", n));
+        for (std::size_t j = 0; j < n; ++j)
+          pv.covariance(Eigen::Index(i), Eigen::Index(j)) = cov[i][j].get<double>();
+      }
+      const ParameterVector expected = core_parameters(cal.mag, cal.acc, cal.field);
+      for (int i = 0; i < kCoreParameterCount; ++i)
+        if (pv.names[std::size_t(i)] != expected.names[std::size_t(i)])
+          throw InputError::at_path(source, fmt::format("quality.parameters.names[{}]", i),
+                                    fmt::format("expected \"{}\" (the core parameters come first, in order)",
+                                                expected.names[std::size_t(i)]));
+      if (!pv.covariance.allFinite() || !pv.value.allFinite())
+        throw InputError::at_path(source, "quality.parameters", "a value or covariance is not finite");
+      return u;
+    }
+    // An older file: independent standard errors per axis, as the error-separation method reports them.
+    ErrorSeparationReport es;
+    es.declination_std_deg = q.contains("field") ? num(q["field"], "declination_std_deg") : 0.0;
+    es.inclination_std_deg = q.contains("field") ? num(q["field"], "inclination_std_deg") : 0.0;
     if (q.contains("magnetometer") && q["magnetometer"].contains("axes") &&
         q["magnetometer"]["axes"].is_array()) {
       const json& axes = q["magnetometer"]["axes"];
       for (std::size_t i = 0; i < std::min<std::size_t>(3, axes.size()); ++i) {
-        u.bias_std_lsb[i] = num(axes[i], "bias_std");
-        u.sensitivity_std[i] = num(axes[i], "sensitivity_std");
-        u.axis_std_deg[i] = num(axes[i], "axis_std_deg");
+        es.response[i].intercept_std = num(axes[i], "bias_std");
+        es.response[i].slope_std = num(axes[i], "sensitivity_std");
+        es.axis_std_deg[Eigen::Index(i)] = num(axes[i], "axis_std_deg");
       }
     }
     if (q.contains("accelerometer") && q["accelerometer"].is_object()) {
       const json& a = q["accelerometer"];
+      AccelCalibrationResult& acc = es.acc.emplace();
       if (a.contains("matrix_std") && a["matrix_std"].is_array())
         for (std::size_t i = 0; i < std::min<std::size_t>(3, a["matrix_std"].size()); ++i)
           for (std::size_t j = 0; j < std::min<std::size_t>(3, a["matrix_std"][i].size()); ++j)
             if (a["matrix_std"][i][j].is_number())
-              u.acc_matrix_std(i, j) = a["matrix_std"][i][j].get<double>();
+              acc.matrix_std(Eigen::Index(i), Eigen::Index(j)) = a["matrix_std"][i][j].get<double>();
       if (a.contains("offset_std_g") && a["offset_std_g"].is_array())
         for (std::size_t i = 0; i < std::min<std::size_t>(3, a["offset_std_g"].size()); ++i)
-          if (a["offset_std_g"][i].is_number()) u.acc_offset_std_g[i] = a["offset_std_g"][i].get<double>();
+          if (a["offset_std_g"][i].is_number())
+            acc.offset_std_g[Eigen::Index(i)] = a["offset_std_g"][i].get<double>();
     }
+    u.parameters = error_separation_parameters(cal, es);
   } catch (const json::exception& e) {
     throw InputError::at_path(source, "quality",
                               fmt::format("not of the calibration file's form: {}", e.what()));
@@ -148,19 +258,55 @@ std::optional<CalibrationUncertainty> uncertainty_from_calibration_json(const st
 std::string calibration_summary(const CalibrationResult& r) {
   const CalibrationQuality& q = r.quality;
   const Compass& c = r.compass;
+  const ParameterVector& pv = r.parameters;
   std::string s = fmt::format("{}: {}\n", r.method, r.message);
-  s += "  (+- : 1-sigma from the noise alone; a platform's own errors, unknown to the method, add to it)\n";
-  s += fmt::format("  field: D = {:.3f} +- {:.3f} deg, I = {:.3f} +- {:.3f} deg (relative to the platform)\n",
-                   c.field.declination_deg, q.declination_std_deg, c.field.inclination_deg,
-                   q.inclination_std_deg);
-  s += "  axis   k (LSB/He)            b (LSB)            residual  axis angles to x_b y_b z_b (deg)\n";
-  const Mat3 ang = angles_deg_from_axes(c.mag.axes);
+  if (r.joint)
+    s +=
+        "  (+- : 1-sigma from the fit's covariance, with the platform errors it estimated; those it held add "
+        "to it)\n";
+  else
+    s += "  (+- : 1-sigma from the noise alone; a platform's own errors, unknown to the method, add to it)\n";
+  s +=
+      fmt::format("  field: D = {:.3f} +- {:.3f} deg, I = {:.3f} +- {:.3f} deg (relative to the platform)\n",
+                  c.field.declination_deg, pv.std_dev(kParamD), c.field.inclination_deg, pv.std_dev(kParamI));
+  const bool soft = r.joint && r.joint->soft_iron;
+  s += soft
+           ? "  axis   row norm of T         b (LSB)            residual  unit row of T against x_b y_b z_b "
+             "(deg)\n"
+           : "  axis   k (LSB/He)            b (LSB)            residual  axis angles to x_b y_b z_b (deg)\n";
+  const Mat3 T = c.mag.matrix();
+  Mat3 unit_rows;
+  for (int i = 0; i < 3; ++i) unit_rows.row(i) = T.row(i).normalized();
+  const Mat3 ang = angles_deg_from_axes(unit_rows);
   for (int i = 0; i < 3; ++i) {
-    const LinearFit& f = q.response[i];
+    const AxisUncertainty a = axis_uncertainty(pv, T, i);
+    const double k = a.gain, k_std = a.gain_std, axis_std = a.direction_std_deg;
+    const std::string resid =
+        r.error_separation ? fmt::format("{:6.2f}", r.error_separation->response[std::size_t(i)].residual_std)
+                           : std::string("     -");
     s += fmt::format(
-        "  {}  {:9.3f} +- {:<6.3f}  {:9.3f} +- {:<6.3f}  {:6.2f}    {:8.4f} {:8.4f} {:8.4f}  (+- {:.4f})\n",
-        kAxis[i], f.slope, f.slope_std, f.intercept, f.intercept_std, f.residual_std, ang(i, 0), ang(i, 1),
-        ang(i, 2), q.axis_std_deg[i]);
+        "  {}  {:9.3f} +- {:<6.3f}  {:9.3f} +- {:<6.3f}  {}    {:8.4f} {:8.4f} {:8.4f}  (+- {:.4f})\n",
+        kAxis[i], k, k_std, c.mag.bias_lsb[i], pv.std_dev(kParamMagB + i), resid, ang(i, 0), ang(i, 1),
+        ang(i, 2), axis_std);
+  }
+  if (soft)
+    s += "  soft iron: T fitted as a general matrix; its split into sensitivities, axis directions and soft "
+         "iron "
+         "cannot be told from magnetometer data, so the rows above are T's, not the sensor's own axes\n";
+  if (r.joint) {
+    const JointReport& j = *r.joint;
+    s += fmt::format(
+        "  joint fit: {} after {} iterations, chi2 per dof {:.3f} ({} residuals, {} free parameters, "
+        "loss {})\n",
+        j.termination, j.iterations, j.chi2_dof, j.residuals, j.free_parameters, j.loss);
+    for (int e = kCoreParameterCount; e < pv.size(); ++e)
+      s += fmt::format("  {} = {:+.4f} +- {:.4f} {}\n", pv.names[std::size_t(e)], pv.value[e], pv.std_dev(e),
+                       pv.units[std::size_t(e)]);
+    for (const Outlier& o : j.outliers)
+      s += fmt::format(
+          "  outlier: position {} (phase {}, mounting {}{}): residual {:.1f} x noise, weight {:.3f}\n",
+          o.position, o.phase, o.mounting, o.line ? fmt::format(", line {}", o.line) : "",
+          o.normalised_residual, o.weight);
   }
   s += fmt::format(
       "  noise: magnetometer {:.2f} LSB, accelerometer {:.2f} LSB per reading; {}-{} readings averaged per "

@@ -45,7 +45,7 @@ TEST_P(Acceptance, FiftySeedsMeetThePaperFigures) {
   for (int seed = 1; seed <= kSeeds; ++seed) {
     const Session s = simulate(truth, plan, {5, std::uint64_t(seed)});
     const CalibrationResult r = ErrorSeparationCalibrator().calibrate(s);
-    ASSERT_TRUE(r.ok) << "seed " << seed << ": " << r.message;
+    ASSERT_TRUE(r.ok()) << "seed " << seed << ": " << r.message;
     const Compass& c = r.compass;
     for (int i = 0; i < 3; ++i) {
       bias.add(c.mag.bias_lsb[i] - truth.mag.bias_lsb[i]);

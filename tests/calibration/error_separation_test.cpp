@@ -60,7 +60,7 @@ TEST(ErrorSeparation, NoiseFreeRecoversTheTruth) {
   truth.platform = PlatformModel{};
   const Session s = simulate(truth, default_plan(), {1, 1});
   const CalibrationResult r = ErrorSeparationCalibrator().calibrate(s);
-  ASSERT_TRUE(r.ok) << r.message;
+  ASSERT_TRUE(r.ok()) << r.message;
   expect_recovers(r.compass, truth, 1e-6, 1e-7);
   EXPECT_TRUE(r.compass.acc.matrix.isApprox(truth.acc.matrix, 1e-9));
 }
@@ -160,13 +160,13 @@ TEST(ErrorSeparation, AKnownImperfectPlatformIsUsedByEveryStep) {
   ErrorSeparationOptions o;
   o.platform = truth.platform;
   const CalibrationResult r = ErrorSeparationCalibrator(o).calibrate(s);
-  ASSERT_TRUE(r.ok) << r.message;
+  ASSERT_TRUE(r.ok()) << r.message;
   expect_recovers(r.compass, truth, 1e-5, 1e-6);
-  for (int i = 0; i < 3; ++i) EXPECT_LT(r.quality.response[i].residual_std, 1e-6);
+  for (int i = 0; i < 3; ++i) EXPECT_LT(r.error_separation->response[i].residual_std, 1e-6);
   // Without the platform model the same data leave visible misfit.
   const CalibrationResult naive = ErrorSeparationCalibrator().calibrate(s);
-  ASSERT_TRUE(naive.ok) << naive.message;
-  EXPECT_GT(naive.quality.response[0].residual_std, 1.0);
+  ASSERT_TRUE(naive.ok()) << naive.message;
+  EXPECT_GT(naive.error_separation->response[0].residual_std, 1.0);
   bool misfit_noted = false;
   for (const auto& n : naive.notes)
     misfit_noted |= n.find("misfit the model beyond their noise") != std::string::npos;
@@ -179,8 +179,8 @@ TEST(ErrorSeparation, AHandSetPlatformsSettingErrorsKeepTheSweeps) {
   truth.platform.setting_error_deg = 0.01;  // the operator sets each encoder to 0.01 deg (1 sigma)
   const Session s = simulate(truth, default_plan(), {5, 8});
   const CalibrationResult r = ErrorSeparationCalibrator().calibrate(s);
-  ASSERT_TRUE(r.ok) << r.message;
-  EXPECT_EQ(r.quality.sweeps.size(), 3u);
+  ASSERT_TRUE(r.ok()) << r.message;
+  EXPECT_EQ(r.error_separation->sweeps.size(), 3u);
   EXPECT_NEAR(r.compass.field.declination_deg, 2.7, 0.1);
   EXPECT_NEAR(r.compass.field.inclination_deg, 44.1, 0.1);
   for (int i = 0; i < 3; ++i) {
@@ -192,7 +192,7 @@ TEST(ErrorSeparation, AHandSetPlatformsSettingErrorsKeepTheSweeps) {
 TEST(ErrorSeparation, WithoutRepeatsTheNoiseComesFromTheResiduals) {
   const Session s = simulate(paper_compass(), default_plan(), {1, 9});
   const CalibrationResult r = ErrorSeparationCalibrator().calibrate(s);
-  ASSERT_TRUE(r.ok) << r.message;
+  ASSERT_TRUE(r.ok()) << r.message;
   EXPECT_GT(r.quality.mag_noise_lsb, 1.0);  // the truth is 2 LSB per reading
   EXPECT_LT(r.quality.mag_noise_lsb, 4.0);
   EXPECT_GT(r.quality.acc_noise_lsb, 0.4);  // the truth is 1 LSB
@@ -208,7 +208,7 @@ TEST(ErrorSeparation, OutputsInAnyUnitAreJudgedAlike) {
   for (Reading& r : s.readings) r.mag *= 1e-3;
   s.metadata.erase("mag_saturation_lsb");
   const CalibrationResult r = ErrorSeparationCalibrator().calibrate(s);
-  ASSERT_TRUE(r.ok) << r.message;
+  ASSERT_TRUE(r.ok()) << r.message;
   EXPECT_NEAR(r.compass.mag.sensitivity_lsb_per_unit.x(), 3.269025, 0.01);
   // and a disturbance is still found
   for (Reading& rd : s.readings)
@@ -217,7 +217,7 @@ TEST(ErrorSeparation, OutputsInAnyUnitAreJudgedAlike) {
       break;
     }
   const CalibrationResult d = ErrorSeparationCalibrator().calibrate(s);
-  ASSERT_FALSE(d.ok);
+  ASSERT_FALSE(d.ok());
   EXPECT_NE(d.message.find("disagree far beyond the noise"), std::string::npos) << d.message;
 }
 

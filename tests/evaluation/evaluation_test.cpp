@@ -56,7 +56,7 @@ TEST(Evaluation, PaperCompassStagesFallAsInFig5AndFig6) {
   const Compass truth = paper_compass();
   const Session s = simulate(truth, default_plan(), {5, 1});
   const CalibrationResult r = ErrorSeparationCalibrator().calibrate(s);
-  ASSERT_TRUE(r.ok) << r.message;
+  ASSERT_TRUE(r.ok()) << r.message;
   for (const Evaluation& ev : {evaluate(r.compass, s), evaluate(r.compass, s, {&truth, true})}) {
     ASSERT_EQ(ev.attitudes.size(), 9u);
     const AttitudeGroup& level = ev.attitudes.front();
@@ -101,7 +101,7 @@ TEST(Evaluation, AllPositionsOfASessionWithoutAnEvalPhase) {
   po.evaluation = false;
   const Session s = simulate(truth, default_plan(po), {5, 6});
   const CalibrationResult r = ErrorSeparationCalibrator().calibrate(s);
-  ASSERT_TRUE(r.ok) << r.message;
+  ASSERT_TRUE(r.ok()) << r.message;
   for (const Compass* ref : {static_cast<const Compass*>(nullptr), &truth}) {
     const Evaluation ev = evaluate(r.compass, s, {ref, true});
     EXPECT_FALSE(ev.used_eval_phase);
@@ -120,7 +120,7 @@ TEST(ErrorBudget, PredictsTheMeasuredRmsWithinAFactorOf1Point5Over50Seeds) {
     for (int seed = 1; seed <= 50; ++seed) {
       const Session s = simulate(truth, default_plan(), {5, std::uint64_t(seed)});
       const CalibrationResult r = ErrorSeparationCalibrator().calibrate(s);
-      ASSERT_TRUE(r.ok) << r.message;
+      ASSERT_TRUE(r.ok()) << r.message;
       const Evaluation ev = evaluate(r.compass, s, {&truth, true});
       CalibrationUncertainty u = uncertainty_of(r);
       u.platform_std_deg = 0.03;  // the paper's platform: axes perpendicular to better than 0.05 deg
@@ -150,7 +150,7 @@ TEST(Diff, AnAddedHardIronIsNamedAsTheBiasGroupWithItsHeadingEffect) {
       after.mag.sensitivity_lsb_per_unit.asDiagonal() * (after.mag.axes * Vec3(0.035, -0.03, 0.02));
   const CalibrationResult a = ErrorSeparationCalibrator().calibrate(simulate(before, default_plan(), {5, 1}));
   const CalibrationResult b = ErrorSeparationCalibrator().calibrate(simulate(after, default_plan(), {5, 2}));
-  ASSERT_TRUE(a.ok && b.ok);
+  ASSERT_TRUE(a.ok() && b.ok());
   const CalibrationDiff d = compare_calibrations(a.compass, b.compass);
   EXPECT_EQ(d.largest, "bias");
   ASSERT_EQ(d.groups.front().group, "bias");

@@ -7,8 +7,8 @@
 #include "compasscal/evaluation/error_budget.hpp"
 #include "compasscal/evaluation/evaluation.hpp"
 #include "compasscal/io/calibration_json.hpp"
-#include "compasscal/sim/plan.hpp"
 #include "compasscal/report/html_report.hpp"
+#include "compasscal/sim/plan.hpp"
 #include "compasscal/sim/simulator.hpp"
 
 #include <fmt/format.h>
@@ -97,12 +97,12 @@ const Fixture& fixture() {
 }
 
 TEST(Report, CalibrationOfThePaperCompassSucceeds) {
-  ASSERT_TRUE(fixture().result.ok) << fixture().result.message;
+  ASSERT_TRUE(fixture().result.ok()) << fixture().result.message;
 }
 
 TEST(Report, HasTheFiveFiguresAsInlineSvg) {
   const Fixture& f = fixture();
-  ASSERT_TRUE(f.result.ok);
+  ASSERT_TRUE(f.result.ok());
   const ReportFiles r = make_report(f.input(), "report");
   const std::string& html = r.html;
   EXPECT_EQ(html.rfind("<!DOCTYPE html>", 0), 0u);
@@ -209,10 +209,10 @@ TEST(Report, PrintsTheEvaluationsNumbers) {
   EXPECT_TRUE(contains(html, fx((*f.ev.deviation)[0].B, 3)));
   EXPECT_TRUE(contains(html, fx(f.budget.predicted_rms_deg, 3)));
   // Parameters with their standard errors, from the calibration file's quality.
-  const LinearFit& kx = f.result.quality.response[0];
+  const LinearFit& kx = f.result.error_separation->response[0];
   EXPECT_TRUE(contains(html, fx(kx.slope, 3) + " \u00b1 " + fx(kx.slope_std, 3)));
   EXPECT_TRUE(contains(html, fx(f.result.compass.field.declination_deg, 4) + " \u00b1 " +
-                                 fx(f.result.quality.declination_std_deg, 4)));
+                                 fx(f.result.error_separation->declination_std_deg, 4)));
   // Attitude labels, the deviation card's explanation, provenance.
   EXPECT_TRUE(contains(html, "pitch 30\u00b0, roll -30\u00b0"));
   EXPECT_TRUE(contains(html, "hard iron"));

@@ -33,8 +33,65 @@ struct SweepReport {
   std::array<HarmonicFit, 3> axes;
 };
 
+/// What became of a calibration (as Ceres's Solver::Summary reports a solve): the CLI maps it to the exit
+/// code (kBadOptions: 2, every other failure: 1), tests assert it.
+enum class CalibrationStatus {
+  kOk,                ///< a usable calibration
+  kBadOptions,        ///< the method's options are invalid
+  kInsufficientData,  ///< too few positions or readings, or a phase the method needs is missing
+  kSaturated,         ///< a sensor output reached its saturation level
+  kDisturbed,         ///< repeated readings disagree far beyond the noise, or a fit's misfit is too large
+  kNotIdentifiable,  ///< the data cannot determine a parameter (a rank deficiency, an unobservable direction)
+  kNotConverged,     ///< the solver stopped without converging (e.g. Ceres's NO_CONVERGENCE)
+};
+const char* to_string(CalibrationStatus status);
+
+/// Where a refusal points: the phase, position, source line and parameter concerned (empty / 0 when none).
+struct StatusHint {
+  std::string phase;
+  int position = 0;
+  std::size_t line = 0;
+  std::string parameter;
+};
+
+/// The calibration parameter vector (docs/model.md P1): every estimated quantity under a documented name,
+/// with its dense covariance. The first kCoreParameterCount entries are always present, in this order:
+///   mag_T_<row><col>  (9, LSB per field unit)  T = Mk Mo S, rows x_m y_m z_m, columns x_b y_b z_b
+///   mag_b_<axis>      (3, LSB)
+///   acc_A_<row><col>  (9, g per LSB)
+///   acc_A0_<axis>     (3, g)
+///   field_D, field_I  (2, deg)
+/// Methods append their own (the joint method the platform's errors, `platform_<name>` in deg). A parameter
+/// a method held fixed has zero variance.
+struct ParameterVector {
+  std::vector<std::string> names;
+  std::vector<std::string> units;
+  Eigen::VectorXd value;
+  Eigen::MatrixXd covariance;
+
+  int size() const { return int(names.size()); }
+  /// Index of a name, or -1.
+  int index(const std::string& name) const;
+  double std_dev(int i) const;
+};
+inline constexpr int kParamMagT = 0, kParamMagB = 9, kParamAccA = 12, kParamAccA0 = 21, kParamD = 24,
+                     kParamI = 25, kCoreParameterCount = 26;
+/// The core parameters of a compass (its magnetometer T and b, accelerometer A and A0, field D and I) with a
+/// zero covariance.
+ParameterVector core_parameters(const MagnetometerModel& mag, const AccelerometerModel& acc,
+                                const Field& field);
+
+/// One sensor axis's figures from the covariance of T's row i (T = the magnetometer's matrix): its gain
+/// |T_i| with the standard error along the row, and the 1-sigma cone of the row's direction.
+struct AxisUncertainty {
+  double gain = 0.0, gain_std = 0.0;  ///< LSB per field unit
+  double direction_std_deg = 0.0;
+};
+AxisUncertainty axis_uncertainty(const ParameterVector& p, const Mat3& T, int i);
+
+/// What every method reports of its data.
 struct CalibrationQuality {
-  int positions_used = 0;  ///< platform positions used for fitting (the evaluation phase never is)
+  int positions_used = 0;  ///< static positions used for fitting (the evaluation phase never is)
   int readings_used = 0;
   int repeats_min = 0, repeats_max = 0;  ///< readings averaged per position
   double mag_noise_lsb = 0.0;            ///< pooled within-position standard deviation of one reading
@@ -42,25 +99,59 @@ struct CalibrationQuality {
   double worst_repeat_ratio = 0.0;  ///< largest per-position repeat std / the median one (per axis)
   int worst_repeat_position = 0;
   std::vector<RepeatSpread> repeats;
+};
 
+/// The error-separation method's own report: its steps' fits.
+struct ErrorSeparationReport {
   std::array<LinearFit, 3> response;  ///< step (c): k, b per axis with standard errors
   Vec3 axis_std_deg = Vec3::Zero();   ///< step (b): 1-sigma angular uncertainty of each sensor axis
   double declination_std_deg = 0.0, inclination_std_deg = 0.0;
   Vec3 harmonic_gain_lsb = Vec3::Zero();  ///< |k_i u_i| from the harmonics: a cross-check of k from step (c)
   std::vector<SweepReport> sweeps;
   double harmonic_chi2_dof = 0.0;  ///< step (b) misfit per degree of freedom (about 1 when the model holds)
-
   std::optional<AccelCalibrationResult> acc;
 };
 
+/// A position the joint fit's robust loss down-weighted.
+struct Outlier {
+  int position = 0;
+  std::string phase;
+  std::string mounting;
+  std::size_t line = 0;
+  double normalised_residual = 0.0;  ///< RMS residual of the position in units of its noise
+  double weight = 1.0;               ///< the robust loss's weight at the solution (1: a normal position)
+};
+
+/// The joint maximum-likelihood method's own report: the solve and what it found.
+struct JointReport {
+  std::string termination;  ///< Ceres's termination type
+  int iterations = 0;
+  double initial_cost = 0.0, final_cost = 0.0;
+  double chi2_dof = 0.0;  ///< sum of squared normalised residuals per degree of freedom (about 1)
+  int residuals = 0, free_parameters = 0;
+  std::string loss;                         ///< huber, cauchy or none
+  bool soft_iron = false;                   ///< T fitted as a general matrix
+  std::vector<std::string> platform_freed;  ///< platform errors estimated (kPlatformErrorNames)
+  std::vector<std::string> platform_held;   ///< held at the assumed value, with the reason in notes
+  std::vector<std::string> mountings;       ///< the mountings in the session
+  std::vector<Outlier> outliers;
+  double solve_seconds = 0.0;
+};
+
 struct CalibrationResult {
-  bool ok = false;
+  CalibrationStatus status = CalibrationStatus::kInsufficientData;
+  StatusHint hint;
   std::string message;  ///< why it failed, or a one-line summary
   std::string method;
-  Compass compass;  ///< the estimated parameters (field: D and I as estimated, magnitude 1 unit)
+  Compass compass;             ///< the estimated parameters (field: D and I as estimated, magnitude 1 unit)
+  ParameterVector parameters;  ///< every estimate with its covariance (empty when the method failed)
   CalibrationQuality quality;
+  std::optional<ErrorSeparationReport> error_separation;
+  std::optional<JointReport> joint;
   std::vector<std::string> assumptions;
   std::vector<std::string> notes;  ///< what was done beyond the minimum (e.g. extra accelerometer positions)
+
+  bool ok() const { return status == CalibrationStatus::kOk; }
 };
 
 /// Every calibration method.

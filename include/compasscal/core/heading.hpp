@@ -7,6 +7,18 @@
 
 namespace compasscal {
 
+/// H1-H3 on any scalar type (ceres::Jet for derivatives): the magnetic heading in radians, in (-pi, pi], of
+/// the calibrated field h_b seen with the calibrated specific force f_b (both in b, any units).
+template <typename T>
+T heading_rad(const Vector3T<T>& h_b, const Vector3T<T>& f_b) {
+  using std::atan2;
+  using std::sqrt;
+  const T pitch = atan2(f_b.x(), sqrt(f_b.y() * f_b.y() + f_b.z() * f_b.z()));
+  const T roll = atan2(-f_b.y(), -f_b.z());
+  const Vector3T<T> h = Ry(pitch) * (Rx(roll) * h_b);
+  return atan2(-h.y(), h.x());
+}
+
 /// Pitch and roll (rad) from a specific force in b (any unit):
 /// at rest f_b = R_l_b^T (0,0,-g) = g (sin p, -sin r cos p, -cos r cos p), so
 /// pitch = atan2(f_x, hypot(f_y, f_z)) in [-pi/2, pi/2], roll = atan2(-f_y, -f_z) in (-pi, pi]  (H1).

@@ -2,7 +2,10 @@
 // The forward models of compasscal: the field, the magnetometer and accelerometer error models, the rotation
 // platform's kinematic chain and the compass that groups them. Every equation is numbered in docs/model.md.
 
+#include "compasscal/core/forward_model.hpp"
 #include "compasscal/core/rotation.hpp"
+
+#include <array>
 
 #include <optional>
 #include <string>
@@ -46,6 +49,8 @@ struct MagnetometerModel {
   double resolution_lsb = 0.0;  ///< quantisation step; 0 = none
   double saturation_lsb = 0.0;  ///< |raw| at which the output clips; 0 = never
 
+  /// T = Mk Mo S: the whole linear part of the model (M3), LSB per field unit.
+  Mat3 matrix() const { return sensitivity_lsb_per_unit.asDiagonal() * axes * soft_iron; }
   /// Noise-free, unquantised output for the field h_b (in field units, in b).
   Vec3 distort(const Vec3& h_b) const;
   /// The field in b recovered from an output at one stage of correction (kAll inverts distort()).
@@ -85,8 +90,12 @@ struct PlatformModel {
   double setting_error_deg = 0.0;       ///< std. dev. of the operator's setting error; 0 = none
 
   bool is_perfect() const;
-  /// Attitude of the case for the encoder angles (x, y, z) in degrees.
-  Mat3 R_l_b(const Vec3& enc_deg) const;
+  /// Attitude of the case for the encoder angles (x, y, z) in degrees, the case in mounting 0 or turned in
+  /// the fixture by `turn` (mounting_turn()).
+  Mat3 R_l_b(const Vec3& enc_deg, const Mat3& turn = Mat3::Identity()) const;
+  /// The imperfections as the parameter block of forward_model.hpp (PlatformError order, radians), and back.
+  std::array<double, kPlatformErrorCount> errors_rad() const;
+  void set_errors_rad(const std::array<double, kPlatformErrorCount>& e);
 
   /// The chain split about one encoder (0: x, 1: y, 2: z): R_l_b(enc) = P * Rot(enc[axis], a) * Q, with P the
   /// stages outside that axis, a its unit direction in the stage that carries it, Q the stages inside it
@@ -101,6 +110,16 @@ struct PlatformModel {
 
 /// R_l_b of a perfect platform (C5): Rz(enc_z) Ry(enc_y) Rx(enc_x).
 Mat3 nominal_R_l_b(const Vec3& enc_deg);
+
+/// The mounting of a session row (docs/formats.md, `mounting` column): "0" (or empty) is the case as first
+/// fixed; any other name is the case's turn in the fixture relative to mounting 0, as a sequence of turns
+/// about the case's own axes in multiples of 90 deg, applied left to right: "z180", "x180", "z90x180".
+/// Returns R_fixture_case (identity for "0"), or nullopt for a name of another form.
+std::optional<Mat3> mounting_turn(const std::string& name);
+/// True for the first mounting ("0" or empty).
+inline bool is_first_mounting(const std::string& name) {
+  return name.empty() || name == "0";
+}
 
 /// A compass (its two sensor triads) together with the field and platform it is used in. The same type holds
 /// a simulated compass's truth and a calibration result.

@@ -14,6 +14,7 @@ struct PlanPosition {
   int position = 0;
   std::string phase;
   Vec3 enc_deg = Vec3::Zero();
+  std::string mounting = "0";  ///< the case's mounting in the fixture (model.hpp, mounting_turn)
 };
 
 struct Plan {
@@ -28,7 +29,8 @@ struct Reading {
   Vec3 enc_deg = Vec3::Zero();
   Vec3 mag = Vec3::Zero();
   Vec3 acc = Vec3::Zero();
-  std::size_t line = 0;  ///< line in the source file, 0 when not read from a file
+  std::string mounting = "0";  ///< the case's mounting in the fixture; "0" is the case as first fixed
+  std::size_t line = 0;        ///< line in the source file, 0 when not read from a file
 };
 
 struct Session {
@@ -44,6 +46,7 @@ struct PositionGroup {
   int position = 0;
   std::string phase;
   Vec3 enc_deg = Vec3::Zero();
+  std::string mounting = "0";
   std::vector<const Reading*> readings;
   Vec3 mean_mag() const;
   Vec3 mean_acc() const;

@@ -1,11 +1,11 @@
 #pragma once
-// The error budget: the heading error predicted at each attitude from a calibration's standard errors and the
-// sensors' noise, by linear propagation (docs/model.md, B1-B3), beside the measured one, with the
-// contribution of each error group.
+// The error budget: the heading error predicted at each attitude from a calibration's covariance and the
+// sensors' noise, by linear propagation with exact derivatives of the forward model and H1-H3 (docs/model.md,
+// B1-B3), beside the measured one, with the contribution of each error group.
 
 #include "compasscal/calibration/calibration.hpp"
-#include "compasscal/evaluation/evaluation.hpp"
 #include "compasscal/core/model.hpp"
+#include "compasscal/evaluation/evaluation.hpp"
 
 #include <array>
 #include <string>
@@ -13,20 +13,16 @@
 
 namespace compasscal {
 
-/// 1-sigma uncertainties of a calibration (independent, as reported in the calibration file's "quality").
+/// The uncertainties of a calibration: its parameter vector with the dense covariance (correlations
+/// included), the sensors' noise, and the platform's attitude uncertainty the user assumes.
 struct CalibrationUncertainty {
-  Vec3 bias_std_lsb = Vec3::Zero();
-  Vec3 sensitivity_std = Vec3::Zero();  ///< LSB per field unit
-  Vec3 axis_std_deg = Vec3::Zero();     ///< cone angle of each sensor axis
-  double declination_std_deg = 0.0;     ///< enters the heading against the platform reference
-  Mat3 acc_matrix_std = Mat3::Zero();
-  Vec3 acc_offset_std_g = Vec3::Zero();
+  ParameterVector parameters;  ///< calibration.hpp; at least the kCoreParameterCount core parameters
   double mag_noise_lsb =
       0.0;  ///< per reading (divided by the root of the readings averaged at each position)
   double acc_noise_lsb = 0.0;  ///< per reading
   /// 1-sigma error of the platform's attitude about each body axis (its axes' non-perpendicularity, levelling
-  /// and the case's mounting). The paper's platform, perpendicular to better than 0.05 deg, is about 0.03
-  /// deg.
+  /// and the case's mounting) that the calibration did not estimate. The paper's platform, perpendicular to
+  /// better than 0.05 deg, is about 0.03 deg.
   double platform_std_deg = 0.0;
 };
 
