@@ -37,6 +37,18 @@ void add_calibrate(CLI::App& app) {
                   "Magnetometer saturation level, LSB (default: the session's mag_saturation_lsb metadata)");
   sub->add_option("--acc-saturation", o->methods.error_separation.acc_saturation_lsb,
                   "Accelerometer saturation level, LSB (default: the session's acc_saturation_lsb metadata)");
+  sub->add_flag("--soft-iron", o->methods.joint.soft_iron,
+                "joint: fit T as a general 3x3 matrix (soft iron fixed to the body; its split into "
+                "sensitivities and axes is then not separable)");
+  sub->add_option("--platform-errors", o->methods.joint.platform_errors,
+                  "joint: the platform errors to estimate: auto (those the session determines), none, or a "
+                  "comma list of base_tilt_x, base_tilt_y, nonperp_yz, nonperp_xz, nonperp_xy, mount_x, "
+                  "mount_y, mount_z")
+      ->capture_default_str();
+  sub->add_option("--loss", o->methods.joint.loss,
+                  "joint: robust loss on each position (huber, cauchy, none)")
+      ->capture_default_str()
+      ->check(CLI::IsMember({"huber", "cauchy", "none"}));
   sub->callback([o] {
     if (!o->platform.empty()) o->methods.error_separation.platform = load_compass(o->platform).platform;
     std::string error;

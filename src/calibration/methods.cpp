@@ -6,7 +6,7 @@
 namespace compasscal {
 
 std::vector<std::string> calibration_methods() {
-  return {"error-separation"};
+  return {"error-separation", "joint"};
 }
 
 std::unique_ptr<Calibrator> make_calibrator(const std::string& method, const MethodOptions& options,
@@ -14,6 +14,12 @@ std::unique_ptr<Calibrator> make_calibrator(const std::string& method, const Met
   if (method == "error-separation") {
     if (!options.error_separation.validate(error)) return nullptr;
     return std::make_unique<ErrorSeparationCalibrator>(options.error_separation);
+  }
+  if (method == "joint") {
+    JointOptions o = options.joint;
+    o.start = options.error_separation;
+    if (!o.validate(error)) return nullptr;
+    return std::make_unique<JointCalibrator>(std::move(o));
   }
   if (error)
     *error = fmt::format("unknown method '{}' (known: {})", method, fmt::join(calibration_methods(), ", "));

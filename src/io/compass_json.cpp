@@ -92,7 +92,7 @@ void unknown_keys(const json& doc, const std::string& source, std::vector<std::s
   static const std::map<std::string, std::set<std::string>> kKnown = {
       {"",
        {"format", "name", "magnetometer", "accelerometer", "field", "platform", "method", "axis_angles_deg",
-        "quality", "assumptions", "notes", "source"}},
+        "status", "quality", "assumptions", "notes", "source"}},
       {"magnetometer",
        {"bias_lsb", "sensitivity_lsb_per_unit", "axes", "soft_iron", "noise_lsb", "resolution_lsb",
         "saturation_lsb"}},
