@@ -1,5 +1,7 @@
 #include "compasscal/report/html_report.hpp"
 
+#include "compasscal/calibration/calibration.hpp"
+#include "compasscal/core/forward_model.hpp"
 #include "compasscal/core/phases.hpp"
 #include "compasscal/io/csv.hpp"
 #include "compasscal/report/svg_plot.hpp"
@@ -12,6 +14,7 @@
 #include <cassert>
 #include <cmath>
 #include <initializer_list>
+#include <limits>
 #include <map>
 #include <optional>
 #include <string_view>
@@ -29,6 +32,7 @@ constexpr const char* kStageLabel[kStageCount] = {"raw (no correction)", "bias r
                                                   "bias and scale removed", "all corrected (eq. 11)"};
 constexpr const char* kStageKey[kStageCount] = {"raw", "bias", "bias_scale", "all"};
 constexpr const char* kDash = "\u2014";  // shown for a value that is not available
+constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
 
 std::string esc(std::string_view s) {
   return xml_escape(s);
@@ -212,6 +216,11 @@ constexpr int kRatio = 2;      // errors in units of their standard error; repea
 constexpr int kChi2 = 3;
 constexpr int kStdDigits = 2;  // significant digits of a standard error printed with gx
 constexpr int kResidualGDigits = 3;
+constexpr int kCorrelation = 3;
+constexpr int kWeight = 3;  // the robust loss's weight of an outlier
+constexpr int kSeconds = 2;
+/// The parameter correlation note lists the pairs of largest |correlation|, at most this many.
+constexpr int kTopCorrelations = 5;
 
 // ---- the data of the figures
 // -------------------------------------------------------------------------------------
@@ -275,6 +284,7 @@ struct Context {
   std::string stem;
   json cj;                        ///< the calibration file; {} when empty or not a JSON object
   const json* quality = nullptr;  ///< its "quality", or null
+  const json* joint = nullptr;    ///< its "quality.joint" (the joint method's summary), or null
   std::string unit;               ///< the calibration's field unit
   std::string method;             ///< its "method", or empty
   std::vector<PositionGroup> groups;
@@ -313,6 +323,8 @@ Context::Context(const ReportInput& input, const std::string& file_stem)
   cj = in.cal_json.empty() ? json::object() : json::parse(in.cal_json, nullptr, false);
   if (cj.is_discarded() || !cj.is_object()) cj = json::object();
   quality = get(&cj, {"quality"});
+  joint = get(quality, {"joint"});
+  if (joint && !joint->is_object()) joint = nullptr;
   unit = cal.field.unit.empty() ? "field unit" : cal.field.unit;
   method = text(get(&cj, {"method"})).value_or("");
   groups = group_by_position(session);
@@ -338,7 +350,8 @@ FigureFiles response_figure(const Context& c) {
   for (const auto& g : c.groups)
     if (!c.session_has_eval || g.phase != kPhaseEval) cal_positions.push_back(&g);
   std::vector<Mat3> R;
-  for (const auto* g : cal_positions) R.push_back(cal.platform.R_l_b(g->enc_deg));
+  for (const auto* g : cal_positions)
+    R.push_back(cal.platform.R_l_b(g->enc_deg, mounting_turn(g->mounting).value_or(Mat3::Identity())));
   const Eigen::MatrixX3d H = field_on_sensor_axes(cal.mag.axes, cal.field.H_l(), R);
   std::vector<Vec3> outs;
   for (const auto* g : cal_positions) outs.push_back(g->mean_mag());
@@ -670,7 +683,9 @@ std::string page_head(const Context& c) {
   h << "<nav><ol><li><a href=\"#summary\">Summary</a></li><li><a href=\"#figures\">Figures</a></li>"
        "<li><a href=\"#separation\">Error separation</a></li><li><a href=\"#deviation\">Deviation "
        "card</a></li>"
-       "<li><a href=\"#parameters\">Parameters</a></li><li><a href=\"#budget\">Error budget</a></li>"
+       "<li><a href=\"#parameters\">Parameters</a></li>"
+    << (c.joint ? "<li><a href=\"#joint\">Joint fit</a></li>" : "")
+    << "<li><a href=\"#budget\">Error budget</a></li>"
        "<li><a href=\"#provenance\">Provenance</a></li></ol></nav>\n";
   return std::move(h.s);
 }
@@ -854,13 +869,18 @@ std::string magnetometer_table(const Context& c) {
   const Compass& cal = c.cal;
   const Compass* truth = c.truth;
   const double t_scale = truth ? truth->field.magnitude / cal.field.magnitude : 1.0;
+  // The residual of each axis's line and its number of positions: only a method that fits the lines (error
+  // separation's step (c)) writes them.
+  bool has_line_fit = false;
+  for (int i = 0; i < 3; ++i)
+    has_line_fit |= axis_quality(c, i, "residual_std_lsb") || axis_quality(c, i, "positions");
   Html h;
   h << fmt::format(
       "<div class=\"wide\"><table><caption>Magnetometer response (paper eq. 8, Table "
       "3)</caption><thead><tr><th>axis</th>"
-      "<th class=\"num\">sensitivity k (LSB/{0})</th><th class=\"num\">bias b (LSB)</th>"
-      "<th class=\"num\">residual (LSB)</th><th class=\"num\">n</th>",
+      "<th class=\"num\">sensitivity k (LSB/{0})</th><th class=\"num\">bias b (LSB)</th>",
       esc(c.unit));
+  if (has_line_fit) h << "<th class=\"num\">residual (LSB)</th><th class=\"num\">n</th>";
   if (truth)
     h << "<th class=\"num\">true k</th><th class=\"num\">\u0394k/\u03c3</th><th class=\"num\">true b</th>"
          "<th class=\"num\">\u0394b/\u03c3</th>";
@@ -869,8 +889,9 @@ std::string magnetometer_table(const Context& c) {
     const double k = cal.mag.sensitivity_lsb_per_unit[i], b = cal.mag.bias_lsb[i];
     const auto ks = axis_quality(c, i, "sensitivity_std"), bs = axis_quality(c, i, "bias_std");
     const auto res = axis_quality(c, i, "residual_std_lsb"), n = axis_quality(c, i, "positions");
-    h << "<tr>" << td(kAxisHtml[i]) << num_td(pm(k, ks, kLsb)) << num_td(pm(b, bs, kLsb))
-      << num_td(res ? fx(*res, kLsb) : kDash) << num_td(n ? fmt::format("{}", std::llround(*n)) : kDash);
+    h << "<tr>" << td(kAxisHtml[i]) << num_td(pm(k, ks, kLsb)) << num_td(pm(b, bs, kLsb));
+    if (has_line_fit)
+      h << num_td(res ? fx(*res, kLsb) : kDash) << num_td(n ? fmt::format("{}", std::llround(*n)) : kDash);
     if (truth) {
       const double kt = truth->mag.sensitivity_lsb_per_unit[i] * t_scale, bt = truth->mag.bias_lsb[i];
       h << num_td(fx(kt, kLsb)) << num_td(ks && *ks > 0 ? fx((k - kt) / *ks, kRatio) : kDash)
@@ -1017,8 +1038,9 @@ std::string quality_table(const Context& c) {
   qrow("worst repeat spread / noise (position)",
        qnum({"repeat_disagreement", "worst_ratio_to_noise"}, kRatio) + " (" +
            qnum({"repeat_disagreement", "worst_position"}, 0) + ")");
-  qrow("harmonic fit \u03c7\u00b2 per degree of freedom",
-       qnum({"magnetometer", "harmonic_chi2_per_dof"}, kChi2));
+  if (number(get(c.quality, {"magnetometer", "harmonic_chi2_per_dof"})))  // error separation's step (b)
+    qrow("harmonic fit \u03c7\u00b2 per degree of freedom",
+         qnum({"magnetometer", "harmonic_chi2_per_dof"}, kChi2));
   h << "</tbody></table></div>\n";
   return std::move(h.s);
 }
@@ -1055,6 +1077,223 @@ std::string sweeps_table(const Context& c) {
   return std::move(h.s);
 }
 
+// ---- the parameter vector: correlations and the parameters beyond the core
+// ----------------------------------------------
+
+/// The file's quality.parameters (docs/formats.md): names, units, values, standard errors and, when given,
+/// the dense covariance. Entries that are missing or of the wrong type are NaN (shown as a dash).
+struct FileParameters {
+  std::vector<std::string> names, units;
+  std::vector<double> value, std;
+  std::optional<Eigen::MatrixXd> covariance;  ///< when an n x n array of numbers
+};
+
+std::optional<FileParameters> file_parameters(const Context& c) {
+  const json* p = get(c.quality, {"parameters"});
+  const json* names = get(p, {"names"});
+  if (!names || !names->is_array() || names->empty()) return std::nullopt;
+  FileParameters fp;
+  const std::size_t n = names->size();
+  for (std::size_t i = 0; i < n; ++i) {
+    fp.names.push_back(text(item(names, i)).value_or(kDash));
+    fp.units.push_back(text(item(get(p, {"units"}), i)).value_or(""));
+    fp.value.push_back(number(item(get(p, {"value"}), i)).value_or(kNaN));
+    fp.std.push_back(number(item(get(p, {"std"}), i)).value_or(kNaN));
+  }
+  const json* cov = get(p, {"covariance"});
+  if (cov && cov->is_array() && cov->size() == n) {
+    const Eigen::Index size = Eigen::Index(n);
+    Eigen::MatrixXd C(size, size);
+    bool ok = true;
+    for (std::size_t i = 0; i < n && ok; ++i) {
+      const json* row = item(cov, i);
+      ok = row && row->is_array() && row->size() == n;
+      for (std::size_t j = 0; j < n && ok; ++j) {
+        const auto v = number(item(row, j));
+        ok = v && std::isfinite(*v);
+        if (ok) C(Eigen::Index(i), Eigen::Index(j)) = *v;
+      }
+    }
+    if (ok) fp.covariance = std::move(C);
+  }
+  return fp;
+}
+
+struct Correlation {
+  int i = 0, j = 0;
+  double rho = 0.0;
+};
+
+/// The pairs of parameters with the largest |correlation| rho_ij = C_ij / (sigma_i sigma_j), at most `count`,
+/// largest first; parameters held fixed (zero variance) and uncorrelated pairs are left out.
+std::vector<Correlation> largest_correlations(const Eigen::MatrixXd& C, int count) {
+  std::vector<Correlation> all;
+  for (Eigen::Index i = 0; i < C.rows(); ++i)
+    for (Eigen::Index j = i + 1; j < C.cols(); ++j) {
+      const double vi = C(i, i), vj = C(j, j);
+      if (!(vi > 0.0 && vj > 0.0) || C(i, j) == 0.0) continue;
+      all.push_back({int(i), int(j), C(i, j) / std::sqrt(vi * vj)});
+    }
+  std::stable_sort(all.begin(), all.end(), [](const Correlation& a, const Correlation& b) {
+    return std::abs(a.rho) > std::abs(b.rho);
+  });
+  if (int(all.size()) > count) all.resize(std::size_t(count));
+  return all;
+}
+
+/// The parameter correlation note, when the file has the covariance.
+std::string correlation_note(const Context& c) {
+  const auto fp = file_parameters(c);
+  if (!fp || !fp->covariance) return {};
+  const std::vector<Correlation> top = largest_correlations(*fp->covariance, kTopCorrelations);
+  Html h;
+  h << fmt::format(
+      "<h3>Parameter correlations</h3>\n<p>From the covariance of the {} parameters in the calibration "
+      "file, the correlation \u03c1<sub>ij</sub> = C<sub>ij</sub> / (\u03c3<sub>i</sub> \u03c3<sub>j</sub>) "
+      "of the pairs with the largest |\u03c1| (parameters held fixed left out). A |\u03c1| near 1 means the "
+      "session determines a combination of the two much better than either alone. Correlations a method "
+      "does not estimate are 0 in its file (error separation solves in steps and leaves those between its "
+      "steps 0).</p>\n",
+      fp->names.size());
+  if (top.empty()) {
+    h << "<p>The covariance has no correlation between any two parameters.</p>\n";
+    return std::move(h.s);
+  }
+  h << "<div class=\"wide\"><table><caption>Largest parameter correlations</caption><thead><tr>"
+       "<th>parameter</th><th>parameter</th><th class=\"num\">correlation</th></tr></thead><tbody>";
+  for (const Correlation& r : top)
+    h << "<tr>" << td("<code>" + esc(fp->names[std::size_t(r.i)]) + "</code>")
+      << td("<code>" + esc(fp->names[std::size_t(r.j)]) + "</code>") << num_td(fx(r.rho, kCorrelation))
+      << "</tr>";
+  h << "</tbody></table></div>\n";
+  return std::move(h.s);
+}
+
+/// The truth's value of a parameter beyond the core, when it is one of the platform's errors
+/// ("platform_<name>", kPlatformErrorNames, in deg).
+std::optional<double> true_extra_parameter(const Compass* truth, const std::string& name,
+                                           const std::string& unit) {
+  constexpr std::string_view kPrefix = "platform_";
+  if (!truth || !name.starts_with(kPrefix) || unit != "deg") return std::nullopt;
+  const std::array<double, kPlatformErrorCount> e = truth->platform.errors_rad();
+  for (int k = 0; k < kPlatformErrorCount; ++k)
+    if (name.substr(kPrefix.size()) == kPlatformErrorNames[k]) return rad2deg(e[std::size_t(k)]);
+  return std::nullopt;
+}
+
+/// The parameters a method appends to the core (kCoreParameterCount): the joint method's platform errors.
+std::string extra_parameters_table(const Context& c) {
+  const auto fp = file_parameters(c);
+  if (!fp || int(fp->names.size()) <= kCoreParameterCount) return {};
+  const Compass* truth = c.truth;
+  Html h;
+  h << "<div class=\"wide\"><table><caption>Parameters beyond the core (the platform's errors and any others "
+       "of the method), with their standard errors (1\u03c3); held ones at their assumed "
+       "value</caption><thead><tr><th>parameter</th><th>unit</th>"
+       "<th class=\"num\">value</th>"
+    << (truth ? "<th class=\"num\">truth</th><th class=\"num\">error/\u03c3</th>" : "")
+    << "</tr></thead><tbody>";
+  for (std::size_t i = std::size_t(kCoreParameterCount); i < fp->names.size(); ++i) {
+    const double v = fp->value[i], sd = fp->std[i];
+    h << "<tr>" << td("<code>" + esc(fp->names[i]) + "</code>") << td(esc(fp->units[i]))
+      << num_td(sd == 0.0 ? fx(v, kDegFine) + " (held)"  // a held parameter has zero variance (P1)
+                          : pm(v, std::isfinite(sd) ? std::optional<double>(sd) : std::nullopt, kDegFine));
+    if (truth) {
+      const auto t = true_extra_parameter(truth, fp->names[i], fp->units[i]);
+      h << num_td(t ? fx(*t, kDegFine) : kDash) << num_td(t && sd > 0 ? fx((v - *t) / sd, kRatio) : kDash);
+    }
+    h << "</tr>";
+  }
+  h << "</tbody></table></div>\n";
+  return std::move(h.s);
+}
+
+// ---- the joint fit (quality.joint)
+// -------------------------------------------------------------------------------
+
+/// The strings of a JSON array, escaped, as "<code>a</code>, <code>b</code>"; `none` when empty or absent.
+std::string code_list(const json* list, const char* none) {
+  std::string s;
+  if (list && list->is_array())
+    for (const json& v : *list)
+      s += (s.empty() ? "" : ", ") + ("<code>" + esc(json_scalar_text(v)) + "</code>");
+  return s.empty() ? std::string(none) : s;
+}
+
+std::string joint_summary_table(const json* j) {
+  Html h;
+  h << "<div class=\"wide\"><table class=\"kv\"><caption>Solver summary</caption><tbody>";
+  auto row = [&](const char* what, const std::string& v_html) {
+    h << "<tr><th>" << what << "</th>" << td(v_html) << "</tr>";
+  };
+  auto num = [&](const char* key, int decimals) {
+    const auto v = number(get(j, {key}));
+    return v ? fx(*v, decimals) : std::string(kDash);
+  };
+  const auto soft_iron = get(j, {"soft_iron"});
+  row("termination", esc(text(get(j, {"termination"})).value_or(kDash)));
+  row("iterations", num("iterations", 0));
+  row("\u03c7\u00b2 per degree of freedom", num("chi2_per_dof", kChi2));
+  row("residuals / free parameters", num("residuals", 0) + " / " + num("free_parameters", 0));
+  row("robust loss", esc(text(get(j, {"loss"})).value_or(kDash)));
+  row("soft iron", !soft_iron || !soft_iron->is_boolean() ? std::string(kDash)
+                   : soft_iron->get<bool>()               ? "fitted: T a general 3\u00d73 matrix"
+                                                          : "not fitted: T = Mk\u00b7Mo");
+  row("solve time (s)", num("solve_seconds", kSeconds));
+  h << "</tbody></table></div>\n";
+  return std::move(h.s);
+}
+
+std::string outliers_table(const json* outliers) {
+  if (!outliers || !outliers->is_array() || outliers->empty())
+    return "<p>No position was down-weighted by the robust loss.</p>\n";
+  Html h;
+  h << "<div class=\"wide\"><table><caption>Outliers: positions the robust loss "
+       "down-weighted</caption><thead>"
+       "<tr><th class=\"num\">position</th><th>phase</th><th>mounting</th><th class=\"num\">line</th>"
+       "<th class=\"num\">normalised residual</th><th class=\"num\">weight</th></tr></thead><tbody>";
+  for (const json& o : *outliers) {
+    auto num = [&](const char* key, int decimals) {
+      const auto v = number(get(&o, {key}));
+      return v ? fx(*v, decimals) : std::string(kDash);
+    };
+    h << "<tr>" << num_td(num("position", 0)) << td(esc(text(get(&o, {"phase"})).value_or(kDash)))
+      << td(esc(text(get(&o, {"mounting"})).value_or(kDash))) << num_td(num("line", 0))
+      << num_td(num("normalised_residual", kRatio)) << num_td(num("weight", kWeight)) << "</tr>";
+  }
+  h << "</tbody></table></div>\n";
+  return std::move(h.s);
+}
+
+/// The joint method's section, when the file has quality.joint.
+std::string joint_section(const Context& c) {
+  const json* j = c.joint;
+  if (!j) return {};
+  Html h;
+  h << "<section id=\"joint\"><h2>Joint fit</h2>\n<p>The calibration was estimated as one weighted "
+       "least-squares problem over the static positions of the session, every parameter at once; the "
+       "solver's "
+       "summary as the calibration file reports it.</p>\n";
+  const std::string termination = text(get(j, {"termination"})).value_or("");
+  if (!termination.empty() && termination != "CONVERGENCE" && termination != "USER_SUCCESS")
+    h << "<p class=\"note\">The solver ended with " << esc(termination)
+      << ", not with convergence: the parameters may not be a solution.</p>\n";
+  h << joint_summary_table(j);
+  if (const json* s = get(j, {"soft_iron"}); s && s->is_boolean() && s->get<bool>())
+    h << "<p class=\"note\">Soft iron was fitted: T is a general 3\u00d73 matrix. Soft iron fixed to the "
+         "body cannot be told apart from the sensitivities and the sensor axes with magnetometer data alone, "
+         "so the split of T into sensitivities (Mk), axes (Mo) and soft iron (S) shown under Parameters is "
+         "not separable: only T as a whole, and the headings it gives, are determined.</p>\n";
+  h << "<h3>Platform errors</h3>\n<p>Estimated: " << code_list(get(j, {"platform_freed"}), "none")
+    << ". Held at the assumed value: " << code_list(get(j, {"platform_held"}), "none")
+    << " (the calibration's notes say why). Mountings in the session: "
+    << code_list(get(j, {"mountings"}), kDash) << ".</p>\n";
+  h << extra_parameters_table(c);
+  h << "<h3>Outliers</h3>\n" << outliers_table(get(j, {"outliers"}));
+  h << "</section>\n";
+  return std::move(h.s);
+}
+
 std::string parameters_section(const Context& c) {
   Html h;
   h << "<section id=\"parameters\"><h2>Parameters</h2>\n<p>The calibration's parameters with their standard "
@@ -1066,6 +1305,8 @@ std::string parameters_section(const Context& c) {
     << "</p>\n";
   h << magnetometer_table(c) << axes_table(c) << field_table(c) << accelerometer_table(c) << quality_table(c)
     << sweeps_table(c);
+  if (!c.joint) h << extra_parameters_table(c);  // otherwise in the joint fit's section
+  h << correlation_note(c);
   h << "</section>\n";
   return std::move(h.s);
 }
@@ -1192,8 +1433,8 @@ ReportFiles make_report(const ReportInput& in, const std::string& stem) {
   ReportFiles files;
   for (const FigureFiles& f : figures) files.csv.emplace_back(f.csv_name, f.csv);
   files.html = page_head(c) + summary_section(c) + figures_section(figures) + separation_section(c) +
-               deviation_section(c.ev) + parameters_section(c) + budget_section(in.budget) +
-               provenance_section(c, figures) + kFooter;
+               deviation_section(c.ev) + parameters_section(c) + joint_section(c) +
+               budget_section(in.budget) + provenance_section(c, figures) + kFooter;
   return files;
 }
 

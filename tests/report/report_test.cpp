@@ -13,6 +13,7 @@
 
 #include <fmt/format.h>
 #include <gtest/gtest.h>
+#include <nlohmann/json.hpp>
 
 #include "support/text.hpp"
 
@@ -298,6 +299,241 @@ TEST(Report, EscapesTextFromTheInputs) {
   EXPECT_TRUE(contains(r.html, "&lt;script&gt;"));
   EXPECT_TRUE(contains(r.html, "1 &lt; 2 &amp; 3 &gt; 2"));
   EXPECT_EQ(test::markup_problem(r.html, test::Markup::kHtml), "");
+}
+
+// ---- method-neutral: the joint method's block, and a file without error separation's own keys
+// ---------------------------
+
+/// The text of the page's <section id="id">, or "" when it has none.
+std::string section(const std::string& html, const std::string& id) {
+  const std::size_t start = html.find("<section id=\"" + id + "\">");
+  if (start == std::string::npos) return "";
+  return html.substr(start, html.find("</section>", start) - start);
+}
+
+/// The fixture's calibration file as another method writes it: no error-separation report, so no sweeps,
+/// harmonic fit or per-axis line residuals (io/calibration_json.cpp, its branch for any other method).
+std::string file_without_error_separation(const CalibrationResult& r) {
+  CalibrationResult other = r;
+  other.error_separation.reset();
+  other.method = "some-method";
+  return io::calibration_to_json(other, {{"session", "paper.csv"}});
+}
+
+/// A hand-written `quality.joint` block and two parameters beyond the core (a platform base tilt and a
+/// non-perpendicularity) put into the fixture's calibration file, with a covariance of hand-picked
+/// correlations in place of the method's.
+nlohmann::json hand_written_joint_file(const std::string& cal_json) {
+  nlohmann::json j = nlohmann::json::parse(cal_json);
+  j["method"] = "joint";
+  nlohmann::json& q = j["quality"];
+  q.erase("sweeps");
+  q["magnetometer"].erase("harmonic_chi2_per_dof");
+  nlohmann::json& p = q["parameters"];
+  p["names"].push_back("platform_base_tilt_x");
+  p["names"].push_back("platform_nonperp_yz");
+  p["units"].push_back("deg");
+  p["units"].push_back("deg");
+  p["value"].push_back(0.0123);
+  p["value"].push_back(-0.0456);
+  p["std"].push_back(0.0051);
+  p["std"].push_back(0.0062);
+  p["names"].push_back("platform_mount_x");  // held: zero variance
+  p["units"].push_back("deg");
+  p["value"].push_back(0.0);
+  p["std"].push_back(0.0);
+  const std::size_t n = p["names"].size();
+  nlohmann::json cov = nlohmann::json::array();
+  for (std::size_t i = 0; i < n; ++i) {
+    nlohmann::json row = nlohmann::json::array();
+    for (std::size_t k = 0; k < n; ++k) {
+      const double si = p["std"][i].get<double>();
+      row.push_back(i == k ? si * si : 0.0);
+    }
+    cov.push_back(row);
+  }
+  auto correlate = [&](std::size_t a, std::size_t b, double rho) {
+    const double c = rho * p["std"][a].get<double>() * p["std"][b].get<double>();
+    cov[a][b] = c;
+    cov[b][a] = c;
+  };
+  correlate(n - 3, n - 2, -0.62);  // platform_base_tilt_x with platform_nonperp_yz
+  correlate(0, 24, 0.35);          // mag_T_xx with field_D
+  p["covariance"] = cov;
+  q["joint"] = {{"termination", "CONVERGENCE"},
+                {"iterations", 7},
+                {"initial_cost", 812.5},
+                {"final_cost", 101.25},
+                {"chi2_per_dof", 1.0234},
+                {"residuals", 252},
+                {"free_parameters", 31},
+                {"loss", "huber"},
+                {"soft_iron", true},
+                {"platform_freed", {"base_tilt_x", "nonperp_yz"}},
+                {"platform_held", {"mount_x", "mount_y", "mount_z"}},
+                {"mountings", {"0", "z180"}},
+                {"outliers",
+                 {{{"position", 17},
+                   {"phase", "cal-z"},
+                   {"mounting", "z180"},
+                   {"line", 345},
+                   {"normalised_residual", 12.5},
+                   {"weight", 0.083}}}},
+                {"solve_seconds", 0.42}};
+  return j;
+}
+
+TEST(ReportJoint, RendersTheJointSectionWithTheOutlierAndThePlatformParameters) {
+  const Fixture& f = fixture();
+  ASSERT_TRUE(f.result.ok());
+  ReportInput in = f.input();
+  in.cal_json = hand_written_joint_file(f.cal_json).dump();
+  const ReportFiles r = make_report(in, "report");
+  EXPECT_EQ(test::markup_problem(r.html, test::Markup::kHtml), "");
+  EXPECT_TRUE(contains(r.html, "<a href=\"#joint\">Joint fit</a>"));
+  const std::string joint = section(r.html, "joint");
+  ASSERT_FALSE(joint.empty());
+  // The solver summary.
+  for (const char* s : {"<h2>Joint fit</h2>", "<td>CONVERGENCE</td>", "<td>7</td>", "<td>1.023</td>",
+                        "<td>252 / 31</td>", "<td>huber</td>", "<td>0.42</td>"})
+    EXPECT_TRUE(contains(joint, s)) << s;
+  // Soft iron fitted: the split of T is said not to be separable.
+  EXPECT_TRUE(contains(joint, "fitted: T a general 3\u00d73 matrix"));
+  EXPECT_TRUE(contains(joint, "is not separable"));
+  // The platform errors with their standard errors, against the truth's; those held; the mountings.
+  const double tilt_true = rad2deg(f.truth.platform.errors_rad()[kBaseTiltX]);
+  EXPECT_TRUE(contains(joint,
+                       "<td><code>platform_base_tilt_x</code></td><td>deg</td><td class=\"num\">0.0123 "
+                       "\u00b1 0.0051</td><td class=\"num\">" +
+                           fx(tilt_true, 4) + "</td>"))
+      << joint;
+  EXPECT_TRUE(contains(joint,
+                       "<code>platform_nonperp_yz</code></td><td>deg</td><td class=\"num\">-0.0456 "
+                       "\u00b1 0.0062</td>"));
+  EXPECT_TRUE(contains(joint,
+                       "<td><code>platform_mount_x</code></td><td>deg</td><td class=\"num\">0.0000 "
+                       "(held)</td>"))
+      << joint;
+  EXPECT_TRUE(contains(joint, "Estimated: <code>base_tilt_x</code>, <code>nonperp_yz</code>."));
+  EXPECT_TRUE(contains(joint,
+                       "Held at the assumed value: <code>mount_x</code>, <code>mount_y</code>, "
+                       "<code>mount_z</code>"));
+  EXPECT_TRUE(contains(joint, "Mountings in the session: <code>0</code>, <code>z180</code>."));
+  // The outlier, named by position, phase, mounting and line, with its residual and weight.
+  EXPECT_TRUE(contains(joint,
+                       "<tr><td class=\"num\">17</td><td>cal-z</td><td>z180</td><td class=\"num\">345</td>"
+                       "<td class=\"num\">12.50</td><td class=\"num\">0.083</td></tr>"))
+      << joint;
+  // Not in the Parameters section as well.
+  EXPECT_FALSE(contains(section(r.html, "parameters"), "platform_base_tilt_x</code></td><td>deg"));
+  // The correlation note: the two hand-picked pairs, largest |rho| first, and nothing else.
+  const std::string params = section(r.html, "parameters");
+  const std::size_t a = params.find(
+      "<td><code>platform_base_tilt_x</code></td><td><code>platform_nonperp_yz</code></td><td "
+      "class=\"num\">-0.620</td>");
+  const std::size_t b =
+      params.find("<td><code>mag_T_xx</code></td><td><code>field_D</code></td><td class=\"num\">0.350</td>");
+  ASSERT_NE(a, std::string::npos) << params;
+  ASSERT_NE(b, std::string::npos);
+  EXPECT_LT(a, b);
+  const std::size_t table = params.find("<caption>Largest parameter correlations</caption>");
+  ASSERT_NE(table, std::string::npos);
+  EXPECT_EQ(count(params.substr(table, params.find("</table>", table) - table), "<tr>"), 3u);  // head + 2
+}
+
+TEST(ReportJoint, SaysSoWhenNothingWasDownWeightedAndTheSplitOfTIsNotInQuestion) {
+  const Fixture& f = fixture();
+  nlohmann::json j = hand_written_joint_file(f.cal_json);
+  j["quality"]["joint"]["outliers"] = nlohmann::json::array();
+  j["quality"]["joint"]["soft_iron"] = false;
+  j["quality"]["joint"]["termination"] = "NO_CONVERGENCE";
+  ReportInput in = f.input();
+  in.cal_json = j.dump();
+  in.truth = nullptr;
+  const ReportFiles r = make_report(in, "report");
+  EXPECT_EQ(test::markup_problem(r.html, test::Markup::kHtml), "");
+  const std::string joint = section(r.html, "joint");
+  EXPECT_TRUE(contains(joint, "No position was down-weighted by the robust loss."));
+  EXPECT_TRUE(contains(joint, "not fitted: T = Mk\u00b7Mo"));
+  EXPECT_FALSE(contains(joint, "not separable"));
+  EXPECT_TRUE(contains(joint, "ended with NO_CONVERGENCE"));
+  EXPECT_FALSE(contains(joint, "<caption>Outliers"));
+}
+
+TEST(ReportJoint, RendersTheBlockTheCalibrationWriterWrites) {
+  // The same keys as io::calibration_to_json writes them for a JointReport, so that the report and the
+  // writer cannot drift apart.
+  const Fixture& f = fixture();
+  CalibrationResult r = f.result;
+  r.error_separation.reset();
+  r.method = "joint";
+  JointReport jr;
+  jr.termination = "CONVERGENCE";
+  jr.iterations = 9;
+  jr.chi2_dof = 0.987;
+  jr.residuals = 300;
+  jr.free_parameters = 29;
+  jr.loss = "cauchy";
+  jr.platform_freed = {"nonperp_xy"};
+  jr.mountings = {"0"};
+  jr.outliers.push_back({23, "cal-x", "0", 99, 8.25, 0.125});
+  r.joint = jr;
+  ParameterVector& pv = r.parameters;
+  const int n = pv.size();
+  pv.names.push_back("platform_nonperp_xy");
+  pv.units.push_back("deg");
+  pv.value.conservativeResize(n + 1);
+  pv.value[n] = 0.0321;
+  pv.covariance.conservativeResize(n + 1, n + 1);
+  pv.covariance.row(n).setZero();
+  pv.covariance.col(n).setZero();
+  pv.covariance(n, n) = 0.0042 * 0.0042;
+  ReportInput in = f.input();
+  in.cal_json = io::calibration_to_json(r, {{"session", "paper.csv"}});
+  const ReportFiles rep = make_report(in, "report");
+  EXPECT_EQ(test::markup_problem(rep.html, test::Markup::kHtml), "");
+  const std::string joint = section(rep.html, "joint");
+  EXPECT_TRUE(contains(joint, "<td>cauchy</td>"));
+  EXPECT_TRUE(contains(joint, "<td>300 / 29</td>"));
+  EXPECT_TRUE(contains(joint,
+                       "<code>platform_nonperp_xy</code></td><td>deg</td><td class=\"num\">0.0321 "
+                       "\u00b1 0.0042</td>"))
+      << joint;
+  EXPECT_TRUE(contains(joint,
+                       "<tr><td class=\"num\">23</td><td>cal-x</td><td>0</td><td class=\"num\">99</td>"
+                       "<td class=\"num\">8.25</td><td class=\"num\">0.125</td></tr>"))
+      << joint;
+}
+
+TEST(ReportMethodNeutral, AFileWithoutSweepsRendersWithoutTheErrorSeparationSections) {
+  const Fixture& f = fixture();
+  // The error-separation file has them (so that the checks below can fail) ...
+  const std::string es = make_report(f.input(), "report").html;
+  EXPECT_TRUE(contains(es, "<caption>Sweeps (step (a))"));
+  EXPECT_TRUE(contains(es, "harmonic fit \u03c7\u00b2"));
+  EXPECT_TRUE(contains(es, "<th class=\"num\">residual (LSB)</th>"));
+  EXPECT_FALSE(contains(es, "<section id=\"joint\">"));
+  EXPECT_FALSE(contains(es, "href=\"#joint\""));
+  // ... a file of another method does not, and renders without them and without dashes in their place.
+  ReportInput in = f.input();
+  in.cal_json = file_without_error_separation(f.result);
+  const ReportFiles r = make_report(in, "report");
+  EXPECT_EQ(test::markup_problem(r.html, test::Markup::kHtml), "");
+  EXPECT_EQ(count(r.html, "<figure "), 5u);
+  EXPECT_EQ(r.csv.size(), 5u);
+  EXPECT_FALSE(contains(r.html, "Sweeps (step (a))"));
+  EXPECT_FALSE(contains(r.html, "harmonic fit"));
+  EXPECT_FALSE(contains(r.html, "residual (LSB)</th>"));
+  EXPECT_FALSE(contains(r.html, "<section id=\"joint\">"));
+  EXPECT_TRUE(contains(r.html, "(method some-method)"));
+  static const std::regex not_a_number("[^a-z](nan|inf)[^a-z]");
+  EXPECT_FALSE(std::regex_search(r.html, not_a_number));
+  // Its standard errors still come from the file (the covariance, in the keys every method writes).
+  const ParameterVector& pv = f.result.parameters;
+  EXPECT_GT(pv.std_dev(kParamD), 0.0);
+  EXPECT_TRUE(contains(
+      r.html, fx(f.result.compass.field.declination_deg, 4) + " \u00b1 " + fx(pv.std_dev(kParamD), 4)));
+  EXPECT_TRUE(contains(r.html, "<caption>Largest parameter correlations</caption>"));
 }
 
 }  // namespace

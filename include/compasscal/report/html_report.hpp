@@ -6,15 +6,21 @@
 //   Figure 3, the heading error at each attitude (paper Fig. 6);
 //   Figure 4, the pitch and roll errors (paper Fig. 4);
 //   Figure 5, the deviation card of the corrected compass;
-// and tables of the error separation, the parameters with their standard errors, the error budget and the
-// provenance. Every figure's data is also returned as CSV, to be written beside the page.
+// and tables of the error separation (each error group's effect on the heading, paper section 3.3 (d)), the
+// parameters with their standard errors and their largest correlations (when the file has the covariance),
+// the error budget and the provenance. Every figure's data is also returned as CSV, to be written beside the
+// page.
+//
+// The report depends on no calibration method: a method's own results appear when the calibration file has
+// them (docs/formats.md): error separation's sweeps, harmonic fit and per-axis line residuals; the joint
+// method's solver summary, platform errors, mountings and outliers (`quality.joint`, a "Joint fit" section).
 //
 // The report only formats what it is given: every number it prints is computed from the inputs.
 
-#include "compasscal/evaluation/error_budget.hpp"
-#include "compasscal/evaluation/evaluation.hpp"
 #include "compasscal/core/model.hpp"
 #include "compasscal/core/session.hpp"
+#include "compasscal/evaluation/error_budget.hpp"
+#include "compasscal/evaluation/evaluation.hpp"
 
 #include <string>
 #include <utility>
@@ -25,8 +31,8 @@ namespace compasscal::report {
 struct ReportInput {
   const Compass* cal = nullptr;  ///< the calibration (compass schema); required
   /// The calibration file's text, for the quality tables ("method", "axis_angles_deg", "quality",
-  /// "assumptions", "notes", "source"); keys a method does not write are shown as not available. May be
-  /// empty.
+  /// "assumptions", "notes", "source"); a common key the file lacks is shown as not available, a method's
+  /// own keys (sweeps, line residuals, the joint fit) only when present. May be empty.
   std::string cal_json;
   std::string cal_source, session_source, truth_source;  ///< file names, for the provenance
   const Session* session = nullptr;                      ///< required: a platform session with accelerometer
