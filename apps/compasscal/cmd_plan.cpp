@@ -28,6 +28,17 @@ void add_plan(CLI::App& app) {
   sub->add_flag("--no-eval", o->no_eval, "Leave out the evaluation positions");
   sub->add_flag("--full-grid", o->plan.eval_full_grid,
                 "Evaluate at all 25 (pitch, roll) pairs in {0, +-30, +-60} deg, not only the paper's 9");
+  sub->add_option("--repeats", o->plan.repeats,
+                  "Readings per position, written as '# repeats: N' (simulate follows it)")
+      ->capture_default_str();
+  sub->add_option("--mountings", o->plan.mountings,
+                  "Mountings of the case in its fixture, 0 first (e.g. 0,z180,x180): each after 0 adds a "
+                  "pitch and a roll sweep, for the joint method")
+      ->delimiter(',')
+      ->capture_default_str();
+  sub->add_option("--mounting-step", o->plan.mounting_sweep_step_deg,
+                  "Step of the sweeps in the mountings after 0, deg")
+      ->capture_default_str();
   sub->callback([o] {
     o->plan.evaluation = !o->no_eval;
     std::string error;
@@ -35,8 +46,10 @@ void add_plan(CLI::App& app) {
     const Plan plan = default_plan(o->plan);
     io::write_text_atomically(o->out, io::plan_to_csv(plan));
     if (o->out != "-")
-      fmt::print(stderr, "wrote {}: {} positions ({} for calibration, at most 60)\n", o->out,
-                 plan.positions.size(), calibration_position_count(plan));
+      fmt::print(stderr,
+                 "wrote {}: {} positions ({} for calibration, at most {}; {} mounting{}), {} readings each\n",
+                 o->out, plan.positions.size(), calibration_position_count(plan), kMaxCalibrationPositions,
+                 o->plan.mountings.size(), o->plan.mountings.size() == 1 ? "" : "s", o->plan.repeats);
   });
 }
 

@@ -9,9 +9,27 @@
 
 #include <fmt/format.h>
 
+#include <charconv>
 #include <memory>
 
 namespace compasscal::cli {
+
+namespace {
+
+/// The readings per position a plan asks for ("# repeats: N"), or the simulator's default without the line.
+int plan_repeats(const Plan& plan, const std::string& path) {
+  const auto it = plan.metadata.find("repeats");
+  if (it == plan.metadata.end()) return SimulationOptions{}.repeats;
+  int n = 0;
+  const std::string& v = it->second;
+  auto [p, ec] = std::from_chars(v.data(), v.data() + v.size(), n);
+  if (ec != std::errc() || p != v.data() + v.size() || v.empty() || n < 1)
+    throw io::InputError(fmt::format("{}: '# repeats: {}': not a number of readings per position (1 or more)",
+                                     io::display_name(path), v));
+  return n;
+}
+
+}  // namespace
 
 void add_simulate(CLI::App& app) {
   struct Opts {
@@ -27,11 +45,15 @@ void add_simulate(CLI::App& app) {
   sub->add_option("--compass", o->compass, "Compass file (JSON), or 'paper' for the built-in compass")
       ->required();
   sub->add_option("--plan", o->plan, "Plan file (CSV); default: the protocol of 'compasscal plan'");
-  sub->add_option("--repeats", o->sim.repeats, "Readings per position")->capture_default_str();
+  CLI::Option* repeats = sub->add_option(
+      "--repeats", o->sim.repeats, "Readings per position; default: the plan's '# repeats: N' line, else 5");
   sub->add_option("--seed", o->sim.seed, "Seed of the random stream")->capture_default_str();
   sub->add_option("--out", o->out, "Output session file, or - for standard output")->capture_default_str();
   sub->add_flag("--noise-free", o->noise_free, "Turn off noise, quantisation and setting errors");
-  sub->callback([o] {
+  sub->callback([o, repeats] {
+    const Plan plan = o->plan.empty() ? default_plan() : io::read_plan(o->plan);
+    if (repeats->count() == 0)
+      o->sim.repeats = plan_repeats(plan, o->plan.empty() ? "the default plan" : o->plan);
     std::string error;
     if (!o->sim.validate(&error)) throw io::InputError(fmt::format("simulate: {}", error));
     Compass truth = load_compass(o->compass);
@@ -40,7 +62,6 @@ void add_simulate(CLI::App& app) {
       truth.acc.noise_lsb = truth.acc.resolution_lsb = 0.0;
       truth.platform.encoder_resolution_deg = truth.platform.setting_error_deg = 0.0;
     }
-    const Plan plan = o->plan.empty() ? default_plan() : io::read_plan(o->plan);
     Session s = simulate(truth, plan, o->sim);
     s.metadata["compass"] = o->compass;
     if (!o->plan.empty()) s.metadata["plan"] = o->plan;

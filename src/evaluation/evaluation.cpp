@@ -1,6 +1,7 @@
 #include "compasscal/evaluation/evaluation.hpp"
 
 #include "compasscal/core/heading.hpp"
+#include "compasscal/core/phases.hpp"
 
 #include <Eigen/Dense>
 
@@ -46,7 +47,7 @@ Evaluation evaluate(const Compass& cal, const Session& session, const Evaluation
   ev.against_truth = options.truth != nullptr;
   const std::vector<PositionGroup> groups = group_by_position(session);
   bool has_eval = false;
-  for (const auto& g : groups) has_eval |= g.phase == "eval";
+  for (const auto& g : groups) has_eval |= g.phase == kPhaseEval && is_first_mounting(g.mounting);
   ev.used_eval_phase = has_eval && options.eval_phase_only;
   if (ev.against_truth) {
     ev.noise_floor.emplace();
@@ -57,7 +58,12 @@ Evaluation evaluate(const Compass& cal, const Session& session, const Evaluation
 
   std::map<std::pair<long long, long long>, std::size_t> attitude_index;
   for (const auto& g : groups) {
-    if (ev.used_eval_phase && g.phase != "eval") continue;
+    if (ev.used_eval_phase && g.phase != kPhaseEval) continue;
+    // The calibration is judged on the case as first fixed: the references below are mounting 0's chain.
+    if (!is_first_mounting(g.mounting)) {
+      ++ev.skipped_other_mountings;
+      continue;
+    }
     EvaluatedPosition e;
     e.position = g.position;
     e.phase = g.phase;

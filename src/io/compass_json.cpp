@@ -100,7 +100,7 @@ void unknown_keys(const json& doc, const std::string& source, std::vector<std::s
       {"field", {"declination_deg", "inclination_deg", "magnitude", "unit"}},
       {"platform",
        {"base_tilt_deg", "axis_nonperpendicularity_deg", "mount_deg", "encoder_resolution_deg",
-        "setting_error_deg"}},
+        "setting_error_deg", "remount_std_deg"}},
       {"platform.axis_nonperpendicularity_deg", {"yz", "xz", "xy"}}};
   for (const auto& [path, known] : kKnown) {
     const json* obj = &doc;
@@ -211,8 +211,11 @@ Compass compass_from_json(const std::string& text, const std::string& source,
     c.platform.encoder_resolution_deg =
         rd.number_or(p, "encoder_resolution_deg", "platform.encoder_resolution_deg", 0.0);
     c.platform.setting_error_deg = rd.number_or(p, "setting_error_deg", "platform.setting_error_deg", 0.0);
-    if (c.platform.encoder_resolution_deg < 0 || c.platform.setting_error_deg < 0)
-      rd.fail("platform", "encoder_resolution_deg and setting_error_deg must not be negative");
+    c.platform.remount_std_deg = rd.number_or(p, "remount_std_deg", "platform.remount_std_deg", 0.0);
+    if (c.platform.encoder_resolution_deg < 0 || c.platform.setting_error_deg < 0 ||
+        c.platform.remount_std_deg < 0)
+      rd.fail("platform",
+              "encoder_resolution_deg, setting_error_deg and remount_std_deg must not be negative");
   }
   return c;
 }
@@ -244,7 +247,8 @@ std::string compass_to_json(const Compass& c, const std::string& extra_json) {
                   {"inclination_deg", c.field.inclination_deg},
                   {"magnitude", c.field.magnitude},
                   {"unit", c.field.unit}};
-  if (!c.platform.is_perfect() || c.platform.encoder_resolution_deg > 0 || c.platform.setting_error_deg > 0) {
+  if (!c.platform.is_perfect() || c.platform.encoder_resolution_deg > 0 || c.platform.setting_error_deg > 0 ||
+      c.platform.remount_std_deg > 0) {
     json& p = doc["platform"];
     p["base_tilt_deg"] = json::array({c.platform.base_tilt_x_deg, c.platform.base_tilt_y_deg});
     p["axis_nonperpendicularity_deg"] = {{"yz", c.platform.nonperp_yz_deg},
@@ -253,6 +257,8 @@ std::string compass_to_json(const Compass& c, const std::string& extra_json) {
     p["mount_deg"] = to_json(c.platform.mount_deg);
     p["encoder_resolution_deg"] = c.platform.encoder_resolution_deg;
     p["setting_error_deg"] = c.platform.setting_error_deg;
+    // Only when set, so that the files of compasses without it are written as before the key existed.
+    if (c.platform.remount_std_deg > 0) p["remount_std_deg"] = c.platform.remount_std_deg;
   }
   const json extra = json::parse(extra_json);
   for (auto it = extra.begin(); it != extra.end(); ++it) doc[it.key()] = it.value();

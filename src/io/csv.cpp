@@ -1,5 +1,6 @@
 #include "compasscal/io/csv.hpp"
 
+#include "compasscal/core/model.hpp"
 #include "compasscal/io/errors.hpp"
 #include "compasscal/io/files.hpp"
 
@@ -52,6 +53,28 @@ int parse_int(const CsvTable& t, std::size_t row, int col) {
     throw InputError::at_line(t.source, t.lines[row],
                               fmt::format("column '{}': '{}' is not an integer", t.header[col], s));
   return v;
+}
+
+/// The `mounting` field of a row (docs/formats.md): a name mounting_turn() accepts; empty is "0".
+std::string parse_mounting(const CsvTable& t, std::size_t row, int col) {
+  if (col < 0) return "0";
+  const std::string& s = t.rows[row][col];
+  if (!mounting_turn(s))
+    throw InputError::at_line(
+        t.source, t.lines[row],
+        fmt::format("column 'mounting': '{}' is not a mounting (0, or turns of the case in its fixture in "
+                    "multiples of 90 deg about its axes, e.g. z180, x180, z90x180)",
+                    s));
+  return is_first_mounting(s) ? "0" : s;
+}
+
+/// The mounting column is written only when some row is not in mounting 0, so that files of one mounting
+/// read and write as before the column existed.
+template <class Rows>
+bool any_other_mounting(const Rows& rows) {
+  for (const auto& r : rows)
+    if (!is_first_mounting(r.mounting)) return true;
+  return false;
 }
 
 /// A file that names its format must name this one: a later, incompatible format is refused, not misread.
@@ -152,6 +175,7 @@ Session session_from_csv(const CsvTable& t) {
     for (int i = 0; i < 3; ++i) require_column(t, kAcc[i], "acc_x, acc_y and acc_z come together");
   const int c_pos = t.column("position");
   const int c_phase = t.column("phase");
+  const int c_mount = t.column("mounting");
   s.has_acc = n_acc == 3;
   s.has_platform = n_enc > 0 || c_pos >= 0;
   if (s.has_platform) {
@@ -174,6 +198,7 @@ Session session_from_csv(const CsvTable& t) {
     } else {
       rd.position = int(r) + 1;
     }
+    rd.mounting = parse_mounting(t, r, c_mount);
     s.readings.push_back(std::move(rd));
   }
   if (s.has_platform) {
@@ -187,6 +212,13 @@ Session session_from_csv(const CsvTable& t) {
             fmt::format("position {} has encoder angles different from its first reading "
                         "on line {}",
                         s.readings[r].position, s.readings[it->second].line));
+      if (!inserted && s.readings[it->second].mounting != s.readings[r].mounting)
+        throw InputError::at_line(
+            t.source, s.readings[r].line,
+            fmt::format("position {} is in mounting {}, but its first reading on line {} "
+                        "is in mounting {}",
+                        s.readings[r].position, s.readings[r].mounting, s.readings[it->second].line,
+                        s.readings[it->second].mounting));
     }
   }
   return s;
@@ -209,15 +241,20 @@ void write_metadata(std::string& out, const std::map<std::string, std::string>& 
 std::string session_to_csv(const Session& s) {
   std::string out;
   write_metadata(out, s.metadata);
+  const bool mountings = any_other_mounting(s.readings);
   std::vector<std::string> cols;
-  if (s.has_platform) cols = {"position", "phase", "enc_x_deg", "enc_y_deg", "enc_z_deg"};
+  if (s.has_platform) cols = {"position", "phase"};
+  if (mountings) cols.push_back("mounting");
+  if (s.has_platform) cols.insert(cols.end(), {"enc_x_deg", "enc_y_deg", "enc_z_deg"});
   cols.insert(cols.end(), {"mag_x", "mag_y", "mag_z"});
   if (s.has_acc) cols.insert(cols.end(), {"acc_x", "acc_y", "acc_z"});
   out += fmt::format("{}\n", fmt::join(cols, ","));
   for (const Reading& r : s.readings) {
+    if (s.has_platform) out += fmt::format("{},{},", r.position, r.phase);
+    if (mountings) out += fmt::format("{},", is_first_mounting(r.mounting) ? "0" : r.mounting);
     if (s.has_platform)
-      out += fmt::format("{},{},{},{},{},", r.position, r.phase, format_number(r.enc_deg.x()),
-                         format_number(r.enc_deg.y()), format_number(r.enc_deg.z()));
+      out += fmt::format("{},{},{},", format_number(r.enc_deg.x()), format_number(r.enc_deg.y()),
+                         format_number(r.enc_deg.z()));
     out +=
         fmt::format("{},{},{}", format_number(r.mag.x()), format_number(r.mag.y()), format_number(r.mag.z()));
     if (s.has_acc)
@@ -234,6 +271,7 @@ Plan plan_from_csv(const CsvTable& t) {
   p.metadata = t.metadata;
   const int c_pos = require_column(t, "position", "a plan lists numbered positions");
   const int c_phase = t.column("phase");
+  const int c_mount = t.column("mounting");
   int enc[3];
   for (int i = 0; i < 3; ++i) enc[i] = require_column(t, kEnc[i], "a plan gives the three encoder angles");
   if (t.rows.empty()) throw InputError::at_line(t.source, 0, "no positions (only a header)");
@@ -244,6 +282,7 @@ Plan plan_from_csv(const CsvTable& t) {
     if (!seen.insert(pp.position).second)
       throw InputError::at_line(t.source, t.lines[r], fmt::format("position {} appears twice", pp.position));
     if (c_phase >= 0) pp.phase = t.rows[r][c_phase];
+    pp.mounting = parse_mounting(t, r, c_mount);
     for (int i = 0; i < 3; ++i) pp.enc_deg[i] = parse_number(t, r, enc[i]);
     p.positions.push_back(std::move(pp));
   }
@@ -257,10 +296,15 @@ Plan read_plan(const std::string& path) {
 std::string plan_to_csv(const Plan& p) {
   std::string out;
   write_metadata(out, p.metadata);
-  out += "position,phase,enc_x_deg,enc_y_deg,enc_z_deg\n";
-  for (const auto& pp : p.positions)
-    out += fmt::format("{},{},{},{},{}\n", pp.position, pp.phase, format_number(pp.enc_deg.x()),
-                       format_number(pp.enc_deg.y()), format_number(pp.enc_deg.z()));
+  const bool mountings = any_other_mounting(p.positions);
+  out += mountings ? "position,phase,mounting,enc_x_deg,enc_y_deg,enc_z_deg\n"
+                   : "position,phase,enc_x_deg,enc_y_deg,enc_z_deg\n";
+  for (const auto& pp : p.positions) {
+    out += fmt::format("{},{},", pp.position, pp.phase);
+    if (mountings) out += fmt::format("{},", is_first_mounting(pp.mounting) ? "0" : pp.mounting);
+    out += fmt::format("{},{},{}\n", format_number(pp.enc_deg.x()), format_number(pp.enc_deg.y()),
+                       format_number(pp.enc_deg.z()));
+  }
   return out;
 }
 

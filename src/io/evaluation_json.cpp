@@ -32,6 +32,7 @@ std::string evaluation_to_json(const Evaluation& ev, const ErrorBudget* budget) 
   doc["reference"] = ev.against_truth ? "truth" : "platform";
   doc["positions"] = ev.used_eval_phase ? "eval" : "all";
   doc["skipped_near_vertical"] = ev.skipped_near_vertical;
+  if (ev.skipped_other_mountings > 0) doc["skipped_other_mountings"] = ev.skipped_other_mountings;
   json att = json::array();
   for (const AttitudeGroup& a : ev.attitudes)
     att.push_back({{"pitch_deg", a.pitch_deg},
@@ -100,6 +101,9 @@ std::string evaluation_table(const Evaluation& ev, const ErrorBudget* budget) {
   if (ev.skipped_near_vertical > 0)
     s += fmt::format("({} positions within 1 deg of pitch +-90 left out: heading is undefined there)\n",
                      ev.skipped_near_vertical);
+  if (ev.skipped_other_mountings > 0)
+    s += fmt::format("({} positions in mountings other than 0 left out: the case is judged as first fixed)\n",
+                     ev.skipped_other_mountings);
   s += fmt::format("\npitch error: max {:.3f} / rms {:.3f} deg; roll error: max {:.3f} / rms {:.3f} deg\n",
                    ev.pitch.max, ev.pitch.rms, ev.roll.max, ev.roll.rms);
   if (ev.noise_floor)

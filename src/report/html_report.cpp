@@ -2,8 +2,8 @@
 
 #include "compasscal/calibration/error_separation.hpp"
 #include "compasscal/io/csv.hpp"
-#include "compasscal/sim/plan.hpp"
 #include "compasscal/report/svg_plot.hpp"
+#include "compasscal/sim/plan.hpp"
 #include "compasscal/version.hpp"
 
 #include <fmt/format.h>
@@ -272,7 +272,8 @@ ReportFiles make_report(const ReportInput& in, const std::string& stem) {
     for (const auto& g : groups)
       if (!session_has_eval || g.phase != kPhaseEval) cal_positions.push_back(&g);
     std::vector<Mat3> R;
-    for (const auto* g : cal_positions) R.push_back(cal.platform.R_l_b(g->enc_deg));
+    for (const auto* g : cal_positions)
+      R.push_back(cal.platform.R_l_b(g->enc_deg, mounting_turn(g->mounting).value_or(Mat3::Identity())));
     const Eigen::MatrixX3d H = true_field_components(cal.mag.axes, cal.field.H_l(), R);
     Plot top, bottom;
     top.id = "fig-response";
@@ -572,6 +573,11 @@ ReportFiles make_report(const ReportInput& in, const std::string& stem) {
     h << "<p class=\"note\">The session has no eval phase (or it was not used): the evaluation runs on every "
          "position, "
          "including those a calibration from this session was fitted to, so its errors are optimistic.</p>\n";
+  if (ev.skipped_other_mountings > 0)
+    h << fmt::format(
+        "<p class=\"note\">{} positions in mountings other than 0 (the case turned in its fixture) are left "
+        "out of the evaluation: the case is judged as first fixed.</p>\n",
+        ev.skipped_other_mountings);
   h << "<nav><ol><li><a href=\"#summary\">Summary</a></li><li><a href=\"#figures\">Figures</a></li>"
        "<li><a href=\"#separation\">Error separation</a></li><li><a href=\"#deviation\">Deviation "
        "card</a></li>"
@@ -982,7 +988,7 @@ ReportFiles make_report(const ReportInput& in, const std::string& stem) {
        in.truth_source.empty() ? (truth ? "given" : "none") : "<code>" + esc(in.truth_source) + "</code>");
   prow("evaluation", fmt::format("{} positions, {}; reference: {}", ev.positions.size(),
                                  ev.used_eval_phase ? "the session's eval phase (never used for fitting)"
-                                                    : "every position of the session",
+                                                    : "every position of the session in mounting 0",
                                  reference_html));
   prow("figure data", [&] {
     std::string s;

@@ -1,12 +1,24 @@
 #include "compasscal/sim/plan.hpp"
 
+#include "compasscal/core/model.hpp"
+
+#include <fmt/format.h>
+
 #include <cmath>
 #include <utility>
 
 namespace compasscal {
 
+namespace {
+
+int steps_of(double step_deg) {
+  return int(std::lround(360.0 / step_deg));
+}
+
+}  // namespace
+
 bool PlanOptions::validate(std::string* error) const {
-  auto fail = [&](const char* m) {
+  auto fail = [&](const std::string& m) {
     if (error) *error = m;
     return false;
   };
@@ -20,18 +32,47 @@ bool PlanOptions::validate(std::string* error) const {
         "sweep step must divide 360 deg into at least 6 positions (a sweep needs 6 for its harmonic fit)");
   if (!divides_360(eval_step_deg))
     return fail("evaluation step must divide 360 deg into at least 3 positions");
-  if (3 * std::lround(360.0 / sweep_step_deg) + 6 > 60)
-    return fail("sweep step too small: the calibration would need more than 60 positions");
+  const int first = 3 * steps_of(sweep_step_deg) + 6;
+  if (first > kMaxFirstMountingPositions)
+    return fail(fmt::format("sweep step too small: the calibration would need more than {} positions",
+                            kMaxFirstMountingPositions));
+  if (repeats < 1 || repeats > kMaxRepeats)
+    return fail(fmt::format("repeats must be 1 to {} readings per position", kMaxRepeats));
+  if (mountings.empty() || mountings.front() != "0")
+    return fail("the mountings must start with 0 (the case as first fixed: the sweeps, accel and eval)");
+  std::vector<Mat3> turns;
+  for (const std::string& m : mountings) {
+    const auto turn = mounting_turn(m);
+    if (!turn)
+      return fail(
+          fmt::format("'{}' is not a mounting (turns of the case in its fixture in multiples of 90 deg "
+                      "about its axes, e.g. z180, x180)",
+                      m));
+    for (std::size_t k = 0; k < turns.size(); ++k)
+      if ((turns[k] - *turn).cwiseAbs().maxCoeff() < 1e-12)
+        return fail(fmt::format("mounting '{}' is the same turn as '{}'", m, mountings[k]));
+    turns.push_back(*turn);
+  }
+  if (mountings.size() > 1) {
+    if (!divides_360(mounting_sweep_step_deg) || steps_of(mounting_sweep_step_deg) < 4)
+      return fail("mounting sweep step must divide 360 deg into at least 4 positions");
+    const int total = first + int(mountings.size() - 1) * 2 * steps_of(mounting_sweep_step_deg);
+    if (total > kMaxCalibrationPositions)
+      return fail(
+          fmt::format("{} mountings would need {} calibration positions (at most {}): fewer "
+                      "mountings or a larger mounting sweep step",
+                      mountings.size(), total, kMaxCalibrationPositions));
+  }
   return true;
 }
 
 Plan default_plan(const PlanOptions& o) {
   Plan plan;
   int pos = 0;
-  auto add = [&](const char* phase, double x, double y, double z) {
-    plan.positions.push_back({++pos, phase, Vec3(x, y, z)});
+  auto add = [&](const char* phase, double x, double y, double z, const std::string& mounting = "0") {
+    plan.positions.push_back({++pos, phase, Vec3(x, y, z), mounting});
   };
-  const int n = int(std::lround(360.0 / o.sweep_step_deg));
+  const int n = steps_of(o.sweep_step_deg);
   for (int k = 0; k < n; ++k) add(kPhaseSweepZ, 0.0, 0.0, k * o.sweep_step_deg);
   // Angles beyond 180 deg are written as negative encoder readings: the platform turns through +-180 deg.
   auto signed_angle = [](double a) { return a > 180.0 ? a - 360.0 : a; };
@@ -41,6 +82,17 @@ Plan default_plan(const PlanOptions& o) {
     add(kPhaseSweepX, signed_angle(k * o.sweep_step_deg), 0.0, o.sweep_x_azimuth_deg);
   const std::pair<double, double> six[] = {{0, 0}, {180, 0}, {0, 90}, {0, -90}, {90, 0}, {-90, 0}};
   for (auto [x, y] : six) add(kPhaseAccel, x, y, 0.0);
+  // The case turned in its fixture: a pitch and a roll sweep each, which tie the turned case's attitude to
+  // mounting 0's and so the fixture's mount to the sensors' axes.
+  for (std::size_t m = 1; m < o.mountings.size(); ++m) {
+    const int k_max = steps_of(o.mounting_sweep_step_deg);
+    for (int k = 0; k < k_max; ++k)
+      add(kPhaseMountingSweepY, 0.0, signed_angle(k * o.mounting_sweep_step_deg), o.sweep_y_azimuth_deg,
+          o.mountings[m]);
+    for (int k = 0; k < k_max; ++k)
+      add(kPhaseMountingSweepX, signed_angle(k * o.mounting_sweep_step_deg), 0.0, o.sweep_x_azimuth_deg,
+          o.mountings[m]);
+  }
   if (o.evaluation) {
     std::vector<std::pair<double, double>> attitudes;  // (pitch, roll)
     if (o.eval_full_grid) {
@@ -55,7 +107,8 @@ Plan default_plan(const PlanOptions& o) {
       for (int k = 0; k < m; ++k) add(kPhaseEval, r, p, k * o.eval_step_deg);
   }
   plan.metadata["format"] = "compasscal-plan/1";
-  plan.metadata["protocol"] = "error-separation";
+  plan.metadata["protocol"] = o.mountings.size() > 1 ? "mountings" : "error-separation";
+  plan.metadata["repeats"] = std::to_string(o.repeats);
   return plan;
 }
 

@@ -88,6 +88,10 @@ struct PlatformModel {
   Vec3 mount_deg = Vec3::Zero();
   double encoder_resolution_deg = 0.0;  ///< encoder reading quantisation; 0 = exact
   double setting_error_deg = 0.0;       ///< std. dev. of the operator's setting error; 0 = none
+  /// Simulation only: std. dev. (per angle) of the case's re-seating error when it is turned in its fixture
+  /// to a mounting other than 0, drawn once per mounting (remount_error_deg() in sim/simulator.hpp); 0 =
+  /// none.
+  double remount_std_deg = 0.0;
 
   bool is_perfect() const;
   /// Attitude of the case for the encoder angles (x, y, z) in degrees, the case in mounting 0 or turned in

@@ -11,5 +11,10 @@ inline constexpr const char* kPhaseSweepY = "sweep_y";  ///< turned about the pi
 inline constexpr const char* kPhaseSweepX = "sweep_x";  ///< turned about the roll axis x_p
 inline constexpr const char* kPhaseAccel = "accel";     ///< six positions: each body axis up and down
 inline constexpr const char* kPhaseEval = "eval";       ///< evaluation only, never used for fitting
+/// Phases of the mountings other than 0 (the case turned in its fixture), for the joint method: turned about
+/// the pitch and the roll axis. Named apart from sweep_y and sweep_x so that no method taking those for the
+/// case as first fixed can mistake them.
+inline constexpr const char* kPhaseMountingSweepY = "mounting_sweep_y";
+inline constexpr const char* kPhaseMountingSweepX = "mounting_sweep_x";
 
 }  // namespace compasscal

@@ -6,7 +6,9 @@
 // The reference is the platform — the attitude its chain gives for the encoders (the calibration's platform
 // model; for a perfect platform and |enc_y| <= 90 deg: heading enc_z - D with D as calibrated, pitch enc_y,
 // roll enc_x) — or, given the simulated truth, the true attitude of the case (truth.platform's chain) and the
-// true field. Positions within 1 deg of pitch +-90 deg, where heading is undefined, are left out and counted.
+// true field. Positions within 1 deg of pitch +-90 deg, where heading is undefined, are left out and counted;
+// so are positions in mountings other than 0 (the case turned in its fixture): the case is judged as first
+// fixed.
 
 #include "compasscal/core/model.hpp"
 #include "compasscal/core/session.hpp"
@@ -69,6 +71,8 @@ struct DeviationCard {
 struct Evaluation {
   bool used_eval_phase = false;   ///< the session's eval phase (true), or all its positions (false)
   int skipped_near_vertical = 0;  ///< positions left out: pitch within 1 deg of +-90 deg
+  int skipped_other_mountings =
+      0;  ///< positions left out: in a mounting other than 0 (the case is judged in 0)
   bool against_truth = false;
   std::vector<EvaluatedPosition> positions;
   std::vector<AttitudeGroup> attitudes;  ///< in order of first appearance

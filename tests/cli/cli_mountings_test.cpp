@@ -1,0 +1,94 @@
+// The protocol's mountings and readings per position through the tool (issue 7): `plan --mountings` and
+// `--repeats`, and `simulate` following the plan's "# repeats: N" unless told otherwise.
+
+#include "support/cli.hpp"
+
+#include "compasscal/io/csv.hpp"
+#include "compasscal/sim/plan.hpp"
+
+#include <gtest/gtest.h>
+
+#include "support/text.hpp"
+
+#include <string>
+
+namespace compasscal {
+namespace {
+
+using test::CliResult;
+using test::contains;
+using test::run_cli;
+using test::ScratchDir;
+using test::slurp;
+
+TEST(CliMountings, PlanWritesItsMountingsAndRepeatsAndSimulateFollowsThem) {
+  ScratchDir dir;
+  CliResult r = run_cli("plan --mountings 0,z180,x180 --repeats 7 --out p.csv", dir);
+  ASSERT_EQ(r.code, 0) << r.err;
+  PlanOptions o;
+  o.mountings = {"0", "z180", "x180"};
+  o.repeats = 7;
+  const Plan plan = default_plan(o);
+  EXPECT_EQ(slurp(dir.file("p.csv")), io::plan_to_csv(plan));
+  EXPECT_TRUE(contains(slurp(dir.file("p.csv")), "# repeats: 7\n"));
+  EXPECT_TRUE(contains(r.err, "74 for calibration")) << r.err;
+
+  r = run_cli("simulate --compass paper --plan p.csv --seed 3 --out s.csv", dir);
+  ASSERT_EQ(r.code, 0) << r.err;
+  Session s = io::read_session(dir.file("s.csv"));
+  EXPECT_EQ(s.metadata.at("repeats"), "7");
+  EXPECT_EQ(s.readings.size(), 7 * plan.positions.size());
+  int turned = 0;
+  for (const Reading& rd : s.readings) turned += rd.mounting != "0";
+  EXPECT_EQ(turned, 7 * 32);
+
+  // An explicit --repeats overrides the plan's.
+  r = run_cli("simulate --compass paper --plan p.csv --repeats 2 --seed 3 --out s2.csv", dir);
+  ASSERT_EQ(r.code, 0) << r.err;
+  s = io::read_session(dir.file("s2.csv"));
+  EXPECT_EQ(s.metadata.at("repeats"), "2");
+  EXPECT_EQ(s.readings.size(), 2 * plan.positions.size());
+}
+
+TEST(CliMountings, TheDefaultPlanAndOldPlansKeepFiveRepeats) {
+  ScratchDir dir;
+  CliResult r = run_cli("simulate --compass paper --seed 3 --out s.csv", dir);
+  ASSERT_EQ(r.code, 0) << r.err;
+  EXPECT_EQ(io::read_session(dir.file("s.csv")).readings.size(), 5 * default_plan().positions.size());
+  // A plan written before the repeats line existed.
+  dir.write("old.csv", "position,phase,enc_x_deg,enc_y_deg,enc_z_deg\n1,a,0,0,0\n2,a,0,0,90\n");
+  r = run_cli("simulate --compass paper --plan old.csv --seed 3 --out s.csv", dir);
+  ASSERT_EQ(r.code, 0) << r.err;
+  const Session s = io::read_session(dir.file("s.csv"));
+  EXPECT_EQ(s.readings.size(), 10u);
+  EXPECT_FALSE(contains(slurp(dir.file("s.csv")), "mounting"));
+}
+
+TEST(CliMountingsBadInput, BadMountingsRepeatsAndPlanLinesAreRefused) {
+  ScratchDir dir;
+  CliResult r = run_cli("plan --mountings 0,z45 --out p.csv", dir);
+  EXPECT_EQ(r.code, 2);
+  EXPECT_TRUE(contains(r.err, "'z45' is not a mounting")) << r.err;
+  r = run_cli("plan --mountings z180,0 --out p.csv", dir);
+  EXPECT_EQ(r.code, 2);
+  r = run_cli("plan --repeats 0 --out p.csv", dir);
+  EXPECT_EQ(r.code, 2);
+  EXPECT_FALSE(std::filesystem::exists(dir.file("p.csv")));
+
+  dir.write("bad.csv", "# repeats: many\nposition,phase,enc_x_deg,enc_y_deg,enc_z_deg\n1,a,0,0,0\n");
+  r = run_cli("simulate --compass paper --plan bad.csv --out s.csv", dir);
+  EXPECT_EQ(r.code, 2);
+  EXPECT_TRUE(contains(r.err, "bad.csv: '# repeats: many'")) << r.err;
+  EXPECT_FALSE(std::filesystem::exists(dir.file("s.csv")));
+  // ... unless --repeats says it.
+  r = run_cli("simulate --compass paper --plan bad.csv --repeats 1 --out s.csv", dir);
+  EXPECT_EQ(r.code, 0) << r.err;
+
+  dir.write("bad.csv", "position,phase,mounting,enc_x_deg,enc_y_deg,enc_z_deg\n1,a,0,0,0,0\n2,a,z18,0,0,0\n");
+  r = run_cli("simulate --compass paper --plan bad.csv --out s2.csv", dir);
+  EXPECT_EQ(r.code, 2);
+  EXPECT_TRUE(contains(r.err, "bad.csv:3: column 'mounting': 'z18' is not a mounting")) << r.err;
+}
+
+}  // namespace
+}  // namespace compasscal
