@@ -212,10 +212,9 @@ Compass compass_from_json(const std::string& text, const std::string& source,
         rd.number_or(p, "encoder_resolution_deg", "platform.encoder_resolution_deg", 0.0);
     c.platform.setting_error_deg = rd.number_or(p, "setting_error_deg", "platform.setting_error_deg", 0.0);
     c.platform.remount_std_deg = rd.number_or(p, "remount_std_deg", "platform.remount_std_deg", 0.0);
-    if (c.platform.encoder_resolution_deg < 0 || c.platform.setting_error_deg < 0 ||
-        c.platform.remount_std_deg < 0)
-      rd.fail("platform",
-              "encoder_resolution_deg, setting_error_deg and remount_std_deg must not be negative");
+    if (c.platform.encoder_resolution_deg < 0 || c.platform.setting_error_deg < 0)
+      rd.fail("platform", "encoder_resolution_deg and setting_error_deg must not be negative");
+    if (c.platform.remount_std_deg < 0) rd.fail("platform.remount_std_deg", "must not be negative");
   }
   return c;
 }

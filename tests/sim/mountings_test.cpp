@@ -8,6 +8,7 @@
 #include "compasscal/sim/plan.hpp"
 #include "compasscal/sim/simulator.hpp"
 
+#include <ceres/jet.h>
 #include <gtest/gtest.h>
 
 #include <Eigen/Dense>
@@ -76,13 +77,17 @@ TEST(MountingPlan, ExtraMountingsAddTheirOwnSweepsAndKeepMountingZeroAsToday) {
     EXPECT_TRUE(numbers.insert(pp.position).second) << pp.position;
     ++per_mounting_phase[pp.mounting][pp.phase];
     if (pp.mounting == "0") zero.push_back(&pp);
-    if (pp.phase == kPhaseEval) EXPECT_EQ(pp.mounting, "0") << pp.position;
+    if (pp.phase == kPhaseEval) {
+      EXPECT_EQ(pp.mounting, "0") << pp.position;
+    }
   }
   ASSERT_EQ(zero.size(), today.positions.size());
   for (std::size_t i = 0; i < zero.size(); ++i) {
     EXPECT_EQ(zero[i]->phase, today.positions[i].phase) << i;
     EXPECT_EQ(zero[i]->enc_deg, today.positions[i].enc_deg) << i;
-    if (zero[i]->phase != kPhaseEval) EXPECT_EQ(zero[i]->position, today.positions[i].position) << i;
+    if (zero[i]->phase != kPhaseEval) {
+      EXPECT_EQ(zero[i]->position, today.positions[i].position) << i;
+    }
   }
   for (const char* m : {"z180", "x180"}) {
     const std::map<std::string, int> expected = {{kPhaseMountingSweepY, 8}, {kPhaseMountingSweepX, 8}};
@@ -150,20 +155,22 @@ Eigen::VectorXd joint_parameters(const Compass& c) {
   return x;
 }
 
-/// The noise-free outputs (mag, acc; LSB) at one position for the parameters x (joint_parameters()).
-Eigen::Matrix<double, 6, 1> outputs(const Eigen::VectorXd& x, const PlanPosition& p) {
-  Mat3 T, A;
+/// The noise-free outputs (mag, acc; LSB) at one position for the parameters x (joint_parameters()), with
+/// their exact derivatives (Jets): a confounding shows as an exactly zero singular value.
+using Jet = ceres::Jet<double, kJointParams>;
+Eigen::Matrix<Jet, 6, 1> outputs(const Eigen::Matrix<Jet, kJointParams, 1>& x, const PlanPosition& p) {
+  Matrix3T<Jet> T, A;
   for (int i = 0; i < 9; ++i) T(i / 3, i % 3) = x[i], A(i / 3, i % 3) = x[12 + i];
-  const Mat3 R = platform_attitude(p.enc_deg, x.data() + kPlatformAt, *mounting_turn(p.mounting));
-  Eigen::Matrix<double, 6, 1> y;
-  y.head<3>() =
-      magnetometer_output<double>(T, x.segment<3>(9), R.transpose() * field_direction(x[24], x[25]));
-  y.tail<3>() = accelerometer_output<double>(A, x.segment<3>(21), specific_force_at_rest(R));
+  const Vector3T<Jet> b = x.segment<3>(9), A0 = x.segment<3>(21);
+  const Matrix3T<Jet> R = platform_attitude(p.enc_deg, x.data() + kPlatformAt, *mounting_turn(p.mounting));
+  Eigen::Matrix<Jet, 6, 1> y;
+  y.head<3>() = magnetometer_output<Jet>(T, b, R.transpose() * field_direction(x[24], x[25]));
+  y.tail<3>() = accelerometer_output<Jet>(A, A0, specific_force_at_rest(R));
   return y;
 }
 
 struct Information {
-  int null_directions = 0;  ///< singular values of the column-normalised weighted Jacobian below 1e-8 x max
+  int null_directions = 0;  ///< singular values of the column-normalised weighted Jacobian below 1e-10 x max
   Vec3 mount_std_deg = Vec3::Constant(std::numeric_limits<double>::infinity());  ///< when none
 };
 
@@ -177,24 +184,20 @@ Information information(const Compass& c, const Plan& plan, int repeats) {
       std::hypot(c.mag.noise_lsb, c.mag.resolution_lsb / std::sqrt(12.0)) / std::sqrt(repeats);
   const double acc_sigma =
       std::hypot(c.acc.noise_lsb, c.acc.resolution_lsb / std::sqrt(12.0)) / std::sqrt(repeats);
+  Eigen::Matrix<Jet, kJointParams, 1> x;
   const Eigen::VectorXd x0 = joint_parameters(c);
+  for (int j = 0; j < kJointParams; ++j) x[j] = Jet(x0[j], j);
   Eigen::MatrixXd J(6 * Eigen::Index(pos.size()), kJointParams);
-  for (int j = 0; j < kJointParams; ++j) {
-    const double h = 1e-6 * std::max(std::abs(x0[j]), j < 9 ? 1e3 : j < 12 ? 1.0 : 1e-3);
-    Eigen::VectorXd xp = x0, xm = x0;
-    xp[j] += h, xm[j] -= h;
-    for (std::size_t k = 0; k < pos.size(); ++k) {
-      Eigen::Matrix<double, 6, 1> d = (outputs(xp, *pos[k]) - outputs(xm, *pos[k])) / (2 * h);
-      d.head<3>() /= mag_sigma;
-      d.tail<3>() /= acc_sigma;
-      J.block<6, 1>(6 * Eigen::Index(k), j) = d;
-    }
+  for (std::size_t k = 0; k < pos.size(); ++k) {
+    const Eigen::Matrix<Jet, 6, 1> y = outputs(x, *pos[k]);
+    for (int i = 0; i < 6; ++i)
+      J.row(6 * Eigen::Index(k) + i) = y[i].v.transpose() / (i < 3 ? mag_sigma : acc_sigma);
   }
   Information info;
   const Eigen::VectorXd scale = J.colwise().norm().transpose();
   const Eigen::MatrixXd Jn = J * scale.cwiseInverse().asDiagonal();
   const Eigen::VectorXd sv = Eigen::JacobiSVD<Eigen::MatrixXd>(Jn).singularValues();
-  for (Eigen::Index i = 0; i < sv.size(); ++i) info.null_directions += sv[i] < 1e-8 * sv[0];
+  for (Eigen::Index i = 0; i < sv.size(); ++i) info.null_directions += sv[i] < 1e-10 * sv[0];
   if (info.null_directions == 0) {
     const Eigen::MatrixXd cov_n = (Jn.transpose() * Jn).inverse();
     for (int i = 0; i < 3; ++i) {
