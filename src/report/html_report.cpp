@@ -5,6 +5,7 @@
 #include "compasscal/core/phases.hpp"
 #include "compasscal/io/csv.hpp"
 #include "compasscal/report/svg_plot.hpp"
+#include "compasscal/sim/plan.hpp"
 #include "compasscal/version.hpp"
 
 #include <fmt/format.h>
@@ -680,6 +681,11 @@ std::string page_head(const Context& c) {
     h << "<p class=\"note\">The session has no eval phase (or it was not used): the evaluation runs on every "
          "position, "
          "including those a calibration from this session was fitted to, so its errors are optimistic.</p>\n";
+  if (ev.skipped_other_mountings > 0)
+    h << fmt::format(
+        "<p class=\"note\">{} positions in mountings other than 0 (the case turned in its fixture) are left "
+        "out of the evaluation: the case is judged as first fixed.</p>\n",
+        ev.skipped_other_mountings);
   h << "<nav><ol><li><a href=\"#summary\">Summary</a></li><li><a href=\"#figures\">Figures</a></li>"
        "<li><a href=\"#separation\">Error separation</a></li><li><a href=\"#deviation\">Deviation "
        "card</a></li>"
@@ -1396,7 +1402,7 @@ std::string provenance_section(const Context& c, const std::vector<FigureFiles>&
        in.truth_source.empty() ? (c.truth ? "given" : "none") : "<code>" + esc(in.truth_source) + "</code>");
   prow("evaluation", fmt::format("{} positions, {}; reference: {}", c.ev.positions.size(),
                                  c.ev.used_eval_phase ? "the session's eval phase (never used for fitting)"
-                                                      : "every position of the session",
+                                                      : "every position of the session in mounting 0",
                                  c.reference_html));
   std::string links;
   for (const FigureFiles& f : figures)
