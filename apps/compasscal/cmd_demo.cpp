@@ -5,6 +5,7 @@
 #include "commands.hpp"
 
 #include "compasscal/calibration/error_separation.hpp"
+#include "compasscal/calibration/joint.hpp"
 #include "compasscal/evaluation/compare.hpp"
 #include "compasscal/evaluation/error_budget.hpp"
 #include "compasscal/evaluation/evaluation.hpp"
@@ -49,6 +50,46 @@ Run calibrate_and_evaluate(const Compass& truth, const Plan& plan, std::uint64_t
   u.platform_std_deg = platform_std_deg;
   r.budget = predict_error_budget(r.cal.compass, u, r.ev, false);
   return r;
+}
+
+/// One row of the side-by-side comparison of methods and protocols.
+struct MethodRow {
+  std::string method, protocol;
+  CalibrationResult cal;
+  Evaluation ev;
+};
+
+MethodRow run_method(const std::string& method, const std::string& protocol, const Session& s,
+                     const Compass& truth) {
+  MethodRow m{method, protocol, {}, {}};
+  if (method == "joint")
+    m.cal = JointCalibrator().calibrate(s);
+  else
+    m.cal = ErrorSeparationCalibrator().calibrate(s);
+  if (!m.cal.ok()) throw CommandFailure("demo: the " + method + " calibration failed: " + m.cal.message);
+  m.ev = evaluate(m.cal.compass, s, {&truth, true});
+  return m;
+}
+
+std::string methods_table(const std::vector<MethodRow>& rows) {
+  std::string s =
+      "Methods side by side (against the simulated truth, the eval phase; heading error in deg):\n"
+      "  method            protocol                        RMS/floor   own error max / rms   level max   "
+      "+-60 max\n";
+  for (const MethodRow& m : rows) {
+    double level = 0.0, sixty = 0.0;
+    for (const AttitudeGroup& a : m.ev.attitudes) {
+      if (a.is_level()) level = std::max(level, a.heading[int(MagStage::kAll)].max);
+      if (std::abs(a.pitch_deg) == 60.0 || std::abs(a.roll_deg) == 60.0)
+        sixty = std::max(sixty, a.heading[int(MagStage::kAll)].max);
+    }
+    s += fmt::format("  {:<17} {:<31} {:9.3f}   {:8.3f} / {:<8.3f}   {:9.3f}   {:8.3f}\n", m.method,
+                     m.protocol, m.ev.heading[int(MagStage::kAll)].rms / m.ev.noise_floor->rms,
+                     m.ev.calibration_error->max, m.ev.calibration_error->rms, level, sixty);
+  }
+  s += "  recommended: joint on the protocol with three mountings (`compasscal plan --mountings 0,z180,x180 "
+       "--repeats 20`)\n";
+  return s;
 }
 
 double level_max(const Evaluation& ev, MagStage s) {
@@ -109,8 +150,9 @@ void add_demo(CLI::App& app) {
     double platform_std_deg = 0.03;
   };
   auto o = std::make_shared<Opts>();
-  CLI::App* sub = app.add_subcommand(
-      "demo", "The main job: the paper's compass on the simulated platform, calibrated by error separation");
+  CLI::App* sub = app.add_subcommand("demo",
+                                     "The main job: the paper's compass on the simulated platform, "
+                                     "calibrated by error separation and by the joint method");
   sub->add_option("--out", o->out, "Directory for the files the demo writes")->capture_default_str();
   sub->add_option("--seed", o->seed, "Seed of the simulation")->capture_default_str();
   sub->add_option("--scenario", o->scenario,
@@ -157,6 +199,28 @@ void add_demo(CLI::App& app) {
                 {"calibration.json", cal_json},
                 {"evaluation.json", io::evaluation_to_json(run.ev, &run.budget)}};
     add_report(files, "report", truth, run, cal_json, "calibration.json", "session.csv");
+
+    // The joint method beside it, on the same session and on the protocol with three mountings.
+    PlanOptions mounted_options;
+    mounted_options.mountings = {"0", "z180", "x180"};
+    mounted_options.repeats = 20;
+    const Plan mounted_plan = default_plan(mounted_options);
+    const Session mounted_session = simulate(truth, mounted_plan, {mounted_options.repeats, o->seed});
+    std::vector<MethodRow> rows;
+    rows.push_back({"error-separation", "one mounting, 5 repeats", run.cal, run.ev});
+    rows.push_back(run_method("joint", "one mounting, 5 repeats", run.session, truth));
+    rows.push_back(run_method("error-separation", "mountings 0,z180,x180, 20 rep.", mounted_session, truth));
+    rows.push_back(run_method("joint", "mountings 0,z180,x180, 20 rep.", mounted_session, truth));
+    fmt::print("\n{}", methods_table(rows));
+    fmt::print("\nThe joint calibration on three mountings:\n{}", io::calibration_summary(rows.back().cal));
+    files.insert(files.end(),
+                 {{"plan_mountings.csv", io::plan_to_csv(mounted_plan)},
+                  {"session_mountings.csv", io::session_to_csv(mounted_session)},
+                  {"calibration_joint.json",
+                   io::calibration_to_json(rows.back().cal, {{"session", "session_mountings.csv"},
+                                                             {"session_compass", "paper"},
+                                                             {"session_seed", std::to_string(o->seed)}})},
+                  {"evaluation_joint.json", io::evaluation_to_json(rows.back().ev, nullptr)}});
 
     if (o->scenario == "integration") {
       // Paper Fig. 7: the calibrated compass mounted on another device, whose magnetised parts add a

@@ -235,17 +235,29 @@ Compass rough_compass() {
   return c;
 }
 
+Compass soft_iron_compass() {
+  Compass c = paper_compass();
+  c.name = "soft-iron";
+  // Soft iron fixed to the body: a symmetric matrix with 1-2 % off the diagonal (a steel part near the
+  // sensor).
+  c.mag.soft_iron << 1.000, 0.015, -0.012,  //
+      0.015, 0.990, 0.018,                  //
+      -0.012, 0.018, 1.008;
+  return c;
+}
+
 }  // namespace
 
 std::optional<Compass> builtin_compass(const std::string& name) {
   if (name == "paper") return paper_compass();
   if (name == "high-dip") return high_dip_compass();
   if (name == "rough") return rough_compass();
+  if (name == "soft-iron") return soft_iron_compass();
   return std::nullopt;
 }
 
 std::vector<std::string> builtin_compass_names() {
-  return {"paper", "high-dip", "rough"};
+  return {"paper", "high-dip", "rough", "soft-iron"};
 }
 
 }  // namespace compasscal

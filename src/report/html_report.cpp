@@ -681,11 +681,11 @@ std::string page_head(const Context& c) {
     h << "<p class=\"note\">The session has no eval phase (or it was not used): the evaluation runs on every "
          "position, "
          "including those a calibration from this session was fitted to, so its errors are optimistic.</p>\n";
-  if (ev.skipped_other_mountings > 0)
+  if (c.ev.skipped_other_mountings > 0)
     h << fmt::format(
         "<p class=\"note\">{} positions in mountings other than 0 (the case turned in its fixture) are left "
         "out of the evaluation: the case is judged as first fixed.</p>\n",
-        ev.skipped_other_mountings);
+        c.ev.skipped_other_mountings);
   h << "<nav><ol><li><a href=\"#summary\">Summary</a></li><li><a href=\"#figures\">Figures</a></li>"
        "<li><a href=\"#separation\">Error separation</a></li><li><a href=\"#deviation\">Deviation "
        "card</a></li>"

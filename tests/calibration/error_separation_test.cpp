@@ -96,6 +96,8 @@ std::vector<SweepReport> exact_sweeps(const Compass& c) {
 TEST(ErrorSeparationStepB, AxesAndFieldFromExactHarmonics) {
   for (const std::string& name : builtin_compass_names()) {
     const Compass c = *builtin_compass(name);
+    // With soft iron the harmonics see the rows of T = Mk Mo S, not the sensor's own axes.
+    if (!c.mag.soft_iron.isIdentity(0.0)) continue;
     const AxesAndField af = separate_axes_and_field(exact_sweeps(c), {});
     ASSERT_TRUE(af.ok) << name << ": " << af.message;
     EXPECT_NEAR(af.declination_deg, c.field.declination_deg, 1e-7) << name;

@@ -450,6 +450,9 @@ TEST(CliDemo, WritesTheFilesAndMeetsTheAcceptanceFigures) {
                                     "calibration.json", "evaluation.json", "report.html"};
   for (const char* f : {"response", "heading_stages", "heading_attitudes", "pitch_roll", "deviation"})
     expected.insert(std::string("report_") + f + ".csv");
+  for (const char* f :
+       {"plan_mountings.csv", "session_mountings.csv", "calibration_joint.json", "evaluation_joint.json"})
+    expected.insert(f);
   EXPECT_EQ(files, expected);
 
   const std::string out = (dir.path() / "out").string() + "/";
@@ -484,7 +487,14 @@ TEST(CliDemo, WritesTheFilesAndMeetsTheAcceptanceFigures) {
   // The demo's evaluation is against the truth: the --truth keys are there.
   EXPECT_TRUE(ev.at("overall").contains("noise_floor_deg"));
   EXPECT_TRUE(ev.at("overall").contains("calibration_error_deg"));
-  EXPECT_TRUE(contains(r.out, "wrote 11 files")) << r.out;
+  EXPECT_TRUE(contains(r.out, "wrote 15 files")) << r.out;
+  // The joint method on three mountings beside error separation; its file reads back as a calibration.
+  EXPECT_TRUE(contains(r.out, "Methods side by side")) << r.out;
+  const json joint = json::parse(slurp(out + "calibration_joint.json"));
+  EXPECT_EQ(joint.at("method"), "joint");
+  EXPECT_EQ(joint.at("quality").at("joint").at("platform_held"), json::array());
+  const json evj = json::parse(slurp(out + "evaluation_joint.json"));
+  EXPECT_LE(evj.at("overall").at("calibration_error_deg").at("max").get<double>(), 0.06);
 }
 
 TEST(CliDemo, DefaultOutDirectory) {

@@ -148,7 +148,8 @@ Compass paper_compass();
 
 /// Built-in compasses by name: "paper" (above); "high-dip": other errors in a field of D = -12.5 deg,
 /// I = 65 deg; "rough": a poorly made triad (axes off by up to 3 deg, 9 % sensitivity spread, large hard
-/// iron) in a field of D = 35 deg, I = 20 deg. nullopt for an unknown name.
+/// iron) in a field of D = 35 deg, I = 20 deg; "soft-iron": the paper's compass with soft iron fixed to the
+/// body, 1-2 % off the diagonal. nullopt for an unknown name.
 std::optional<Compass> builtin_compass(const std::string& name);
 std::vector<std::string> builtin_compass_names();
 
