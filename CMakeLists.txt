@@ -37,7 +37,8 @@ if(COMPASSCAL_BUILD_APPS)
     apps/compasscal/main.cpp apps/compasscal/cmd_plan.cpp apps/compasscal/cmd_simulate.cpp
     apps/compasscal/cmd_calibrate.cpp apps/compasscal/cmd_evaluate.cpp apps/compasscal/cmd_report.cpp
     apps/compasscal/cmd_apply.cpp apps/compasscal/cmd_response.cpp apps/compasscal/cmd_diff.cpp
-    apps/compasscal/cmd_demo.cpp)
+    apps/compasscal/cmd_demo.cpp
+    apps/compasscal/cmd_export.cpp)
   set_target_properties(compasscal_cli PROPERTIES OUTPUT_NAME compasscal)
   target_link_libraries(compasscal_cli PRIVATE compasscal CLI11::CLI11 fmt::fmt nlohmann_json::nlohmann_json)
   target_compile_options(compasscal_cli PRIVATE ${COMPASSCAL_WARNINGS})

@@ -23,7 +23,7 @@ function(compasscal_layer name)
 endfunction()
 
 compasscal_layer(core
-  SOURCES core/rotation.cpp core/model.cpp core/session.cpp core/heading.cpp
+  SOURCES core/rotation.cpp core/model.cpp core/session.cpp core/heading.cpp core/batch.cpp
   PUBLIC Eigen3::Eigen)
 compasscal_layer(sim
   SOURCES sim/plan.cpp sim/simulator.cpp
@@ -38,6 +38,7 @@ compasscal_layer(evaluation
 compasscal_layer(io
   SOURCES io/errors.cpp io/files.cpp io/csv.cpp io/compass_json.cpp io/calibration_json.cpp
           io/evaluation_json.cpp
+          io/csv_stream.cpp io/columns.cpp io/export.cpp
   PUBLIC compasscal_evaluation compasscal_sim PRIVATE fmt::fmt nlohmann_json::nlohmann_json)
 compasscal_layer(report
   SOURCES report/svg_plot.cpp report/html_report.cpp

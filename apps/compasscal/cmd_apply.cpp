@@ -1,16 +1,95 @@
+// compasscal apply: heading, pitch and roll of every reading of a session, streamed block by block (constant
+// memory, usable in a pipe), the other columns passed through (docs/formats.md, "Apply output CSV").
+
 #include "commands.hpp"
 
-#include "compasscal/core/heading.hpp"
-#include "compasscal/io/compass_json.hpp"
+#include "compasscal/core/batch.hpp"
+#include "compasscal/io/columns.hpp"
 #include "compasscal/io/csv.hpp"
+#include "compasscal/io/csv_stream.hpp"
 #include "compasscal/io/errors.hpp"
 #include "compasscal/io/files.hpp"
 
 #include <fmt/format.h>
 
+#include <unistd.h>
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <cstdint>
+#include <iterator>
 #include <memory>
+#include <string_view>
+#include <vector>
 
 namespace compasscal::cli {
+
+namespace {
+
+/// A bar of the bytes read of the input's size on standard error, when standard error is a terminal and the
+/// size is known (a file, or standard input redirected from one); nothing otherwise. It appears once a run
+/// has taken a fifth of a second, is redrawn at most ten times a second and is erased at the end.
+class ProgressBar {
+ public:
+  explicit ProgressBar(std::uint64_t total_bytes)
+      : enabled_(total_bytes > 0 && ::isatty(STDERR_FILENO) == 1),
+        total_(total_bytes),
+        last_(Clock::now() + std::chrono::milliseconds(100)) {}
+
+  void update(std::uint64_t done) {
+    if (!enabled_) return;
+    const auto now = Clock::now();
+    if (now - last_ < std::chrono::milliseconds(100)) return;
+    last_ = now;
+    const double f = std::min(1.0, double(done) / double(total_));
+    constexpr int kWidth = 32;
+    fmt::print(stderr, "\r[{:<{}}] {:3.0f} %  {:.1f} of {:.1f} MB", std::string(std::size_t(f * kWidth), '#'),
+               kWidth, 100.0 * f, double(done) / 1e6, double(total_) / 1e6);
+    std::fflush(stderr);
+    shown_ = true;
+  }
+  void finish() {
+    if (shown_) fmt::print(stderr, "\r{:72}\r", "");
+  }
+
+ private:
+  using Clock = std::chrono::steady_clock;
+  bool enabled_;
+  bool shown_ = false;
+  std::uint64_t total_;
+  Clock::time_point last_;
+};
+
+const char* const kMag[] = {"mag_x", "mag_y", "mag_z"};
+const char* const kAcc[] = {"acc_x", "acc_y", "acc_z"};
+const char* const kOutColumns[] = {"heading_deg", "pitch_deg", "roll_deg"};
+
+int find_column(const std::vector<std::string>& header, std::string_view name) {
+  const auto it = std::find(header.begin(), header.end(), name);
+  return it == header.end() ? -1 : int(it - header.begin());
+}
+
+/// Shortest round-trip text (as io::format_number), or `precision` digits after the point.
+class NumberWriter {
+ public:
+  explicit NumberWriter(int precision) : precision_(precision) {}
+  void operator()(std::string& out, double x) const {
+    if (precision_ < 0)
+      fmt::format_to(std::back_inserter(out), "{}", x);
+    else
+      fmt::format_to(std::back_inserter(out), "{:.{}f}", x, precision_);
+  }
+  /// A heading that would print as 360 once rounded is written as 0 (C4: [0, 360)).
+  double heading(double deg) const {
+    return precision_ >= 0 && deg >= 360.0 - 0.5 * std::pow(10.0, -precision_) ? 0.0 : deg;
+  }
+
+ private:
+  int precision_;
+};
+
+}  // namespace
 
 void add_apply(CLI::App& app) {
   struct Opts {
@@ -18,7 +97,10 @@ void add_apply(CLI::App& app) {
     std::string input = "-";
     std::string out = "-";
     std::string stage = "all";
+    std::string columns;
+    int precision = -1;
     bool assume_level = false;
+    bool skip_bad = false;
   };
   auto o = std::make_shared<Opts>();
   CLI::App* sub = app.add_subcommand("apply", "Heading, pitch and roll of every reading with a calibration");
@@ -30,26 +112,113 @@ void add_apply(CLI::App& app) {
       ->check(CLI::IsMember({"raw", "bias", "bias_scale", "all"}));
   sub->add_flag("--assume-level", o->assume_level,
                 "For a session without accelerometer columns: take pitch = roll = 0");
+  sub->add_option("--columns", o->columns,
+                  "The file's names for compasscal's columns, e.g. mag_x=mx,mag_y=my,mag_z=mz");
+  sub->add_option("--precision", o->precision,
+                  "Digits after the decimal point of the output angles (default: the shortest exact text)")
+      ->check(CLI::Range(0, 17));
+  sub->add_flag("--skip-bad", o->skip_bad,
+                "Skip rows that cannot be read (counted on standard error) instead of stopping at the first");
   sub->callback([o] {
     const Compass cal = load_compass(o->cal);
-    const Session s = io::read_session(o->input);
-    if (!s.has_acc && !o->assume_level)
+    const io::ColumnMapping mapping = io::ColumnMapping::parse(o->columns);
+    io::CsvStreamReader in(o->input);
+    const std::string source = in.table().source;
+    const std::size_t header_line = in.table().header_line;
+    io::check_format(in.table(), "compasscal-session/1");
+    mapping.rename(in.header(), source, header_line);
+    const std::vector<std::string>& header = in.table().header;
+
+    int mag[3], acc[3];
+    int n_acc = 0;
+    for (int i = 0; i < 3; ++i) {
+      if ((mag[i] = find_column(header, kMag[i])) < 0)
+        throw io::InputError::at_line(
+            source, header_line,
+            fmt::format("missing column '{}' (every session has the magnetometer's raw output)", kMag[i]));
+      n_acc += (acc[i] = find_column(header, kAcc[i])) >= 0;
+    }
+    for (int i = 0; n_acc > 0 && n_acc < 3 && i < 3; ++i)
+      if (acc[i] < 0)
+        throw io::InputError::at_line(
+            source, header_line,
+            fmt::format("missing column '{}' (acc_x, acc_y and acc_z come together)", kAcc[i]));
+    const bool has_acc = n_acc == 3;
+    if (!has_acc && !o->assume_level)
       throw io::InputError(
           fmt::format("{}: no accelerometer columns (acc_x, acc_y, acc_z): tilt cannot be "
                       "compensated; pass --assume-level for a compass held level",
-                      io::display_name(o->input)));
-    const MagStage stage = *mag_stage_from_string(o->stage);
-    std::string out;
-    out += s.has_platform ? "position,phase,heading_deg,pitch_deg,roll_deg\n"
-                          : "heading_deg,pitch_deg,roll_deg\n";
-    for (const Reading& r : s.readings) {
-      const HeadingSolution h =
-          s.has_acc ? solve_heading(cal, r.mag, r.acc, stage) : solve_heading_level(cal, r.mag, stage);
-      if (s.has_platform) out += fmt::format("{},{},", r.position, r.phase);
-      out += fmt::format("{},{},{}\n", io::format_number(h.heading_deg), io::format_number(h.pitch_deg),
-                         io::format_number(h.roll_deg));
+                      source));
+
+    // Every column that is not a sensor column passes through, in order, before the three angles.
+    std::vector<std::size_t> pass;
+    std::string out_header;
+    for (std::size_t c = 0; c < header.size(); ++c) {
+      if (std::count(std::begin(mag), std::end(mag), int(c)) || (has_acc && std::count(acc, acc + 3, int(c))))
+        continue;
+      if (std::find(std::begin(kOutColumns), std::end(kOutColumns), header[c]) != std::end(kOutColumns))
+        throw io::InputError::at_line(
+            source, header_line,
+            fmt::format("column '{}' is one apply writes: rename it (or drop it) first", header[c]));
+      pass.push_back(c);
+      out_header += header[c];
+      out_header += ',';
     }
-    io::write_text_atomically(o->out, out);
+    out_header += "heading_deg,pitch_deg,roll_deg\n";
+
+    const HeadingBatch solver(cal, *mag_stage_from_string(o->stage));
+    const NumberWriter number(o->precision);
+    io::AtomicStreamWriter out(o->out);
+    ProgressBar bar(in.total_bytes());
+    std::string block = out_header;
+    std::vector<std::string_view> fields;
+    std::uint64_t rows = 0, skipped = 0;
+    std::string first_skipped;
+    while (in.read_block()) {
+      while (true) {
+        std::size_t line = 0;
+        Vec3 m, a = Vec3::Zero();
+        try {
+          if (!in.next_row(fields, line)) break;
+          for (int i = 0; i < 3; ++i)
+            m[i] = io::parse_number(fields[std::size_t(mag[i])], source, line, kMag[i]);
+          if (has_acc)
+            for (int i = 0; i < 3; ++i)
+              a[i] = io::parse_number(fields[std::size_t(acc[i])], source, line, kAcc[i]);
+        } catch (const io::InputError& e) {
+          if (!o->skip_bad) throw;
+          if (skipped++ == 0) first_skipped = e.what();
+          continue;
+        }
+        const HeadingSolution h = has_acc ? solver.solve(m, a) : solver.solve_level(m);
+        for (std::size_t c : pass) {
+          block += fields[c];
+          block += ',';
+        }
+        number(block, number.heading(h.heading_deg));
+        block += ',';
+        number(block, h.pitch_deg);
+        block += ',';
+        number(block, h.roll_deg);
+        block += '\n';
+        ++rows;
+      }
+      if (rows > 0) {  // the header goes out with the first rows, so that a file of none writes nothing
+        out.write(block);
+        block.clear();
+      }
+      bar.update(in.bytes_read());
+    }
+    bar.finish();
+    if (rows == 0)
+      throw io::InputError::at_line(
+          source, 0,
+          skipped ? fmt::format("no readings ({} bad rows skipped; the first: {})", skipped, first_skipped)
+                  : std::string("no readings (only a header)"));
+    out.commit();
+    if (skipped > 0)
+      fmt::print(stderr, "compasscal: apply: skipped {} bad row{} of {} (the first: {})\n", skipped,
+                 skipped == 1 ? "" : "s", rows + skipped, first_skipped);
   });
 }
 

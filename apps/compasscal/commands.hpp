@@ -3,10 +3,10 @@
 // its callback throws io::InputError for bad input (exit 2) and CommandFailure when a computation fails (exit
 // 1).
 
+#include "compasscal/core/session.hpp"
 #include "compasscal/evaluation/compare.hpp"
 #include "compasscal/evaluation/error_budget.hpp"
 #include "compasscal/evaluation/evaluation.hpp"
-#include "compasscal/core/session.hpp"
 
 #include <CLI/CLI.hpp>
 
@@ -44,6 +44,7 @@ Compass load_compass_text(const std::string& text, const std::string& path);
 void add_plan(CLI::App& app);
 void add_simulate(CLI::App& app);
 void add_apply(CLI::App& app);
+void add_export(CLI::App& app);
 void add_demo(CLI::App& app);
 void add_calibrate(CLI::App& app);
 void add_evaluate(CLI::App& app);

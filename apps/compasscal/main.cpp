@@ -44,6 +44,7 @@ int main(int argc, char** argv) {
   compasscal::cli::add_plan(app);
   compasscal::cli::add_simulate(app);
   compasscal::cli::add_apply(app);
+  compasscal::cli::add_export(app);
   compasscal::cli::add_calibrate(app);
   compasscal::cli::add_evaluate(app);
   compasscal::cli::add_diff(app);

@@ -3,6 +3,7 @@
 #include "compasscal/core/model.hpp"
 #include "compasscal/io/errors.hpp"
 #include "compasscal/io/files.hpp"
+#include "csv_dialect.hpp"
 
 #include <fmt/format.h>
 #include <fmt/ranges.h>
@@ -16,11 +17,7 @@ namespace compasscal::io {
 
 namespace {
 
-std::string_view trim(std::string_view s) {
-  while (!s.empty() && (s.front() == ' ' || s.front() == '\t')) s.remove_prefix(1);
-  while (!s.empty() && (s.back() == ' ' || s.back() == '\t' || s.back() == '\r')) s.remove_suffix(1);
-  return s;
-}
+using detail::trim;
 
 std::vector<std::string> split(std::string_view line) {
   std::vector<std::string> out;
@@ -77,7 +74,8 @@ bool any_other_mounting(const Rows& rows) {
   return false;
 }
 
-/// A file that names its format must name this one: a later, incompatible format is refused, not misread.
+}  // namespace
+
 void check_format(const CsvTable& t, const std::string& expected) {
   const auto it = t.metadata.find("format");
   if (it != t.metadata.end() && it->second != expected)
@@ -85,8 +83,6 @@ void check_format(const CsvTable& t, const std::string& expected) {
         t.source, 0,
         fmt::format("unknown format '{}' in its '# format:' line (expected '{}')", it->second, expected));
 }
-
-}  // namespace
 
 int CsvTable::column(const std::string& name) const {
   for (std::size_t i = 0; i < header.size(); ++i)
@@ -144,17 +140,20 @@ CsvTable parse_csv(const std::string& text, const std::string& source) {
 }
 
 double parse_number(const CsvTable& t, std::size_t row, int col) {
-  const std::string& s = t.rows[row][col];
+  return parse_number(t.rows[row][col], t.source, t.lines[row], t.header[col]);
+}
+
+double parse_number(std::string_view s, const std::string& source, std::size_t line,
+                    std::string_view column) {
   double v = 0.0;
   const char* first = s.data();
   if (s.size() > 1 && *first == '+' && s[1] != '-' && s[1] != '+') ++first;
   auto [p, ec] = std::from_chars(first, s.data() + s.size(), v);
   if (s.empty() || ec == std::errc::invalid_argument || p != s.data() + s.size())
-    throw InputError::at_line(t.source, t.lines[row],
-                              fmt::format("column '{}': '{}' is not a number", t.header[col], s));
+    throw InputError::at_line(source, line, fmt::format("column '{}': '{}' is not a number", column, s));
   if (ec == std::errc::result_out_of_range || !std::isfinite(v))
-    throw InputError::at_line(t.source, t.lines[row],
-                              fmt::format("column '{}': '{}' is not a finite number", t.header[col], s));
+    throw InputError::at_line(source, line,
+                              fmt::format("column '{}': '{}' is not a finite number", column, s));
   return v;
 }
 

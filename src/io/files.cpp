@@ -118,4 +118,38 @@ void write_files_atomically(const std::string& dir,
   }
 }
 
+AtomicStreamWriter::AtomicStreamWriter(const std::string& path) : target_(path) {
+  if (path == "-") {
+    file_ = stdout;
+    return;
+  }
+  tmp_ = temporary_beside(fs::path(path)).string();
+  file_ = std::fopen(tmp_.c_str(), "wb");
+  if (file_ == nullptr)
+    throw std::runtime_error(fmt::format("{}: cannot create: {}", path, std::strerror(errno)));
+}
+
+AtomicStreamWriter::~AtomicStreamWriter() {
+  if (tmp_.empty() || committed_) return;
+  if (file_ != nullptr) std::fclose(file_);
+  std::error_code ec;
+  fs::remove(tmp_, ec);
+}
+
+void AtomicStreamWriter::write(std::string_view data) {
+  if (std::fwrite(data.data(), 1, data.size(), file_) != data.size() || std::fflush(file_) != 0)
+    throw std::runtime_error(tmp_.empty()
+                                 ? std::string("cannot write to standard output")
+                                 : fmt::format("{}: write failed: {}", target_, std::strerror(errno)));
+}
+
+void AtomicStreamWriter::commit() {
+  if (tmp_.empty()) return;
+  const bool closed = std::fclose(file_) == 0;
+  file_ = nullptr;
+  if (!closed) throw std::runtime_error(fmt::format("{}: write failed", target_));
+  committed_ = true;
+  io::commit(fs::path(tmp_), fs::path(target_));  // the free function above: rename, or remove and throw
+}
+
 }  // namespace compasscal::io

@@ -4,7 +4,9 @@
 
 #include "compasscal/core/session.hpp"
 
+#include <map>
 #include <string>
+#include <string_view>
 #include <vector>
 
 namespace compasscal::io {
@@ -27,6 +29,13 @@ CsvTable parse_csv(const std::string& text, const std::string& source);
 
 /// Strict number parsing: the whole field must be a finite number. Throws InputError naming the column.
 double parse_number(const CsvTable& t, std::size_t row, int col);
+/// The same for one field's text, `line` of `source`, in `column`.
+double parse_number(std::string_view field, const std::string& source, std::size_t line,
+                    std::string_view column);
+
+/// Throws InputError when the table's "# format:" metadata names a format other than `expected` (a later,
+/// incompatible format is refused, not misread); a table without one passes.
+void check_format(const CsvTable& t, const std::string& expected);
 
 /// A session from a CSV table: mag_x..z required; acc_* all or none; position, phase and enc_*_deg together.
 Session session_from_csv(const CsvTable& table);

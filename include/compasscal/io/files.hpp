@@ -2,7 +2,9 @@
 // Reading and writing whole files. Writes go to a temporary name beside the target and are renamed into
 // place, so a failed run leaves no partial file and never clobbers an existing one.
 
+#include <cstdio>
 #include <string>
+#include <string_view>
 #include <utility>
 #include <vector>
 
@@ -24,5 +26,28 @@ void write_text_atomically(const std::string& path, const std::string& content);
 /// renamed).
 void write_files_atomically(const std::string& dir,
                             const std::vector<std::pair<std::string, std::string>>& files);
+
+/// An output written piece by piece, for one too large to hold in memory. "-" is standard output, written
+/// through at each write(); a file is written under a temporary name beside it, as write_text_atomically
+/// does, and renamed into place by commit(). Destroyed without commit() (an error part-way), the temporary
+/// is removed and an existing file is left as it was. Throws std::runtime_error on failure.
+class AtomicStreamWriter {
+ public:
+  explicit AtomicStreamWriter(const std::string& path);
+  ~AtomicStreamWriter();
+  AtomicStreamWriter(const AtomicStreamWriter&) = delete;
+  AtomicStreamWriter& operator=(const AtomicStreamWriter&) = delete;
+
+  /// Writes and flushes `data` (the caller gathers a block first).
+  void write(std::string_view data);
+  /// Renames the file into place (nothing more to do for standard output).
+  void commit();
+
+ private:
+  std::string target_;
+  std::string tmp_;
+  std::FILE* file_ = nullptr;
+  bool committed_ = false;
+};
 
 }  // namespace compasscal::io

@@ -1,0 +1,37 @@
+#pragma once
+// Column names of a session file that differ from compasscal's (`--columns mag_x=mx,mag_y=my,...`): a
+// mapping from the names compasscal reads (docs/formats.md, session CSV) to the file's own, applied to a
+// header before it is read, so that every reader of sessions can take it.
+
+#include <cstddef>
+#include <string>
+#include <utility>
+#include <vector>
+
+namespace compasscal::io {
+
+class ColumnMapping {
+ public:
+  /// The names a mapping may set: mag_x, mag_y, mag_z, acc_x, acc_y, acc_z, position, phase, enc_x_deg,
+  /// enc_y_deg, enc_z_deg.
+  static const std::vector<std::string>& known_names();
+
+  /// Parses "NAME=COLUMN[,NAME=COLUMN...]" (spaces around names trimmed; "" is the empty mapping). Throws
+  /// InputError (prefixed "--columns: ") for an unknown NAME, a NAME or COLUMN given twice, or a malformed
+  /// entry.
+  static ColumnMapping parse(const std::string& spec);
+
+  /// Renames, in `header`, each mapped COLUMN to its NAME. Throws InputError at `header_line` of `source`
+  /// when a mapped COLUMN is not in the header, or when NAME is itself a column of the header (the file
+  /// would then have it twice).
+  void rename(std::vector<std::string>& header, const std::string& source, std::size_t header_line) const;
+
+  bool empty() const { return entries_.empty(); }
+  /// (NAME, COLUMN) pairs in the order given.
+  const std::vector<std::pair<std::string, std::string>>& entries() const { return entries_; }
+
+ private:
+  std::vector<std::pair<std::string, std::string>> entries_;
+};
+
+}  // namespace compasscal::io

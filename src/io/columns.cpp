@@ -1,0 +1,67 @@
+#include "compasscal/io/columns.hpp"
+
+#include "compasscal/io/errors.hpp"
+#include "csv_dialect.hpp"
+
+#include <fmt/format.h>
+#include <fmt/ranges.h>
+
+#include <algorithm>
+#include <string_view>
+
+namespace compasscal::io {
+
+const std::vector<std::string>& ColumnMapping::known_names() {
+  static const std::vector<std::string> names = {"mag_x",     "mag_y",     "mag_z",    "acc_x",
+                                                 "acc_y",     "acc_z",     "position", "phase",
+                                                 "enc_x_deg", "enc_y_deg", "enc_z_deg"};
+  return names;
+}
+
+ColumnMapping ColumnMapping::parse(const std::string& spec) {
+  ColumnMapping m;
+  const std::string_view all = detail::trim(spec);
+  if (all.empty()) return m;
+  std::size_t start = 0;
+  while (true) {
+    const std::size_t comma = all.find(',', start);
+    const std::string_view entry =
+        all.substr(start, comma == std::string_view::npos ? all.npos : comma - start);
+    const std::size_t eq = entry.find('=');
+    const std::string name(detail::trim(entry.substr(0, eq == std::string_view::npos ? 0 : eq)));
+    const std::string column(eq == std::string_view::npos ? "" : detail::trim(entry.substr(eq + 1)));
+    if (eq == std::string_view::npos || name.empty() || column.empty())
+      throw InputError(fmt::format("--columns: '{}' is not NAME=COLUMN", entry));
+    const auto& known = known_names();
+    if (std::find(known.begin(), known.end(), name) == known.end())
+      throw InputError(fmt::format("--columns: '{}' is not a column compasscal reads (one of {})", name,
+                                   fmt::join(known, ", ")));
+    for (const auto& [n, c] : m.entries_) {
+      if (n == name) throw InputError(fmt::format("--columns: '{}' is mapped twice", name));
+      if (c == column) throw InputError(fmt::format("--columns: column '{}' is mapped twice", column));
+    }
+    m.entries_.emplace_back(name, column);
+    if (comma == std::string_view::npos) break;
+    start = comma + 1;
+  }
+  return m;
+}
+
+void ColumnMapping::rename(std::vector<std::string>& header, const std::string& source,
+                           std::size_t header_line) const {
+  std::vector<std::size_t> at;
+  for (const auto& [name, column] : entries_) {
+    const auto it = std::find(header.begin(), header.end(), column);
+    if (it == header.end())
+      throw InputError::at_line(source, header_line,
+                                fmt::format("no column '{}' (mapped to '{}' by --columns)", column, name));
+    if (name != column && std::find(header.begin(), header.end(), name) != header.end())
+      throw InputError::at_line(
+          source, header_line,
+          fmt::format("--columns maps '{}' to '{}', but the file has a column '{}' too", column, name, name));
+    at.push_back(std::size_t(it - header.begin()));
+  }
+  for (std::size_t k = 0; k < at.size(); ++k) header[at[k]] = entries_[k].first;
+}
+
+}  // namespace compasscal::io
