@@ -3,10 +3,10 @@
 // its callback throws io::InputError for bad input (exit 2) and CommandFailure when a computation fails (exit
 // 1).
 
-#include "compasscal/core/session.hpp"
 #include "compasscal/evaluation/compare.hpp"
 #include "compasscal/evaluation/error_budget.hpp"
 #include "compasscal/evaluation/evaluation.hpp"
+#include "compasscal/core/session.hpp"
 
 #include <CLI/CLI.hpp>
 

@@ -41,8 +41,8 @@ double fast_atan2(double y, double x) {
   const double ax = std::fabs(x), ay = std::fabs(y);
   const bool swap = ay > ax;
   const double num = swap ? ax : ay, den = swap ? ay : ax;
-  if (!(den > 0.0) || !std::isfinite(den)) return std::atan2(y, x);  // (0, 0), inf, nan
-  const double t = num / den;                                        // [0, 1]
+  if (!(den > 0.0) || !std::isfinite(den) || std::isnan(num)) return std::atan2(y, x);  // (0, 0), inf, nan
+  const double t = num / den;                                                           // [0, 1]
   const int k = int(t * 8.0 + 0.5);
   const double c = k / 8.0;
   // u = (t - c) / (1 + t c), written on num and den for one rounding less; |u| <= 1/16.

@@ -18,6 +18,7 @@
 
 #include <filesystem>
 #include <functional>
+#include <set>
 #include <string>
 #include <vector>
 
@@ -105,13 +106,15 @@ TEST(CliIo, PlanSimulateApplyPipeline) {
 
   const std::vector<std::string> h = lines_of(slurp(dir.file("h.csv")));
   ASSERT_EQ(h.size(), s.readings.size() + 1);
-  EXPECT_EQ(h[0], "position,phase,heading_deg,pitch_deg,roll_deg");
-  // Each row is the library's answer for that session row, position and phase passed through.
+  EXPECT_EQ(h[0], "position,phase,enc_x_deg,enc_y_deg,enc_z_deg,heading_deg,pitch_deg,roll_deg");
+  // Each row is the library's answer for that session row, the non-sensor columns passed through.
   const Compass truth = paper_compass();
   for (std::size_t i = 0; i < s.readings.size(); ++i) {
     const Reading& rd = s.readings[i];
     const HeadingSolution sol = solve_heading(truth, rd.mag, rd.acc);
     ASSERT_EQ(h[i + 1], std::to_string(rd.position) + "," + rd.phase + "," +
+                            io::format_number(rd.enc_deg.x()) + "," + io::format_number(rd.enc_deg.y()) +
+                            "," + io::format_number(rd.enc_deg.z()) + "," +
                             io::format_number(sol.heading_deg) + "," + io::format_number(sol.pitch_deg) +
                             "," + io::format_number(sol.roll_deg))
         << "row " << i + 1;
@@ -282,11 +285,16 @@ std::vector<BadCase> bad_compasses() {
 TEST(CliIoBadInput, BadSessionsThroughApply) {
   ScratchDir dir;
   dir.write("truth.json", truth_json());
+  // apply reads only the sensor columns and passes the others through as text (docs/formats.md): the cases
+  // of the platform columns are checked where a session is read whole.
+  const std::set<std::string> platform_cases = {"missing encoder", "inf", "position not an integer",
+                                                "encoders differ"};
   for (const BadCase& c : bad_sessions()) {
     SCOPED_TRACE(c.name);
     dir.write("bad.csv", c.content);
-    expect_refused("apply --cal truth.json bad.csv --out h.csv", dir, "h.csv",
-                   "compasscal: error: " + c.expected);
+    expect_refused(platform_cases.count(c.name) ? "calibrate bad.csv --out h.csv"
+                                                : "apply --cal truth.json bad.csv --out h.csv",
+                   dir, "h.csv", "compasscal: error: " + c.expected);
   }
   EXPECT_EQ(dir.count(), 2u);
 }

@@ -33,9 +33,9 @@ enum class BatchArithmetic {
 };
 
 /// atan2(y, x) in (-pi, pi] for finite arguments, within a few units in the last place of std::atan2
-/// (tested to 4e-16 rad absolute): the octant is reduced to t = min/max in [0, 1], t to
-/// u = (t - c) / (1 + t c) with c = k/8 the nearest eighth (|u| <= 1/16), and atan(u) summed as its
-/// Taylor series to u^15. atan2(0, 0) and non-finite arguments are left to std::atan2.
+/// (tested to 9e-16 rad absolute, two units in the last place of pi): the octant is reduced to t = min/max in
+/// [0, 1], t to u = (t - c) / (1 + t c) with c = k/8 the nearest eighth (|u| <= 1/16), and atan(u) summed as
+/// its Taylor series to u^15. atan2(0, 0) and non-finite arguments are left to std::atan2.
 double fast_atan2(double y, double x);
 
 /// The calibration prepared for many readings. Precondition: the calibration's matrices are invertible (as

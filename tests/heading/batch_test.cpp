@@ -1,0 +1,111 @@
+// The batch heading API (core/batch.hpp): kExact is solve_heading to the bit, kFast agrees to a named
+// tolerance, fast_atan2 agrees with std::atan2 across the quadrants, the axes and the octant boundaries.
+
+#include "compasscal/core/batch.hpp"
+#include "compasscal/core/heading.hpp"
+#include "compasscal/sim/plan.hpp"
+#include "compasscal/sim/simulator.hpp"
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <limits>
+#include <random>
+#include <vector>
+
+namespace compasscal {
+namespace {
+
+constexpr double kFastAtan2Tol = 9e-16;     // rad, absolute: two units in the last place of pi
+constexpr double kFastAngleTolDeg = 1e-12;  // deg, the fast path against the exact one
+
+/// Readings of the paper's compass over the default plan, plus raw readings at random attitudes.
+struct Readings {
+  std::vector<Vec3> mag, acc;
+};
+Readings readings() {
+  Readings r;
+  const Session s = simulate(paper_compass(), default_plan(), {2, 11});
+  for (const Reading& rd : s.readings) {
+    r.mag.push_back(rd.mag);
+    r.acc.push_back(rd.acc);
+  }
+  std::mt19937_64 rng(5);
+  std::uniform_real_distribution<double> u(-4000.0, 4000.0);
+  for (int i = 0; i < 2000; ++i) {
+    r.mag.emplace_back(u(rng), u(rng), u(rng));
+    r.acc.emplace_back(u(rng) / 4, u(rng) / 4, u(rng) / 4);
+  }
+  return r;
+}
+
+double angle_diff_deg(double a, double b) {
+  return std::fabs(wrap_deg_180(a - b));
+}
+
+TEST(Batch, ExactIsSolveHeadingToTheBitAtEveryStage) {
+  const Compass cal = paper_compass();
+  const Readings r = readings();
+  std::vector<HeadingSolution> out(r.mag.size());
+  for (MagStage stage : kAllMagStages) {
+    SCOPED_TRACE(to_string(stage));
+    apply(cal, r.mag, r.acc, out, stage);
+    const HeadingBatch level(cal, stage);
+    for (std::size_t i = 0; i < out.size(); ++i) {
+      const HeadingSolution e = solve_heading(cal, r.mag[i], r.acc[i], stage);
+      ASSERT_EQ(out[i].heading_deg, e.heading_deg) << i;
+      ASSERT_EQ(out[i].pitch_deg, e.pitch_deg) << i;
+      ASSERT_EQ(out[i].roll_deg, e.roll_deg) << i;
+      const HeadingSolution l = level.solve_level(r.mag[i]);
+      ASSERT_EQ(l.heading_deg, solve_heading_level(cal, r.mag[i], stage).heading_deg) << i;
+    }
+  }
+}
+
+TEST(Batch, FastAgreesWithExactAndKeepsTheRanges) {
+  const Compass cal = paper_compass();
+  const Readings r = readings();
+  std::vector<HeadingSolution> exact(r.mag.size()), fast(r.mag.size());
+  for (MagStage stage : kAllMagStages) {
+    SCOPED_TRACE(to_string(stage));
+    HeadingBatch(cal, stage, BatchArithmetic::kExact).solve(r.mag, r.acc, exact);
+    HeadingBatch(cal, stage, BatchArithmetic::kFast).solve(r.mag, r.acc, fast);
+    for (std::size_t i = 0; i < exact.size(); ++i) {
+      ASSERT_LE(angle_diff_deg(fast[i].heading_deg, exact[i].heading_deg), kFastAngleTolDeg) << i;
+      ASSERT_LE(std::fabs(fast[i].pitch_deg - exact[i].pitch_deg), kFastAngleTolDeg) << i;
+      ASSERT_LE(angle_diff_deg(fast[i].roll_deg, exact[i].roll_deg), kFastAngleTolDeg) << i;
+      ASSERT_GE(fast[i].heading_deg, 0.0);
+      ASSERT_LT(fast[i].heading_deg, 360.0);
+    }
+  }
+}
+
+TEST(Batch, FastAtan2MatchesStdAtan2) {
+  std::mt19937_64 rng(3);
+  std::normal_distribution<double> n;
+  std::uniform_real_distribution<double> e(-30.0, 30.0);
+  double worst = 0.0;
+  for (int i = 0; i < 200000; ++i) {
+    const double y = n(rng) * std::pow(10.0, e(rng) / 10), x = n(rng) * std::pow(10.0, e(rng) / 10);
+    worst = std::max(worst, std::fabs(fast_atan2(y, x) - std::atan2(y, x)));
+  }
+  EXPECT_LE(worst, kFastAtan2Tol);
+  // The axes, the diagonals and each eighth of the reduction, in the four quadrants.
+  for (double sy : {1.0, -1.0})
+    for (double sx : {1.0, -1.0})
+      for (int k = 0; k <= 16; ++k) {
+        const double t = k / 16.0;
+        for (double d : {-1e-9, 0.0, 1e-9}) {
+          const double y = sy * (t + d), x = sx * 1.0;
+          EXPECT_NEAR(fast_atan2(y, x), std::atan2(y, x), kFastAtan2Tol) << y << " " << x;
+          EXPECT_NEAR(fast_atan2(x, y), std::atan2(x, y), kFastAtan2Tol) << x << " " << y;
+        }
+      }
+  for (double y : {0.0, -0.0})
+    for (double x : {0.0, -0.0, 1.0, -1.0}) EXPECT_EQ(fast_atan2(y, x), std::atan2(y, x)) << y << " " << x;
+  EXPECT_EQ(fast_atan2(1.0, 0.0), std::atan2(1.0, 0.0));
+  EXPECT_TRUE(std::isnan(fast_atan2(std::numeric_limits<double>::quiet_NaN(), 1.0)));
+}
+
+}  // namespace
+}  // namespace compasscal
