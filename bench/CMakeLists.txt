@@ -3,4 +3,8 @@ if(COMPASSCAL_BENCH_SOURCES)
   add_executable(compasscal_bench ${COMPASSCAL_BENCH_SOURCES})
   target_link_libraries(compasscal_bench PRIVATE compasscal benchmark::benchmark benchmark::benchmark_main)
   target_compile_options(compasscal_bench PRIVATE ${COMPASSCAL_WARNINGS})
+  if(TARGET compasscal_cli)  # apply_bench.cpp runs the tool end to end
+    target_compile_definitions(compasscal_bench PRIVATE COMPASSCAL_CLI="$<TARGET_FILE:compasscal_cli>")
+    add_dependencies(compasscal_bench compasscal_cli)
+  endif()
 endif()

@@ -27,13 +27,15 @@ namespace compasscal::cli {
 
 namespace {
 
-/// A bar of the bytes read of the input's size on standard error, when standard error is a terminal and the
-/// size is known (a file, or standard input redirected from one); nothing otherwise. It appears once a run
+/// A bar of the bytes read of the input's size on standard error, when standard error is a terminal, the
+/// output does not go to that terminal too, and the size is known (a file, or standard input redirected from
+/// one); nothing otherwise. It appears once a run
 /// has taken a fifth of a second, is redrawn at most ten times a second and is erased at the end.
 class ProgressBar {
  public:
-  explicit ProgressBar(std::uint64_t total_bytes)
-      : enabled_(total_bytes > 0 && ::isatty(STDERR_FILENO) == 1),
+  ProgressBar(std::uint64_t total_bytes, bool to_stdout)
+      : enabled_(total_bytes > 0 && ::isatty(STDERR_FILENO) == 1 &&
+                 !(to_stdout && ::isatty(STDOUT_FILENO) == 1)),
         total_(total_bytes),
         last_(Clock::now() + std::chrono::milliseconds(100)) {}
 
@@ -169,7 +171,7 @@ void add_apply(CLI::App& app) {
     const HeadingBatch solver(cal, *mag_stage_from_string(o->stage));
     const NumberWriter number(o->precision);
     io::AtomicStreamWriter out(o->out);
-    ProgressBar bar(in.total_bytes());
+    ProgressBar bar(in.total_bytes(), o->out == "-");
     std::string block = out_header;
     std::vector<std::string_view> fields;
     std::uint64_t rows = 0, skipped = 0;
