@@ -77,6 +77,13 @@ double max_rss_mb(int who) {
   return double(u.ru_maxrss) / 1024.0;  // kB on Linux
 }
 
+double cpu_s(int who) {
+  rusage u{};
+  ::getrusage(who, &u);
+  return double(u.ru_utime.tv_sec + u.ru_stime.tv_sec) +
+         1e-6 * double(u.ru_utime.tv_usec + u.ru_stime.tv_usec);
+}
+
 void BatchBench(benchmark::State& state, BatchArithmetic arithmetic) {
   const Session& s = demo_session();
   std::vector<Vec3> mag, acc;
@@ -129,8 +136,13 @@ void BM_ApplyEndToEnd(benchmark::State& state) {
   const Files& f = files();
   const std::string cmd = "'" COMPASSCAL_CLI "' apply --cal '" + f.cal.string() + "' '" + f.session.string() +
                           "' --out /dev/null";
+  const double cpu_before = cpu_s(RUSAGE_CHILDREN);
   for (auto _ : state)
     if (std::system(cmd.c_str()) != 0) state.SkipWithError("compasscal apply failed");
+  // The tool's own CPU time (user + system), which a machine shared with other work does not inflate.
+  const double cpu = (cpu_s(RUSAGE_CHILDREN) - cpu_before) / double(state.iterations());
+  state.counters["tool_cpu_s"] = cpu;
+  state.counters["rows_per_tool_cpu_s"] = double(kRows) / cpu;
   state.SetItemsProcessed(state.iterations() * kRows);
   state.SetBytesProcessed(state.iterations() * std::int64_t(std::filesystem::file_size(f.session)));
   state.counters["rows"] = double(kRows);
