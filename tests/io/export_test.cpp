@@ -18,6 +18,7 @@
 #include <map>
 #include <sstream>
 #include <string>
+#include <vector>
 
 namespace compasscal {
 namespace {
@@ -62,6 +63,14 @@ std::map<std::string, double> params(const std::string& text) {
   return p;
 }
 
+/// M = 0.5 S^-1 of the symmetric calibration: diagonal (0.5, 0.5, 0.5 * 0.99) / 0.99, off-diagonal
+/// (-0.05 / 0.99, 0, 0), under the format's six names (diagonal x, y, z; then (0,1), (0,2), (1,2)).
+void expect_symmetric_matrix(const std::map<std::string, double>& p, const std::vector<std::string>& names) {
+  const double expected[6] = {0.5 / 0.99, 0.5 / 0.99, 0.5, -0.05 / 0.99, 0.0, 0.0};
+  for (int i = 0; i < 6; ++i)
+    EXPECT_NEAR(p.at(names[std::size_t(i)]), expected[i], kTol) << names[std::size_t(i)];
+}
+
 io::ExportOptions options() {
   io::ExportOptions o;
   o.lsb_per_gauss = 1000.0;  // 0.001 gauss per LSB
@@ -78,12 +87,8 @@ TEST(Export, ArduPilotByHand) {
   EXPECT_NEAR(p.at("COMPASS_OFS_X"), -100.0, kTol);
   EXPECT_NEAR(p.at("COMPASS_OFS_Y"), 200.0, kTol);
   EXPECT_NEAR(p.at("COMPASS_OFS_Z"), -50.0, kTol);
-  EXPECT_NEAR(p.at("COMPASS_DIA_X"), 0.5 / 0.99, kTol);
-  EXPECT_NEAR(p.at("COMPASS_DIA_Y"), 0.5 / 0.99, kTol);
-  EXPECT_NEAR(p.at("COMPASS_DIA_Z"), 0.5, kTol);
-  EXPECT_NEAR(p.at("COMPASS_ODI_X"), -0.05 / 0.99, kTol);
-  EXPECT_NEAR(p.at("COMPASS_ODI_Y"), 0.0, kTol);
-  EXPECT_NEAR(p.at("COMPASS_ODI_Z"), 0.0, kTol);
+  expect_symmetric_matrix(p, {"COMPASS_DIA_X", "COMPASS_DIA_Y", "COMPASS_DIA_Z", "COMPASS_ODI_X",
+                              "COMPASS_ODI_Y", "COMPASS_ODI_Z"});
   EXPECT_EQ(p.at("COMPASS_SCALE"), 1.0);
   EXPECT_EQ(p.size(), 10u);
   EXPECT_TRUE(contains(text, "it costs 0.0000 deg of heading at most")) << text;
@@ -97,12 +102,8 @@ TEST(Export, Px4ByHand) {
   EXPECT_NEAR(p.at("CAL_MAG0_XOFF"), 0.1, kTol);
   EXPECT_NEAR(p.at("CAL_MAG0_YOFF"), -0.2, kTol);
   EXPECT_NEAR(p.at("CAL_MAG0_ZOFF"), 0.05, kTol);
-  EXPECT_NEAR(p.at("CAL_MAG0_XSCALE"), 0.5 / 0.99, kTol);
-  EXPECT_NEAR(p.at("CAL_MAG0_YSCALE"), 0.5 / 0.99, kTol);
-  EXPECT_NEAR(p.at("CAL_MAG0_ZSCALE"), 0.5, kTol);
-  EXPECT_NEAR(p.at("CAL_MAG0_XODIAG"), -0.05 / 0.99, kTol);
-  EXPECT_NEAR(p.at("CAL_MAG0_YODIAG"), 0.0, kTol);
-  EXPECT_NEAR(p.at("CAL_MAG0_ZODIAG"), 0.0, kTol);
+  expect_symmetric_matrix(p, {"CAL_MAG0_XSCALE", "CAL_MAG0_YSCALE", "CAL_MAG0_ZSCALE", "CAL_MAG0_XODIAG",
+                              "CAL_MAG0_YODIAG", "CAL_MAG0_ZODIAG"});
   EXPECT_EQ(p.at("CAL_MAG0_ROT"), 0.0);
 }
 
