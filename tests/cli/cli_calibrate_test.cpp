@@ -184,14 +184,14 @@ TEST_F(CliCalibrate, ApplyWorksOnTheCalibration) {
   const Compass c = io::read_compass(dir.file("calibration.json"));
   const std::vector<std::string> h = lines_of(slurp(dir.file("h.csv")));
   ASSERT_EQ(h.size(), s.readings.size() + 1);
-  EXPECT_EQ(h[0], "position,phase,heading_deg,pitch_deg,roll_deg");
+  EXPECT_EQ(h[0], "position,phase,enc_x_deg,enc_y_deg,enc_z_deg,heading_deg,pitch_deg,roll_deg");
   // Each eval reading's heading is the platform's enc_z - D within the noise.
   int checked = 0;
   for (std::size_t i = 0; i < s.readings.size(); ++i) {
     const Reading& rd = s.readings[i];
     if (rd.phase != kPhaseEval) continue;
     const std::string& line = h[i + 1];
-    const std::size_t a = line.find(',', line.find(',') + 1);
+    const std::size_t a = line.rfind(',', line.rfind(',', line.rfind(',') - 1) - 1);  // heading_deg's comma
     const double heading = std::stod(line.substr(a + 1, line.find(',', a + 1) - a - 1));
     double e = std::fmod(heading - (rd.enc_deg.z() - c.field.declination_deg) + 540.0, 360.0) - 180.0;
     EXPECT_LT(std::abs(e), 1.0) << "row " << i + 1 << ": " << line;
