@@ -123,7 +123,13 @@ void add_apply(CLI::App& app) {
                 "Skip rows that cannot be read (counted on standard error) instead of stopping at the first");
   sub->callback([o] {
     const Compass cal = load_compass(o->cal);
-    const io::ColumnMapping mapping = io::ColumnMapping::parse(o->columns);
+    const io::ColumnMapping mapping = [&] {
+      try {
+        return io::ColumnMapping::parse(o->columns);
+      } catch (const io::InputError& e) {
+        throw io::InputError(std::string("--columns: ") + e.what());
+      }
+    }();
     io::CsvStreamReader in(o->input);
     const std::string source = in.table().source;
     const std::size_t header_line = in.table().header_line;

@@ -7,6 +7,8 @@
 #include "compasscal/io/export.hpp"
 #include "compasscal/io/files.hpp"
 
+#include <fmt/format.h>
+
 #include <memory>
 
 namespace compasscal::cli {
@@ -40,8 +42,21 @@ void add_export(CLI::App& app) {
     if (lsb->count() > 0) options.lsb_per_gauss = o->lsb_per_gauss;
     if (field->count() > 0) options.field_gauss = o->field_gauss;
     options.source = o->cal;
-    io::write_text_atomically(
-        o->out, io::export_calibration(cal, *io::export_format_from_string(o->format), options));
+    const io::ExportFormat format = *io::export_format_from_string(o->format);
+    if (format == io::ExportFormat::kArduPilot || format == io::ExportFormat::kPx4) {
+      if (!options.lsb_per_gauss)
+        throw io::InputError(
+            fmt::format("--lsb-per-gauss is required for --format {}: the autopilots correct a "
+                        "field their driver has already scaled to gauss",
+                        o->format));
+      try {
+        io::gauss_per_field_unit(cal, options);
+      } catch (const io::InputError& e) {
+        throw io::InputError(
+            fmt::format("--field-gauss is required for --format {}: {}", o->format, e.what()));
+      }
+    }
+    io::write_text_atomically(o->out, io::export_calibration(cal, format, options));
   });
 }
 

@@ -31,14 +31,14 @@ ColumnMapping ColumnMapping::parse(const std::string& spec) {
     const std::string name(detail::trim(entry.substr(0, eq == std::string_view::npos ? 0 : eq)));
     const std::string column(eq == std::string_view::npos ? "" : detail::trim(entry.substr(eq + 1)));
     if (eq == std::string_view::npos || name.empty() || column.empty())
-      throw InputError(fmt::format("--columns: '{}' is not NAME=COLUMN", entry));
+      throw InputError(fmt::format("'{}' is not NAME=COLUMN", entry));
     const auto& known = known_names();
     if (std::find(known.begin(), known.end(), name) == known.end())
-      throw InputError(fmt::format("--columns: '{}' is not a column compasscal reads (one of {})", name,
-                                   fmt::join(known, ", ")));
+      throw InputError(
+          fmt::format("'{}' is not a column compasscal reads (one of {})", name, fmt::join(known, ", ")));
     for (const auto& [n, c] : m.entries_) {
-      if (n == name) throw InputError(fmt::format("--columns: '{}' is mapped twice", name));
-      if (c == column) throw InputError(fmt::format("--columns: column '{}' is mapped twice", column));
+      if (n == name) throw InputError(fmt::format("'{}' is mapped twice", name));
+      if (c == column) throw InputError(fmt::format("column '{}' is mapped twice", column));
     }
     m.entries_.emplace_back(name, column);
     if (comma == std::string_view::npos) break;
@@ -54,11 +54,11 @@ void ColumnMapping::rename(std::vector<std::string>& header, const std::string& 
     const auto it = std::find(header.begin(), header.end(), column);
     if (it == header.end())
       throw InputError::at_line(source, header_line,
-                                fmt::format("no column '{}' (mapped to '{}' by --columns)", column, name));
+                                fmt::format("no column '{}' (mapped to '{}')", column, name));
     if (name != column && std::find(header.begin(), header.end(), name) != header.end())
       throw InputError::at_line(
           source, header_line,
-          fmt::format("--columns maps '{}' to '{}', but the file has a column '{}' too", column, name, name));
+          fmt::format("'{}' is mapped to '{}', but the file has a column '{}' too", column, name, name));
     at.push_back(std::size_t(it - header.begin()));
   }
   for (std::size_t k = 0; k < at.size(); ++k) header[at[k]] = entries_[k].first;

@@ -54,10 +54,10 @@ std::string json_string(const std::string& s) {
   return out + "\"";
 }
 
-double require_positive(const std::optional<double>& v, const char* option, const char* why) {
-  if (!v) throw InputError(fmt::format("{} is required: {}", option, why));
+double require_positive(const std::optional<double>& v, const char* what, const char* why) {
+  if (!v) throw InputError(fmt::format("{} is needed: {}", what, why));
   if (!(std::isfinite(*v) && *v > 0.0))
-    throw InputError(fmt::format("{} must be a finite number > 0, not {}", option, *v));
+    throw InputError(fmt::format("{} must be a finite number > 0, not {}", what, *v));
   return *v;
 }
 
@@ -67,7 +67,7 @@ std::string firmware_notes(const Compass& cal, const SymmetricCorrection& s, con
   std::string t;
   auto line = [&](const std::string& text) { t += fmt::format("{} {}\n", prefix, text); };
   line(fmt::format(
-      "Assumed: the driver reports {} gauss per raw LSB (--lsb-per-gauss {}), the same on the three "
+      "Assumed: the driver reports {} gauss per raw LSB ({} LSB per gauss), the same on the three "
       "axes;",
       num(s.gauss_per_lsb), num(*o.lsb_per_gauss)));
   line(fmt::format("  1 {} (the calibration's field unit) = {} gauss;", cal.field.unit,
@@ -127,26 +127,26 @@ SymmetricCorrection symmetric_correction(const Compass& cal, double lsb_per_gaus
 }
 
 double gauss_per_field_unit(const Compass& cal, const ExportOptions& o) {
-  if (o.field_gauss) return require_positive(o.field_gauss, "--field-gauss", "") / cal.field.magnitude;
+  if (o.field_gauss)
+    return require_positive(o.field_gauss, "the field's magnitude in gauss", "") / cal.field.magnitude;
   static const std::pair<const char*, double> kUnits[] = {{"G", 1.0},   {"gauss", 1.0}, {"mG", 1e-3},
                                                           {"uT", 1e-2}, {"nT", 1e-5},   {"T", 1e4}};
   for (const auto& [name, gauss] : kUnits)
     if (cal.field.unit == name) return gauss;
   throw InputError(fmt::format(
-      "--field-gauss is required: the calibration's field unit is '{}', not a physical unit, so the local "
-      "field's magnitude in gauss must be given (e.g. 0.5)",
+      "the local field's magnitude in gauss is needed: the calibration's field unit is '{}', not a physical "
+      "unit",
       cal.field.unit));
 }
 
 std::string export_calibration(const Compass& cal, ExportFormat format, const ExportOptions& o) {
-  const std::string header_note =
-      fmt::format("from the calibration {} by compasscal {} (compasscal export)", o.source, kVersion);
+  const std::string header_note = fmt::format("from the calibration {} by compasscal {}", o.source, kVersion);
   const Mat3 C = correction_matrix(cal.mag);
   const Vec3& b = cal.mag.bias_lsb;
   if (format == ExportFormat::kArduPilot || format == ExportFormat::kPx4) {
     const double lsb_per_gauss =
-        require_positive(o.lsb_per_gauss, "--lsb-per-gauss",
-                         "the autopilots correct a field their driver has scaled to gauss");
+        require_positive(o.lsb_per_gauss, "the driver's scale in LSB per gauss",
+                         "the autopilots correct a field their driver has already scaled to gauss");
     if (C.determinant() <= 0.0)
       throw InputError("the calibration's sensor axes are left-handed: no symmetric matrix can correct them");
     const SymmetricCorrection s = symmetric_correction(cal, lsb_per_gauss, gauss_per_field_unit(cal, o));

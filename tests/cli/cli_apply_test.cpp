@@ -35,10 +35,10 @@ std::string session_with_time(std::size_t* rows = nullptr) {
       "# format: compasscal-session/1\ntime_s,position,phase,mag_x,mag_y,mag_z,acc_x,acc_y,acc_z,note\n";
   for (std::size_t i = 0; i < s.readings.size(); ++i) {
     const Reading& r = s.readings[i];
-    t += std::to_string(i) + ".5," + std::to_string(r.position) + "," + r.phase + ",";
+    t += fmt::format("{}.5,{},{},", i, r.position, r.phase);
     for (int k = 0; k < 3; ++k) t += io::format_number(r.mag[k]) + ",";
     for (int k = 0; k < 3; ++k) t += io::format_number(r.acc[k]) + ",";
-    t += "n" + std::to_string(i % 3) + "\n";
+    t += fmt::format("n{}\n", i % 3);
   }
   if (rows) *rows = s.readings.size();
   return t;
@@ -131,8 +131,12 @@ TEST(CliApply, ColumnsMappingAndPrecision) {
   EXPECT_EQ(mapped.out, run_cli("apply --cal truth.json std.csv --assume-level", dir).out);
   const CliResult unknown = run_cli("apply --cal truth.json m.csv --assume-level --columns mag_x=nope", dir);
   EXPECT_EQ(unknown.code, 2);
-  EXPECT_TRUE(contains(unknown.err, "m.csv:1: no column 'nope' (mapped to 'mag_x' by --columns)"))
-      << unknown.err;
+  EXPECT_TRUE(contains(unknown.err, "m.csv:1: no column 'nope' (mapped to 'mag_x')")) << unknown.err;
+
+  const CliResult bad_spec = run_cli("apply --cal truth.json m.csv --assume-level --columns magx=mx", dir);
+  EXPECT_EQ(bad_spec.code, 2);
+  EXPECT_TRUE(contains(bad_spec.err, "compasscal: error: --columns: 'magx' is not a column compasscal reads"))
+      << bad_spec.err;
 
   const CliResult p = run_cli("apply --cal truth.json std.csv --assume-level --precision 3", dir);
   ASSERT_EQ(p.code, 0) << p.err;

@@ -110,12 +110,12 @@ TEST(ColumnMapping, RefusesWithAReason) {
     }
     return std::string("(accepted)");
   };
-  EXPECT_EQ(message("mag_x"), "--columns: 'mag_x' is not NAME=COLUMN");
-  EXPECT_EQ(message("mag_x="), "--columns: 'mag_x=' is not NAME=COLUMN");
-  EXPECT_TRUE(message("magx=mx").starts_with("--columns: 'magx' is not a column compasscal reads"))
+  EXPECT_EQ(message("mag_x"), "'mag_x' is not NAME=COLUMN");
+  EXPECT_EQ(message("mag_x="), "'mag_x=' is not NAME=COLUMN");
+  EXPECT_TRUE(message("magx=mx").starts_with("'magx' is not a column compasscal reads"))
       << message("magx=mx");
-  EXPECT_EQ(message("mag_x=a,mag_x=b"), "--columns: 'mag_x' is mapped twice");
-  EXPECT_EQ(message("mag_x=a,mag_y=a"), "--columns: column 'a' is mapped twice");
+  EXPECT_EQ(message("mag_x=a,mag_x=b"), "'mag_x' is mapped twice");
+  EXPECT_EQ(message("mag_x=a,mag_y=a"), "column 'a' is mapped twice");
   const io::ColumnMapping m = io::ColumnMapping::parse("mag_x=mx");
   std::vector<std::string> missing = {"a"};
   EXPECT_THROW(m.rename(missing, "f.csv", 1), io::InputError);
@@ -125,7 +125,7 @@ TEST(ColumnMapping, RefusesWithAReason) {
     FAIL();
   } catch (const io::InputError& e) {
     EXPECT_EQ(std::string(e.what()),
-              "f.csv:3: --columns maps 'mx' to 'mag_x', but the file has a column 'mag_x' too");
+              "f.csv:3: 'mx' is mapped to 'mag_x', but the file has a column 'mag_x' too");
   }
 }
 

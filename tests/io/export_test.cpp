@@ -132,7 +132,7 @@ TEST(Export, FieldUnitsAndMissingOptions) {
     io::export_calibration(cal, io::ExportFormat::kArduPilot, o);
     FAIL();
   } catch (const io::InputError& e) {
-    EXPECT_TRUE(contains(e.what(), "--lsb-per-gauss is required")) << e.what();
+    EXPECT_TRUE(contains(e.what(), "the driver's scale in LSB per gauss is needed")) << e.what();
   }
   EXPECT_NO_THROW(io::export_calibration(cal, io::ExportFormat::kJson, o));  // needs neither
 }
@@ -196,6 +196,11 @@ TEST(Export, CliWritesEachFormatAndRefusesWithoutItsOptions) {
     EXPECT_TRUE(contains(bad.err, "--lsb-per-gauss is required")) << bad.err;
     EXPECT_FALSE(std::filesystem::exists(dir.file("x.txt")));
   }
+  const test::CliResult no_field = run_cli("export --cal cal.json --format px4 --lsb-per-gauss 1000", dir);
+  EXPECT_EQ(no_field.code, 2);
+  EXPECT_TRUE(
+      contains(no_field.err, "--field-gauss is required for --format px4: the local field's magnitude"))
+      << no_field.err;
   EXPECT_EQ(run_cli("export --cal cal.json --format json", dir).code, 0);
   EXPECT_EQ(run_cli("export --cal cal.json --format mavlink", dir).code, 2);
 }

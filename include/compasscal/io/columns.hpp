@@ -17,8 +17,7 @@ class ColumnMapping {
   static const std::vector<std::string>& known_names();
 
   /// Parses "NAME=COLUMN[,NAME=COLUMN...]" (spaces around names trimmed; "" is the empty mapping). Throws
-  /// InputError (prefixed "--columns: ") for an unknown NAME, a NAME or COLUMN given twice, or a malformed
-  /// entry.
+  /// InputError for an unknown NAME, a NAME or COLUMN given twice, or a malformed entry.
   static ColumnMapping parse(const std::string& spec);
 
   /// Renames, in `header`, each mapped COLUMN to its NAME. Throws InputError at `header_line` of `source`

@@ -54,10 +54,10 @@ struct SymmetricCorrection {
 SymmetricCorrection symmetric_correction(const Compass& cal, double lsb_per_gauss, double gauss_per_unit);
 
 /// Gauss per field unit from the options and the calibration's field (see ExportOptions::field_gauss; "G",
-/// "gauss", "mG", "uT", "nT" and "T" are known units). Throws InputError naming the option that is needed.
+/// "gauss", "mG", "uT", "nT" and "T" are known units). Throws InputError naming the quantity that is needed.
 double gauss_per_field_unit(const Compass& cal, const ExportOptions& options);
 
-/// The export's text. Throws InputError when an option the format needs is missing or invalid.
+/// The export's text. Throws InputError naming the quantity when one the format needs is missing or invalid.
 std::string export_calibration(const Compass& cal, ExportFormat format, const ExportOptions& options);
 
 }  // namespace compasscal::io
