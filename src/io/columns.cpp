@@ -12,9 +12,9 @@
 namespace compasscal::io {
 
 const std::vector<std::string>& ColumnMapping::known_names() {
-  static const std::vector<std::string> names = {"mag_x",     "mag_y",     "mag_z",    "acc_x",
-                                                 "acc_y",     "acc_z",     "position", "phase",
-                                                 "enc_x_deg", "enc_y_deg", "enc_z_deg"};
+  static const std::vector<std::string> names = {"mag_x",     "mag_y",     "mag_z",     "acc_x",
+                                                 "acc_y",     "acc_z",     "position",  "phase",
+                                                 "enc_x_deg", "enc_y_deg", "enc_z_deg", "mounting"};
   return names;
 }
 

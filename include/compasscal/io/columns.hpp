@@ -13,7 +13,7 @@ namespace compasscal::io {
 class ColumnMapping {
  public:
   /// The names a mapping may set: mag_x, mag_y, mag_z, acc_x, acc_y, acc_z, position, phase, enc_x_deg,
-  /// enc_y_deg, enc_z_deg.
+  /// enc_y_deg, enc_z_deg, mounting.
   static const std::vector<std::string>& known_names();
 
   /// Parses "NAME=COLUMN[,NAME=COLUMN...]" (spaces around names trimmed; "" is the empty mapping). Throws
