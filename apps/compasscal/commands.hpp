@@ -44,6 +44,7 @@ Compass load_compass_text(const std::string& text, const std::string& path);
 void add_plan(CLI::App& app);
 void add_simulate(CLI::App& app);
 void add_apply(CLI::App& app);
+void add_export(CLI::App& app);
 void add_demo(CLI::App& app);
 void add_calibrate(CLI::App& app);
 void add_evaluate(CLI::App& app);
