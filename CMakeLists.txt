@@ -6,16 +6,22 @@ set(CMAKE_CXX_STANDARD 20)
 set(CMAKE_CXX_STANDARD_REQUIRED ON)
 set(CMAKE_CXX_EXTENSIONS OFF)
 set(CMAKE_POSITION_INDEPENDENT_CODE ON)
-if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
-  set(CMAKE_BUILD_TYPE Release CACHE STRING "Build type" FORCE)
-endif()
 
 string(COMPARE EQUAL "${CMAKE_SOURCE_DIR}" "${PROJECT_SOURCE_DIR}" COMPASSCAL_TOP_LEVEL)
-option(COMPASSCAL_BUILD_TESTS "Build the test suite" ${COMPASSCAL_TOP_LEVEL})
+option(COMPASSCAL_BUILD_TESTS "Build the test suite (needs nothing else on; the CLI tests need the apps)"
+       ${COMPASSCAL_TOP_LEVEL})
 option(COMPASSCAL_BUILD_BENCH "Build the benchmarks" ${COMPASSCAL_TOP_LEVEL})
-option(COMPASSCAL_BUILD_APPS "Build the compasscal command-line tool" ON)
+option(COMPASSCAL_BUILD_APPS "Build the compasscal command-line tool" ${COMPASSCAL_TOP_LEVEL})
+option(COMPASSCAL_INSTALL "Generate the install target and the installed package" ${COMPASSCAL_TOP_LEVEL})
+option(COMPASSCAL_BUILD_FUZZERS "Build the libFuzzer harnesses under fuzz/ (clang, -fsanitize=fuzzer)" OFF)
 
-set(CMAKE_RUNTIME_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR}/bin)
+# Only a top-level build sets the build type and the output directory; a parent project keeps its own.
+if(COMPASSCAL_TOP_LEVEL)
+  if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
+    set(CMAKE_BUILD_TYPE Release CACHE STRING "Build type" FORCE)
+  endif()
+  set(CMAKE_RUNTIME_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR}/bin)
+endif()
 include(GNUInstallDirs)
 include(CMakePackageConfigHelpers)
 
@@ -31,19 +37,32 @@ add_subdirectory(src)
 configure_file(cmake/version.hpp.in ${PROJECT_BINARY_DIR}/include/compasscal/version.hpp @ONLY)
 
 # ---- the command-line tool --------------------------------------------------
-if(COMPASSCAL_BUILD_APPS)
+set(COMPASSCAL_CLI_SOURCES
+  apps/compasscal/main.cpp apps/compasscal/cmd_plan.cpp apps/compasscal/cmd_simulate.cpp
+  apps/compasscal/cmd_calibrate.cpp apps/compasscal/cmd_evaluate.cpp apps/compasscal/cmd_report.cpp
+  apps/compasscal/cmd_apply.cpp apps/compasscal/cmd_response.cpp apps/compasscal/cmd_diff.cpp
+  apps/compasscal/cmd_demo.cpp)
+list(TRANSFORM COMPASSCAL_CLI_SOURCES PREPEND ${PROJECT_SOURCE_DIR}/)
+if(COMPASSCAL_BUILD_APPS OR COMPASSCAL_BUILD_FUZZERS)
   find_package(CLI11 REQUIRED)
-  add_executable(compasscal_cli
-    apps/compasscal/main.cpp apps/compasscal/cmd_plan.cpp apps/compasscal/cmd_simulate.cpp
-    apps/compasscal/cmd_calibrate.cpp apps/compasscal/cmd_evaluate.cpp apps/compasscal/cmd_report.cpp
-    apps/compasscal/cmd_apply.cpp apps/compasscal/cmd_response.cpp apps/compasscal/cmd_diff.cpp
-    apps/compasscal/cmd_demo.cpp)
+endif()
+if(COMPASSCAL_BUILD_APPS)
+  add_executable(compasscal_cli ${COMPASSCAL_CLI_SOURCES})
   set_target_properties(compasscal_cli PROPERTIES OUTPUT_NAME compasscal)
   target_link_libraries(compasscal_cli PRIVATE compasscal CLI11::CLI11 fmt::fmt nlohmann_json::nlohmann_json)
   target_compile_options(compasscal_cli PRIVATE ${COMPASSCAL_WARNINGS})
 endif()
 
 # ---- install and package ----------------------------------------------------
+# The build tree is a package too (find_package(compasscal) with compasscal_DIR=<build>), as fmt exports it.
+export(TARGETS compasscal ${COMPASSCAL_LAYERS} NAMESPACE compasscal::
+       FILE ${PROJECT_BINARY_DIR}/compasscalTargets.cmake)
+configure_package_config_file(cmake/compasscalConfig.cmake.in
+  ${PROJECT_BINARY_DIR}/compasscalConfig.cmake
+  INSTALL_DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/compasscal)
+write_basic_package_version_file(${PROJECT_BINARY_DIR}/compasscalConfigVersion.cmake
+  COMPATIBILITY SameMinorVersion)
+if(COMPASSCAL_INSTALL)
 install(TARGETS compasscal ${COMPASSCAL_LAYERS} EXPORT compasscalTargets
         ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR}
         LIBRARY DESTINATION ${CMAKE_INSTALL_LIBDIR}
@@ -56,19 +75,18 @@ if(COMPASSCAL_BUILD_APPS)
 endif()
 install(EXPORT compasscalTargets NAMESPACE compasscal::
         DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/compasscal)
-configure_package_config_file(cmake/compasscalConfig.cmake.in
-  ${PROJECT_BINARY_DIR}/compasscalConfig.cmake
-  INSTALL_DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/compasscal)
-write_basic_package_version_file(${PROJECT_BINARY_DIR}/compasscalConfigVersion.cmake
-  COMPATIBILITY SameMinorVersion)
 install(FILES ${PROJECT_BINARY_DIR}/compasscalConfig.cmake
               ${PROJECT_BINARY_DIR}/compasscalConfigVersion.cmake
         DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/compasscal)
+endif()
 
 # ---- tests and benchmarks ---------------------------------------------------
 if(COMPASSCAL_BUILD_TESTS)
   enable_testing()
   add_subdirectory(tests)
+endif()
+if(COMPASSCAL_BUILD_FUZZERS)
+  add_subdirectory(fuzz)
 endif()
 if(COMPASSCAL_BUILD_BENCH)
   find_package(benchmark QUIET)

@@ -1,6 +1,4 @@
-file(GLOB COMPASSCAL_BENCH_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*_bench.cpp)
-if(COMPASSCAL_BENCH_SOURCES)
-  add_executable(compasscal_bench ${COMPASSCAL_BENCH_SOURCES})
-  target_link_libraries(compasscal_bench PRIVATE compasscal benchmark::benchmark benchmark::benchmark_main)
-  target_compile_options(compasscal_bench PRIVATE ${COMPASSCAL_WARNINGS})
-endif()
+# Explicit source list (no GLOB), as for the library and the tests.
+add_executable(compasscal_bench calibration_bench.cpp)
+target_link_libraries(compasscal_bench PRIVATE compasscal benchmark::benchmark benchmark::benchmark_main)
+target_compile_options(compasscal_bench PRIVATE ${COMPASSCAL_WARNINGS})

@@ -36,8 +36,8 @@ compasscal_layer(evaluation
   SOURCES evaluation/evaluation.cpp evaluation/error_budget.cpp evaluation/compare.cpp
   PUBLIC compasscal_calibration PRIVATE Ceres::ceres fmt::fmt)
 compasscal_layer(io
-  SOURCES io/errors.cpp io/files.cpp io/csv.cpp io/compass_json.cpp io/calibration_json.cpp
-          io/evaluation_json.cpp
+  SOURCES io/errors.cpp io/files.cpp io/csv.cpp io/json_input.cpp io/compass_json.cpp
+          io/calibration_json.cpp io/evaluation_json.cpp
   PUBLIC compasscal_evaluation compasscal_sim PRIVATE fmt::fmt nlohmann_json::nlohmann_json)
 compasscal_layer(report
   SOURCES report/svg_plot.cpp report/html_report.cpp

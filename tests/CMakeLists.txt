@@ -1,26 +1,67 @@
 find_package(GTest REQUIRED)
 include(GoogleTest)
 
-file(GLOB_RECURSE COMPASSCAL_TEST_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*_test.cpp)
+# Explicit source lists (no GLOB): a new test file is added here, and a file left out is seen in review.
+set(COMPASSCAL_TEST_SOURCES
+  calibration/accelerometer_test.cpp
+  calibration/error_separation_acceptance_test.cpp
+  calibration/error_separation_refusal_test.cpp
+  calibration/error_separation_test.cpp
+  calibration/response_test.cpp
+  calibration/checks_test.cpp
+  evaluation/evaluation_test.cpp
+  heading/heading_test.cpp
+  io/compass_json_test.cpp
+  io/csv_test.cpp
+  io/files_test.cpp
+  io/hostile_input_test.cpp
+  model/model_test.cpp
+  model/rotation_test.cpp
+  report/report_test.cpp
+  report/svg_plot_test.cpp
+  sim/plan_test.cpp
+  sim/simulator_golden_test.cpp)
+# The tests that run the command-line tool, built only with it (COMPASSCAL_BUILD_APPS).
+set(COMPASSCAL_CLI_TEST_SOURCES
+  cli/cli_calibrate_test.cpp
+  cli/cli_io_test.cpp
+  cli/cli_hostile_test.cpp
+  cli/response_cli_test.cpp
+  report/report_render_test.cpp)
+if(COMPASSCAL_BUILD_APPS)
+  list(APPEND COMPASSCAL_TEST_SOURCES ${COMPASSCAL_CLI_TEST_SOURCES})
+endif()
+
 add_executable(compasscal_tests ${COMPASSCAL_TEST_SOURCES})
 target_include_directories(compasscal_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(compasscal_tests PRIVATE compasscal GTest::gtest GTest::gmock GTest::gtest_main fmt::fmt
                                                nlohmann_json::nlohmann_json Ceres::ceres)
 target_compile_options(compasscal_tests PRIVATE ${COMPASSCAL_WARNINGS})
-get_filename_component(COMPASSCAL_SHARED_DIR ${PROJECT_SOURCE_DIR}/../shared ABSOLUTE)
-target_compile_definitions(compasscal_tests PRIVATE
-  COMPASSCAL_CLI="$<TARGET_FILE:compasscal_cli>"
-  COMPASSCAL_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
-  COMPASSCAL_SHARED_DIR="${COMPASSCAL_SHARED_DIR}")
-add_dependencies(compasscal_tests compasscal_cli)
+target_compile_definitions(compasscal_tests PRIVATE COMPASSCAL_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+if(COMPASSCAL_BUILD_APPS)
+  target_compile_definitions(compasscal_tests PRIVATE COMPASSCAL_CLI="$<TARGET_FILE:compasscal_cli>")
+  add_dependencies(compasscal_tests compasscal_cli)
+endif()
 gtest_discover_tests(compasscal_tests DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 600)
 
-# The installed package, consumed through find_package by a separate project.
-add_test(NAME package.installed_consumer
+# The package, consumed by a separate project in the two ways fmt tests: installed, through find_package
+# (needs COMPASSCAL_INSTALL), and as a subproject, through add_subdirectory.
+if(COMPASSCAL_INSTALL)
+  add_test(NAME package.installed_consumer
+           COMMAND ${CMAKE_COMMAND}
+                   -DBUILD_DIR=${PROJECT_BINARY_DIR}
+                   -DSOURCE_DIR=${PROJECT_SOURCE_DIR}
+                   -DWORK_DIR=${CMAKE_CURRENT_BINARY_DIR}/package
+                   -DCMAKE_BUILD_TYPE=${CMAKE_BUILD_TYPE}
+                   -P ${CMAKE_CURRENT_SOURCE_DIR}/package/consumer_test.cmake)
+  set_tests_properties(package.installed_consumer PROPERTIES TIMEOUT 600)
+endif()
+add_test(NAME package.subdirectory_consumer
          COMMAND ${CMAKE_COMMAND}
-                 -DBUILD_DIR=${PROJECT_BINARY_DIR}
                  -DSOURCE_DIR=${PROJECT_SOURCE_DIR}
-                 -DWORK_DIR=${CMAKE_CURRENT_BINARY_DIR}/package
+                 -DWORK_DIR=${CMAKE_CURRENT_BINARY_DIR}/package-subdirectory
                  -DCMAKE_BUILD_TYPE=${CMAKE_BUILD_TYPE}
-                 -P ${CMAKE_CURRENT_SOURCE_DIR}/package/consumer_test.cmake)
-set_tests_properties(package.installed_consumer PROPERTIES TIMEOUT 600)
+                 -DCXX_COMPILER=${CMAKE_CXX_COMPILER}
+                 -DCXX_LAUNCHER=${CMAKE_CXX_COMPILER_LAUNCHER}
+                 -P ${CMAKE_CURRENT_SOURCE_DIR}/package/subdirectory_test.cmake)
+set_tests_properties(package.subdirectory_consumer PROPERTIES TIMEOUT 900)

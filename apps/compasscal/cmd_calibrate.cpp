@@ -34,9 +34,11 @@ void add_calibrate(CLI::App& app) {
   sub->add_option("--platform", o->platform,
                   "Compass file whose 'platform' object describes the platform's known imperfections");
   sub->add_option("--mag-saturation", o->methods.error_separation.mag_saturation_lsb,
-                  "Magnetometer saturation level, LSB (default: the session's mag_saturation_lsb metadata)");
+                  "Magnetometer saturation level, LSB (default: the session's mag_saturation_lsb metadata)")
+      ->check(kFiniteNonNegative);
   sub->add_option("--acc-saturation", o->methods.error_separation.acc_saturation_lsb,
-                  "Accelerometer saturation level, LSB (default: the session's acc_saturation_lsb metadata)");
+                  "Accelerometer saturation level, LSB (default: the session's acc_saturation_lsb metadata)")
+      ->check(kFiniteNonNegative);
   sub->callback([o] {
     if (!o->platform.empty()) o->methods.error_separation.platform = load_compass(o->platform).platform;
     std::string error;
@@ -52,9 +54,10 @@ void add_calibrate(CLI::App& app) {
       if (auto it = s.metadata.find(k); it != s.metadata.end())
         source[std::string("session_") + k] = it->second;
     io::write_text_atomically(o->out, io::calibration_to_json(r, source));
-    std::FILE* summary = o->out == "-" ? stderr : stdout;
-    fmt::print(summary, "{}", io::calibration_summary(r));
-    if (o->out != "-") fmt::print(summary, "wrote {}\n", o->out);
+    if (o->out == "-")
+      note("{}", io::calibration_summary(r));
+    else
+      io::write_standard_output(io::calibration_summary(r) + fmt::format("wrote {}\n", o->out));
   });
 }
 

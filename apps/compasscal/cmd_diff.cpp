@@ -20,7 +20,7 @@ std::string diff_to_json(const CalibrationDiff& d) {
   nlohmann::json doc = {{"groups", groups},
                         {"heading_error_deg", {{"max", d.heading_max_deg}, {"rms", d.heading_rms_deg}}},
                         {"largest", d.largest}};
-  return doc.dump(2) + "\n";
+  return doc.dump(2, ' ', false, nlohmann::json::error_handler_t::replace) + "\n";
 }
 
 std::string diff_table(const CalibrationDiff& d) {

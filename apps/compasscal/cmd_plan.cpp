@@ -22,9 +22,11 @@ void add_plan(CLI::App& app) {
       app.add_subcommand("plan", "Write the platform positions of the calibration protocol (CSV)");
   sub->add_option("--out", o->out, "Output file, or - for standard output")->capture_default_str();
   sub->add_option("--step", o->plan.sweep_step_deg, "Step of the three calibration sweeps, deg")
-      ->capture_default_str();
+      ->capture_default_str()
+      ->check(kFiniteNonNegative);
   sub->add_option("--eval-step", o->plan.eval_step_deg, "Heading step of the evaluation set, deg")
-      ->capture_default_str();
+      ->capture_default_str()
+      ->check(kFiniteNonNegative);
   sub->add_flag("--no-eval", o->no_eval, "Leave out the evaluation positions");
   sub->add_flag("--full-grid", o->plan.eval_full_grid,
                 "Evaluate at all 25 (pitch, roll) pairs in {0, +-30, +-60} deg, not only the paper's 9");
@@ -35,7 +37,7 @@ void add_plan(CLI::App& app) {
     const Plan plan = default_plan(o->plan);
     io::write_text_atomically(o->out, io::plan_to_csv(plan));
     if (o->out != "-")
-      fmt::print(stderr, "wrote {}: {} positions ({} for calibration, at most 60)\n", o->out,
+      note("wrote {}: {} positions ({} for calibration, at most 60)\n", o->out,
                  plan.positions.size(), calibration_position_count(plan));
   });
 }

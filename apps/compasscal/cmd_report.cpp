@@ -65,7 +65,7 @@ void add_report(CLI::App& app) {
     std::vector<std::pair<std::string, std::string>> all = files.csv;
     all.emplace_back(out.filename().string(), files.html);
     io::write_files_atomically(out.parent_path().empty() ? "." : out.parent_path().string(), all);
-    fmt::print(stderr, "wrote {} and {} CSV files beside it\n", o->out, files.csv.size());
+    note("wrote {} and {} CSV files beside it\n", o->out, files.csv.size());
   });
 }
 

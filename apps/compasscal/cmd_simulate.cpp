@@ -27,8 +27,12 @@ void add_simulate(CLI::App& app) {
   sub->add_option("--compass", o->compass, "Compass file (JSON), or 'paper' for the built-in compass")
       ->required();
   sub->add_option("--plan", o->plan, "Plan file (CSV); default: the protocol of 'compasscal plan'");
-  sub->add_option("--repeats", o->sim.repeats, "Readings per position")->capture_default_str();
-  sub->add_option("--seed", o->sim.seed, "Seed of the random stream")->capture_default_str();
+  sub->add_option("--repeats", o->sim.repeats, "Readings per position")
+      ->capture_default_str()
+      ->check(kNonNegativeInteger);
+  sub->add_option("--seed", o->sim.seed, "Seed of the random stream")
+      ->capture_default_str()
+      ->check(kNonNegativeInteger);
   sub->add_option("--out", o->out, "Output session file, or - for standard output")->capture_default_str();
   sub->add_flag("--noise-free", o->noise_free, "Turn off noise, quantisation and setting errors");
   sub->callback([o] {
@@ -47,7 +51,7 @@ void add_simulate(CLI::App& app) {
     if (o->noise_free) s.metadata["noise_free"] = "true";
     io::write_text_atomically(o->out, io::session_to_csv(s));
     if (o->out != "-")
-      fmt::print(stderr, "wrote {}: {} readings at {} positions\n", o->out, s.readings.size(),
+      note("wrote {}: {} readings at {} positions\n", o->out, s.readings.size(),
                  plan.positions.size());
   });
 }

@@ -9,6 +9,7 @@
 #include "compasscal/core/session.hpp"
 
 #include <CLI/CLI.hpp>
+#include <fmt/format.h>
 
 #include <cmath>
 #include <optional>
@@ -16,6 +17,11 @@
 #include <string>
 
 namespace compasscal::cli {
+
+/// Registers every subcommand (and --version) on `app`.
+void add_commands(CLI::App& app);
+/// Runs the command line; the exit code (0; 1 computation refused or standard output failed; 2 bad input).
+int run(int argc, char** argv);
 
 /// A computation that could not be done (a refusal with its reason): exit code 1, nothing written.
 class CommandFailure : public std::runtime_error {
@@ -35,6 +41,23 @@ inline const CLI::Validator kFiniteNonNegative(
       return std::string("must be a finite number >= 0, not '") + v + "'";
     },
     "FLOAT >= 0");
+
+/// A CLI11 check: a whole number >= 0 written in decimal digits ("-1" is not wrapped to 2^64 - 1).
+inline const CLI::Validator kNonNegativeInteger(
+    [](std::string& v) {
+      const bool digits = !v.empty() && v.size() <= 20 &&
+                          v.find_first_not_of("0123456789") == std::string::npos;
+      return digits ? std::string() : std::string("must be a whole number >= 0, not '") + v.substr(0, 64) + "'";
+    },
+    "INT >= 0");
+
+/// Writes a diagnostic (a warning, a "wrote FILE" line, an error) to standard error. A diagnostic that cannot
+/// be written (standard error full or closed) is dropped: it must never change the outcome of a run.
+void diagnose(const std::string& text) noexcept;
+template <typename... T>
+void note(fmt::format_string<T...> format, T&&... args) {
+  diagnose(fmt::format(format, std::forward<T>(args)...));
+}
 
 /// Reads a compass file (or a built-in name) as the CLI does: unknown keys are named on standard error.
 Compass load_compass(const std::string& path_or_name);

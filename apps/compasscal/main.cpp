@@ -9,14 +9,37 @@
 
 #include <fmt/format.h>
 
+#include <cerrno>
 #include <cstdio>
+#include <cstring>
 #include <exception>
+#include <iostream>
 
 namespace compasscal::cli {
 
+void diagnose(const std::string& text) noexcept {
+  // fputs, not fmt::print: fmt throws when the write fails, and a throw from a catch handler in main ends in
+  // std::terminate (exit 134 on a full standard error).
+  std::fputs(text.c_str(), stderr);
+  std::fflush(stderr);
+  std::clearerr(stderr);
+}
+
 namespace {
 void print_warnings(const std::vector<std::string>& warnings) {
-  for (const auto& w : warnings) fmt::print(stderr, "compasscal: warning: {}\n", w);
+  for (const auto& w : warnings) note("compasscal: warning: {}\n", w);
+}
+
+/// Standard output is buffered: a full device shows only when it is flushed. A run whose output did not all
+/// arrive fails (exit 1), whatever it computed.
+int finish(int code) {
+  std::cout.flush();
+  const bool failed = !std::cout || std::fflush(stdout) != 0 || std::ferror(stdout);
+  if (!failed || code != 0) return code;  // a failed run has already said why
+  const int err = errno;
+  diagnose(fmt::format("compasscal: error: cannot write to standard output: {}\n",
+                       err ? std::strerror(err) : "write failed"));
+  return code == 0 ? 1 : code;
 }
 }  // namespace
 
@@ -36,8 +59,13 @@ Compass load_compass_text(const std::string& text, const std::string& path) {
 
 }  // namespace compasscal::cli
 
+#ifndef COMPASSCAL_NO_MAIN  // the option-parsing fuzzer (fuzz/fuzz_options.cpp) has a main of its own
 int main(int argc, char** argv) {
-  CLI::App app{"compasscal: calibrate a tilt-compensated magnetic compass and tell how good the result is"};
+  return compasscal::cli::finish(compasscal::cli::run(argc, argv));
+}
+#endif
+
+void compasscal::cli::add_commands(CLI::App& app) {
   app.set_version_flag("--version", std::string("compasscal ") + compasscal::kVersion);
   app.require_subcommand(1);
   app.fallthrough(false);
@@ -50,6 +78,11 @@ int main(int argc, char** argv) {
   compasscal::cli::add_demo(app);
   compasscal::cli::add_response(app);
   compasscal::cli::add_report(app);
+}
+
+int compasscal::cli::run(int argc, char** argv) {
+  CLI::App app{"compasscal: calibrate a tilt-compensated magnetic compass and tell how good the result is"};
+  add_commands(app);
   try {
     app.parse(argc, argv);
   } catch (const CLI::CallForHelp& e) {
@@ -62,13 +95,16 @@ int main(int argc, char** argv) {
     app.exit(e);
     return 2;
   } catch (const compasscal::io::InputError& e) {
-    fmt::print(stderr, "compasscal: error: {}\n", e.what());
+    note("compasscal: error: {}\n", e.what());
     return 2;
   } catch (const compasscal::cli::CommandFailure& e) {
-    fmt::print(stderr, "compasscal: {}\n", e.what());
+    note("compasscal: {}\n", e.what());
+    return 1;
+  } catch (const std::bad_alloc&) {
+    note("compasscal: failed: out of memory\n");
     return 1;
   } catch (const std::exception& e) {
-    fmt::print(stderr, "compasscal: failed: {}\n", e.what());
+    note("compasscal: failed: {}\n", e.what());
     return 1;
   }
   return 0;

@@ -4,6 +4,7 @@
 
 #include "compasscal/io/compass_json.hpp"
 #include "compasscal/io/errors.hpp"
+#include "json_input.hpp"
 
 #include <fmt/format.h>
 #include <nlohmann/json.hpp>
@@ -171,15 +172,17 @@ std::string calibration_to_json(const CalibrationResult& r,
 
 std::optional<CalibrationUncertainty> uncertainty_from_calibration_json(const std::string& text,
                                                                         const std::string& source) {
-  json doc;
-  try {
-    doc = json::parse(text);
-  } catch (const json::exception& e) {
-    throw InputError(fmt::format("{}: not valid JSON: {}", source, e.what()));
-  }
+  const json doc = parse_json_input(text, source);
   CalibrationUncertainty u;
-  auto num = [](const json& j, const char* key) {
-    return j.is_object() && j.contains(key) && j[key].is_number() ? j[key].get<double>() : 0.0;
+  // An uncertainty is a finite number >= 0; anything else in its place is refused, not taken as 0.
+  auto num = [&](const json& j, const char* key) {
+    if (!j.is_object() || !j.contains(key)) return 0.0;
+    const json& v = j[key];
+    if (!v.is_number() || !std::isfinite(v.get<double>()) || v.get<double>() < 0.0)
+      throw InputError::at_path(source, "quality",
+                                fmt::format("'{}': an uncertainty must be a finite number >= 0, not {}", key,
+                                            describe_json(v)));
+    return v.get<double>();
   };
   if (!doc.is_object() || !doc.contains("quality") || !doc["quality"].is_object()) return std::nullopt;
   const Compass cal = compass_from_json(text, source);

@@ -2,9 +2,12 @@
 
 #include "compasscal/io/errors.hpp"
 #include "compasscal/io/files.hpp"
+#include "json_input.hpp"
 
 #include <fmt/format.h>
 #include <nlohmann/json.hpp>
+
+#include <Eigen/SVD>
 
 #include <cmath>
 #include <map>
@@ -15,6 +18,11 @@ namespace compasscal::io {
 using nlohmann::json;
 
 namespace {
+
+/// The limits a compass file's numbers are checked against (docs/formats.md, "Limits").
+constexpr double kMinSensitivity = 1e-6;  // LSB per field unit
+constexpr double kMaxSensitivity = 1e12;
+constexpr double kMaxCondition = 1e6;  // of the axes, soft-iron and accelerometer matrices
 
 /// Reads typed values out of a JSON document, naming the JSON path of every problem.
 class Reader {
@@ -38,10 +46,20 @@ class Reader {
   }
 
   double number(const json& v, const std::string& path) const {
-    if (!v.is_number()) fail(path, fmt::format("expected a number, got {}", v.dump()));
+    if (!v.is_number()) fail(path, fmt::format("expected a number, got {}", describe_json(v)));
     const double x = v.get<double>();
     if (!std::isfinite(x)) fail(path, "not a finite number");
     return x;
+  }
+
+  /// A matrix the model inverts: finite, not singular and with a 2-norm condition number of at most
+  /// kMaxCondition, so that its inverse does not amplify rounding into the result.
+  void invertible(const Mat3& m, const std::string& path) const {
+    const Eigen::JacobiSVD<Mat3> svd(m);
+    const Vec3 sv = svd.singularValues();
+    if (!(std::isnormal(sv[2]) && sv[0] / sv[2] <= kMaxCondition))
+      fail(path, fmt::format("singular or nearly so (condition number {:.3g}, at most {:g} accepted)",
+                             sv[2] > 0 ? sv[0] / sv[2] : INFINITY, kMaxCondition));
   }
 
   double number_or(const json& parent, const std::string& key, const std::string& path,
@@ -54,7 +72,7 @@ class Reader {
   Eigen::Matrix<double, N, 1> vec(const json& v, const std::string& path) const {
     if (!v.is_array() || v.size() != N)
       fail(path, fmt::format("expected an array of {} numbers, got {}", N,
-                             v.is_array() ? fmt::format("{} elements", v.size()) : v.dump()));
+                             v.is_array() ? fmt::format("{} elements", v.size()) : describe_json(v)));
     Eigen::Matrix<double, N, 1> out;
     for (int i = 0; i < N; ++i) out[i] = number(v[i], fmt::format("{}[{}]", path, i));
     return out;
@@ -68,7 +86,7 @@ class Reader {
   Mat3 mat3(const json& v, const std::string& path) const {
     if (!v.is_array() || v.size() != 3)
       fail(path, fmt::format("expected an array of 3 rows, got {}",
-                             v.is_array() ? fmt::format("{} elements", v.size()) : v.dump()));
+                             v.is_array() ? fmt::format("{} elements", v.size()) : describe_json(v)));
     Mat3 m;
     for (int i = 0; i < 3; ++i) m.row(i) = vec<3>(v[i], fmt::format("{}[{}]", path, i)).transpose();
     return m;
@@ -123,20 +141,14 @@ void unknown_keys(const json& doc, const std::string& source, std::vector<std::s
 
 Compass compass_from_json(const std::string& text, const std::string& source,
                           std::vector<std::string>* warnings) {
-  json doc;
-  try {
-    doc = json::parse(text);
-  } catch (const json::exception& e) {
-    // parse_error for malformed text, out_of_range (406) for a number that overflows a double, e.g. 1e999.
-    throw InputError(fmt::format("{}: not valid JSON: {}", source, e.what()));
-  }
+  const json doc = parse_json_input(text, source);
   Reader rd(source);
   if (!doc.is_object()) rd.fail("$", "expected a JSON object");
   if (warnings) unknown_keys(doc, source, warnings);
   if (!doc.contains("format")) rd.fail("format", fmt::format("missing (expected \"{}\")", kCompassFormat));
   if (!doc["format"].is_string() || doc["format"].get<std::string>() != kCompassFormat)
     rd.fail("format",
-            fmt::format("unknown format {} (expected \"{}\")", doc["format"].dump(), kCompassFormat));
+            fmt::format("unknown format {} (expected \"{}\")", describe_json(doc["format"]), kCompassFormat));
 
   Compass c;
   if (doc.contains("name") && doc["name"].is_string()) c.name = doc["name"].get<std::string>();
@@ -145,9 +157,15 @@ Compass compass_from_json(const std::string& text, const std::string& source,
   c.mag.bias_lsb = rd.vec3(m, "bias_lsb", "magnetometer.bias_lsb");
   c.mag.sensitivity_lsb_per_unit =
       rd.vec3(m, "sensitivity_lsb_per_unit", "magnetometer.sensitivity_lsb_per_unit");
-  for (int i = 0; i < 3; ++i)
-    if (!(std::abs(c.mag.sensitivity_lsb_per_unit[i]) > 0.0))
-      rd.fail(fmt::format("magnetometer.sensitivity_lsb_per_unit[{}]", i), "must not be zero");
+  for (int i = 0; i < 3; ++i) {
+    // Divided by: a normal number (a subnormal one such as 1e-320 overflows its reciprocal) of a physical
+    // size.
+    const double k = std::abs(c.mag.sensitivity_lsb_per_unit[i]);
+    if (!(std::isnormal(k) && k >= kMinSensitivity && k <= kMaxSensitivity))
+      rd.fail(fmt::format("magnetometer.sensitivity_lsb_per_unit[{}]", i),
+              fmt::format("must be between {:g} and {:g} in magnitude, not {:g}", kMinSensitivity,
+                          kMaxSensitivity, c.mag.sensitivity_lsb_per_unit[i]));
+  }
   if (!m.contains("axes")) rd.fail("magnetometer.axes", "missing");
   c.mag.axes = rd.mat3(m["axes"], "magnetometer.axes");
   for (int i = 0; i < 3; ++i) {
@@ -158,8 +176,9 @@ Compass compass_from_json(const std::string& text, const std::string& source,
   }
   if (std::abs(c.mag.axes.determinant()) < 1e-6)
     rd.fail("magnetometer.axes", "the three sensor axes are coplanar");
+  rd.invertible(c.mag.axes, "magnetometer.axes");
   if (m.contains("soft_iron")) c.mag.soft_iron = rd.mat3(m["soft_iron"], "magnetometer.soft_iron");
-  if (std::abs(c.mag.soft_iron.determinant()) < 1e-9) rd.fail("magnetometer.soft_iron", "singular matrix");
+  rd.invertible(c.mag.soft_iron, "magnetometer.soft_iron");
   c.mag.noise_lsb = rd.number_or(m, "noise_lsb", "magnetometer.noise_lsb", 0.0);
   c.mag.resolution_lsb = rd.number_or(m, "resolution_lsb", "magnetometer.resolution_lsb", 0.0);
   c.mag.saturation_lsb = rd.number_or(m, "saturation_lsb", "magnetometer.saturation_lsb", 0.0);
@@ -170,7 +189,7 @@ Compass compass_from_json(const std::string& text, const std::string& source,
   if (!a.is_null()) {
     if (!a.contains("matrix")) rd.fail("accelerometer.matrix", "missing");
     c.acc.matrix = rd.mat3(a["matrix"], "accelerometer.matrix");
-    if (std::abs(c.acc.matrix.determinant()) < 1e-30) rd.fail("accelerometer.matrix", "singular matrix");
+    rd.invertible(c.acc.matrix, "accelerometer.matrix");
     c.acc.offset_g = rd.vec3(a, "offset_g", "accelerometer.offset_g");
     c.acc.noise_lsb = rd.number_or(a, "noise_lsb", "accelerometer.noise_lsb", 0.0);
     c.acc.resolution_lsb = rd.number_or(a, "resolution_lsb", "accelerometer.resolution_lsb", 0.0);
@@ -186,7 +205,10 @@ Compass compass_from_json(const std::string& text, const std::string& source,
     c.field.magnitude = rd.number_or(f, "magnitude", "field.magnitude", 1.0);
     if (std::abs(c.field.inclination_deg) > 90.0)
       rd.fail("field.inclination_deg", "must be within [-90, 90]");
-    if (!(c.field.magnitude > 0.0)) rd.fail("field.magnitude", "must be positive");
+    if (!(std::isnormal(c.field.magnitude) && c.field.magnitude > 0.0 && c.field.magnitude <= 1e9))
+      rd.fail("field.magnitude", "must be a positive number of at most 1e9 (and not subnormal)");
+    if (std::abs(c.field.declination_deg) > 360.0)
+      rd.fail("field.declination_deg", "must be within [-360, 360]");
     if (f.contains("unit")) {
       if (!f["unit"].is_string()) rd.fail("field.unit", "expected a string");
       c.field.unit = f["unit"].get<std::string>();
@@ -256,7 +278,7 @@ std::string compass_to_json(const Compass& c, const std::string& extra_json) {
   }
   const json extra = json::parse(extra_json);
   for (auto it = extra.begin(); it != extra.end(); ++it) doc[it.key()] = it.value();
-  return doc.dump(2) + "\n";
+  return dump_json(doc, 2) + "\n";
 }
 
 }  // namespace compasscal::io

@@ -6,6 +6,7 @@
 #include <fmt/format.h>
 #include <fmt/ranges.h>
 
+#include <algorithm>
 #include <charconv>
 #include <cmath>
 #include <set>
@@ -50,7 +51,7 @@ int parse_int(const CsvTable& t, std::size_t row, int col) {
   auto [p, ec] = std::from_chars(s.data(), s.data() + s.size(), v);
   if (ec != std::errc() || p != s.data() + s.size() || s.empty())
     throw InputError::at_line(t.source, t.lines[row],
-                              fmt::format("column '{}': '{}' is not an integer", t.header[col], s));
+                              fmt::format("column '{}': {} is not an integer", t.header[col], excerpt(s)));
   return v;
 }
 
@@ -60,7 +61,8 @@ void check_format(const CsvTable& t, const std::string& expected) {
   if (it != t.metadata.end() && it->second != expected)
     throw InputError::at_line(
         t.source, 0,
-        fmt::format("unknown format '{}' in its '# format:' line (expected '{}')", it->second, expected));
+        fmt::format("unknown format {} in its '# format:' line (expected '{}')", excerpt(it->second),
+                    expected));
 }
 
 }  // namespace
@@ -77,6 +79,16 @@ CsvTable parse_csv(const std::string& text, const std::string& source) {
   std::size_t line_no = 0;
   std::size_t pos = 0;
   if (text.starts_with("\xEF\xBB\xBF")) pos = 3;  // a UTF-8 byte-order mark, as spreadsheets write
+  // Text files are UTF-8: a stray byte (Latin-1, binary) is refused here, naming its line, rather than
+  // carried into a calibration file's JSON, which must be UTF-8.
+  if (const std::size_t bad = invalid_utf8_offset(text); bad != std::string::npos) {
+    const std::size_t line = 1 + std::size_t(std::count(text.begin(), text.begin() + std::ptrdiff_t(bad), '\n'));
+    const std::size_t bol = text.rfind('\n', bad == 0 ? 0 : bad - 1);
+    const std::size_t column = bad - (bol == std::string::npos || bad == 0 ? 0 : bol + 1) + 1;
+    throw InputError::at_line(source, line,
+                              fmt::format("byte 0x{:02X} at column {} is not UTF-8 (text files are UTF-8)",
+                                          static_cast<unsigned char>(text[bad]), column));
+  }
   bool have_header = false;
   while (pos < text.size()) {
     std::size_t end = text.find('\n', pos);
@@ -101,7 +113,7 @@ CsvTable parse_csv(const std::string& text, const std::string& source) {
       for (const auto& f : fields) {
         if (f.empty()) throw InputError::at_line(source, line_no, "empty column name in the header");
         if (!seen.insert(f).second)
-          throw InputError::at_line(source, line_no, fmt::format("column '{}' appears twice", f));
+          throw InputError::at_line(source, line_no, fmt::format("column {} appears twice", excerpt(f)));
       }
       t.header = std::move(fields);
       t.header_line = line_no;
@@ -128,10 +140,10 @@ double parse_number(const CsvTable& t, std::size_t row, int col) {
   auto [p, ec] = std::from_chars(first, s.data() + s.size(), v);
   if (s.empty() || ec == std::errc::invalid_argument || p != s.data() + s.size())
     throw InputError::at_line(t.source, t.lines[row],
-                              fmt::format("column '{}': '{}' is not a number", t.header[col], s));
+                              fmt::format("column '{}': {} is not a number", t.header[col], excerpt(s)));
   if (ec == std::errc::result_out_of_range || !std::isfinite(v))
     throw InputError::at_line(t.source, t.lines[row],
-                              fmt::format("column '{}': '{}' is not a finite number", t.header[col], s));
+                              fmt::format("column '{}': {} is not a finite number", t.header[col], excerpt(s)));
   return v;
 }
 
@@ -201,8 +213,26 @@ std::string format_number(double x) {
 }
 
 namespace {
+/// A metadata key or value on one comment line: a newline (e.g. in a file name) or another control character
+/// would end the line and make the file unreadable, so it is written escaped (\n, \xNN).
+std::string one_line(const std::string& v) {
+  std::string out;
+  for (const char c : v) {
+    const auto u = static_cast<unsigned char>(c);
+    if (c == '\n')
+      out += "\\n";
+    else if (c == '\r')
+      out += "\\r";
+    else if (u < 0x20 || u == 0x7F)
+      out += fmt::format("\\x{:02X}", u);
+    else
+      out += c;
+  }
+  return out;
+}
+
 void write_metadata(std::string& out, const std::map<std::string, std::string>& metadata) {
-  for (const auto& [k, v] : metadata) out += fmt::format("# {}: {}\n", k, v);
+  for (const auto& [k, v] : metadata) out += fmt::format("# {}: {}\n", one_line(k), one_line(v));
 }
 }  // namespace
 

@@ -79,7 +79,7 @@ std::string evaluation_to_json(const Evaluation& ev, const ErrorBudget* budget) 
                            {"dominant", to_string(budget->dominant)},
                            {"platform_std_deg", budget->platform_std_deg}};
   }
-  return doc.dump(2) + "\n";
+  return doc.dump(2, ' ', false, nlohmann::json::error_handler_t::replace) + "\n";
 }
 
 std::string evaluation_table(const Evaluation& ev, const ErrorBudget* budget) {

@@ -122,7 +122,7 @@ std::optional<Mat3> mat3(const json* j) {
 }
 std::string json_scalar_text(const json& j) {
   if (j.is_string()) return j.get<std::string>();
-  return j.dump();
+  return j.dump(-1, ' ', false, nlohmann::json::error_handler_t::replace);
 }
 
 // ---- HTML pieces

@@ -5,6 +5,10 @@
 
 namespace compasscal {
 
+namespace {
+constexpr double kMaxEvalHeadings = 360.0;
+}  // namespace
+
 bool PlanOptions::validate(std::string* error) const {
   auto fail = [&](const char* m) {
     if (error) *error = m;
@@ -15,13 +19,17 @@ bool PlanOptions::validate(std::string* error) const {
     const double n = 360.0 / step;
     return std::abs(n - std::round(n)) < 1e-9;
   };
+  // The position counts are compared as doubles before any is rounded to an integer: a step of 1e-17 deg
+  // would overflow one (and 1e-16 ask for 3.6e18 positions).
+  if (std::isfinite(sweep_step_deg) && sweep_step_deg > 0.0 && 3.0 * (360.0 / sweep_step_deg) + 6.0 > 60.0 + 1e-9)
+    return fail("sweep step too small: the calibration would need more than 60 positions");
   if (!divides_360(sweep_step_deg) || 360.0 / sweep_step_deg < 6.0 - 1e-9)
     return fail(
         "sweep step must divide 360 deg into at least 6 positions (a sweep needs 6 for its harmonic fit)");
+  if (std::isfinite(eval_step_deg) && eval_step_deg > 0.0 && 360.0 / eval_step_deg > kMaxEvalHeadings + 1e-9)
+    return fail("evaluation step too small: at most 360 headings per attitude (a step of 1 deg)");
   if (!divides_360(eval_step_deg))
     return fail("evaluation step must divide 360 deg into at least 3 positions");
-  if (3 * std::lround(360.0 / sweep_step_deg) + 6 > 60)
-    return fail("sweep step too small: the calibration would need more than 60 positions");
   return true;
 }
 

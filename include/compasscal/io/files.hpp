@@ -1,6 +1,7 @@
 #pragma once
 // Reading and writing whole files. Writes go to a temporary name beside the target and are renamed into
-// place, so a failed run leaves no partial file and never clobbers an existing one.
+// place, so a failed run leaves no partial file and never clobbers an existing one. The rules (symbolic
+// links, devices, permissions, signals, sets of files) are in docs/formats.md, "Output files".
 
 #include <string>
 #include <utility>
@@ -14,14 +15,23 @@ std::string display_name(const std::string& path);
 /// The whole file, or "-" for standard input. Throws InputError when it cannot be read.
 std::string read_text(const std::string& path);
 
-/// Writes `content` to `path` atomically ("-" writes to standard output). Throws std::runtime_error on
-/// failure.
+/// Writes `content` to standard output and flushes it. Throws std::runtime_error when it cannot (a full
+/// device, a closed pipe).
+void write_standard_output(const std::string& content);
+
+/// Writes `content` to `path` atomically ("-" writes to standard output). A symbolic link is followed; a
+/// device, FIFO or socket is written through, never replaced; a replaced file keeps its permissions; a
+/// directory, a file the user cannot write and a read-only file are refused. The temporary is removed on
+/// every failure and on SIGINT, SIGTERM and SIGHUP. Throws InputError when the named file cannot be used or
+/// written, std::runtime_error when standard output cannot be written.
 void write_text_atomically(const std::string& path, const std::string& content);
 
-/// Writes several files into `dir` (created when missing): each is first written under a temporary name, and
-/// only when all are written are they renamed into place, so a failed write leaves none of them. Each file is
-/// atomic; the set is not (a rename failing half-way, which disk space cannot cause, leaves the earlier ones
-/// renamed).
+/// Writes several files into `dir` (created when missing): every target is checked first (a directory, a
+/// device or an unwritable file where one of them should go refuses the set before anything is written),
+/// each is then written under a temporary name, and only when all are written are they renamed into place,
+/// so a failed write leaves none of them. The folder is locked (flock(2)) from the checks to the last rename,
+/// so concurrent runs into one folder leave one run's complete set. Each file is atomic; the set is not (a
+/// rename failing half-way, which disk space cannot cause, leaves the earlier ones renamed).
 void write_files_atomically(const std::string& dir,
                             const std::vector<std::pair<std::string, std::string>>& files);
 

@@ -1,0 +1,16 @@
+# libFuzzer harnesses (COMPASSCAL_BUILD_FUZZERS, clang only). scripts/fuzz.sh configures the build: the
+# library, instrumented for coverage (-fsanitize=fuzzer-no-link) with ASan and UBSan, and these harnesses
+# linked with -fsanitize=fuzzer. Seed corpora and dictionaries: fuzz/corpus/<harness>/, fuzz/dict/.
+if(NOT CMAKE_CXX_COMPILER_ID MATCHES "Clang")
+  message(FATAL_ERROR "COMPASSCAL_BUILD_FUZZERS needs clang (libFuzzer), not ${CMAKE_CXX_COMPILER_ID}")
+endif()
+foreach(harness session_csv compass_json options)
+  add_executable(fuzz_${harness} fuzz_${harness}.cpp)
+  target_link_libraries(fuzz_${harness} PRIVATE compasscal)
+  target_compile_options(fuzz_${harness} PRIVATE ${COMPASSCAL_WARNINGS} -fsanitize=fuzzer)
+  target_link_options(fuzz_${harness} PRIVATE -fsanitize=fuzzer)
+endforeach()
+target_sources(fuzz_options PRIVATE ${COMPASSCAL_CLI_SOURCES})
+target_include_directories(fuzz_options PRIVATE ${PROJECT_SOURCE_DIR}/apps/compasscal)
+target_compile_definitions(fuzz_options PRIVATE COMPASSCAL_NO_MAIN)
+target_link_libraries(fuzz_options PRIVATE CLI11::CLI11 fmt::fmt nlohmann_json::nlohmann_json)
