@@ -16,7 +16,8 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
   try {
     std::vector<std::string> warnings;
     const compasscal::Compass c = compasscal::io::compass_from_json(text, "fuzz.json", &warnings);
-    const compasscal::Compass back = compasscal::io::compass_from_json(compasscal::io::compass_to_json(c), "back");
+    const compasscal::Compass back =
+        compasscal::io::compass_from_json(compasscal::io::compass_to_json(c), "back");
     if (back.name.size() > c.name.size() * 3 + 3) std::abort();  // U+FFFD for each bad byte at most
   } catch (const compasscal::io::InputError&) {
   }

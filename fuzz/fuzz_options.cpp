@@ -25,7 +25,8 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
   for (auto& a : args) argv.push_back(a.data());
   CLI::App app{"fuzz"};
   compasscal::cli::add_commands(app);
-  for (CLI::App* sub : app.get_subcommands([](CLI::App*) { return true; })) sub->callback(std::function<void()>());
+  for (CLI::App* sub : app.get_subcommands([](CLI::App*) { return true; }))
+    sub->callback(std::function<void()>());
   try {
     app.parse(int(argv.size()), argv.data());
   } catch (const CLI::Error&) {

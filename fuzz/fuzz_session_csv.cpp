@@ -19,8 +19,8 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
   }
   try {
     const compasscal::Session s = compasscal::io::session_from_csv(table);
-    const compasscal::Session back =
-        compasscal::io::session_from_csv(compasscal::io::parse_csv(compasscal::io::session_to_csv(s), "back"));
+    const compasscal::Session back = compasscal::io::session_from_csv(
+        compasscal::io::parse_csv(compasscal::io::session_to_csv(s), "back"));
     if (back.readings.size() != s.readings.size()) std::abort();
   } catch (const compasscal::io::InputError&) {
   }

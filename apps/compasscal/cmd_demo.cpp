@@ -112,7 +112,9 @@ void add_demo(CLI::App& app) {
   CLI::App* sub = app.add_subcommand(
       "demo", "The main job: the paper's compass on the simulated platform, calibrated by error separation");
   sub->add_option("--out", o->out, "Directory for the files the demo writes")->capture_default_str();
-  sub->add_option("--seed", o->seed, "Seed of the simulation")->capture_default_str()->check(kNonNegativeInteger);
+  sub->add_option("--seed", o->seed, "Seed of the simulation")
+      ->capture_default_str()
+      ->check(kNonNegativeInteger);
   sub->add_option("--scenario", o->scenario,
                   "calibration: plan, simulate, calibrate, evaluate; integration: also the paper's Fig. 7, "
                   "the compass "

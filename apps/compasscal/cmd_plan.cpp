@@ -37,8 +37,8 @@ void add_plan(CLI::App& app) {
     const Plan plan = default_plan(o->plan);
     io::write_text_atomically(o->out, io::plan_to_csv(plan));
     if (o->out != "-")
-      note("wrote {}: {} positions ({} for calibration, at most 60)\n", o->out,
-                 plan.positions.size(), calibration_position_count(plan));
+      note("wrote {}: {} positions ({} for calibration, at most 60)\n", o->out, plan.positions.size(),
+           calibration_position_count(plan));
   });
 }
 

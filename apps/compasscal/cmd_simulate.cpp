@@ -51,8 +51,7 @@ void add_simulate(CLI::App& app) {
     if (o->noise_free) s.metadata["noise_free"] = "true";
     io::write_text_atomically(o->out, io::session_to_csv(s));
     if (o->out != "-")
-      note("wrote {}: {} readings at {} positions\n", o->out, s.readings.size(),
-                 plan.positions.size());
+      note("wrote {}: {} readings at {} positions\n", o->out, s.readings.size(), plan.positions.size());
   });
 }
 

@@ -3,13 +3,13 @@
 // its callback throws io::InputError for bad input (exit 2) and CommandFailure when a computation fails (exit
 // 1).
 
+#include "compasscal/core/session.hpp"
 #include "compasscal/evaluation/compare.hpp"
 #include "compasscal/evaluation/error_budget.hpp"
 #include "compasscal/evaluation/evaluation.hpp"
-#include "compasscal/core/session.hpp"
 
-#include <CLI/CLI.hpp>
 #include <fmt/format.h>
+#include <CLI/CLI.hpp>
 
 #include <cmath>
 #include <optional>
@@ -45,9 +45,10 @@ inline const CLI::Validator kFiniteNonNegative(
 /// A CLI11 check: a whole number >= 0 written in decimal digits ("-1" is not wrapped to 2^64 - 1).
 inline const CLI::Validator kNonNegativeInteger(
     [](std::string& v) {
-      const bool digits = !v.empty() && v.size() <= 20 &&
-                          v.find_first_not_of("0123456789") == std::string::npos;
-      return digits ? std::string() : std::string("must be a whole number >= 0, not '") + v.substr(0, 64) + "'";
+      const bool digits =
+          !v.empty() && v.size() <= 20 && v.find_first_not_of("0123456789") == std::string::npos;
+      return digits ? std::string()
+                    : std::string("must be a whole number >= 0, not '") + v.substr(0, 64) + "'";
     },
     "INT >= 0");
 

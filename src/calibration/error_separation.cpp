@@ -1,5 +1,6 @@
 #include "compasscal/calibration/error_separation.hpp"
 
+#include "compasscal/calibration/checks.hpp"
 #include "compasscal/core/phases.hpp"
 
 #include <ceres/ceres.h>
@@ -11,6 +12,7 @@
 #include <algorithm>
 #include <cmath>
 #include <map>
+#include <set>
 
 namespace compasscal {
 
@@ -188,6 +190,27 @@ bool ErrorSeparationOptions::validate(std::string* error) const {
   return true;
 }
 
+namespace {
+
+/// The turning axes of the sweeps in a message, e.g. "y_p, x_p".
+std::string sweep_axes_text(const std::vector<SweepReport>& sweeps) {
+  std::set<std::string> names;
+  for (const auto& s : sweeps) names.insert(platform_axis_name(s.sweep.turning_axis));
+  std::string out;
+  for (auto it = names.rbegin(); it != names.rend(); ++it) out += (out.empty() ? "" : ", ") + *it;
+  return out;
+}
+
+/// What the sweeps lack, for a refusal: the vertical turn or a horizontal one.
+std::string missing_sweep_hint(const std::vector<SweepReport>& sweeps) {
+  bool about_z = false;
+  for (const auto& s : sweeps) about_z = about_z || s.sweep.turning_axis == 2;
+  return about_z ? kHorizontalSweepHint
+                 : "add the turn about the vertical platform axis (phase sweep_z of `compasscal plan`)";
+}
+
+}  // namespace
+
 AxesAndField separate_axes_and_field(const std::vector<SweepReport>& sweeps,
                                      const ErrorSeparationOptions& options) {
   AxesAndField r;
@@ -225,6 +248,12 @@ AxesAndField separate_axes_and_field(const std::vector<SweepReport>& sweeps,
   double largest = 0.0;
   for (const auto& s : sweeps)
     for (const auto& h : s.axes) largest = std::max(largest, h.amplitude());
+  if (!(largest > 0.0)) {
+    r.message =
+        "the magnetometer's output does not change in any sweep (all three axes constant, e.g. all zero): "
+        "it sees no field; is the sensor connected and the session's mag columns the right ones?";
+    return r;
+  }
   for (int i = 0; i < 3; ++i) {
     double amp = 0.0, noise = 0.0;
     for (const auto& s : sweeps)
@@ -293,9 +322,9 @@ AxesAndField separate_axes_and_field(const std::vector<SweepReport>& sweeps,
     const Eigen::VectorXd null = svd.matrixV().col(sv.size() - 1);
     if (std::abs(null[9]) > 0.1) {
       r.message = fmt::format(
-          "the declination D cannot be separated from a common turn of the sensor triad about the vertical: "
-          "the sweeps turn the compass only about the vertical; {}",
-          kHorizontalSweepHint);
+          "the declination D cannot be separated from a common turn of the sensor triad about the vertical "
+          "by these sweeps (about {}); {}",
+          sweep_axes_text(sweeps), missing_sweep_hint(sweeps));
     } else {
       int worst = 0;
       for (int i = 1; i < 3; ++i)
@@ -507,6 +536,8 @@ CalibrationResult ErrorSeparationCalibrator::calibrate(const Session& session) c
   }
   q.mag_noise_lsb = dof > 0 ? std::sqrt(mag_ss / dof) : 0.0;
   q.acc_noise_lsb = dof > 0 && session.has_acc ? std::sqrt(acc_ss / dof) : 0.0;
+  if (auto note = few_repeats_note(dof)) res.notes.push_back(*note);
+  if (auto clipped = find_clipped_readings(session, mag_sat, acc_sat)) return refuse(St::kSaturated, *clipped);
 
   // Step (a): sweeps and their harmonic fits.
   std::vector<Vec3> enc;
@@ -540,6 +571,8 @@ CalibrationResult ErrorSeparationCalibrator::calibrate(const Session& session) c
   // Step (b).
   const AxesAndField af = separate_axes_and_field(es.sweeps, options_);
   if (!af.ok) return refuse(St::kNotIdentifiable, af.message);
+  if (auto why = undetermined_declination(af.declination_deg, af.declination_std_deg, af.inclination_deg))
+    return refuse(St::kNotIdentifiable, *why, {kPhaseSweepZ, 0, 0, "D"});
   es.axis_std_deg = af.axis_std_deg;
   es.declination_std_deg = af.declination_std_deg;
   es.inclination_std_deg = af.inclination_std_deg;

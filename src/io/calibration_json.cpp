@@ -167,7 +167,7 @@ std::string calibration_to_json(const CalibrationResult& r,
   extra["assumptions"] = r.assumptions;
   extra["notes"] = r.notes;
   extra["source"] = source;
-  return compass_to_json(r.compass, extra.dump());
+  return compass_to_json(r.compass, dump_json(extra, -1));
 }
 
 std::optional<CalibrationUncertainty> uncertainty_from_calibration_json(const std::string& text,
@@ -179,9 +179,9 @@ std::optional<CalibrationUncertainty> uncertainty_from_calibration_json(const st
     if (!j.is_object() || !j.contains(key)) return 0.0;
     const json& v = j[key];
     if (!v.is_number() || !std::isfinite(v.get<double>()) || v.get<double>() < 0.0)
-      throw InputError::at_path(source, "quality",
-                                fmt::format("'{}': an uncertainty must be a finite number >= 0, not {}", key,
-                                            describe_json(v)));
+      throw InputError::at_path(
+          source, "quality",
+          fmt::format("'{}': an uncertainty must be a finite number >= 0, not {}", key, describe_json(v)));
     return v.get<double>();
   };
   if (!doc.is_object() || !doc.contains("quality") || !doc["quality"].is_object()) return std::nullopt;

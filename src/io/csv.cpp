@@ -59,10 +59,9 @@ int parse_int(const CsvTable& t, std::size_t row, int col) {
 void check_format(const CsvTable& t, const std::string& expected) {
   const auto it = t.metadata.find("format");
   if (it != t.metadata.end() && it->second != expected)
-    throw InputError::at_line(
-        t.source, 0,
-        fmt::format("unknown format {} in its '# format:' line (expected '{}')", excerpt(it->second),
-                    expected));
+    throw InputError::at_line(t.source, 0,
+                              fmt::format("unknown format {} in its '# format:' line (expected '{}')",
+                                          excerpt(it->second), expected));
 }
 
 }  // namespace
@@ -82,7 +81,8 @@ CsvTable parse_csv(const std::string& text, const std::string& source) {
   // Text files are UTF-8: a stray byte (Latin-1, binary) is refused here, naming its line, rather than
   // carried into a calibration file's JSON, which must be UTF-8.
   if (const std::size_t bad = invalid_utf8_offset(text); bad != std::string::npos) {
-    const std::size_t line = 1 + std::size_t(std::count(text.begin(), text.begin() + std::ptrdiff_t(bad), '\n'));
+    const std::size_t line =
+        1 + std::size_t(std::count(text.begin(), text.begin() + std::ptrdiff_t(bad), '\n'));
     const std::size_t bol = text.rfind('\n', bad == 0 ? 0 : bad - 1);
     const std::size_t column = bad - (bol == std::string::npos || bad == 0 ? 0 : bol + 1) + 1;
     throw InputError::at_line(source, line,
@@ -142,8 +142,9 @@ double parse_number(const CsvTable& t, std::size_t row, int col) {
     throw InputError::at_line(t.source, t.lines[row],
                               fmt::format("column '{}': {} is not a number", t.header[col], excerpt(s)));
   if (ec == std::errc::result_out_of_range || !std::isfinite(v))
-    throw InputError::at_line(t.source, t.lines[row],
-                              fmt::format("column '{}': {} is not a finite number", t.header[col], excerpt(s)));
+    throw InputError::at_line(
+        t.source, t.lines[row],
+        fmt::format("column '{}': {} is not a finite number", t.header[col], excerpt(s)));
   return v;
 }
 

@@ -139,10 +139,10 @@ fs::path resolve_links(fs::path path) {
 
 /// What a write to a target finds there.
 struct Target {
-  fs::path path;              ///< after symbolic links
-  bool exists = false;        ///< a file of some kind is there
-  bool regular = true;        ///< false: a device, a FIFO or a socket, written through, never replaced
-  mode_t mode = 0;            ///< permission bits of an existing file, kept by the replacement
+  fs::path path;        ///< after symbolic links
+  bool exists = false;  ///< a file of some kind is there
+  bool regular = true;  ///< false: a device, a FIFO or a socket, written through, never replaced
+  mode_t mode = 0;      ///< permission bits of an existing file, kept by the replacement
   uid_t uid = 0;
   gid_t gid = 0;
 };
@@ -298,9 +298,10 @@ void write_files_atomically(const std::string& dir,
   for (const auto& [name, content] : files) {
     Target t = inspect((folder / name).string());
     if (!t.regular)
-      throw InputError(fmt::format("{}: is not a regular file; a set of files is only written into a folder "
-                                   "of regular files",
-                                   printable(t.path.string())));
+      throw InputError(
+          fmt::format("{}: is not a regular file; a set of files is only written into a folder "
+                      "of regular files",
+                      printable(t.path.string())));
     targets.push_back(std::move(t));
   }
   std::vector<std::unique_ptr<Staged>> staged;

@@ -49,8 +49,7 @@ nlohmann::json parse_json_input(const std::string& text, const std::string& sour
         Frame& f = frames.back();
         f.last_key = parsed.get<std::string>();
         if (!f.keys.insert(f.last_key).second)
-          throw InputError::at_path(source, f.path,
-                                    fmt::format("key {} appears twice", excerpt(f.last_key)));
+          throw InputError::at_path(source, f.path, fmt::format("key {} appears twice", excerpt(f.last_key)));
         break;
       }
       case json::parse_event_t::object_end:
@@ -76,7 +75,8 @@ std::string describe_json(const nlohmann::json& v) {
   if (v.is_array()) return fmt::format("an array of {} elements", v.size());
   if (v.is_object()) return fmt::format("an object of {} keys", v.size());
   std::string text = v.dump(-1, ' ', false, json::error_handler_t::replace);
-  if (text.size() > kMaxQuoted) text = text.substr(0, kMaxQuoted) + fmt::format("... ({} bytes)", text.size());
+  if (text.size() > kMaxQuoted)
+    text = text.substr(0, kMaxQuoted) + fmt::format("... ({} bytes)", text.size());
   return text;
 }
 

@@ -2,8 +2,8 @@
 
 #include "compasscal/calibration/error_separation.hpp"
 #include "compasscal/io/csv.hpp"
-#include "compasscal/sim/plan.hpp"
 #include "compasscal/report/svg_plot.hpp"
+#include "compasscal/sim/plan.hpp"
 #include "compasscal/version.hpp"
 
 #include <fmt/format.h>

@@ -21,7 +21,8 @@ bool PlanOptions::validate(std::string* error) const {
   };
   // The position counts are compared as doubles before any is rounded to an integer: a step of 1e-17 deg
   // would overflow one (and 1e-16 ask for 3.6e18 positions).
-  if (std::isfinite(sweep_step_deg) && sweep_step_deg > 0.0 && 3.0 * (360.0 / sweep_step_deg) + 6.0 > 60.0 + 1e-9)
+  if (std::isfinite(sweep_step_deg) && sweep_step_deg > 0.0 &&
+      3.0 * (360.0 / sweep_step_deg) + 6.0 > 60.0 + 1e-9)
     return fail("sweep step too small: the calibration would need more than 60 positions");
   if (!divides_360(sweep_step_deg) || 360.0 / sweep_step_deg < 6.0 - 1e-9)
     return fail(

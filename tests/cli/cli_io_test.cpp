@@ -341,11 +341,12 @@ TEST(CliIoBadInput, MissingInputFiles) {
   expect_refused("apply --cal truth.json . --out h.csv", dir, "h.csv", ".: is a directory");
 }
 
-TEST(CliIo, UnwritableOutputExitsOneNamingTheFileAndLeavesNothing) {
+TEST(CliIo, UnwritableOutputExitsTwoNamingTheFileAndLeavesNothing) {
+  // An output the user named that cannot be used is bad input (exit 2), not a refused computation (1).
   ScratchDir dir;
   const CliResult r = run_cli("plan --out no_such_dir/p.csv", dir);
-  EXPECT_EQ(r.code, 1);
-  EXPECT_TRUE(contains(r.err, "no_such_dir/p.csv: cannot create")) << r.err;
+  EXPECT_EQ(r.code, 2);
+  EXPECT_TRUE(contains(r.err, "no_such_dir/p.csv: cannot write into its folder")) << r.err;
   EXPECT_EQ(dir.count(), 0u);
 }
 

@@ -327,11 +327,13 @@ TEST(CompassJsonBadInput, CoplanarAxesAndSingularMatrices) {
   EXPECT_EQ(edited_error([](json& d) {
               d["magnetometer"]["soft_iron"] = {{1, 0, 0}, {0, 1, 0}, {0, 0, 0}};
             }),
-            "bad.json: magnetometer.soft_iron: singular matrix");
-  EXPECT_EQ(edited_error([](json& d) {
-              d["accelerometer"]["matrix"] = {{0, 0, 0}, {0, 0, 0}, {0, 0, 0}};
-            }),
-            "bad.json: accelerometer.matrix: singular matrix");
+            "bad.json: magnetometer.soft_iron: singular or nearly so (condition number inf, at most 1e+06 "
+            "accepted)");
+  EXPECT_EQ(
+      edited_error([](json& d) {
+        d["accelerometer"]["matrix"] = {{0, 0, 0}, {0, 0, 0}, {0, 0, 0}};
+      }),
+      "bad.json: accelerometer.matrix: singular or nearly so (condition number inf, at most 1e+06 accepted)");
 }
 
 TEST(CompassJsonBadInput, StringWhereANumberIsExpected) {
@@ -352,7 +354,8 @@ TEST(CompassJsonBadInput, StringWhereANumberIsExpected) {
 
 TEST(CompassJsonBadInput, ValuesOutOfTheirDomain) {
   EXPECT_EQ(edited_error([](json& d) { d["magnetometer"]["sensitivity_lsb_per_unit"][2] = 0; }),
-            "bad.json: magnetometer.sensitivity_lsb_per_unit[2]: must not be zero");
+            "bad.json: magnetometer.sensitivity_lsb_per_unit[2]: must be between 1e-06 and 1e+12 in "
+            "magnitude, not 0");
   EXPECT_EQ(edited_error([](json& d) { d["magnetometer"]["noise_lsb"] = -1; }),
             "bad.json: magnetometer: noise_lsb, resolution_lsb and saturation_lsb must not be negative");
   EXPECT_EQ(edited_error([](json& d) { d["accelerometer"]["resolution_lsb"] = -1; }),
@@ -360,7 +363,7 @@ TEST(CompassJsonBadInput, ValuesOutOfTheirDomain) {
   EXPECT_EQ(edited_error([](json& d) { d["field"]["inclination_deg"] = 90.5; }),
             "bad.json: field.inclination_deg: must be within [-90, 90]");
   EXPECT_EQ(edited_error([](json& d) { d["field"]["magnitude"] = 0; }),
-            "bad.json: field.magnitude: must be positive");
+            "bad.json: field.magnitude: must be a positive number of at most 1e9 (and not subnormal)");
   EXPECT_EQ(edited_error([](json& d) { d["platform"]["setting_error_deg"] = -0.1; }),
             "bad.json: platform: encoder_resolution_deg and setting_error_deg must not be negative");
 }
