@@ -65,3 +65,10 @@ add_test(NAME package.subdirectory_consumer
                  -DCXX_LAUNCHER=${CMAKE_CXX_COMPILER_LAUNCHER}
                  -P ${CMAKE_CURRENT_SOURCE_DIR}/package/subdirectory_test.cmake)
 set_tests_properties(package.subdirectory_consumer PROPERTIES TIMEOUT 900)
+
+# The published figures, derived without compasscal's code (docs/paper-figures.md).
+find_package(Python3 COMPONENTS Interpreter QUIET)
+if(Python3_Interpreter_FOUND)
+  add_test(NAME docs.paper_figures
+           COMMAND ${Python3_EXECUTABLE} ${PROJECT_SOURCE_DIR}/scripts/derive_paper_figures.py --check)
+endif()

@@ -24,12 +24,37 @@ double quantise(double x, double step) {
   return step > 0.0 ? step * std::round(x / step) : x;
 }
 
-Vec3 read_sensor(const Vec3& ideal, double noise, double resolution, double saturation,
-                 std::mt19937_64& rng) {
-  std::normal_distribution<double> n(0.0, 1.0);
+/// Standard normal deviates by the Box–Muller transform of std::mt19937_64's output, which the C++ standard
+/// fixes bit for bit (unlike std::normal_distribution, whose algorithm each standard library chooses): the
+/// same seed gives the same session with libstdc++, libc++ and MSVC, up to the last bit of std::log, std::cos
+/// and std::sin, which the quantisation of the readings hides. Each pair of uniforms u1 in (0, 1], u2 in
+/// [0, 1) (53 bits each) gives z = sqrt(-2 ln u1) cos(2 pi u2), then sqrt(-2 ln u1) sin(2 pi u2).
+class StandardNormal {
+ public:
+  explicit StandardNormal(std::uint64_t seed) : rng_(seed) {}
+  double operator()() {
+    if (have_spare_) {
+      have_spare_ = false;
+      return spare_;
+    }
+    const double u1 = 1.0 - double(rng_() >> 11) * 0x1.0p-53;  // (0, 1]: log(u1) is finite
+    const double u2 = double(rng_() >> 11) * 0x1.0p-53;
+    const double r = std::sqrt(-2.0 * std::log(u1));
+    spare_ = r * std::sin(2.0 * kPi * u2);
+    have_spare_ = true;
+    return r * std::cos(2.0 * kPi * u2);
+  }
+
+ private:
+  std::mt19937_64 rng_;
+  double spare_ = 0.0;
+  bool have_spare_ = false;
+};
+
+Vec3 read_sensor(const Vec3& ideal, double noise, double resolution, double saturation, StandardNormal& n) {
   Vec3 out;
   for (int i = 0; i < 3; ++i) {
-    double v = ideal[i] + (noise > 0.0 ? noise * n(rng) : 0.0);
+    double v = ideal[i] + (noise > 0.0 ? noise * n() : 0.0);
     v = quantise(v, resolution);
     if (saturation > 0.0) v = std::clamp(v, -saturation, saturation);
     out[i] = v;
@@ -44,8 +69,7 @@ Mat3 true_R_l_b(const Compass& truth, const Vec3& enc_deg) {
 }
 
 Session simulate(const Compass& truth, const Plan& plan, const SimulationOptions& options) {
-  std::mt19937_64 rng(options.seed);
-  std::normal_distribution<double> n(0.0, 1.0);
+  StandardNormal n(options.seed);
   Session s;
   s.has_platform = true;
   s.has_acc = true;
@@ -63,7 +87,7 @@ Session simulate(const Compass& truth, const Plan& plan, const SimulationOptions
   for (const PlanPosition& p : plan.positions) {
     Vec3 enc_true = p.enc_deg;
     if (truth.platform.setting_error_deg > 0.0)
-      for (int i = 0; i < 3; ++i) enc_true[i] += truth.platform.setting_error_deg * n(rng);
+      for (int i = 0; i < 3; ++i) enc_true[i] += truth.platform.setting_error_deg * n();
     Vec3 enc_read;
     for (int i = 0; i < 3; ++i) enc_read[i] = quantise(enc_true[i], truth.platform.encoder_resolution_deg);
     const Mat3 R_l_b = truth.platform.R_l_b(enc_true);
@@ -74,10 +98,10 @@ Session simulate(const Compass& truth, const Plan& plan, const SimulationOptions
       r.position = p.position;
       r.phase = p.phase;
       r.enc_deg = enc_read;
-      r.mag = read_sensor(mag_ideal, truth.mag.noise_lsb, truth.mag.resolution_lsb, truth.mag.saturation_lsb,
-                          rng);
-      r.acc = read_sensor(acc_ideal, truth.acc.noise_lsb, truth.acc.resolution_lsb, truth.acc.saturation_lsb,
-                          rng);
+      r.mag =
+          read_sensor(mag_ideal, truth.mag.noise_lsb, truth.mag.resolution_lsb, truth.mag.saturation_lsb, n);
+      r.acc =
+          read_sensor(acc_ideal, truth.acc.noise_lsb, truth.acc.resolution_lsb, truth.acc.saturation_lsb, n);
       s.readings.push_back(std::move(r));
     }
   }

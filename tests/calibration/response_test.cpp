@@ -41,7 +41,7 @@ TEST(ResponseFitPaper, Table2GivesTable3ToThePrintedDigits) {
   EXPECT_NEAR(r.axes[0].intercept, 423.2436, 0.5e-4);
   EXPECT_NEAR(r.axes[1].intercept, -480.5164, 0.5e-4);
   EXPECT_NEAR(r.axes[2].intercept, 301.2213, 0.5e-4);
-  // paper-notes: the residual standard deviations are about 1.8, 4.9 and 0.8 LSB.
+  // docs/paper-figures.md: the residual standard deviations are about 1.8, 4.9 and 0.8 LSB.
   EXPECT_NEAR(r.axes[0].residual_std, 1.8, 0.05);
   EXPECT_NEAR(r.axes[1].residual_std, 4.9, 0.05);
   EXPECT_NEAR(r.axes[2].residual_std, 0.8, 0.05);

@@ -60,6 +60,9 @@ std::size_t hidden_files(const fs::path& dir) {
 
 TEST(CliHostileOutput, ADeviceIsWrittenThroughNotReplaced) {
   ScratchDir dir;
+  struct stat before {};
+  if (::stat("/dev/null", &before) != 0 || !S_ISCHR(before.st_mode))
+    GTEST_SKIP() << "/dev/null is not a character device on this machine (something replaced it before)";
   const CliResult r = run_cli("plan --out /dev/null", dir);
   EXPECT_EQ(r.code, 0) << r.err;
   struct stat st {};

@@ -88,8 +88,8 @@ double paper_level_max_error(MagStage stage) {
 }
 
 TEST(Heading, PaperCompassRawLevelErrorIsAbout17Point7Degrees) {
-  // paper-notes: about 17.7 deg uncorrected, 2.4 deg with only the bias removed, 2.0 deg with bias and scale,
-  // 0 with all three (the shape of Fig. 5).
+  // docs/paper-figures.md: about 17.7 deg uncorrected, 2.4 deg with only the bias removed, 2.0 deg with bias
+  // and scale, 0 with all three (the shape of Fig. 5).
   std::printf(
       "paper compass, noise-free, level, 360 x 1 deg: max heading error raw %.2f, bias %.2f, bias_scale "
       "%.2f, "

@@ -6,6 +6,8 @@
 #include "compasscal/io/errors.hpp"
 
 #include <gtest/gtest.h>
+
+#include <cmath>
 #include <nlohmann/json.hpp>
 
 #include <functional>
@@ -184,8 +186,16 @@ TEST(CompassJson, ExtraJsonKeysAreAddedOnWrite) {
   EXPECT_EQ(doc["format"], "compasscal/1");
 }
 
-TEST(CompassJson, ReadCompassPaperIsTheBuiltInCompass) {
-  expect_same_compass(paper_compass(), io::read_compass("paper"));
+TEST(CompassJson, ReadCompassPaperGivesThePapersTables) {
+  // Against the paper's printed Table 3 and field, typed here, not against paper_compass() itself.
+  const Compass c = io::read_compass("paper");
+  EXPECT_EQ(c.mag.sensitivity_lsb_per_unit, Vec3(3269.025, 3164.3724, 3201.5393));
+  EXPECT_EQ(c.mag.bias_lsb, Vec3(423.2436, -480.5164, 301.2213));
+  EXPECT_DOUBLE_EQ(c.field.declination_deg, 2.7);
+  EXPECT_DOUBLE_EQ(c.field.inclination_deg, 44.1);
+  // Table 1: y_m and z_m lie along y_b and z_b (angle 0; the rows are normalised direction cosines).
+  EXPECT_NEAR(c.mag.axes(1, 1), 1.0, 1e-3);
+  EXPECT_NEAR(c.mag.axes(2, 2), 1.0, 1e-3);
 }
 
 // ---- bad input
