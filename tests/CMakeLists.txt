@@ -15,6 +15,7 @@ set(COMPASSCAL_TEST_SOURCES
   io/csv_test.cpp
   io/files_test.cpp
   io/hostile_input_test.cpp
+  model/forward_model_test.cpp
   model/model_test.cpp
   model/rotation_test.cpp
   report/report_test.cpp

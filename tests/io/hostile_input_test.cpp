@@ -7,6 +7,7 @@
 #include "compasscal/io/errors.hpp"
 
 #include <gtest/gtest.h>
+#include <nlohmann/json.hpp>
 
 #include <string>
 
@@ -58,8 +59,9 @@ TEST(HostileJson, ANearlySingularMatrixIsRefusedWithItsCondition) {
 }
 
 TEST(HostileJson, ANegativeUncertaintyIsRefused) {
-  const std::string m = message_of(
-      [] { io::uncertainty_from_calibration_json("{\"quality\": {\"mag_noise_lsb\": -1}}", "c.json"); });
+  nlohmann::json doc = nlohmann::json::parse(io::compass_to_json(paper_compass()));
+  doc["quality"] = {{"mag_noise_lsb", -1}};
+  const std::string m = message_of([&] { io::uncertainty_from_calibration_json(doc.dump(), "c.json"); });
   EXPECT_NE(m.find("an uncertainty must be a finite number >= 0"), std::string::npos) << m;
 }
 
