@@ -222,6 +222,13 @@ std::optional<CalibrationUncertainty> uncertainty_from_calibration_json(const st
                                                 expected.names[std::size_t(i)]));
       if (!pv.covariance.allFinite() || !pv.value.allFinite())
         throw InputError::at_path(source, "quality.parameters", "a value or covariance is not finite");
+      // A covariance is symmetric with variances >= 0 on its diagonal; anything else is not one.
+      for (Eigen::Index i = 0; i < pv.covariance.rows(); ++i)
+        if (pv.covariance(i, i) < 0.0)
+          throw InputError::at_path(source, fmt::format("quality.parameters.covariance[{}][{}]", i, i),
+                                    "a variance must not be negative");
+      if (!pv.covariance.isApprox(pv.covariance.transpose(), 1e-9))
+        throw InputError::at_path(source, "quality.parameters.covariance", "not symmetric");
       return u;
     }
     // An older file: independent standard errors per axis, as the error-separation method reports them.
