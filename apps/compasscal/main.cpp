@@ -32,7 +32,7 @@ void print_warnings(const std::vector<std::string>& warnings) {
 
 /// Standard output is buffered: a full device shows only when it is flushed. A run whose output did not all
 /// arrive fails (exit 1), whatever it computed.
-int finish(int code) {
+[[maybe_unused]] int finish(int code) {  // unused in the option fuzzer (COMPASSCAL_NO_MAIN)
   std::cout.flush();
   const bool failed = !std::cout || std::fflush(stdout) != 0 || std::ferror(stdout);
   if (!failed || code != 0) return code;  // a failed run has already said why
