@@ -37,19 +37,23 @@ add_subdirectory(src)
 configure_file(cmake/version.hpp.in ${PROJECT_BINARY_DIR}/include/compasscal/version.hpp @ONLY)
 
 # ---- the command-line tool --------------------------------------------------
-set(COMPASSCAL_CLI_SOURCES
-  apps/compasscal/main.cpp apps/compasscal/cmd_plan.cpp apps/compasscal/cmd_simulate.cpp
-  apps/compasscal/cmd_calibrate.cpp apps/compasscal/cmd_evaluate.cpp apps/compasscal/cmd_report.cpp
-  apps/compasscal/cmd_apply.cpp apps/compasscal/cmd_response.cpp apps/compasscal/cmd_diff.cpp
-  apps/compasscal/cmd_demo.cpp)
-list(TRANSFORM COMPASSCAL_CLI_SOURCES PREPEND ${PROJECT_SOURCE_DIR}/)
+# The subcommands, compiled once for the tool and the option-parsing fuzzer (fuzz/fuzz_options.cpp), which
+# compiles main.cpp again without its main().
+set(COMPASSCAL_CLI_COMMAND_SOURCES
+  apps/compasscal/cmd_plan.cpp apps/compasscal/cmd_simulate.cpp apps/compasscal/cmd_calibrate.cpp
+  apps/compasscal/cmd_evaluate.cpp apps/compasscal/cmd_report.cpp apps/compasscal/cmd_apply.cpp
+  apps/compasscal/cmd_response.cpp apps/compasscal/cmd_diff.cpp apps/compasscal/cmd_demo.cpp)
 if(COMPASSCAL_BUILD_APPS OR COMPASSCAL_BUILD_FUZZERS)
   find_package(CLI11 REQUIRED)
+  add_library(compasscal_cli_commands OBJECT ${COMPASSCAL_CLI_COMMAND_SOURCES})
+  target_link_libraries(compasscal_cli_commands PUBLIC compasscal CLI11::CLI11 fmt::fmt
+                                                       nlohmann_json::nlohmann_json)
+  target_compile_options(compasscal_cli_commands PRIVATE ${COMPASSCAL_WARNINGS})
 endif()
 if(COMPASSCAL_BUILD_APPS)
-  add_executable(compasscal_cli ${COMPASSCAL_CLI_SOURCES})
+  add_executable(compasscal_cli apps/compasscal/main.cpp)
   set_target_properties(compasscal_cli PROPERTIES OUTPUT_NAME compasscal)
-  target_link_libraries(compasscal_cli PRIVATE compasscal CLI11::CLI11 fmt::fmt nlohmann_json::nlohmann_json)
+  target_link_libraries(compasscal_cli PRIVATE compasscal_cli_commands)
   target_compile_options(compasscal_cli PRIVATE ${COMPASSCAL_WARNINGS})
 endif()
 
