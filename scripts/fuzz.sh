@@ -19,7 +19,7 @@ for h in "${harnesses[@]}"; do
   mkdir -p "$corpus"
   echo "fuzz: $h for ${seconds} s"
   if ! ASAN_OPTIONS=detect_leaks=1 UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1 \
-    build-asan/fuzz/fuzz_"$h" "$corpus" fuzz/corpus/"$h" -dict=fuzz/dict/"$h".dict -max_len=1048576 \
+    build-asan/bin/fuzz_"$h" "$corpus" fuzz/corpus/"$h" -dict=fuzz/dict/"$h".dict -max_len=1048576 \
     -max_total_time="$seconds" -timeout=20 -rss_limit_mb=2560 -print_final_stats=1 \
     -artifact_prefix=build-asan/fuzz-crashes/"$h"- >build-asan/fuzz-"$h".log 2>&1; then
     echo "fuzz: $h FAILED (log: build-asan/fuzz-$h.log)"
