@@ -30,15 +30,14 @@ compasscal_layer(sim
   PUBLIC compasscal_core PRIVATE fmt::fmt)
 compasscal_layer(calibration
   SOURCES calibration/calibration.cpp calibration/accelerometer.cpp calibration/harmonic.cpp calibration/response.cpp
-          calibration/error_separation.cpp calibration/joint.cpp calibration/methods.cpp
+          calibration/error_separation.cpp calibration/joint.cpp calibration/methods.cpp calibration/checks.cpp
   PUBLIC compasscal_core PRIVATE Ceres::ceres fmt::fmt)
 compasscal_layer(evaluation
   SOURCES evaluation/evaluation.cpp evaluation/error_budget.cpp evaluation/compare.cpp
   PUBLIC compasscal_calibration PRIVATE Ceres::ceres fmt::fmt)
 compasscal_layer(io
-  SOURCES io/errors.cpp io/files.cpp io/csv.cpp io/compass_json.cpp io/calibration_json.cpp
-          io/evaluation_json.cpp
-          io/csv_stream.cpp io/columns.cpp io/export.cpp
+  SOURCES io/errors.cpp io/files.cpp io/csv.cpp io/json_input.cpp io/compass_json.cpp
+          io/calibration_json.cpp io/evaluation_json.cpp io/csv_stream.cpp io/columns.cpp io/export.cpp
   PUBLIC compasscal_evaluation compasscal_sim PRIVATE fmt::fmt nlohmann_json::nlohmann_json)
 compasscal_layer(report
   SOURCES report/svg_plot.cpp report/html_report.cpp

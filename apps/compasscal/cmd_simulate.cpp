@@ -45,9 +45,13 @@ void add_simulate(CLI::App& app) {
   sub->add_option("--compass", o->compass, "Compass file (JSON), or 'paper' for the built-in compass")
       ->required();
   sub->add_option("--plan", o->plan, "Plan file (CSV); default: the protocol of 'compasscal plan'");
-  CLI::Option* repeats = sub->add_option(
-      "--repeats", o->sim.repeats, "Readings per position; default: the plan's '# repeats: N' line, else 5");
-  sub->add_option("--seed", o->sim.seed, "Seed of the random stream")->capture_default_str();
+  CLI::Option* repeats =
+      sub->add_option("--repeats", o->sim.repeats,
+                      "Readings per position; default: the plan's '# repeats: N' line, else 5")
+          ->check(kNonNegativeInteger);
+  sub->add_option("--seed", o->sim.seed, "Seed of the random stream")
+      ->capture_default_str()
+      ->check(kNonNegativeInteger);
   sub->add_option("--out", o->out, "Output session file, or - for standard output")->capture_default_str();
   sub->add_flag("--noise-free", o->noise_free, "Turn off noise, quantisation and setting errors");
   sub->callback([o, repeats] {
@@ -68,8 +72,7 @@ void add_simulate(CLI::App& app) {
     if (o->noise_free) s.metadata["noise_free"] = "true";
     io::write_text_atomically(o->out, io::session_to_csv(s));
     if (o->out != "-")
-      fmt::print(stderr, "wrote {}: {} readings at {} positions\n", o->out, s.readings.size(),
-                 plan.positions.size());
+      note("wrote {}: {} readings at {} positions\n", o->out, s.readings.size(), plan.positions.size());
   });
 }
 

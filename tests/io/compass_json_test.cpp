@@ -6,6 +6,8 @@
 #include "compasscal/io/errors.hpp"
 
 #include <gtest/gtest.h>
+
+#include <cmath>
 #include <nlohmann/json.hpp>
 
 #include <functional>
@@ -184,8 +186,16 @@ TEST(CompassJson, ExtraJsonKeysAreAddedOnWrite) {
   EXPECT_EQ(doc["format"], "compasscal/1");
 }
 
-TEST(CompassJson, ReadCompassPaperIsTheBuiltInCompass) {
-  expect_same_compass(paper_compass(), io::read_compass("paper"));
+TEST(CompassJson, ReadCompassPaperGivesThePapersTables) {
+  // Against the paper's printed Table 3 and field, typed here, not against paper_compass() itself.
+  const Compass c = io::read_compass("paper");
+  EXPECT_EQ(c.mag.sensitivity_lsb_per_unit, Vec3(3269.025, 3164.3724, 3201.5393));
+  EXPECT_EQ(c.mag.bias_lsb, Vec3(423.2436, -480.5164, 301.2213));
+  EXPECT_DOUBLE_EQ(c.field.declination_deg, 2.7);
+  EXPECT_DOUBLE_EQ(c.field.inclination_deg, 44.1);
+  // Table 1: y_m and z_m lie along y_b and z_b (angle 0; the rows are normalised direction cosines).
+  EXPECT_NEAR(c.mag.axes(1, 1), 1.0, 1e-3);
+  EXPECT_NEAR(c.mag.axes(2, 2), 1.0, 1e-3);
 }
 
 // ---- bad input
@@ -327,11 +337,13 @@ TEST(CompassJsonBadInput, CoplanarAxesAndSingularMatrices) {
   EXPECT_EQ(edited_error([](json& d) {
               d["magnetometer"]["soft_iron"] = {{1, 0, 0}, {0, 1, 0}, {0, 0, 0}};
             }),
-            "bad.json: magnetometer.soft_iron: singular matrix");
-  EXPECT_EQ(edited_error([](json& d) {
-              d["accelerometer"]["matrix"] = {{0, 0, 0}, {0, 0, 0}, {0, 0, 0}};
-            }),
-            "bad.json: accelerometer.matrix: singular matrix");
+            "bad.json: magnetometer.soft_iron: singular or nearly so (condition number inf, at most 1e+06 "
+            "accepted)");
+  EXPECT_EQ(
+      edited_error([](json& d) {
+        d["accelerometer"]["matrix"] = {{0, 0, 0}, {0, 0, 0}, {0, 0, 0}};
+      }),
+      "bad.json: accelerometer.matrix: singular or nearly so (condition number inf, at most 1e+06 accepted)");
 }
 
 TEST(CompassJsonBadInput, StringWhereANumberIsExpected) {
@@ -352,7 +364,8 @@ TEST(CompassJsonBadInput, StringWhereANumberIsExpected) {
 
 TEST(CompassJsonBadInput, ValuesOutOfTheirDomain) {
   EXPECT_EQ(edited_error([](json& d) { d["magnetometer"]["sensitivity_lsb_per_unit"][2] = 0; }),
-            "bad.json: magnetometer.sensitivity_lsb_per_unit[2]: must not be zero");
+            "bad.json: magnetometer.sensitivity_lsb_per_unit[2]: must be between 1e-06 and 1e+12 in "
+            "magnitude, not 0");
   EXPECT_EQ(edited_error([](json& d) { d["magnetometer"]["noise_lsb"] = -1; }),
             "bad.json: magnetometer: noise_lsb, resolution_lsb and saturation_lsb must not be negative");
   EXPECT_EQ(edited_error([](json& d) { d["accelerometer"]["resolution_lsb"] = -1; }),
@@ -360,7 +373,7 @@ TEST(CompassJsonBadInput, ValuesOutOfTheirDomain) {
   EXPECT_EQ(edited_error([](json& d) { d["field"]["inclination_deg"] = 90.5; }),
             "bad.json: field.inclination_deg: must be within [-90, 90]");
   EXPECT_EQ(edited_error([](json& d) { d["field"]["magnitude"] = 0; }),
-            "bad.json: field.magnitude: must be positive");
+            "bad.json: field.magnitude: must be a positive number of at most 1e9 (and not subnormal)");
   EXPECT_EQ(edited_error([](json& d) { d["platform"]["setting_error_deg"] = -0.1; }),
             "bad.json: platform: encoder_resolution_deg and setting_error_deg must not be negative");
 }
