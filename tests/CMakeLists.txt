@@ -9,10 +9,17 @@ set(COMPASSCAL_TEST_SOURCES
   calibration/error_separation_test.cpp
   calibration/response_test.cpp
   calibration/checks_test.cpp
+  calibration/joint_test.cpp
+  calibration/joint_acceptance_test.cpp
   evaluation/evaluation_test.cpp
   heading/heading_test.cpp
+  heading/batch_test.cpp
   io/compass_json_test.cpp
   io/csv_test.cpp
+  io/csv_mounting_test.cpp
+  io/csv_stream_test.cpp
+  io/export_test.cpp
+  io/remount_json_test.cpp
   io/files_test.cpp
   io/hostile_input_test.cpp
   model/forward_model_test.cpp
@@ -21,12 +28,15 @@ set(COMPASSCAL_TEST_SOURCES
   report/report_test.cpp
   report/svg_plot_test.cpp
   sim/plan_test.cpp
-  sim/simulator_golden_test.cpp)
+  sim/simulator_golden_test.cpp
+  sim/mountings_test.cpp)
 # The tests that run the command-line tool, built only with it (COMPASSCAL_BUILD_APPS).
 set(COMPASSCAL_CLI_TEST_SOURCES
   cli/cli_calibrate_test.cpp
   cli/cli_io_test.cpp
   cli/cli_hostile_test.cpp
+  cli/cli_apply_test.cpp
+  cli/cli_mountings_test.cpp
   cli/response_cli_test.cpp
   report/report_render_test.cpp)
 if(COMPASSCAL_BUILD_APPS)

@@ -315,33 +315,77 @@ AtomicStreamWriter::AtomicStreamWriter(const std::string& path) : target_(path) 
     file_ = stdout;
     return;
   }
-  tmp_ = temporary_beside(fs::path(path)).string();
-  file_ = std::fopen(tmp_.c_str(), "wb");
-  if (file_ == nullptr)
-    throw std::runtime_error(fmt::format("{}: cannot create: {}", path, std::strerror(errno)));
+  const Target target = inspect(path);
+  if (!target.regular) {
+    // A device or FIFO: written through, never replaced.
+    file_ = std::fopen(target.path.c_str(), "wb");
+    if (file_ == nullptr) fail(target.path, "cannot open", errno);
+    return;
+  }
+  // A short temporary beside the target, registered for removal on a signal, with the target's mode.
+  std::random_device rd;
+  int fd = -1;
+  for (int attempt = 0; attempt < 16 && fd < 0; ++attempt) {
+    tmp_ = (target.path.parent_path() / fmt::format(".cc-{:08x}.tmp", rd())).string();
+    slot_ = register_temporary(tmp_);
+    fd = ::open(tmp_.c_str(), O_WRONLY | O_CREAT | O_EXCL | O_CLOEXEC, target.exists ? 0600 : 0666);
+    if (fd < 0) {
+      const int err = errno;
+      unregister_temporary(slot_);
+      slot_ = -1;
+      if (err != EEXIST) {
+        tmp_.clear();
+        fail(target.path, "cannot create a temporary file beside it", err);
+      }
+    }
+  }
+  if (fd < 0) {
+    tmp_.clear();
+    fail(target.path, "cannot create a temporary file beside it", EEXIST);
+  }
+  if (target.exists) {
+    if (::fchown(fd, target.uid, target.gid) != 0) { /* not ours to give away; keep our own */
+    }
+    ::fchmod(fd, target.mode);
+  }
+  target_ = target.path.string();
+  file_ = ::fdopen(fd, "wb");
+  if (file_ == nullptr) {
+    ::close(fd);
+    ::unlink(tmp_.c_str());
+    unregister_temporary(slot_);
+    fail(target.path, "cannot open", errno);
+  }
 }
 
 AtomicStreamWriter::~AtomicStreamWriter() {
-  if (tmp_.empty() || committed_) return;
-  if (file_ != nullptr) std::fclose(file_);
-  std::error_code ec;
-  fs::remove(tmp_, ec);
+  if (file_ != nullptr && file_ != stdout) std::fclose(file_);
+  if (!tmp_.empty() && !committed_) ::unlink(tmp_.c_str());
+  unregister_temporary(slot_);
 }
 
 void AtomicStreamWriter::write(std::string_view data) {
   if (std::fwrite(data.data(), 1, data.size(), file_) != data.size() || std::fflush(file_) != 0)
-    throw std::runtime_error(tmp_.empty()
+    throw std::runtime_error(file_ == stdout
                                  ? std::string("cannot write to standard output")
                                  : fmt::format("{}: write failed: {}", target_, std::strerror(errno)));
 }
 
 void AtomicStreamWriter::commit() {
-  if (tmp_.empty()) return;
+  if (file_ == stdout) return;
   const bool closed = std::fclose(file_) == 0;
   file_ = nullptr;
   if (!closed) throw std::runtime_error(fmt::format("{}: write failed", target_));
+  if (tmp_.empty()) return;  // written through
+  if (::rename(tmp_.c_str(), target_.c_str()) != 0) {
+    const int err = errno;
+    ::unlink(tmp_.c_str());
+    tmp_.clear();
+    fail(fs::path(target_), "cannot rename into place", err);
+  }
   committed_ = true;
-  io::commit(fs::path(tmp_), fs::path(target_));  // the free function above: rename, or remove and throw
+  unregister_temporary(slot_);
+  slot_ = -1;
 }
 
 }  // namespace compasscal::io

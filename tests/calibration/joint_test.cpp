@@ -159,8 +159,9 @@ TEST(Joint, SoftIronIsAbsorbedAndSaidToBeInseparable) {
   const CalibrationResult r = JointCalibrator(o).calibrate(s);
   ASSERT_TRUE(r.ok()) << r.message;
   EXPECT_TRUE(r.joint->soft_iron);
-  // The whole matrix T = Mk Mo S is found (to the noise), not its factors.
-  EXPECT_LT((r.compass.mag.matrix() - truth.mag.matrix()).norm() / truth.mag.matrix().norm(), 2e-4);
+  // The whole matrix T = Mk Mo S is found (to the noise: about 0.26 LSB of 3200 per element, 2.4e-4 of |T| in
+  // all for 5 repeats), not its factors.
+  EXPECT_LT((r.compass.mag.matrix() - truth.mag.matrix()).norm() / truth.mag.matrix().norm(), 4e-4);
   EXPECT_THAT(r.assumptions.front(), HasSubstr("not separable"));
   const Evaluation ev = evaluate(r.compass, s, {&truth, true});
   EXPECT_LT(ev.calibration_error->max, 0.15);

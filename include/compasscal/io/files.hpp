@@ -56,6 +56,7 @@ class AtomicStreamWriter {
  private:
   std::string target_;
   std::string tmp_;
+  int slot_ = -1;  ///< the temporary's entry in the signal handler's list
   std::FILE* file_ = nullptr;
   bool committed_ = false;
 };
