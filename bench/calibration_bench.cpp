@@ -2,6 +2,7 @@
 // evaluating the calibration, one heading solution, and the whole demo-like pipeline.
 
 #include "compasscal/calibration/error_separation.hpp"
+#include "compasscal/calibration/joint.hpp"
 #include "compasscal/core/heading.hpp"
 #include "compasscal/evaluation/evaluation.hpp"
 #include "compasscal/sim/plan.hpp"
@@ -49,6 +50,23 @@ void BM_Simulate(benchmark::State& state) {
   state.SetItemsProcessed(state.iterations() * std::int64_t(session().readings.size()));
 }
 BENCHMARK(BM_Simulate)->Unit(benchmark::kMillisecond);
+
+/// The joint method on today's protocol (42 positions, 5 repeats) and on three mountings (74, 20 repeats).
+void BM_Joint(benchmark::State& state) {
+  PlanOptions po;
+  if (state.range(0) == 1) {
+    po.mountings = {"0", "z180", "x180"};
+    po.repeats = 20;
+  }
+  const Session s = simulate(truth(), default_plan(po), {po.repeats, 1});
+  const JointCalibrator cal;
+  for (auto _ : state) {
+    CalibrationResult r = cal.calibrate(s);
+    if (!r.ok()) state.SkipWithError(r.message.c_str());
+    benchmark::DoNotOptimize(r.compass.mag.bias_lsb.data());
+  }
+}
+BENCHMARK(BM_Joint)->Arg(0)->Arg(1)->Unit(benchmark::kMillisecond);
 
 void BM_ErrorSeparation(benchmark::State& state) {
   const Session& s = session();
