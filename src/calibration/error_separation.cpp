@@ -400,11 +400,7 @@ CalibrationResult ErrorSeparationCalibrator::calibrate(const Session& session) c
   using St = CalibrationStatus;
   std::string error;
   if (!options_.validate(&error)) return refuse(St::kBadOptions, "bad options: " + error);
-  if (!session.has_platform)
-    return refuse(
-        St::kInsufficientData,
-        "the session has no platform columns (position, enc_x_deg, enc_y_deg, enc_z_deg): the method "
-        "needs the platform's encoder angles at every reading");
+  if (!session.has_platform) return refuse(St::kInsufficientData, kNeedsPlatformColumns);
 
   std::vector<PositionGroup> all = group_by_position(session);
   std::vector<PositionGroup> groups;
@@ -537,7 +533,8 @@ CalibrationResult ErrorSeparationCalibrator::calibrate(const Session& session) c
   q.mag_noise_lsb = dof > 0 ? std::sqrt(mag_ss / dof) : 0.0;
   q.acc_noise_lsb = dof > 0 && session.has_acc ? std::sqrt(acc_ss / dof) : 0.0;
   if (auto note = few_repeats_note(dof)) res.notes.push_back(*note);
-  if (auto clipped = find_clipped_readings(session, mag_sat, acc_sat)) return refuse(St::kSaturated, *clipped);
+  if (auto clipped = find_clipped_readings(session, mag_sat, acc_sat))
+    return refuse(St::kSaturated, *clipped);
 
   // Step (a): sweeps and their harmonic fits.
   std::vector<Vec3> enc;

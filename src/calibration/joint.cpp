@@ -185,11 +185,7 @@ CalibrationResult JointCalibrator::calibrate(const Session& session) const {
   };
   std::string error;
   if (!options_.validate(&error)) return refuse(St::kBadOptions, "bad options: " + error);
-  if (!session.has_platform)
-    return refuse(
-        St::kInsufficientData,
-        "the session has no platform columns (position, enc_x_deg, enc_y_deg, enc_z_deg): the method "
-        "needs the platform's encoder angles at every reading");
+  if (!session.has_platform) return refuse(St::kInsufficientData, kNeedsPlatformColumns);
   if (!session.has_acc)
     return refuse(St::kInsufficientData,
                   "the session has no accelerometer columns: the joint fit estimates both triads together");

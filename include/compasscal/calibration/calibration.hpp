@@ -46,6 +46,12 @@ enum class CalibrationStatus {
 };
 const char* to_string(CalibrationStatus status);
 
+/// The refusal of a platform method for a session without encoder columns (every platform method says it
+/// alike).
+inline constexpr const char* kNeedsPlatformColumns =
+    "the session has no platform columns (position, enc_x_deg, enc_y_deg, enc_z_deg): the method needs the "
+    "platform's encoder angles at every reading";
+
 /// Where a refusal points: the phase, position, source line and parameter concerned (empty / 0 when none).
 struct StatusHint {
   std::string phase;
