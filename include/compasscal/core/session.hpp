@@ -3,6 +3,7 @@
 
 #include "compasscal/core/rotation.hpp"
 
+#include <limits>
 #include <map>
 #include <string>
 #include <vector>
@@ -31,12 +32,24 @@ struct Reading {
   Vec3 acc = Vec3::Zero();
   std::string mounting = "0";  ///< the case's mounting in the fixture; "0" is the case as first fixed
   std::size_t line = 0;        ///< line in the source file, 0 when not read from a file
+  /// Hand-held sessions: the face the case rests on during a static pose segment (one of kPoseNames), empty
+  /// elsewhere; a pose may appear in several segments (e.g. placed twice, turned 180 degrees about the
+  /// vertical).
+  std::string pose;
+  double t_s = std::numeric_limits<double>::quiet_NaN();  ///< time of the reading (s), NaN when not recorded
 };
+
+/// The six static poses of a hand-held session (body x forward, y right, z down): `level` rests on its
+/// bottom, `back` on its top (upside down), `left` on its left side, `right` on its right side, `nose_up`
+/// on its tail, `nose_down` on its nose.
+inline constexpr const char* kPoseNames[6] = {"level", "back", "left", "right", "nose_up", "nose_down"};
 
 struct Session {
   std::vector<Reading> readings;
   bool has_platform = false;  ///< position, phase and encoder columns present
   bool has_acc = false;
+  bool has_pose = false;  ///< a pose column present
+  bool has_time = false;  ///< a time column (t_s) present
   std::map<std::string, std::string> metadata;  ///< "# key: value" lines
   std::string source;                           ///< file name, for messages
 };
