@@ -53,7 +53,13 @@ if(COMPASSCAL_BUILD_APPS)
   target_compile_definitions(compasscal_tests PRIVATE COMPASSCAL_CLI="$<TARGET_FILE:compasscal_cli>")
   add_dependencies(compasscal_tests compasscal_cli)
 endif()
-gtest_discover_tests(compasscal_tests DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 600)
+# The statistical tests over many seeds carry the label `seeds`: they run the code paths of their single-seed
+# tests 50 to 400 times, which the sanitizer run (scripts/sanitize.sh) leaves to the Release run.
+set(COMPASSCAL_SEEDS_TESTS "*.FiftySeeds*:ErrorBudget.*Over50Seeds:AccelCalibration.*OverManySeeds")
+gtest_discover_tests(compasscal_tests TEST_FILTER "-${COMPASSCAL_SEEDS_TESTS}" DISCOVERY_TIMEOUT 60
+                     PROPERTIES TIMEOUT 600)
+gtest_discover_tests(compasscal_tests TEST_FILTER "${COMPASSCAL_SEEDS_TESTS}" DISCOVERY_TIMEOUT 60
+                     PROPERTIES TIMEOUT 600 LABELS seeds)
 
 # The package, consumed by a separate project in the two ways fmt tests: installed, through find_package
 # (needs COMPASSCAL_INSTALL), and as a subproject, through add_subdirectory.
@@ -65,7 +71,7 @@ if(COMPASSCAL_INSTALL)
                    -DWORK_DIR=${CMAKE_CURRENT_BINARY_DIR}/package
                    -DCMAKE_BUILD_TYPE=${CMAKE_BUILD_TYPE}
                    -P ${CMAKE_CURRENT_SOURCE_DIR}/package/consumer_test.cmake)
-  set_tests_properties(package.installed_consumer PROPERTIES TIMEOUT 600)
+  set_tests_properties(package.installed_consumer PROPERTIES TIMEOUT 600 LABELS package)
 endif()
 add_test(NAME package.subdirectory_consumer
          COMMAND ${CMAKE_COMMAND}
@@ -75,11 +81,12 @@ add_test(NAME package.subdirectory_consumer
                  -DCXX_COMPILER=${CMAKE_CXX_COMPILER}
                  -DCXX_LAUNCHER=${CMAKE_CXX_COMPILER_LAUNCHER}
                  -P ${CMAKE_CURRENT_SOURCE_DIR}/package/subdirectory_test.cmake)
-set_tests_properties(package.subdirectory_consumer PROPERTIES TIMEOUT 900)
+set_tests_properties(package.subdirectory_consumer PROPERTIES TIMEOUT 900 LABELS package)
 
 # The published figures, derived without compasscal's code (docs/paper-figures.md).
 find_package(Python3 COMPONENTS Interpreter QUIET)
 if(Python3_Interpreter_FOUND)
   add_test(NAME docs.paper_figures
            COMMAND ${Python3_EXECUTABLE} ${PROJECT_SOURCE_DIR}/scripts/derive_paper_figures.py --check)
+  set_tests_properties(docs.paper_figures PROPERTIES LABELS docs)
 endif()
