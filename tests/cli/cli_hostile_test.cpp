@@ -14,6 +14,7 @@
 #include <nlohmann/json.hpp>
 
 #include <sys/stat.h>
+#include <sys/sysmacros.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
@@ -59,15 +60,26 @@ std::size_t hidden_files(const fs::path& dir) {
 // ---- 1. output files -------------------------------------------------------------------------------------
 
 TEST(CliHostileOutput, ADeviceIsWrittenThroughNotReplaced) {
+  // The reproducer is `plan --out /dev/null` as root. Root could replace the machine's /dev/null if
+  // the tool regressed, so as root the test writes to a null device of its own (mknod c 1 3) in its folder;
+  // anyone else cannot replace /dev/null (no write permission on /dev) and writes to it.
   ScratchDir dir;
+  std::string device = "/dev/null";
+  if (::geteuid() == 0) {
+    device = dir.file("null");
+    if (::mknod(device.c_str(), S_IFCHR | 0666, ::makedev(1, 3)) != 0)
+      GTEST_SKIP() << "root without the right to make a device node (mknod): not replacing /dev/null";
+  }
   struct stat before {};
-  if (::stat("/dev/null", &before) != 0 || !S_ISCHR(before.st_mode))
-    GTEST_SKIP() << "/dev/null is not a character device on this machine (something replaced it before)";
-  const CliResult r = run_cli("plan --out /dev/null", dir);
+  if (::stat(device.c_str(), &before) != 0 || !S_ISCHR(before.st_mode))
+    GTEST_SKIP() << device << " is not a character device on this machine (something replaced it before)";
+  const CliResult r = run_cli("plan --out '" + device + "'", dir);
   EXPECT_EQ(r.code, 0) << r.err;
   struct stat st {};
-  ASSERT_EQ(::stat("/dev/null", &st), 0);
-  EXPECT_TRUE(S_ISCHR(st.st_mode)) << "/dev/null was replaced";
+  ASSERT_EQ(::stat(device.c_str(), &st), 0);
+  EXPECT_TRUE(S_ISCHR(st.st_mode)) << device << " was replaced";
+  EXPECT_EQ(st.st_rdev, before.st_rdev);
+  EXPECT_EQ(hidden_files(dir.path()), 0u);
 }
 
 TEST(CliHostileOutput, AFifoIsWrittenThroughNotReplaced) {
@@ -145,6 +157,38 @@ TEST(CliHostileOutput, ATemporaryIsRemovedOnSigterm) {
     if (fs::exists(dir.path() / "d")) {
       EXPECT_EQ(hidden_files(dir.path() / "d"), 0u) << delay_ms << " ms";
     }
+  }
+}
+
+TEST(CliHostileOutput, ATemporaryIsRemovedOnEachSignalWhileWriting) {
+  // apply streams a large session into its temporary; the signal is sent only once the temporary is seen,
+  // so each case really interrupts a write (the run above may end before it writes anything).
+  ScratchDir dir;
+  dir.write("c.json", io::compass_to_json(paper_compass()));
+  dir.write("big.csv", session_csv(paper_compass(), 7, 3000));
+  for (int sig : {SIGINT, SIGTERM, SIGHUP}) {
+    const pid_t pid = ::fork();
+    ASSERT_GE(pid, 0);
+    if (pid == 0) {
+      ::chdir(dir.path().c_str());
+      ::signal(sig, SIG_DFL);  // a shell's background job would have SIGINT ignored
+      ::execl(kCli.c_str(), kCli.c_str(), "apply", "--cal", "c.json", "big.csv", "--out", "out.csv",
+              static_cast<char*>(nullptr));
+      ::_exit(127);
+    }
+    const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(60);
+    bool seen = false;
+    int status = 0;
+    while (!seen && std::chrono::steady_clock::now() < deadline && ::waitpid(pid, &status, WNOHANG) == 0) {
+      seen = hidden_files(dir.path()) > 0;
+      if (!seen) std::this_thread::sleep_for(std::chrono::microseconds(200));
+    }
+    ASSERT_TRUE(seen) << "signal " << sig << ": no temporary seen while apply ran";
+    ::kill(pid, sig);
+    ::waitpid(pid, &status, 0);
+    EXPECT_TRUE(WIFSIGNALED(status) && WTERMSIG(status) == sig) << "signal " << sig;
+    EXPECT_EQ(hidden_files(dir.path()), 0u) << "signal " << sig;
+    EXPECT_FALSE(fs::exists(dir.path() / "out.csv")) << "signal " << sig;
   }
 }
 
