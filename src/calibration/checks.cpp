@@ -10,6 +10,16 @@
 
 namespace compasscal {
 
+double metadata_number(const Session& session, const std::string& key) {
+  const auto it = session.metadata.find(key);
+  if (it == session.metadata.end()) return 0.0;
+  try {
+    return std::stod(it->second);
+  } catch (...) {
+    return 0.0;
+  }
+}
+
 namespace {
 
 /// The clipped end of one column, if any: the value at the end and the readings and positions there.

@@ -126,16 +126,6 @@ double median(std::vector<double> v) {
   return v[v.size() / 2];
 }
 
-double metadata_number(const Session& s, const std::string& key) {
-  const auto it = s.metadata.find(key);
-  if (it == s.metadata.end()) return 0.0;
-  try {
-    return std::stod(it->second);
-  } catch (...) {
-    return 0.0;
-  }
-}
-
 /// "FILE:LINE: " (or "line LINE: " without a file name), or nothing for a reading not read from a file.
 std::string where(const std::string& source, std::size_t line) {
   if (line == 0) return "";
@@ -380,296 +370,387 @@ Eigen::MatrixX3d true_field_components(const Mat3& axes, const Vec3& H_l, const 
   return H;
 }
 
-CalibrationResult ErrorSeparationCalibrator::calibrate(const Session& session) const {
-  CalibrationResult res;
-  res.method = name();
-  res.assumptions = {"no soft iron (S = I): the error model is raw = Mk Mo h_b + b (paper eq. 4)",
-                     "static positions; the field and the sensor errors constant over the session",
-                     options_.platform.is_perfect()
-                         ? "a perfect platform: R_l_b = Rz(enc_z) Ry(enc_y) Rx(enc_x)"
-                         : "the platform's kinematic chain as given (imperfections known)",
-                     "each sensor axis within 90 deg of the body axis of the same name",
-                     "the field unit is the field's own magnitude (|H| = 1)",
-                     "the evaluation phase is never used for fitting"};
-  auto refuse = [&](CalibrationStatus status, std::string m, StatusHint hint = {}) {
-    res.status = status;
-    res.hint = std::move(hint);
-    res.message = "error-separation: " + m;
-    return res;
-  };
-  using St = CalibrationStatus;
-  std::string error;
-  if (!options_.validate(&error)) return refuse(St::kBadOptions, "bad options: " + error);
-  if (!session.has_platform) return refuse(St::kInsufficientData, kNeedsPlatformColumns);
+namespace {
 
-  std::vector<PositionGroup> all = group_by_position(session);
-  std::vector<PositionGroup> groups;
-  int other_mountings = 0;
-  for (auto& g : all) {
-    if (g.phase == kPhaseEval) continue;
-    // The method knows one kinematic chain: the case as first fixed. Positions in other mountings are for
-    // the joint method.
-    if (!is_first_mounting(g.mounting)) {
-      ++other_mountings;
-      continue;
-    }
-    groups.push_back(std::move(g));
+/// A refusal: the status, the message (without the method's prefix) and where the data fell short.
+struct Refusal {
+  CalibrationStatus status;
+  std::string message;
+  StatusHint hint{};
+};
+using Refused = std::optional<Refusal>;
+
+/// One calibration by error separation, one member function per step of the method
+/// (docs/method-error-separation.md): the checks on the data, steps (a)-(c), the field, the accelerometer
+/// and the result. Each step either fills its part of the result or returns why the data cannot give it.
+class ErrorSeparationRun {
+ public:
+  ErrorSeparationRun(const ErrorSeparationOptions& options, const Session& session, std::string method)
+      : options_(options), session_(session) {
+    res_.method = std::move(method);
   }
-  if (other_mountings > 0)
-    res.notes.push_back(
-        fmt::format("{} positions in other mountings than 0 left out (the method uses one "
-                    "mounting; the joint method uses them all)",
-                    other_mountings));
-  if (groups.size() < 12)
-    return refuse(St::kInsufficientData,
-                  fmt::format("only {} calibration positions (outside the eval phase); the protocol of "
-                              "`compasscal plan` has 42: three sweeps and the six accelerometer positions",
-                              groups.size()));
 
-  // Saturation: a clipped reading says nothing of the field.
-  const double mag_sat = options_.mag_saturation_lsb > 0 ? options_.mag_saturation_lsb
-                                                         : metadata_number(session, "mag_saturation_lsb");
-  const double acc_sat = options_.acc_saturation_lsb > 0 ? options_.acc_saturation_lsb
-                                                         : metadata_number(session, "acc_saturation_lsb");
-  for (const auto& g : groups)
-    for (const Reading* rd : g.readings)
-      for (int i = 0; i < 3; ++i) {
-        if (mag_sat > 0 && std::abs(rd->mag[i]) >= mag_sat)
-          return refuse(
-              St::kSaturated,
-              fmt::format("{}{} = {} LSB reaches the saturation level ({} LSB) at position {} (phase {}): "
-                          "the magnetometer is saturated there and its output says nothing of the field; "
-                          "remove the magnetic source or lower the sensor's gain",
-                          where(session.source, rd->line), kMagCol[i], rd->mag[i], mag_sat, g.position,
-                          g.phase),
-              {g.phase, g.position, rd->line, kMagCol[i]});
-        if (session.has_acc && acc_sat > 0 && std::abs(rd->acc[i]) >= acc_sat)
-          return refuse(
-              St::kSaturated,
-              fmt::format("{}{} = {} LSB reaches the saturation level ({} LSB) at position {} (phase {}): "
-                          "the accelerometer is saturated there",
-                          where(session.source, rd->line), kAccCol[i], rd->acc[i], acc_sat, g.position,
-                          g.phase),
-              {g.phase, g.position, rd->line, kAccCol[i]});
+  /// The steps in order; the first refusal ends the calibration.
+  CalibrationResult run() {
+    res_.assumptions = assumptions();
+    using Step = Refused (ErrorSeparationRun::*)();
+    for (Step step : {&ErrorSeparationRun::check_data, &ErrorSeparationRun::select_positions,
+                      &ErrorSeparationRun::check_saturation, &ErrorSeparationRun::measure_noise,
+                      &ErrorSeparationRun::step_a_sweeps, &ErrorSeparationRun::step_b_axes_and_field,
+                      &ErrorSeparationRun::step_c_response, &ErrorSeparationRun::accelerometer})
+      if (Refused r = (this->*step)()) {
+        res_.status = r->status;
+        res_.hint = std::move(r->hint);
+        res_.message = "error-separation: " + r->message;
+        return std::move(res_);
       }
+    finish();
+    return std::move(res_);
+  }
 
-  // Repeats: their spread measures the noise; a position whose repeats disagree far beyond it was disturbed.
-  CalibrationQuality& q = res.quality;
-  ErrorSeparationReport& es = res.error_separation.emplace();
-  q.positions_used = int(groups.size());
-  q.repeats_min = std::numeric_limits<int>::max();
-  std::array<std::vector<double>, 3> mag_std, acc_std;
-  for (const auto& g : groups) {
-    RepeatSpread rs;
-    rs.position = g.position;
-    rs.phase = g.phase;
-    rs.repeats = int(g.readings.size());
-    q.readings_used += rs.repeats;
-    q.repeats_min = std::min(q.repeats_min, rs.repeats);
-    q.repeats_max = std::max(q.repeats_max, rs.repeats);
-    for (int i = 0; i < 3; ++i) {
-      std::vector<double> m, a;
-      for (const Reading* rd : g.readings) m.push_back(rd->mag[i]), a.push_back(rd->acc[i]);
-      rs.mag_std_lsb[i] = sample_std(m);
-      rs.acc_std_lsb[i] = sample_std(a);
-      if (rs.repeats > 1) mag_std[i].push_back(rs.mag_std_lsb[i]), acc_std[i].push_back(rs.acc_std_lsb[i]);
-    }
-    q.repeats.push_back(rs);
+ private:
+  std::vector<std::string> assumptions() const {
+    return {"no soft iron (S = I): the error model is raw = Mk Mo h_b + b (paper eq. 4)",
+            "static positions; the field and the sensor errors constant over the session",
+            options_.platform.is_perfect() ? "a perfect platform: R_l_b = Rz(enc_z) Ry(enc_y) Rx(enc_x)"
+                                           : "the platform's kinematic chain as given (imperfections known)",
+            "each sensor axis within 90 deg of the body axis of the same name",
+            "the field unit is the field's own magnitude (|H| = 1)",
+            "the evaluation phase is never used for fitting"};
   }
-  Vec3 mag_noise, acc_noise;
-  for (int i = 0; i < 3; ++i) mag_noise[i] = median(mag_std[i]), acc_noise[i] = median(acc_std[i]);
-  // The smallest spread worth calling a disturbance, relative to each output's swing over the positions.
-  Vec3 mag_floor, acc_floor;
-  for (int i = 0; i < 3; ++i) {
-    double mlo = std::numeric_limits<double>::infinity(), mhi = -mlo, alo = mlo, ahi = -mlo;
-    for (const auto& g : groups) {
-      const Vec3 m = g.mean_mag(), a = g.mean_acc();
-      mlo = std::min(mlo, m[i]), mhi = std::max(mhi, m[i]), alo = std::min(alo, a[i]),
-      ahi = std::max(ahi, a[i]);
-    }
-    mag_floor[i] = options_.min_repeat_spread_fraction * 0.5 * (mhi - mlo);
-    acc_floor[i] = options_.min_repeat_spread_fraction * 0.5 * (ahi - alo);
+
+  /// Checks: valid options and a session with the platform's columns.
+  Refused check_data() {
+    std::string error;
+    if (!options_.validate(&error)) return Refusal{CalibrationStatus::kBadOptions, "bad options: " + error};
+    if (!session_.has_platform) return Refusal{CalibrationStatus::kInsufficientData, kNeedsPlatformColumns};
+    return std::nullopt;
   }
-  for (std::size_t k = 0; k < q.repeats.size(); ++k) {
-    const RepeatSpread& rs = q.repeats[k];
-    if (rs.repeats < 2) continue;
+
+  /// Checks: the static positions the method uses (mounting 0, outside the eval phase), enough of them.
+  Refused select_positions() {
+    std::vector<PositionGroup> all = group_by_position(session_);
+    int other_mountings = 0;
+    for (auto& g : all) {
+      if (g.phase == kPhaseEval) continue;
+      // The method knows one kinematic chain: the case as first fixed. Positions in other mountings are for
+      // the joint method.
+      if (!is_first_mounting(g.mounting)) {
+        ++other_mountings;
+        continue;
+      }
+      groups_.push_back(std::move(g));
+    }
+    if (other_mountings > 0)
+      res_.notes.push_back(
+          fmt::format("{} positions in other mountings than 0 left out (the method uses one "
+                      "mounting; the joint method uses them all)",
+                      other_mountings));
+    if (groups_.size() < 12)
+      return Refusal{CalibrationStatus::kInsufficientData,
+                     fmt::format("only {} calibration positions (outside the eval phase); the protocol of "
+                                 "`compasscal plan` has 42: three sweeps and the six accelerometer positions",
+                                 groups_.size())};
+    return std::nullopt;
+  }
+
+  /// Checks: a clipped reading says nothing of the field.
+  Refused check_saturation() {
+    mag_sat_ = options_.mag_saturation_lsb > 0 ? options_.mag_saturation_lsb
+                                               : metadata_number(session_, "mag_saturation_lsb");
+    acc_sat_ = options_.acc_saturation_lsb > 0 ? options_.acc_saturation_lsb
+                                               : metadata_number(session_, "acc_saturation_lsb");
+    for (const auto& g : groups_)
+      for (const Reading* rd : g.readings)
+        for (int i = 0; i < 3; ++i) {
+          if (mag_sat_ > 0 && std::abs(rd->mag[i]) >= mag_sat_)
+            return Refusal{
+                CalibrationStatus::kSaturated,
+                fmt::format("{}{} = {} LSB reaches the saturation level ({} LSB) at position {} (phase {}): "
+                            "the magnetometer is saturated there and its output says nothing of the field; "
+                            "remove the magnetic source or lower the sensor's gain",
+                            where(session_.source, rd->line), kMagCol[i], rd->mag[i], mag_sat_, g.position,
+                            g.phase),
+                {g.phase, g.position, rd->line, kMagCol[i]}};
+          if (session_.has_acc && acc_sat_ > 0 && std::abs(rd->acc[i]) >= acc_sat_)
+            return Refusal{
+                CalibrationStatus::kSaturated,
+                fmt::format("{}{} = {} LSB reaches the saturation level ({} LSB) at position {} (phase {}): "
+                            "the accelerometer is saturated there",
+                            where(session_.source, rd->line), kAccCol[i], rd->acc[i], acc_sat_, g.position,
+                            g.phase),
+                {g.phase, g.position, rd->line, kAccCol[i]}};
+        }
+    return std::nullopt;
+  }
+
+  /// Checks: the repeats' spread measures the noise; a position whose repeats disagree far beyond it was
+  /// disturbed. Then the noise of one reading, and clipped readings found from the data.
+  Refused measure_noise() {
+    CalibrationQuality& q = res_.quality;
+    res_.error_separation.emplace();
+    q.positions_used = int(groups_.size());
+    q.repeats_min = std::numeric_limits<int>::max();
+    std::array<std::vector<double>, 3> mag_std, acc_std;
+    for (const auto& g : groups_) {
+      RepeatSpread rs;
+      rs.position = g.position;
+      rs.phase = g.phase;
+      rs.repeats = int(g.readings.size());
+      q.readings_used += rs.repeats;
+      q.repeats_min = std::min(q.repeats_min, rs.repeats);
+      q.repeats_max = std::max(q.repeats_max, rs.repeats);
+      for (int i = 0; i < 3; ++i) {
+        std::vector<double> m, a;
+        for (const Reading* rd : g.readings) m.push_back(rd->mag[i]), a.push_back(rd->acc[i]);
+        rs.mag_std_lsb[i] = sample_std(m);
+        rs.acc_std_lsb[i] = sample_std(a);
+        if (rs.repeats > 1) mag_std[i].push_back(rs.mag_std_lsb[i]), acc_std[i].push_back(rs.acc_std_lsb[i]);
+      }
+      q.repeats.push_back(rs);
+    }
+    have_repeats_ = !mag_std[0].empty();
+    Vec3 mag_noise, acc_noise;
+    for (int i = 0; i < 3; ++i) mag_noise[i] = median(mag_std[i]), acc_noise[i] = median(acc_std[i]);
+    if (Refused r = find_disturbed(mag_noise, acc_noise)) return r;
+
+    // No position was disturbed: the noise of one reading is the pooled standard deviation of the repeats,
+    // sqrt(sum (n_p - 1) s_p^2 / sum (n_p - 1)) over the axes (the median above only screens for
+    // disturbances).
+    double mag_ss = 0.0, acc_ss = 0.0, dof = 0.0;
+    for (const RepeatSpread& rs : q.repeats) {
+      if (rs.repeats < 2) continue;
+      mag_ss += (rs.repeats - 1) * rs.mag_std_lsb.squaredNorm() / 3.0;
+      acc_ss += (rs.repeats - 1) * rs.acc_std_lsb.squaredNorm() / 3.0;
+      dof += rs.repeats - 1;
+    }
+    q.mag_noise_lsb = dof > 0 ? std::sqrt(mag_ss / dof) : 0.0;
+    q.acc_noise_lsb = dof > 0 && session_.has_acc ? std::sqrt(acc_ss / dof) : 0.0;
+    if (auto note = few_repeats_note(dof)) res_.notes.push_back(*note);
+    if (auto clipped = find_clipped_readings(session_, mag_sat_, acc_sat_))
+      return Refusal{CalibrationStatus::kSaturated, *clipped};
+    return std::nullopt;
+  }
+
+  /// A position whose repeats spread more than max_repeat_ratio x the typical noise (and more than the
+  /// smallest spread worth calling a disturbance, relative to each output's swing over the positions).
+  Refused find_disturbed(const Vec3& mag_noise, const Vec3& acc_noise) {
+    CalibrationQuality& q = res_.quality;
+    Vec3 mag_floor, acc_floor;
     for (int i = 0; i < 3; ++i) {
-      const double ratio = rs.mag_std_lsb[i] / std::max(mag_noise[i], 1e-12);
-      if (ratio > q.worst_repeat_ratio) q.worst_repeat_ratio = ratio, q.worst_repeat_position = rs.position;
-      if (rs.mag_std_lsb[i] > std::max(options_.max_repeat_ratio * mag_noise[i], mag_floor[i]))
-        return refuse(
-            St::kDisturbed,
-            fmt::format("position {} (phase {}, {}): the {} repeated readings of {} disagree far beyond the "
-                        "noise (std {:.1f} LSB "
-                        "against {:.1f} LSB typical): a magnetic disturbance during the reading? Read that "
+      double mlo = std::numeric_limits<double>::infinity(), mhi = -mlo, alo = mlo, ahi = -mlo;
+      for (const auto& g : groups_) {
+        const Vec3 m = g.mean_mag(), a = g.mean_acc();
+        mlo = std::min(mlo, m[i]), mhi = std::max(mhi, m[i]), alo = std::min(alo, a[i]),
+        ahi = std::max(ahi, a[i]);
+      }
+      mag_floor[i] = options_.min_repeat_spread_fraction * 0.5 * (mhi - mlo);
+      acc_floor[i] = options_.min_repeat_spread_fraction * 0.5 * (ahi - alo);
+    }
+    for (std::size_t k = 0; k < q.repeats.size(); ++k) {
+      const RepeatSpread& rs = q.repeats[k];
+      if (rs.repeats < 2) continue;
+      const PositionGroup& g = groups_[k];
+      // The refusal when one output's repeats spread beyond max(ratio x typical, floor).
+      auto disturbed = [&](const Vec3& spread, const Vec3& noise, const Vec3& floor, int i,
+                           const char* column, const char* cause) -> Refused {
+        if (!(spread[i] > std::max(options_.max_repeat_ratio * noise[i], floor[i]))) return std::nullopt;
+        return Refusal{
+            CalibrationStatus::kDisturbed,
+            fmt::format("position {} (phase {}, {}): the {} repeated readings of {} disagree far "
+                        "beyond the noise (std {:.1f} LSB against {:.1f} LSB typical): {} Read that "
                         "position again",
-                        rs.position, rs.phase, lines_of(session.source, groups[k]), rs.repeats, kMagCol[i],
-                        rs.mag_std_lsb[i], mag_noise[i]),
-            {rs.phase, rs.position, groups[k].readings.front()->line, kMagCol[i]});
-      if (session.has_acc &&
-          rs.acc_std_lsb[i] > std::max(options_.max_repeat_ratio * acc_noise[i], acc_floor[i]))
-        return refuse(
-            St::kDisturbed,
-            fmt::format(
-                "position {} (phase {}, {}): the {} repeated readings of {} disagree far beyond the noise "
-                "(std "
-                "{:.1f} LSB "
-                "against {:.1f} LSB typical): the compass moved during the reading? Read that position again",
-                rs.position, rs.phase, lines_of(session.source, groups[k]), rs.repeats, kAccCol[i],
-                rs.acc_std_lsb[i], acc_noise[i]),
-            {rs.phase, rs.position, groups[k].readings.front()->line, kAccCol[i]});
+                        rs.position, rs.phase, lines_of(session_.source, g), rs.repeats, column, spread[i],
+                        noise[i], cause),
+            {rs.phase, rs.position, g.readings.front()->line, column}};
+      };
+      for (int i = 0; i < 3; ++i) {
+        const double ratio = rs.mag_std_lsb[i] / std::max(mag_noise[i], 1e-12);
+        if (ratio > q.worst_repeat_ratio) q.worst_repeat_ratio = ratio, q.worst_repeat_position = rs.position;
+        if (Refused r = disturbed(rs.mag_std_lsb, mag_noise, mag_floor, i, kMagCol[i],
+                                  "a magnetic disturbance during the reading?"))
+          return r;
+        if (!session_.has_acc) continue;
+        if (Refused r = disturbed(rs.acc_std_lsb, acc_noise, acc_floor, i, kAccCol[i],
+                                  "the compass moved during the reading?"))
+          return r;
+      }
     }
+    return std::nullopt;
   }
 
-  // No position was disturbed: the noise of one reading is the pooled standard deviation of the repeats,
-  // sqrt(sum (n_p - 1) s_p^2 / sum (n_p - 1)) over the axes (the median above only screens for disturbances).
-  double mag_ss = 0.0, acc_ss = 0.0, dof = 0.0;
-  for (const RepeatSpread& rs : q.repeats) {
-    if (rs.repeats < 2) continue;
-    mag_ss += (rs.repeats - 1) * rs.mag_std_lsb.squaredNorm() / 3.0;
-    acc_ss += (rs.repeats - 1) * rs.acc_std_lsb.squaredNorm() / 3.0;
-    dof += rs.repeats - 1;
-  }
-  q.mag_noise_lsb = dof > 0 ? std::sqrt(mag_ss / dof) : 0.0;
-  q.acc_noise_lsb = dof > 0 && session.has_acc ? std::sqrt(acc_ss / dof) : 0.0;
-  if (auto note = few_repeats_note(dof)) res.notes.push_back(*note);
-  if (auto clipped = find_clipped_readings(session, mag_sat, acc_sat))
-    return refuse(St::kSaturated, *clipped);
-
-  // Step (a): sweeps and their harmonic fits.
-  std::vector<Vec3> enc;
-  std::vector<Vec3> mean_mag;
-  for (const auto& g : groups) enc.push_back(g.enc_deg), mean_mag.push_back(g.mean_mag());
-  const std::vector<Sweep> sweeps = find_sweeps(enc, options_.platform, options_.sweeps);
-  if (sweeps.empty())
-    return refuse(
-        St::kInsufficientData,
-        fmt::format("no sweep among the {} calibration positions (a sweep is at least {} positions that "
-                    "differ only in one encoder, round the full circle); add the phases sweep_z, sweep_y "
-                    "and sweep_x of `compasscal plan`",
-                    groups.size(), options_.sweeps.min_positions));
-  for (const Sweep& s : sweeps) {
-    SweepReport sr;
-    sr.sweep = s;
-    std::vector<double> angle;
-    for (std::size_t m : s.members) {
-      angle.push_back(deg2rad(enc[m][s.turning_axis]));
-      if (std::find(sr.sweep.phases.begin(), sr.sweep.phases.end(), groups[m].phase) == sr.sweep.phases.end())
-        sr.sweep.phases.push_back(groups[m].phase);
+  /// Step (a): the sweeps among the positions and the harmonic fit of each sensor axis's output.
+  Refused step_a_sweeps() {
+    for (const auto& g : groups_) enc_.push_back(g.enc_deg), mean_mag_.push_back(g.mean_mag());
+    const std::vector<Sweep> sweeps = find_sweeps(enc_, options_.platform, options_.sweeps);
+    if (sweeps.empty())
+      return Refusal{
+          CalibrationStatus::kInsufficientData,
+          fmt::format("no sweep among the {} calibration positions (a sweep is at least {} positions that "
+                      "differ only in one encoder, round the full circle); add the phases sweep_z, sweep_y "
+                      "and sweep_x of `compasscal plan`",
+                      groups_.size(), options_.sweeps.min_positions)};
+    ErrorSeparationReport& es = *res_.error_separation;
+    for (const Sweep& s : sweeps) {
+      SweepReport sr;
+      sr.sweep = s;
+      std::vector<double> angle;
+      for (std::size_t m : s.members) {
+        angle.push_back(deg2rad(enc_[m][s.turning_axis]));
+        if (std::find(sr.sweep.phases.begin(), sr.sweep.phases.end(), groups_[m].phase) ==
+            sr.sweep.phases.end())
+          sr.sweep.phases.push_back(groups_[m].phase);
+      }
+      for (int i = 0; i < 3; ++i) {
+        std::vector<double> out;
+        for (std::size_t m : s.members) out.push_back(mean_mag_[m][i]);
+        sr.axes[i] = fit_harmonic(angle, out);
+      }
+      es.sweeps.push_back(std::move(sr));
     }
+    return std::nullopt;
+  }
+
+  /// Step (b): the sensor axes and the field direction from the harmonics; then the field (|H| = 1).
+  Refused step_b_axes_and_field() {
+    ErrorSeparationReport& es = *res_.error_separation;
+    af_ = separate_axes_and_field(es.sweeps, options_);
+    if (!af_.ok) return Refusal{CalibrationStatus::kNotIdentifiable, af_.message};
+    if (auto why =
+            undetermined_declination(af_.declination_deg, af_.declination_std_deg, af_.inclination_deg))
+      return Refusal{CalibrationStatus::kNotIdentifiable, *why, {kPhaseSweepZ, 0, 0, "D"}};
+    es.axis_std_deg = af_.axis_std_deg;
+    es.declination_std_deg = af_.declination_std_deg;
+    es.inclination_std_deg = af_.inclination_std_deg;
+    es.harmonic_chi2_dof = af_.chi2_dof;
+    for (int i = 0; i < 3; ++i) es.harmonic_gain_lsb[i] = af_.gains.row(i).norm();
+    field_.declination_deg = af_.declination_deg;
+    field_.inclination_deg = af_.inclination_deg;
+    field_.magnitude = 1.0;
+    field_.unit = "He";
+    return std::nullopt;
+  }
+
+  /// Step (c): the true components from the whole kinematic chain and each axis's response line (eq. 8);
+  /// step (d): the magnetometer and the field in the compass file.
+  Refused step_c_response() {
+    for (const Vec3& e : enc_) R_.push_back(options_.platform.R_l_b(e));
+    const Eigen::MatrixX3d Htrue = true_field_components(af_.axes, field_.H_l(), R_);
+    Eigen::MatrixX3d out(Eigen::Index(groups_.size()), 3);
+    for (std::size_t p = 0; p < groups_.size(); ++p) out.row(Eigen::Index(p)) = mean_mag_[p].transpose();
     for (int i = 0; i < 3; ++i) {
-      std::vector<double> out;
-      for (std::size_t m : s.members) out.push_back(mean_mag[m][i]);
-      sr.axes[i] = fit_harmonic(angle, out);
+      const double range = Htrue.col(i).maxCoeff() - Htrue.col(i).minCoeff();
+      if (range < options_.min_field_range)
+        return Refusal{
+            CalibrationStatus::kNotIdentifiable,
+            fmt::format("sensor axis {} saw a true field range of only {:.3f} of the field over the "
+                        "calibration positions (at least {} is needed to fit its sensitivity and bias); {}",
+                        kAxisName[i], range, options_.min_field_range, kHorizontalSweepHint),
+            {kPhaseSweepY, 0, 0, std::string("mag_k_") + "xyz"[i]}};
     }
-    es.sweeps.push_back(std::move(sr));
+    const ResponseFitResult fit = fit_response(out, Htrue);
+    if (!fit.ok) return Refusal{CalibrationStatus::kNotIdentifiable, "step (c): " + fit.message};
+    res_.error_separation->response = fit.axes;
+    CalibrationQuality& q = res_.quality;
+    if (!have_repeats_) {
+      // No repeats to measure the noise by: the response lines' residuals stand in (they also hold model
+      // errors).
+      q.mag_noise_lsb = std::sqrt(double(q.repeats_min)) *
+                        (fit.axes[0].residual_std + fit.axes[1].residual_std + fit.axes[2].residual_std) /
+                        3.0;
+      res_.notes.push_back(
+          fmt::format("no repeated readings: the magnetometer noise ({:.2f} LSB) is taken from the "
+                      "response fit's residuals, which also hold any model error; read each position "
+                      "3-5 times to measure it and to detect disturbances",
+                      q.mag_noise_lsb));
+    }
+    Compass& c = res_.compass;
+    c.name = "error-separation calibration";
+    for (int i = 0; i < 3; ++i) {
+      c.mag.sensitivity_lsb_per_unit[i] = fit.axes[i].slope;
+      c.mag.bias_lsb[i] = fit.axes[i].intercept;
+    }
+    c.mag.axes = af_.axes;
+    c.mag.soft_iron = Mat3::Identity();
+    c.mag.noise_lsb = q.mag_noise_lsb;
+    c.field = field_;
+    c.platform = options_.platform;
+    return std::nullopt;
   }
 
-  // Step (b).
-  const AxesAndField af = separate_axes_and_field(es.sweeps, options_);
-  if (!af.ok) return refuse(St::kNotIdentifiable, af.message);
-  if (auto why = undetermined_declination(af.declination_deg, af.declination_std_deg, af.inclination_deg))
-    return refuse(St::kNotIdentifiable, *why, {kPhaseSweepZ, 0, 0, "D"});
-  es.axis_std_deg = af.axis_std_deg;
-  es.declination_std_deg = af.declination_std_deg;
-  es.inclination_std_deg = af.inclination_std_deg;
-  es.harmonic_chi2_dof = af.chi2_dof;
-  for (int i = 0; i < 3; ++i) es.harmonic_gain_lsb[i] = af.gains.row(i).norm();
-
-  // Step (c): true components from the whole kinematic chain, and the per-axis response line (eq. 8).
-  Field field;
-  field.declination_deg = af.declination_deg;
-  field.inclination_deg = af.inclination_deg;
-  field.magnitude = 1.0;
-  field.unit = "He";
-  std::vector<Mat3> R;
-  for (const Vec3& e : enc) R.push_back(options_.platform.R_l_b(e));
-  const Eigen::MatrixX3d Htrue = true_field_components(af.axes, field.H_l(), R);
-  Eigen::MatrixX3d out(Eigen::Index(groups.size()), 3);
-  for (std::size_t p = 0; p < groups.size(); ++p) out.row(Eigen::Index(p)) = mean_mag[p].transpose();
-  for (int i = 0; i < 3; ++i) {
-    const double range = Htrue.col(i).maxCoeff() - Htrue.col(i).minCoeff();
-    if (range < options_.min_field_range)
-      return refuse(
-          St::kNotIdentifiable,
-          fmt::format("sensor axis {} saw a true field range of only {:.3f} of the field over the "
-                      "calibration positions (at least {} is needed to fit its sensitivity and bias); {}",
-                      kAxisName[i], range, options_.min_field_range, kHorizontalSweepHint),
-          {kPhaseSweepY, 0, 0, std::string("mag_k_") + "xyz"[i]});
-  }
-  const ResponseFitResult fit = fit_response(out, Htrue);
-  if (!fit.ok) return refuse(St::kNotIdentifiable, "step (c): " + fit.message);
-  es.response = fit.axes;
-  const bool have_repeats = !mag_std[0].empty();
-  if (!have_repeats) {
-    // No repeats to measure the noise by: the response lines' residuals stand in (they also hold model
-    // errors).
-    q.mag_noise_lsb = std::sqrt(double(q.repeats_min)) *
-                      (fit.axes[0].residual_std + fit.axes[1].residual_std + fit.axes[2].residual_std) / 3.0;
-    res.notes.push_back(
-        fmt::format("no repeated readings: the magnetometer noise ({:.2f} LSB) is taken from the "
-                    "response fit's residuals, which also hold any model error; read each position "
-                    "3-5 times to measure it and to detect disturbances",
-                    q.mag_noise_lsb));
-  }
-
-  // Step (d): the compass file.
-  Compass& c = res.compass;
-  c.name = "error-separation calibration";
-  for (int i = 0; i < 3; ++i) {
-    c.mag.sensitivity_lsb_per_unit[i] = fit.axes[i].slope;
-    c.mag.bias_lsb[i] = fit.axes[i].intercept;
-  }
-  c.mag.axes = af.axes;
-  c.mag.soft_iron = Mat3::Identity();
-  c.mag.noise_lsb = q.mag_noise_lsb;
-  c.field = field;
-  c.platform = options_.platform;
-
-  // The accelerometer on every static position with a known attitude.
-  if (session.has_acc) {
+  /// The accelerometer on every static position with a known attitude (six-position least squares).
+  Refused accelerometer() {
+    if (!session_.has_acc) {
+      res_.notes.push_back(
+          "no accelerometer columns: the accelerometer is not calibrated (identity, no offset)");
+      return std::nullopt;
+    }
     std::vector<StaticPosition> sp;
-    for (std::size_t p = 0; p < groups.size(); ++p)
-      sp.push_back(
-          {groups[p].mean_acc(), R[p], groups[p].phase, int(groups[p].readings.size()), groups[p].position});
+    for (std::size_t p = 0; p < groups_.size(); ++p)
+      sp.push_back({groups_[p].mean_acc(), R_[p], groups_[p].phase, int(groups_[p].readings.size()),
+                    groups_[p].position});
     AccelCalibrationResult acc = calibrate_accelerometer(sp);
     if (!acc.ok)
-      return refuse(St::kInsufficientData, "accelerometer: " + acc.message, {kPhaseAccel, 0, 0, "acc_A"});
+      return Refusal{CalibrationStatus::kInsufficientData,
+                     "accelerometer: " + acc.message,
+                     {kPhaseAccel, 0, 0, "acc_A"}};
+    Compass& c = res_.compass;
+    CalibrationQuality& q = res_.quality;
     c.acc = acc.model;
-    if (!have_repeats)
+    if (!have_repeats_)
       q.acc_noise_lsb = std::sqrt(double(q.repeats_min)) * acc.residual_rms_g /
                         acc.model.matrix.diagonal().cwiseAbs().mean();
     c.acc.noise_lsb = q.acc_noise_lsb;
-    res.notes.push_back(fmt::format(
+    res_.notes.push_back(fmt::format(
         "accelerometer: six-position least squares (paper eq. 12) on all {} static positions with a known "
         "attitude, {} of them in the accel phase",
         acc.positions_used, acc.accel_phase_positions));
-    es.acc = std::move(acc);
-  } else {
-    res.notes.push_back(
-        "no accelerometer columns: the accelerometer is not calibrated (identity, no offset)");
+    res_.error_separation->acc = std::move(acc);
+    return std::nullopt;
   }
-  res.notes.push_back(fmt::format("step (a): {} sweeps fitted by the harmonic model", es.sweeps.size()));
-  if (es.harmonic_chi2_dof > 4.0)
-    res.notes.push_back(
-        fmt::format("step (b): the sweeps' harmonics misfit the model beyond their noise (chi2 per degree of "
-                    "freedom {:.3g}, "
-                    "about 1 when only noise is left): the platform's own errors (give them with "
-                    "--platform), soft iron or a "
-                    "disturbed sweep? The uncertainties of the axes and of D and I are inflated by it",
-                    es.harmonic_chi2_dof));
-  for (int i = 0; i < 3; ++i) {
-    const double rel = es.harmonic_gain_lsb[i] / c.mag.sensitivity_lsb_per_unit[i] - 1.0;
-    if (std::abs(rel) > 0.01)
-      res.notes.push_back(
-          fmt::format("axis {}: the harmonic amplitude implies k = {:.1f} LSB/He, {:+.2f} % from the "
-                      "response fit; soft iron or a non-linear response?",
-                      kAxisName[i], es.harmonic_gain_lsb[i], 100.0 * rel));
+
+  /// The result: the notes on the fits, the parameter vector and the status.
+  void finish() {
+    const ErrorSeparationReport& es = *res_.error_separation;
+    const Compass& c = res_.compass;
+    res_.notes.push_back(fmt::format("step (a): {} sweeps fitted by the harmonic model", es.sweeps.size()));
+    if (es.harmonic_chi2_dof > 4.0)
+      res_.notes.push_back(fmt::format(
+          "step (b): the sweeps' harmonics misfit the model beyond their noise (chi2 per degree of "
+          "freedom {:.3g}, about 1 when only noise is left): the platform's own errors (give them with "
+          "--platform), soft iron or a disturbed sweep? The uncertainties of the axes and of D and I are "
+          "inflated by it",
+          es.harmonic_chi2_dof));
+    for (int i = 0; i < 3; ++i) {
+      const double rel = es.harmonic_gain_lsb[i] / c.mag.sensitivity_lsb_per_unit[i] - 1.0;
+      if (std::abs(rel) > 0.01)
+        res_.notes.push_back(
+            fmt::format("axis {}: the harmonic amplitude implies k = {:.1f} LSB/He, {:+.2f} % from the "
+                        "response fit; soft iron or a non-linear response?",
+                        kAxisName[i], es.harmonic_gain_lsb[i], 100.0 * rel));
+    }
+    res_.parameters = error_separation_parameters(c, es);
+    res_.status = CalibrationStatus::kOk;
+    res_.message = fmt::format("calibrated from {} positions ({} readings)", res_.quality.positions_used,
+                               res_.quality.readings_used);
   }
-  res.parameters = error_separation_parameters(c, es);
-  res.status = St::kOk;
-  res.message = fmt::format("calibrated from {} positions ({} readings)", q.positions_used, q.readings_used);
-  return res;
+
+  const ErrorSeparationOptions& options_;
+  const Session& session_;
+  CalibrationResult res_;
+  std::vector<PositionGroup> groups_;  ///< the positions used, in the session's order
+  double mag_sat_ = 0.0, acc_sat_ = 0.0;
+  bool have_repeats_ = false;
+  std::vector<Vec3> enc_, mean_mag_;  ///< per position: encoders, averaged magnetometer output
+  std::vector<Mat3> R_;               ///< per position: R_l_b from the platform model
+  AxesAndField af_;
+  Field field_;
+};
+
+}  // namespace
+
+CalibrationResult ErrorSeparationCalibrator::calibrate(const Session& session) const {
+  return ErrorSeparationRun(options_, session, name()).run();
 }
 
 }  // namespace compasscal

@@ -11,6 +11,9 @@
 
 namespace compasscal {
 
+/// A number from the session's metadata ("# key: value"), 0 when absent or not a number.
+double metadata_number(const Session& session, const std::string& key);
+
 /// The limits of the checks below, with their reasons.
 struct DataCheckLimits {
   /// Readings sitting exactly at one axis's largest (or smallest) value, from at least this many positions,
