@@ -73,7 +73,8 @@ void add_evaluate(CLI::App& app) {
   sub->add_flag("--all-positions", o->all_positions, "Evaluate on every position, not only the eval phase");
   sub->add_option(
          "--platform-std", o->platform_std_deg,
-         "1-sigma attitude error of the platform for the error budget, deg (the paper's: about 0.03)")
+         "1-sigma of each platform error the calibration did not estimate, for the error budget, deg (the "
+         "paper's platform: about 0.03); a joint calibration's estimated errors come from its covariance")
       ->capture_default_str()
       ->check(kFiniteNonNegative);
   sub->callback([o] {

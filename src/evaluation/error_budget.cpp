@@ -1,5 +1,6 @@
 #include "compasscal/evaluation/error_budget.hpp"
 
+#include "compasscal/core/forward_model.hpp"
 #include "compasscal/core/heading.hpp"
 
 #include <ceres/jet.h>
@@ -103,23 +104,68 @@ Eigen::Matrix<double, kInputs, 1> heading_gradient(const Compass& cal, const Par
   return g;
 }
 
+/// Which platform errors a calibration estimated (P1: `platform_<name>` after the core parameters, with a
+/// variance > 0); the others it held.
+struct PlatformSplit {
+  bool in_covariance = false;  ///< the parameter vector carries the platform errors
+  std::array<bool, kPlatformErrorCount> estimated{};
+};
+
+PlatformSplit platform_split(const ParameterVector& p) {
+  PlatformSplit s;
+  if (p.size() < kCoreParameterCount + kPlatformErrorCount) return s;
+  for (int i = 0; i < kPlatformErrorCount; ++i)
+    if (p.names[std::size_t(kCoreParameterCount + i)] != std::string("platform_") + kPlatformErrorNames[i])
+      return s;
+  s.in_covariance = true;
+  for (int i = 0; i < kPlatformErrorCount; ++i)
+    s.estimated[std::size_t(i)] = p.std_dev(kCoreParameterCount + i) > 0.0;
+  return s;
+}
+
+/// The turn of the case about each body axis per unit of each platform error at these encoders (M2):
+/// R(e + de) = R(e) (I + [W de]x) to first order, W = vee(R^T dR/de) at the calibration's platform errors.
+Eigen::Matrix<double, 3, kPlatformErrorCount> platform_turn_jacobian(const PlatformModel& platform,
+                                                                     const Vec3& enc_deg) {
+  using JetE = ceres::Jet<double, kPlatformErrorCount>;
+  const std::array<double, kPlatformErrorCount> e0 = platform.errors_rad();
+  std::array<JetE, kPlatformErrorCount> e;
+  for (int i = 0; i < kPlatformErrorCount; ++i) e[std::size_t(i)] = JetE(e0[std::size_t(i)], i);
+  const Matrix3T<JetE> R = platform_attitude<JetE>(enc_deg, e.data());
+  Mat3 R0;
+  for (int r = 0; r < 3; ++r)
+    for (int c = 0; c < 3; ++c) R0(r, c) = R(r, c).a;
+  Eigen::Matrix<double, 3, kPlatformErrorCount> W;
+  for (int i = 0; i < kPlatformErrorCount; ++i) {
+    Mat3 dR;
+    for (int r = 0; r < 3; ++r)
+      for (int c = 0; c < 3; ++c) dR(r, c) = R(r, c).v[i];
+    const Mat3 K = R0.transpose() * dR;  // skew-symmetric: [w]x
+    W.col(i) = 0.5 * Vec3(K(2, 1) - K(1, 2), K(0, 2) - K(2, 0), K(1, 0) - K(0, 1));
+  }
+  return W;
+}
+
 /// Variance of the heading at one attitude by group, and in all (with the parameters' correlations).
+/// `enc_deg`: the position's encoders, for the platform errors of a calibration that carries them.
 std::array<double, kBudgetGroupCount> heading_variance(const Compass& cal, const CalibrationUncertainty& u,
-                                                       const Mat3& R_l_b, int readings, bool against_platform,
-                                                       double* total) {
+                                                       const PlatformSplit& split, const Mat3& R_l_b,
+                                                       const Vec3& enc_deg, int readings,
+                                                       bool against_platform, double* total) {
   const ParameterVector& p = u.parameters;
   const Eigen::Matrix<double, kInputs, 1> g = heading_gradient(cal, p, R_l_b, against_platform);
-  const Eigen::MatrixXd C = p.covariance.topLeftCorner(kCoreParameterCount, kCoreParameterCount);
+  const Eigen::Index n = split.in_covariance ? p.value.size() : kCoreParameterCount;
+  const Eigen::MatrixXd C = p.covariance.topLeftCorner(n, n);
   std::array<double, kBudgetGroupCount> var{};
   auto quad = [&](const Eigen::VectorXd& v) { return v.dot(C * v); };
-  auto part = [&](int from, int n) {
-    Eigen::VectorXd v = Eigen::VectorXd::Zero(kCoreParameterCount);
-    v.segment(from, n) = g.segment(from, n);
+  auto part = [&](int from, int len) {
+    Eigen::VectorXd v = Eigen::VectorXd::Zero(n);
+    v.segment(from, len) = g.segment(from, len);
     return v;
   };
   var[int(BudgetGroup::kBias)] = quad(part(kParamMagB, 3));
   // T's rows split along each sensor axis (scale) and across it (the axis's direction).
-  Eigen::VectorXd scale = Eigen::VectorXd::Zero(kCoreParameterCount), axes = scale;
+  Eigen::VectorXd scale = Eigen::VectorXd::Zero(n), axes = scale;
   const Mat3 Tm = cal.mag.matrix();
   for (int i = 0; i < 3; ++i) {
     const Vec3 ui = Tm.row(i).transpose().normalized();
@@ -137,12 +183,33 @@ std::array<double, kBudgetGroupCount> heading_variance(const Compass& cal, const
       g.segment<3>(kReadMag).squaredNorm() * u.mag_noise_lsb * u.mag_noise_lsb / n_rep;
   var[int(BudgetGroup::kAccNoise)] =
       g.segment<3>(kReadAcc).squaredNorm() * u.acc_noise_lsb * u.acc_noise_lsb / n_rep;
-  var[int(BudgetGroup::kPlatform)] =
-      g.segment<3>(kTurn).squaredNorm() * u.platform_std_deg * u.platform_std_deg;
-  Eigen::VectorXd all = g.head(kCoreParameterCount);
+  Eigen::VectorXd all = Eigen::VectorXd::Zero(n);
+  all.head(kCoreParameterCount) = g.head(kCoreParameterCount);
   if (!against_platform) all[kParamD] = 0.0;
-  *total = quad(all) + var[int(BudgetGroup::kMagNoise)] + var[int(BudgetGroup::kAccNoise)] +
-           var[int(BudgetGroup::kPlatform)];
+  const double s2 = u.platform_std_deg * u.platform_std_deg;
+  double held = 0.0;  // the platform errors the calibration did not estimate, at the assumed uncertainty
+  if (!split.in_covariance) {
+    // The calibration estimated no platform error: the assumed uncertainty as a turn about each body axis.
+    held = g.segment<3>(kTurn).squaredNorm() * s2;
+    var[int(BudgetGroup::kPlatform)] = held;
+  } else {
+    // The heading error's derivative with respect to each platform error (deg per deg): the true attitude
+    // turns by W de from the one the errors give. A held error gets the assumed uncertainty; an estimated
+    // one enters against the platform only, through the reference attitude the estimate gives (its
+    // derivative is then -W^T g_turn), with its correlations with the sensors' parameters.
+    const Eigen::Matrix<double, kPlatformErrorCount, 1> g_e =
+        platform_turn_jacobian(cal.platform, enc_deg).transpose() * g.segment<3>(kTurn);
+    Eigen::VectorXd v = Eigen::VectorXd::Zero(n);
+    for (int i = 0; i < kPlatformErrorCount; ++i) {
+      if (split.estimated[std::size_t(i)]) {
+        if (against_platform) v[kCoreParameterCount + i] = all[kCoreParameterCount + i] = -g_e[i];
+      } else {
+        held += g_e[i] * g_e[i] * s2;
+      }
+    }
+    var[int(BudgetGroup::kPlatform)] = quad(v) + held;
+  }
+  *total = quad(all) + var[int(BudgetGroup::kMagNoise)] + var[int(BudgetGroup::kAccNoise)] + held;
   return var;
 }
 
@@ -176,13 +243,19 @@ ErrorBudget predict_error_budget(const Compass& cal, const CalibrationUncertaint
   CalibrationUncertainty uc = u;
   if (uc.parameters.size() < kCoreParameterCount)
     uc.parameters = core_parameters(cal.mag, cal.acc, cal.field);
+  const PlatformSplit split = platform_split(uc.parameters);
+  b.platform_in_covariance = split.in_covariance;
+  for (int i = 0; i < kPlatformErrorCount; ++i)
+    if (split.in_covariance)
+      (split.estimated[std::size_t(i)] ? b.platform_estimated : b.platform_held)
+          .push_back(kPlatformErrorNames[i]);
   for (const EvaluatedPosition& p : ev.positions) {
     // The attitude at which the compass is used: the reference one (heading_ref is magnetic, yaw = heading +
     // D).
     const Mat3 R = R_l_b_from_euler(deg2rad(p.heading_ref_deg + cal.field.declination_deg),
                                     deg2rad(p.pitch_ref_deg), deg2rad(p.roll_ref_deg));
     double total = 0.0;
-    const auto var = heading_variance(cal, uc, R, p.readings, against_platform, &total);
+    const auto var = heading_variance(cal, uc, split, R, p.enc_deg, p.readings, against_platform, &total);
     for (int g = 0; g < kBudgetGroupCount; ++g) sums[p.attitude][g] += var[g], total_sum[g] += var[g];
     totals[p.attitude] += total;
     grand_total += total;

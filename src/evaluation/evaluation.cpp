@@ -42,6 +42,21 @@ std::optional<DeviationCard> fit_deviation_card(const std::vector<double>& headi
   return d;
 }
 
+std::size_t attitude_group(Evaluation& ev, double pitch_deg, double roll_deg) {
+  const long long key_p = std::llround(pitch_deg * 10.0);
+  long long key_r = std::llround(wrap_deg_180(roll_deg) * 10.0);
+  if (key_r == 1800) key_r = -1800;  // roll +-180 deg is one attitude
+  for (std::size_t k = 0; k < ev.attitudes.size(); ++k)
+    if (std::llround(ev.attitudes[k].pitch_deg * 10.0) == key_p &&
+        std::llround(ev.attitudes[k].roll_deg * 10.0) == key_r)
+      return k;
+  AttitudeGroup a;
+  a.pitch_deg = double(key_p) / 10.0 + 0.0;
+  a.roll_deg = double(key_r) / 10.0 + 0.0;
+  ev.attitudes.push_back(a);
+  return ev.attitudes.size() - 1;
+}
+
 Evaluation evaluate(const Compass& cal, const Session& session, const EvaluationOptions& options) {
   Evaluation ev;
   ev.against_truth = options.truth != nullptr;
@@ -56,7 +71,6 @@ Evaluation evaluate(const Compass& cal, const Session& session, const Evaluation
     ev.calibration_roll_error.emplace();
   }
 
-  std::map<std::pair<long long, long long>, std::size_t> attitude_index;
   for (const auto& g : groups) {
     if (ev.used_eval_phase && g.phase != kPhaseEval) continue;
     // The calibration is judged on the case as first fixed: the references below are mounting 0's chain.
@@ -68,6 +82,7 @@ Evaluation evaluate(const Compass& cal, const Session& session, const Evaluation
     e.position = g.position;
     e.phase = g.phase;
     e.readings = int(g.readings.size());
+    e.enc_deg = g.enc_deg;
     // The attitude group: pitch and roll of the perfect chain, to 0.1 deg (-0 folded into 0).
     const Euler nominal = euler_from_R_l_b(nominal_R_l_b(g.enc_deg));
     const long long key_p = std::llround(rad2deg(nominal.pitch_rad) * 10.0);
@@ -108,16 +123,8 @@ Evaluation evaluate(const Compass& cal, const Session& session, const Evaluation
       ev.noise_floor->add(e.true_cal_heading_error_deg);
       ev.calibration_error->add(e.calibration_heading_error_deg);
     }
-    const auto key = std::make_pair(key_p, key_r);
-    auto [it, inserted] = attitude_index.try_emplace(key, ev.attitudes.size());
-    if (inserted) {
-      AttitudeGroup a;
-      a.pitch_deg = e.nominal_pitch_deg;
-      a.roll_deg = e.nominal_roll_deg;
-      ev.attitudes.push_back(a);
-    }
-    e.attitude = it->second;
-    AttitudeGroup& a = ev.attitudes[it->second];
+    e.attitude = attitude_group(ev, e.nominal_pitch_deg, e.nominal_roll_deg);
+    AttitudeGroup& a = ev.attitudes[e.attitude];
     ++a.n;
     for (int s = 0; s < kStageCount; ++s)
       a.heading[s].add(e.heading_error_deg[s]), ev.heading[s].add(e.heading_error_deg[s]);

@@ -1,6 +1,7 @@
 #include "compasscal/io/evaluation_json.hpp"
 
 #include <fmt/format.h>
+#include <fmt/ranges.h>
 #include <nlohmann/json.hpp>
 
 namespace compasscal::io {
@@ -79,6 +80,10 @@ std::string evaluation_to_json(const Evaluation& ev, const ErrorBudget* budget) 
                            {"measured_rms_deg", budget->measured_rms_deg},
                            {"dominant", to_string(budget->dominant)},
                            {"platform_std_deg", budget->platform_std_deg}};
+    if (budget->platform_in_covariance) {
+      doc["error_budget"]["platform_estimated"] = budget->platform_estimated;
+      doc["error_budget"]["platform_held"] = budget->platform_held;
+    }
   }
   return doc.dump(2, ' ', false, nlohmann::json::error_handler_t::replace) + "\n";
 }
@@ -121,12 +126,21 @@ std::string evaluation_table(const Evaluation& ev, const ErrorBudget* budget) {
     }
   }
   if (budget) {
-    s += fmt::format(
-        "\nError budget (stage all): predicted from the calibration's standard errors, the noise and a "
-        "platform "
-        "attitude\nuncertainty of {:.3f} deg (--platform-std), beside the measured\n"
-        " pitch  roll   predicted rms/max    measured rms/max   dominant\n",
-        budget->platform_std_deg);
+    if (!budget->platform_in_covariance)
+      s += fmt::format(
+          "\nError budget (stage all): predicted from the calibration's standard errors, the noise and a "
+          "platform attitude\nuncertainty of {:.3f} deg (--platform-std), beside the measured\n",
+          budget->platform_std_deg);
+    else if (budget->platform_held.empty())
+      s += "\nError budget (stage all): predicted from the calibration's standard errors (the platform's "
+           "errors\nestimated, with their covariance) and the noise, beside the measured\n";
+    else
+      s += fmt::format(
+          "\nError budget (stage all): predicted from the calibration's standard errors (with those of the "
+          "platform\nerrors it estimated), the noise and an uncertainty of {:.3f} deg (--platform-std) of "
+          "each\nplatform error it held ({}), beside the measured\n",
+          budget->platform_std_deg, fmt::join(budget->platform_held, ", "));
+    s += " pitch  roll   predicted rms/max    measured rms/max   dominant\n";
     for (const BudgetRow& r : budget->rows)
       s += fmt::format("{:>11}   {:6.3f} / {:6.3f}     {:6.3f} / {:6.3f}   {}\n",
                        attitude_label(r.pitch_deg, r.roll_deg), r.predicted_rms_deg, r.predicted_max_deg,

@@ -20,9 +20,12 @@ struct CalibrationUncertainty {
   double mag_noise_lsb =
       0.0;  ///< per reading (divided by the root of the readings averaged at each position)
   double acc_noise_lsb = 0.0;  ///< per reading
-  /// 1-sigma error of the platform's attitude about each body axis (its axes' non-perpendicularity, levelling
-  /// and the case's mounting) that the calibration did not estimate. The paper's platform, perpendicular to
-  /// better than 0.05 deg, is about 0.03 deg.
+  /// 1-sigma error, deg, of the platform's own errors (its axes' non-perpendicularity, levelling and the
+  /// case's mounting) that the calibration did not estimate. The paper's platform, perpendicular to better
+  /// than 0.05 deg, is about 0.03 deg. When the parameter vector carries the platform errors (P1
+  /// `platform_<name>`, the joint method), it applies to each error the calibration held (zero variance),
+  /// through the chain (M2); the estimated ones enter through the covariance. Otherwise (error separation,
+  /// older files) it is a turn of the case about each body axis.
   double platform_std_deg = 0.0;
 };
 
@@ -58,6 +61,10 @@ struct ErrorBudget {
   double predicted_rms_deg = 0.0, measured_rms_deg = 0.0;  ///< over all evaluated positions
   BudgetGroup dominant = BudgetGroup::kMagNoise;
   double platform_std_deg = 0.0;  ///< the platform attitude uncertainty assumed (CalibrationUncertainty)
+  bool platform_in_covariance = false;  ///< the calibration carries the platform errors (P1)
+  /// With platform_in_covariance: the errors whose uncertainty is the covariance's, and those held, which
+  /// get platform_std_deg.
+  std::vector<std::string> platform_estimated, platform_held;
 };
 
 /// Predicts the heading error of `cal` at the evaluated positions of `ev` (their reference attitudes and

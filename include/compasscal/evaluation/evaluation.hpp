@@ -39,6 +39,7 @@ struct EvaluatedPosition {
   int position = 0;
   std::string phase;
   double pitch_ref_deg = 0.0, roll_ref_deg = 0.0, heading_ref_deg = 0.0;
+  Vec3 enc_deg = Vec3::Zero();  ///< the platform's encoders (x, y, z) at the position
   double nominal_pitch_deg = 0.0,
          nominal_roll_deg = 0.0;                        ///< of its attitude group (perfect chain, to 0.1 deg)
   std::size_t attitude = 0;                             ///< index of its group in Evaluation::attitudes
@@ -88,6 +89,10 @@ struct EvaluationOptions {
   const Compass* truth = nullptr;  ///< reference: the simulated truth instead of the platform
   bool eval_phase_only = true;     ///< use the eval phase when the session has one
 };
+
+/// The index in ev.attitudes of the attitude group of nominal (pitch, roll) in degrees, each rounded to 0.1
+/// deg (roll +-180 one attitude), the group added when new.
+std::size_t attitude_group(Evaluation& ev, double pitch_deg, double roll_deg);
 
 /// Evaluates `cal` on a platform session. Precondition: session.has_platform and session.has_acc.
 Evaluation evaluate(const Compass& cal, const Session& session, const EvaluationOptions& options = {});
