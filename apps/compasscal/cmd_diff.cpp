@@ -1,7 +1,9 @@
 #include "commands.hpp"
 
 #include "compasscal/evaluation/compare.hpp"
+#include "compasscal/io/calibration_json.hpp"
 #include "compasscal/io/compass_json.hpp"
+#include "compasscal/io/files.hpp"
 
 #include <fmt/format.h>
 #include <nlohmann/json.hpp>
@@ -17,9 +19,18 @@ std::string diff_to_json(const CalibrationDiff& d) {
                       {"change", g.description},
                       {"size", g.size},
                       {"heading_error_deg", {{"max", g.heading_max_deg}, {"rms", g.heading_rms_deg}}}});
-  nlohmann::json doc = {{"groups", groups},
-                        {"heading_error_deg", {{"max", d.heading_max_deg}, {"rms", d.heading_rms_deg}}},
-                        {"largest", d.largest}};
+  nlohmann::json doc = {
+      {"groups", groups},
+      {"heading_error_deg", {{"max", d.heading_max_deg}, {"rms", d.heading_rms_deg}}},
+      {"largest", d.largest},
+      {"separable", d.separable},
+      {"T_change",
+       {{"relative_change_pct", d.T.relative_change_pct},
+        {"common_scale_pct", d.T.common_scale_pct},
+        {"rotation_deg", d.T.rotation_deg},
+        {"rotation_axis_b", {d.T.rotation_axis_b.x(), d.T.rotation_axis_b.y(), d.T.rotation_axis_b.z()}},
+        {"stretch_pct", d.T.stretch_pct}}}};
+  if (!d.separable) doc["not_separable"] = d.not_separable;
   return doc.dump(2, ' ', false, nlohmann::json::error_handler_t::replace) + "\n";
 }
 
@@ -32,6 +43,7 @@ std::string diff_table(const CalibrationDiff& d) {
                      g.description);
   s += fmt::format("  {:<14} {:7.3f} / {:6.3f}   all groups together; the largest effect: {}\n", "all",
                    d.heading_max_deg, d.heading_rms_deg, d.largest);
+  if (!d.separable) s += "Not separable: " + d.not_separable + ".\n";
   return s;
 }
 
@@ -47,7 +59,18 @@ void add_diff(CLI::App& app) {
   sub->add_option("new", o->b, "The later calibration (compass file)")->required();
   sub->add_flag("--json", o->json, "Print JSON");
   sub->callback([o] {
-    const CalibrationDiff d = compare_calibrations(load_compass(o->a), load_compass(o->b));
+    // A calibration's file says whether its T was fitted as a general matrix (its split then not the
+    // sensor's).
+    auto load = [](const std::string& path, bool* general_T) {
+      if (auto builtin = builtin_compass(path)) return *builtin;
+      const std::string text = io::read_text(path);  // once: it may be standard input
+      *general_T = io::fitted_general_T(text, io::display_name(path));
+      return load_compass_text(text, path);
+    };
+    CompareOptions co;
+    const Compass a = load(o->a, &co.a_general_T);
+    const Compass b = load(o->b, &co.b_general_T);
+    const CalibrationDiff d = compare_calibrations(a, b, co);
     fmt::print("{}", o->json ? diff_to_json(d) : diff_table(d));
   });
 }

@@ -4,6 +4,9 @@
 
 #include <fmt/format.h>
 
+#include <Eigen/Geometry>
+#include <Eigen/SVD>
+
 #include <cmath>
 
 namespace compasscal {
@@ -37,8 +40,25 @@ double angle_deg(const Vec3& a, const Vec3& b) {
 
 }  // namespace
 
-CalibrationDiff compare_calibrations(const Compass& a, const Compass& b) {
+MatrixChange matrix_change(const Mat3& T_a, const Mat3& T_b) {
+  MatrixChange m;
+  m.relative_change_pct = 100.0 * (T_b - T_a).norm() / std::max(1e-300, T_a.norm());
+  const Mat3 E = T_a.inverse() * T_b;
+  // Polar decomposition E = R S from the SVD E = U diag(s) V^T: R = U V^T, S = V diag(s) V^T.
+  const Eigen::JacobiSVD<Mat3> svd(E, Eigen::ComputeFullU | Eigen::ComputeFullV);
+  const Vec3 sv = svd.singularValues();
+  m.common_scale_pct = 100.0 * (std::cbrt(sv.prod()) - 1.0);
+  m.stretch_pct = 100.0 * (sv[0] / std::max(1e-300, sv[2]) - 1.0);
+  const Eigen::AngleAxisd r(Mat3(svd.matrixU() * svd.matrixV().transpose()));
+  m.rotation_deg = rad2deg(r.angle());
+  m.rotation_axis_b = r.axis();
+  return m;
+}
+
+CalibrationDiff compare_calibrations(const Compass& a, const Compass& b, const CompareOptions& options) {
   CalibrationDiff d;
+  d.T = matrix_change(a.mag.matrix(), b.mag.matrix());
+  d.separable = !options.a_general_T && !options.b_general_T;
   auto add = [&](const std::string& group, std::string description, double size, const Compass& truth) {
     GroupChange g{group, std::move(description), size, 0.0, 0.0};
     std::tie(g.heading_max_deg, g.heading_rms_deg) = heading_effect(a, truth);
@@ -53,21 +73,46 @@ CalibrationDiff compare_calibrations(const Compass& a, const Compass& b) {
           "bias changed by ({:+.1f}, {:+.1f}, {:+.1f}) LSB, |change| = {:.1f} LSB = {:.4f} of the field",
           db.x(), db.y(), db.z(), db.norm(), db.cwiseQuotient(a.mag.sensitivity_lsb_per_unit).norm()),
       db.norm(), t);
-  t = a;
-  const Vec3 dk =
-      100.0 * (b.mag.sensitivity_lsb_per_unit.cwiseQuotient(a.mag.sensitivity_lsb_per_unit) - Vec3::Ones());
-  t.mag.sensitivity_lsb_per_unit = b.mag.sensitivity_lsb_per_unit;
-  add("scale", fmt::format("sensitivities changed by ({:+.3f}, {:+.3f}, {:+.3f}) %", dk.x(), dk.y(), dk.z()),
-      dk.cwiseAbs().maxCoeff(), t);
-  t = a;
-  Vec3 da;
-  for (int i = 0; i < 3; ++i) da[i] = angle_deg(a.mag.axes.row(i).transpose(), b.mag.axes.row(i).transpose());
-  t.mag.axes = b.mag.axes;
-  t.mag.soft_iron = b.mag.soft_iron;
-  add("axes",
-      fmt::format("sensor axes turned by ({:.4f}, {:.4f}, {:.4f}) deg{}", da.x(), da.y(), da.z(),
-                  (a.mag.soft_iron - b.mag.soft_iron).norm() > 1e-12 ? ", soft iron changed" : ""),
-      da.maxCoeff(), t);
+  if (d.separable) {
+    t = a;
+    const Vec3 dk =
+        100.0 * (b.mag.sensitivity_lsb_per_unit.cwiseQuotient(a.mag.sensitivity_lsb_per_unit) - Vec3::Ones());
+    t.mag.sensitivity_lsb_per_unit = b.mag.sensitivity_lsb_per_unit;
+    add("scale",
+        fmt::format("sensitivities changed by ({:+.3f}, {:+.3f}, {:+.3f}) %", dk.x(), dk.y(), dk.z()),
+        dk.cwiseAbs().maxCoeff(), t);
+    t = a;
+    Vec3 da;
+    for (int i = 0; i < 3; ++i)
+      da[i] = angle_deg(a.mag.axes.row(i).transpose(), b.mag.axes.row(i).transpose());
+    t.mag.axes = b.mag.axes;
+    t.mag.soft_iron = b.mag.soft_iron;
+    add("axes",
+        fmt::format("sensor axes turned by ({:.4f}, {:.4f}, {:.4f}) deg{}", da.x(), da.y(), da.z(),
+                    (a.mag.soft_iron - b.mag.soft_iron).norm() > 1e-12 ? ", soft iron changed" : ""),
+        da.maxCoeff(), t);
+  } else {
+    d.not_separable = fmt::format(
+        "{} fitted T as a general matrix (soft iron fixed to the body): its split into sensitivities, "
+        "axis directions and soft iron cannot be told from magnetometer data, so scale and axes are not "
+        "compared apart; T is compared whole, as heading sees it",
+        options.a_general_T && options.b_general_T ? "both calibrations"
+        : options.a_general_T                      ? "the old calibration"
+                                                   : "the new calibration");
+    t = a;
+    t.mag.sensitivity_lsb_per_unit = b.mag.sensitivity_lsb_per_unit;
+    t.mag.axes = b.mag.axes;
+    t.mag.soft_iron = b.mag.soft_iron;
+    const MatrixChange& m = d.T;
+    add("T",
+        fmt::format(
+            "T changed by {:.3f} % (Frobenius); the old correction on the new compass turns the field "
+            "by {:.4f} deg about ({:+.3f}, {:+.3f}, {:+.3f})_b and stretches it by {:.3f} % across "
+            "directions (a common scale of {:+.3f} %, which heading does not see, removed)",
+            m.relative_change_pct, m.rotation_deg, m.rotation_axis_b.x(), m.rotation_axis_b.y(),
+            m.rotation_axis_b.z(), m.stretch_pct, m.common_scale_pct),
+        m.relative_change_pct, t);
+  }
   t = a;
   t.field = b.field;
   const double dD = wrap_deg_180(b.field.declination_deg - a.field.declination_deg);

@@ -170,6 +170,18 @@ std::string calibration_to_json(const CalibrationResult& r,
   return compass_to_json(r.compass, dump_json(extra, -1));
 }
 
+bool fitted_general_T(const std::string& text, const std::string& source) {
+  const json doc = parse_json_input(text, source);
+  if (!doc.is_object() || !doc.contains("quality") || !doc["quality"].is_object()) return false;
+  const json& q = doc["quality"];
+  if (!q.contains("joint") || !q["joint"].is_object() || !q["joint"].contains("soft_iron")) return false;
+  const json& v = q["joint"]["soft_iron"];
+  if (!v.is_boolean())
+    throw InputError::at_path(source, "quality.joint.soft_iron",
+                              fmt::format("true or false is needed, not {}", describe_json(v)));
+  return v.get<bool>();
+}
+
 std::optional<CalibrationUncertainty> uncertainty_from_calibration_json(const std::string& text,
                                                                         const std::string& source) {
   const json doc = parse_json_input(text, source);

@@ -21,6 +21,12 @@ std::string calibration_to_json(const CalibrationResult& result,
 std::optional<CalibrationUncertainty> uncertainty_from_calibration_json(const std::string& text,
                                                                         const std::string& source);
 
+/// Whether a calibration file's T was fitted as a general 3x3 matrix (its "quality.joint.soft_iron": the
+/// joint method with soft iron), so that its split into sensitivities and axes is not the sensor's own.
+/// False for a file without it (a compass file, another method). Throws InputError for text that is not
+/// JSON.
+bool fitted_general_T(const std::string& text, const std::string& source);
+
 /// The short human summary printed by `compasscal calibrate`.
 std::string calibration_summary(const CalibrationResult& result);
 
