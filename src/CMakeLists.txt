@@ -33,7 +33,7 @@ compasscal_layer(calibration
           calibration/error_separation.cpp calibration/joint.cpp calibration/methods.cpp calibration/checks.cpp
   PUBLIC compasscal_core PRIVATE Ceres::ceres fmt::fmt)
 compasscal_layer(evaluation
-  SOURCES evaluation/evaluation.cpp evaluation/error_budget.cpp evaluation/compare.cpp
+  SOURCES evaluation/evaluation.cpp evaluation/error_budget.cpp evaluation/compare.cpp evaluation/design.cpp
   PUBLIC compasscal_calibration PRIVATE Ceres::ceres fmt::fmt)
 compasscal_layer(io
   SOURCES io/errors.cpp io/files.cpp io/csv.cpp io/json_input.cpp io/compass_json.cpp

@@ -12,6 +12,9 @@ set(COMPASSCAL_TEST_SOURCES
   calibration/joint_test.cpp
   calibration/joint_acceptance_test.cpp
   evaluation/evaluation_test.cpp
+  evaluation/error_budget_joint_test.cpp
+  evaluation/design_test.cpp
+  evaluation/compare_test.cpp
   heading/heading_test.cpp
   heading/batch_test.cpp
   io/compass_json_test.cpp

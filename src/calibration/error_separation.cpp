@@ -94,13 +94,25 @@ void axis_system(const std::vector<Observation>& obs, int axis, double D, double
   }
 }
 
-/// Variable projection: for a field direction, the best gains and the remaining misfit.
+/// Variable projection: for a field direction, the best gains and the remaining misfit. With `gains` the
+/// gains by SVD (rank-revealing); without, only the misfit for the global search, from the 3 x 3 normal
+/// equations (A^T A g = A^T y, cost = y^T y - g^T A^T y): the search only ranks the cells, and the SVD of every
+/// cell's three systems was most of the method's time.
 double projected_cost(const std::vector<Observation>& obs, double D, double I, Mat3* gains) {
   double cost = 0.0;
   for (int i = 0; i < 3; ++i) {
     Eigen::MatrixX3d A;
     Eigen::VectorXd y;
     axis_system(obs, i, D, I, &A, &y);
+    if (!gains) {
+      const Mat3 AtA = A.transpose() * A;
+      const Vec3 Aty = A.transpose() * y;
+      const Eigen::LDLT<Mat3> ldlt(AtA);
+      if (ldlt.info() == Eigen::Success && ldlt.isPositive() && ldlt.rcond() > 1e-12) {
+        cost += std::max(0.0, y.squaredNorm() - Aty.dot(ldlt.solve(Aty)));
+        continue;
+      }
+    }
     const Eigen::JacobiSVD<Eigen::MatrixXd> svd(Eigen::MatrixXd(A),
                                                 Eigen::ComputeThinU | Eigen::ComputeThinV);
     const Vec3 g = svd.solve(y);

@@ -1,5 +1,6 @@
 #include "compasscal/calibration/joint.hpp"
 
+#include "compasscal/calibration/checks.hpp"
 #include "compasscal/core/forward_model.hpp"
 #include "compasscal/core/phases.hpp"
 
@@ -73,6 +74,119 @@ struct GeneralResidual {
   }
 };
 
+/// The same residuals with their Jacobians by the chain rule (the speed of the fit: the autodiff functors
+/// above carry 37 derivatives through the whole platform chain): only R(e) is differentiated by ceres::Jet,
+/// in the eight platform errors; then h = R^T H(D, I), m = T h + b, f = -R^T e_z, a = A^-1 (f - A0), with
+/// d(A^-1) = -A^-1 dA A^-1. Blocks as AxesResidual (k, u_x, u_y, u_z, ...) or GeneralResidual (t, ...).
+class PositionCost final : public ceres::CostFunction {
+ public:
+  PositionCost(const Position* p, bool general_T) : p_(p), general_(general_T) {
+    set_num_residuals(6);
+    std::vector<int32_t>* sizes = mutable_parameter_block_sizes();
+    if (general_)
+      *sizes = {9, 3, 9, 3, 2, kPlatformErrorCount};
+    else
+      *sizes = {3, 3, 3, 3, 3, 9, 3, 2, kPlatformErrorCount};
+  }
+
+  bool Evaluate(double const* const* x, double* r, double** jac) const override {
+    const int o = general_ ? 1 : 4;  // index of the block b
+    const double* b = x[o];
+    const double* Ap = x[o + 1];
+    const double* A0 = x[o + 2];
+    const double* di = x[o + 3];
+    const double* e = x[o + 4];
+    Mat3 Tm;
+    for (int i = 0; i < 3; ++i)
+      for (int j = 0; j < 3; ++j) Tm(i, j) = general_ ? x[0][3 * i + j] : x[0][i] * x[1 + i][j];
+    using JetE = ceres::Jet<double, kPlatformErrorCount>;
+    std::array<JetE, kPlatformErrorCount> eJ;
+    for (int k = 0; k < kPlatformErrorCount; ++k) eJ[std::size_t(k)] = JetE(e[k], k);
+    const Matrix3T<JetE> RJ = platform_attitude<JetE>(p_->enc_deg, eJ.data(), p_->turn);
+    Mat3 R;
+    std::array<Mat3, kPlatformErrorCount> dR;
+    for (int i = 0; i < 3; ++i)
+      for (int j = 0; j < 3; ++j) {
+        R(i, j) = RJ(i, j).a;
+        for (int k = 0; k < kPlatformErrorCount; ++k) dR[std::size_t(k)](i, j) = RJ(i, j).v[k];
+      }
+    const double cD = std::cos(di[0]), sD = std::sin(di[0]), cI = std::cos(di[1]), sI = std::sin(di[1]);
+    const Vec3 H(cI * cD, cI * sD, sI), dH_dD(-cI * sD, cI * cD, 0.0), dH_dI(-sI * cD, -sI * sD, cI);
+    const Vec3 h = R.transpose() * H;
+    const Vec3 m = Tm * h + Vec3(b[0], b[1], b[2]);
+    const Mat3 A = Eigen::Map<const Eigen::Matrix<double, 3, 3, Eigen::RowMajor>>(Ap);
+    const Mat3 Ainv = A.inverse();
+    const Vec3 f = -R.row(2).transpose();
+    const Vec3 a = Ainv * (f - Vec3(A0[0], A0[1], A0[2]));
+    for (int i = 0; i < 3; ++i) {
+      r[i] = (p_->mag[i] - m[i]) * p_->weight_mag;
+      r[3 + i] = (p_->acc[i] - a[i]) * p_->weight_acc;
+    }
+    if (!jac) return true;
+    const double wm = -p_->weight_mag, wa = -p_->weight_acc;
+    auto J = [&](int block, int cols) {
+      return jac[block]
+                 ? Eigen::Map<Eigen::Matrix<double, 6, Eigen::Dynamic, Eigen::RowMajor>>(jac[block], 6, cols)
+                 : Eigen::Map<Eigen::Matrix<double, 6, Eigen::Dynamic, Eigen::RowMajor>>(nullptr, 6, cols);
+    };
+    if (general_) {
+      if (jac[0]) {
+        auto Jt = J(0, 9);
+        Jt.setZero();
+        for (int i = 0; i < 3; ++i)
+          for (int j = 0; j < 3; ++j) Jt(i, 3 * i + j) = wm * h[j];
+      }
+    } else {
+      if (jac[0]) {
+        auto Jk = J(0, 3);
+        Jk.setZero();
+        for (int i = 0; i < 3; ++i) Jk(i, i) = wm * Vec3(x[1 + i][0], x[1 + i][1], x[1 + i][2]).dot(h);
+      }
+      for (int i = 0; i < 3; ++i)
+        if (jac[1 + i]) {
+          auto Ju = J(1 + i, 3);
+          Ju.setZero();
+          Ju.row(i) = wm * x[0][i] * h.transpose();
+        }
+    }
+    if (jac[o]) {
+      auto Jb = J(o, 3);
+      Jb.setZero();
+      Jb.topRows<3>() = wm * Mat3::Identity();
+    }
+    if (jac[o + 1]) {
+      auto JA = J(o + 1, 9);
+      JA.setZero();
+      for (int j = 0; j < 3; ++j)
+        for (int k = 0; k < 3; ++k) JA.block<3, 1>(3, 3 * j + k) = -wa * Ainv.col(j) * a[k];
+    }
+    if (jac[o + 2]) {
+      auto JA0 = J(o + 2, 3);
+      JA0.setZero();
+      JA0.bottomRows<3>() = -wa * Ainv;
+    }
+    if (jac[o + 3]) {
+      auto Jdi = J(o + 3, 2);
+      Jdi.setZero();
+      Jdi.block<3, 1>(0, 0) = wm * Tm * (R.transpose() * dH_dD);
+      Jdi.block<3, 1>(0, 1) = wm * Tm * (R.transpose() * dH_dI);
+    }
+    if (jac[o + 4]) {
+      auto Je = J(o + 4, kPlatformErrorCount);
+      for (int k = 0; k < kPlatformErrorCount; ++k) {
+        const Mat3& dRk = dR[std::size_t(k)];
+        Je.block<3, 1>(0, k) = wm * Tm * (dRk.transpose() * H);
+        Je.block<3, 1>(3, k) = wa * Ainv * (-dRk.row(2).transpose());
+      }
+    }
+    return true;
+  }
+
+ private:
+  const Position* p_;
+  bool general_;
+};
+
 /// The parameter blocks of the problem.
 struct Blocks {
   double k[3], u[3][3], t[9], b[3], A[9], A0[3], di[2], e[kPlatformErrorCount];
@@ -128,7 +242,11 @@ double identifiability(const Eigen::MatrixXd& J, const std::vector<int>& cols) {
     const double n = J.col(cols[c]).norm();
     S.col(Eigen::Index(c)) = n > 0 ? Eigen::VectorXd(J.col(cols[c]) / n) : Eigen::VectorXd(J.col(cols[c]));
   }
-  const Eigen::JacobiSVD<Eigen::MatrixXd> svd(S);
+  // The singular values of S are those of R in S = Q R: a Householder QR, then the SVD of the small R.
+  if (S.rows() < S.cols()) return 0.0;
+  const Eigen::HouseholderQR<Eigen::MatrixXd> qr(S);
+  const Eigen::MatrixXd R = qr.matrixQR().topRows(S.cols()).triangularView<Eigen::Upper>();
+  const Eigen::JacobiSVD<Eigen::MatrixXd> svd(R);
   const auto& s = svd.singularValues();
   return s.size() == 0 || s[0] <= 0 ? 0.0 : s[s.size() - 1] / s[0];
 }
@@ -146,6 +264,119 @@ int platform_error_index(const std::string& name) {
   for (int i = 0; i < kPlatformErrorCount; ++i)
     if (name == kPlatformErrorNames[i]) return i;
   return -1;
+}
+
+/// The closed-form linear start (docs/method-joint.md J4), for a protocol whose positions error separation
+/// cannot use (no sweeps): on the assumed platform, m_p,i = sum_jk T_ij H_k (R_p^T)_jk + b_i is linear in
+/// the nine products X_i = t_i H^T and b_i for each sensor axis i; the stacked [X_x; X_y; X_z] = tau H^T is
+/// rank one, and its leading singular pair gives H (|H| = 1) and T's rows. f_p = -R_p^T e_z = A a_p + A0 is
+/// linear in A and A0. The sign of (T, H) is fixed by trace(T) > 0 (each sensor axis near its namesake).
+std::optional<std::string> linear_start(const std::vector<PositionGroup>& groups,
+                                        const PlatformModel& platform, Compass* out) {
+  const Eigen::Index n = Eigen::Index(groups.size());
+  Eigen::MatrixXd Dm(n, 10), Da(n, 4), M(n, 3), F(n, 3);
+  for (Eigen::Index p = 0; p < n; ++p) {
+    const PositionGroup& g = groups[std::size_t(p)];
+    const Mat3 R = platform.R_l_b(g.enc_deg, mounting_turn(g.mounting).value_or(Mat3::Identity()));
+    const Mat3 Rt = R.transpose();
+    for (int j = 0; j < 3; ++j)
+      for (int k = 0; k < 3; ++k) Dm(p, 3 * j + k) = Rt(j, k);
+    Dm(p, 9) = 1.0;
+    const Vec3 a = g.mean_acc();
+    Da.row(p) << a.x(), a.y(), a.z(), 1.0;
+    M.row(p) = g.mean_mag().transpose();
+    F.row(p) = specific_force_at_rest<double>(R).transpose();
+  }
+  auto solve = [](const Eigen::MatrixXd& A, const Eigen::MatrixXd& y, Eigen::MatrixXd* x) {
+    // Columns scaled to unit norm for the rank test, as the joint fit's identifiability.
+    Eigen::VectorXd sc = A.colwise().norm().transpose();
+    for (Eigen::Index c = 0; c < sc.size(); ++c)
+      if (sc[c] == 0.0) sc[c] = 1.0;
+    const Eigen::MatrixXd As = A * sc.cwiseInverse().asDiagonal();
+    const Eigen::JacobiSVD<Eigen::MatrixXd> svd(As, Eigen::ComputeThinU | Eigen::ComputeThinV);
+    const auto& sv = svd.singularValues();
+    if (sv.size() < A.cols() || sv[sv.size() - 1] < 1e-6 * sv[0]) return false;
+    *x = sc.cwiseInverse().asDiagonal() * svd.solve(y);
+    return true;
+  };
+  Eigen::MatrixXd Xm, Xa;
+  if (!solve(Dm, M, &Xm))
+    return "the positions do not turn the compass through enough attitudes for the closed-form start of the "
+           "magnetometer (at least 10 positions spanning the rotations)";
+  if (!solve(Da, F, &Xa))
+    return "the positions do not turn the accelerometer through enough attitudes for the closed-form start "
+           "(each body axis up and down)";
+  Eigen::Matrix<double, 9, 3> Y;
+  for (int i = 0; i < 3; ++i)
+    for (int j = 0; j < 3; ++j)
+      for (int k = 0; k < 3; ++k) Y(3 * i + j, k) = Xm(3 * j + k, i);
+  const Eigen::JacobiSVD<Eigen::Matrix<double, 9, 3>> svd(Y, Eigen::ComputeFullU | Eigen::ComputeFullV);
+  Vec3 H = svd.matrixV().col(0);
+  Eigen::Matrix<double, 9, 1> tau = svd.singularValues()[0] * svd.matrixU().col(0);
+  Mat3 T;
+  for (int i = 0; i < 3; ++i) T.row(i) = tau.segment<3>(3 * i).transpose();
+  if (T.trace() < 0.0) T = -T, H = -H;
+  for (int i = 0; i < 3; ++i) {
+    out->mag.sensitivity_lsb_per_unit[i] = T.row(i).norm();
+    out->mag.axes.row(i) = T.row(i).normalized();
+    out->mag.bias_lsb[i] = Xm(9, i);
+    for (int j = 0; j < 3; ++j) out->acc.matrix(i, j) = Xa(j, i);
+    out->acc.offset_g[i] = Xa(3, i);
+  }
+  out->mag.soft_iron = Mat3::Identity();
+  out->field.declination_deg = rad2deg(std::atan2(H.y(), H.x()));
+  out->field.inclination_deg = rad2deg(std::asin(std::clamp(H.z(), -1.0, 1.0)));
+  out->field.magnitude = 1.0;
+  out->field.unit = "He";
+  out->platform = platform;
+  return std::nullopt;
+}
+
+/// The start's result when error separation cannot use the protocol: the closed-form solution, the
+/// session screened for clipped readings, the noise from the repeats (else from the fit's residuals).
+CalibrationResult linear_start_result(const Session& session, const std::vector<PositionGroup>& groups,
+                                      const ErrorSeparationOptions& options) {
+  CalibrationResult r;
+  auto refuse = [&](CalibrationStatus st, std::string m) {
+    r.status = st;
+    r.message = std::move(m);
+    return r;
+  };
+  if (groups.size() < 10)
+    return refuse(CalibrationStatus::kInsufficientData,
+                  fmt::format("only {} calibration positions, at least 10 are needed", groups.size()));
+  for (const PositionGroup& g : groups)
+    if (!mounting_turn(g.mounting))
+      return refuse(CalibrationStatus::kInsufficientData,
+                    fmt::format("position {}: unknown mounting '{}'", g.position, g.mounting));
+  auto saturation = [&](double given, const char* key) {
+    return given > 0 ? given : metadata_number(session, key);
+  };
+  if (auto clipped =
+          find_clipped_readings(session, saturation(options.mag_saturation_lsb, "mag_saturation_lsb"),
+                                saturation(options.acc_saturation_lsb, "acc_saturation_lsb")))
+    return refuse(CalibrationStatus::kSaturated, *clipped);
+  if (auto why = linear_start(groups, options.platform, &r.compass))
+    return refuse(CalibrationStatus::kNotIdentifiable, *why);
+  CalibrationQuality& q = r.quality;
+  int dof = 0;
+  q.mag_noise_lsb = pooled_std(groups, true, &dof);
+  q.acc_noise_lsb = pooled_std(groups, false, nullptr);
+  if (dof == 0) {
+    // No repeats: the closed-form fit's residuals stand in (they also hold the platform's errors).
+    double sm = 0.0, sa = 0.0;
+    for (const PositionGroup& g : groups) {
+      const Mat3 R = options.platform.R_l_b(g.enc_deg, *mounting_turn(g.mounting));
+      sm += (g.mean_mag() - r.compass.mag.distort(R.transpose() * r.compass.field.H_l())).squaredNorm();
+      sa += (g.mean_acc() - r.compass.acc.raw_from_specific_force(specific_force_at_rest<double>(R)))
+                .squaredNorm();
+    }
+    const double n = 3.0 * double(groups.size());
+    q.mag_noise_lsb = std::sqrt(sm / n);
+    q.acc_noise_lsb = std::sqrt(sa / n);
+  }
+  r.status = CalibrationStatus::kOk;
+  return r;
 }
 
 }  // namespace
@@ -190,8 +421,28 @@ CalibrationResult JointCalibrator::calibrate(const Session& session) const {
     return refuse(St::kInsufficientData,
                   "the session has no accelerometer columns: the joint fit estimates both triads together");
 
+  const std::vector<PositionGroup> all = group_by_position(session);
+  std::vector<PositionGroup> groups;
+  for (const PositionGroup& g : all)
+    if (g.phase != kPhaseEval) groups.push_back(g);
+
   // The start: error separation on the mounting-0 positions (it also screens saturation and disturbances).
-  const CalibrationResult start = ErrorSeparationCalibrator(options_.start).calibrate(session);
+  // Where it refuses the protocol rather than the data (too few positions or no sweeps it can use: a designed
+  // plan, `plan --positions`), the closed-form linear start on every position.
+  CalibrationResult start = ErrorSeparationCalibrator(options_.start).calibrate(session);
+  bool linear = false;
+  if (!start.ok() && (start.status == St::kInsufficientData || start.status == St::kNotIdentifiable)) {
+    CalibrationResult lin = linear_start_result(session, groups, options_.start);
+    if (!lin.ok())
+      return refuse(
+          lin.status,
+          fmt::format("neither error separation ({}) nor the closed-form start ({}) can start the fit",
+                      start.message, lin.message),
+          lin.hint);
+    res.notes.push_back("started from the closed-form linear solution on every position: " + start.message);
+    start = std::move(lin);
+    linear = true;
+  }
   if (!start.ok()) {
     res.status = start.status;
     res.hint = start.hint;
@@ -199,10 +450,6 @@ CalibrationResult JointCalibrator::calibrate(const Session& session) const {
     return res;
   }
 
-  const std::vector<PositionGroup> all = group_by_position(session);
-  std::vector<PositionGroup> groups;
-  for (const PositionGroup& g : all)
-    if (g.phase != kPhaseEval) groups.push_back(g);
   std::set<std::string> mountings;
   for (const PositionGroup& g : groups) mountings.insert(is_first_mounting(g.mounting) ? "0" : g.mounting);
 
@@ -300,17 +547,23 @@ CalibrationResult JointCalibrator::calibrate(const Session& session) const {
     if (options_.loss == "cauchy") return new ceres::CauchyLoss(a);
     return nullptr;
   };
+  // The residuals with their chain-rule Jacobians; JointOptions::autodiff: the autodiff functors (the
+  // reference the chain rule is tested against).
+  auto make_cost = [&](const Position* p, bool general) -> ceres::CostFunction* {
+    if (!options_.autodiff) return new PositionCost(p, general);
+    if (general)
+      return new ceres::AutoDiffCostFunction<GeneralResidual, 6, 9, 3, 9, 3, 2, kPlatformErrorCount>(
+          new GeneralResidual{p});
+    return new ceres::AutoDiffCostFunction<AxesResidual, 6, 3, 3, 3, 3, 3, 9, 3, 2, kPlatformErrorCount>(
+        new AxesResidual{p});
+  };
   for (const Position& p : pos) {
     if (x.soft_iron)
-      ids.push_back(problem.AddResidualBlock(
-          new ceres::AutoDiffCostFunction<GeneralResidual, 6, 9, 3, 9, 3, 2, kPlatformErrorCount>(
-              new GeneralResidual{&p}),
-          make_loss(), x.t, x.b, x.A, x.A0, x.di, x.e));
+      ids.push_back(
+          problem.AddResidualBlock(make_cost(&p, true), make_loss(), x.t, x.b, x.A, x.A0, x.di, x.e));
     else
-      ids.push_back(problem.AddResidualBlock(
-          new ceres::AutoDiffCostFunction<AxesResidual, 6, 3, 3, 3, 3, 3, 9, 3, 2, kPlatformErrorCount>(
-              new AxesResidual{&p}),
-          make_loss(), x.k, x.u[0], x.u[1], x.u[2], x.b, x.A, x.A0, x.di, x.e));
+      ids.push_back(problem.AddResidualBlock(make_cost(&p, false), make_loss(), x.k, x.u[0], x.u[1], x.u[2],
+                                             x.b, x.A, x.A0, x.di, x.e));
   }
 
   // Which platform errors the session determines: a rank test on the Jacobian at the start, core first.
@@ -561,8 +814,10 @@ CalibrationResult JointCalibrator::calibrate(const Session& session) const {
         options_.loss == "none"
             ? ""
             : fmt::format(": down-weighted by the {} loss to {:.3g}", options_.loss, o.weight)));
-  res.notes.push_back(fmt::format("started from error separation on mounting 0; {} after {} iterations",
-                                  jr.termination, jr.iterations));
+  res.notes.push_back(
+      fmt::format("started from {}; {} after {} iterations",
+                  linear ? "the closed-form linear solution" : "error separation on mounting 0",
+                  jr.termination, jr.iterations));
   jr.solve_seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   res.status = St::kOk;
   res.message = fmt::format(

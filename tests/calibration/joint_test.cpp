@@ -170,5 +170,53 @@ TEST(Joint, SoftIronIsAbsorbedAndSaidToBeInseparable) {
   (void)angle_deg;
 }
 
+TEST(Joint, ChainRuleJacobiansGiveTheAutodiffSolution) {
+  // The fit's residual Jacobians by the chain rule (PositionCost) against automatic differentiation of the
+  // whole model: the same estimate, and the same covariance (which is the Jacobian's at the solution), with T
+  // as Mk Mo and general.
+  const Compass truth = *builtin_compass("soft-iron");
+  PlanOptions po;
+  po.mountings = {"0", "z180", "x180"};
+  const Session s = simulate(truth, default_plan(po), {5, 11});
+  for (bool soft : {false, true}) {
+    JointOptions fast, reference;
+    fast.soft_iron = reference.soft_iron = soft;
+    reference.autodiff = true;
+    const CalibrationResult a = JointCalibrator(fast).calibrate(s);
+    const CalibrationResult b = JointCalibrator(reference).calibrate(s);
+    ASSERT_TRUE(a.ok() && b.ok()) << a.message << " / " << b.message;
+    for (int k = 0; k < a.parameters.size(); ++k) {
+      const double scale = std::max(1e-12, std::abs(b.parameters.value[k]) + b.parameters.std_dev(k));
+      EXPECT_NEAR(a.parameters.value[k], b.parameters.value[k], 1e-8 * scale)
+          << a.parameters.names[std::size_t(k)] << (soft ? " (general T)" : "");
+      EXPECT_NEAR(a.parameters.std_dev(k), b.parameters.std_dev(k), 1e-6 * b.parameters.std_dev(k) + 1e-15)
+          << a.parameters.names[std::size_t(k)] << (soft ? " (general T)" : "");
+    }
+  }
+}
+
+TEST(Joint, ADesignedProtocolWithoutSweepsStartsFromTheClosedFormSolution) {
+  // Positions error separation cannot use (no sweeps): the closed-form linear start, then the same fit.
+  const Compass truth = noise_free(paper_compass());
+  PlanOptions po;
+  po.mountings = {"0", "z180", "x180"};
+  Plan plan;
+  for (const PlanPosition& p : default_plan(po).positions)
+    if (p.phase == kPhaseAccel || p.phase == kPhaseMountingSweepY || p.phase == kPhaseMountingSweepX ||
+        (p.phase == kPhaseSweepZ && p.position % 3 == 0))
+      plan.positions.push_back(p);
+  const Session s = simulate(truth, plan, {1, 2});
+  const CalibrationResult r = JointCalibrator().calibrate(s);
+  ASSERT_TRUE(r.ok()) << r.message;
+  EXPECT_THAT(r.notes.front(), HasSubstr("closed-form linear solution"));
+  EXPECT_NEAR(r.compass.field.declination_deg, truth.field.declination_deg, 1e-6);
+  for (int i = 0; i < 3; ++i) EXPECT_NEAR(r.compass.mag.bias_lsb[i], truth.mag.bias_lsb[i], 1e-4);
+  // Too few positions for either start: refused, both reasons given.
+  plan.positions.resize(8);
+  const CalibrationResult few = JointCalibrator().calibrate(simulate(truth, plan, {1, 2}));
+  EXPECT_FALSE(few.ok());
+  EXPECT_THAT(few.message, HasSubstr("nor the closed-form start"));
+}
+
 }  // namespace
 }  // namespace compasscal

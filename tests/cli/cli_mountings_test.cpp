@@ -90,5 +90,62 @@ TEST(CliMountingsBadInput, BadMountingsRepeatsAndPlanLinesAreRefused) {
   EXPECT_TRUE(contains(r.err, "bad.csv:3: column 'mounting': 'z18' is not a mounting")) << r.err;
 }
 
+TEST(CliDesign, PlanPositionsWritesADesignThatTheJointMethodCalibrates) {
+  ScratchDir dir;
+  CliResult r = run_cli("plan --positions 12 --repeats 10 --out p.csv", dir);
+  ASSERT_EQ(r.code, 0) << r.err;
+  EXPECT_TRUE(contains(r.err, "designed 12 positions (D-optimal, mountings 0,z180,x180")) << r.err;
+  const std::string text = slurp(dir.file("p.csv"));
+  EXPECT_TRUE(contains(text, "# protocol: design\n")) << text;
+  EXPECT_TRUE(contains(text, "# predicted_heading_max_deg: ")) << text;
+  const Plan plan = io::read_plan(dir.file("p.csv"));
+  int design = 0;
+  for (const PlanPosition& p : plan.positions) design += p.phase == kPhaseDesign;
+  EXPECT_EQ(design, 12);
+  r = run_cli("simulate --compass paper --plan p.csv --seed 4 --out s.csv", dir);
+  ASSERT_EQ(r.code, 0) << r.err;
+  r = run_cli("calibrate s.csv --method joint --out c.json", dir);
+  EXPECT_EQ(r.code, 0) << r.err;
+  EXPECT_TRUE(contains(r.out + r.err, "closed-form linear solution")) << r.out << r.err;
+  // Error separation cannot use a designed plan, and says why.
+  r = run_cli("calibrate s.csv --out es.json", dir);
+  EXPECT_EQ(r.code, 1);
+  // Out of range, an unreachable target.
+  r = run_cli("plan --positions 5 --out q.csv", dir);
+  EXPECT_EQ(r.code, 2);
+  EXPECT_TRUE(contains(r.err, "--positions must be 12 to 90")) << r.err;
+  r = run_cli("plan --target-deg 0.0001 --repeats 1 --out q.csv", dir);
+  EXPECT_EQ(r.code, 1);
+  EXPECT_TRUE(contains(r.err, "no design of at most 90 positions")) << r.err;
+  EXPECT_FALSE(std::filesystem::exists(dir.file("q.csv")));
+}
+
+TEST(CliDesign, DiffOfSoftIronCalibrationsSaysWhatIsNotSeparable) {
+  ScratchDir dir;
+  ASSERT_EQ(run_cli("plan --mountings 0,z180,x180 --out p.csv", dir).code, 0);
+  for (const char* seed : {"1", "2"}) {
+    ASSERT_EQ(run_cli(std::string("simulate --compass soft-iron --plan p.csv --seed ") + seed + " --out s" +
+                          seed + ".csv",
+                      dir)
+                  .code,
+              0);
+    ASSERT_EQ(run_cli(std::string("calibrate s") + seed + ".csv --method joint --soft-iron --out c" + seed +
+                          ".json",
+                      dir)
+                  .code,
+              0);
+  }
+  CliResult r = run_cli("diff c1.json c2.json", dir);
+  ASSERT_EQ(r.code, 0) << r.err;
+  EXPECT_TRUE(contains(r.out, "Not separable: both calibrations fitted T as a general matrix")) << r.out;
+  EXPECT_FALSE(contains(r.out, "  scale ")) << r.out;
+  r = run_cli("diff c1.json c2.json --json", dir);
+  EXPECT_TRUE(contains(r.out, "\"separable\": false")) << r.out;
+  // Without --soft-iron the split is the method's claim, compared group by group.
+  ASSERT_EQ(run_cli("calibrate s1.csv --method joint --out j1.json", dir).code, 0);
+  r = run_cli("diff j1.json j1.json", dir);
+  EXPECT_TRUE(contains(r.out, "  scale ")) << r.out;
+}
+
 }  // namespace
 }  // namespace compasscal

@@ -44,6 +44,9 @@ struct JointOptions {
   int max_iterations = 200;
   /// Smallest singular value / largest of the column-scaled Jacobian for a parameter to count as determined.
   double min_identifiability = 1e-7;
+  /// Residual Jacobians by automatic differentiation of the whole model instead of the chain rule (slower;
+  /// the reference the chain rule is tested against).
+  bool autodiff = false;
   ErrorSeparationOptions start;  ///< the start's options; its platform is the assumed platform (held values)
 
   bool validate(std::string* error) const;

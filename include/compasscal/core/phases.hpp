@@ -16,5 +16,7 @@ inline constexpr const char* kPhaseEval = "eval";       ///< evaluation only, ne
 /// case as first fixed can mistake them.
 inline constexpr const char* kPhaseMountingSweepY = "mounting_sweep_y";
 inline constexpr const char* kPhaseMountingSweepX = "mounting_sweep_x";
+/// Positions of a designed protocol (`plan --positions`, evaluation/design.hpp), for the joint method.
+inline constexpr const char* kPhaseDesign = "design";
 
 }  // namespace compasscal

@@ -1,0 +1,122 @@
+// The D-optimal protocol design for the joint method (evaluation/design.hpp, docs/method-joint.md J6):
+// it gains information over the protocols written by hand, its prediction falls as positions are added, the
+// target search stops at the first design that reaches the target, and a designed plan calibrates (from the
+// closed-form start) to about the heading error the design predicts.
+#include "compasscal/evaluation/design.hpp"
+#include "compasscal/calibration/joint.hpp"
+#include "compasscal/evaluation/evaluation.hpp"
+#include "compasscal/sim/plan.hpp"
+#include "compasscal/sim/simulator.hpp"
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <cstdio>
+#include <set>
+#include <tuple>
+
+namespace compasscal {
+namespace {
+
+std::vector<PlanPosition> eval_positions() {
+  std::vector<PlanPosition> eval;
+  for (const PlanPosition& p : default_plan().positions)
+    if (p.phase == kPhaseEval) eval.push_back(p);
+  return eval;
+}
+
+std::vector<PlanPosition> calibration_positions(const Plan& plan) {
+  std::vector<PlanPosition> cal;
+  for (const PlanPosition& p : plan.positions)
+    if (p.phase != kPhaseEval) cal.push_back(p);
+  return cal;
+}
+
+DesignOptions options() {
+  DesignOptions o;
+  o.design_point = *builtin_compass("paper");
+  o.repeats = 20;
+  return o;
+}
+
+TEST(Design, ChoosesDistinctCandidatesAndBeatsTheHandWrittenProtocolOfAsManyPositions) {
+  const DesignOptions o = options();
+  PlanOptions po;
+  po.mountings = {"0", "z180", "x180"};
+  const std::vector<PlanPosition> by_hand = calibration_positions(default_plan(po));  // 74 positions
+  const Design hand = assess_design(by_hand, eval_positions(), o);
+  const Design d = design_positions(int(by_hand.size()), eval_positions(), o);
+  ASSERT_EQ(d.positions.size(), by_hand.size());
+  std::set<std::tuple<double, double, double, std::string>> seen;
+  for (const PlanPosition& p : d.positions) {
+    EXPECT_EQ(p.phase, kPhaseDesign);
+    EXPECT_TRUE(seen.insert({p.enc_deg.x(), p.enc_deg.y(), p.enc_deg.z(), p.mounting}).second)
+        << "a candidate chosen twice";
+  }
+  std::printf(
+      "74 positions, 20 repeats: log det %.2f designed against %.2f by hand; predicted max %.4f / %.4f deg\n",
+      d.log_det, hand.log_det, d.predicted_max_deg, hand.predicted_max_deg);
+  EXPECT_GT(d.log_det, hand.log_det);
+  EXPECT_GT(d.predicted_max_deg, 0.0);
+}
+
+TEST(Design, ThePredictionFallsAsPositionsAreAddedAndTheTargetSearchStopsAtTheFirst) {
+  const DesignOptions o = options();
+  const DesignSearch wide =
+      design_for_target(0.0, 12, 30, eval_positions(), o);  // unreachable: all of 12..30
+  ASSERT_EQ(wide.found, -1);
+  ASSERT_EQ(wide.designs.size(), 19u);
+  for (std::size_t k = 1; k < wide.designs.size(); ++k)
+    EXPECT_LE(wide.designs[k].predicted_max_deg, wide.designs[k - 1].predicted_max_deg * (1.0 + 1e-9)) << k;
+  // A target between the figures of 20 and 21 positions is first reached at 21 (or, after the exchange,
+  // still there).
+  const double target = 0.5 * (wide.designs[8].predicted_max_deg + wide.designs[9].predicted_max_deg);
+  const DesignSearch s = design_for_target(target, 12, 30, eval_positions(), o);
+  ASSERT_EQ(s.found, 9);
+  EXPECT_EQ(s.designs[std::size_t(s.found)].positions.size(), 21u);
+  EXPECT_LE(s.designs[std::size_t(s.found)].predicted_max_deg, target);
+  EXPECT_GT(s.designs[std::size_t(s.found) - 1].predicted_max_deg, target);
+}
+
+TEST(Design, ADesignedPlanCalibratesToAboutTheHeadingErrorItPredicts) {
+  DesignOptions o = options();
+  const Compass truth = *builtin_compass("paper");
+  const Design d = design_positions(24, eval_positions(), o);
+  Plan plan;
+  plan.positions = d.positions;
+  for (PlanPosition p : eval_positions()) {
+    p.position = int(plan.positions.size()) + 1;
+    plan.positions.push_back(p);
+  }
+  double meas2 = 0.0;
+  constexpr int kSeeds = 8;
+  for (int seed = 1; seed <= kSeeds; ++seed) {
+    const Session s = simulate(truth, plan, {o.repeats, std::uint64_t(seed)});
+    const CalibrationResult r = JointCalibrator().calibrate(s);
+    ASSERT_TRUE(r.ok()) << "seed " << seed << ": " << r.message;
+    EXPECT_TRUE(r.joint->platform_held.empty()) << "seed " << seed;
+    const Evaluation ev = evaluate(r.compass, s, {&truth, true});
+    meas2 += ev.calibration_error->rms * ev.calibration_error->rms / kSeeds;
+  }
+  const double ratio = d.predicted_rms_deg / std::sqrt(meas2);
+  std::printf(
+      "24 designed positions, 20 repeats, %d seeds: predicted / measured RMS of the calibration's own "
+      "heading error %.4f / %.4f deg = %.3f\n",
+      kSeeds, d.predicted_rms_deg, std::sqrt(meas2), ratio);
+  EXPECT_GT(ratio, 0.67);
+  EXPECT_LT(ratio, 1.5);
+}
+
+TEST(Design, BadOptionsAreNamed) {
+  DesignOptions o = options();
+  std::string error;
+  o.mountings = {"0", "q90"};
+  EXPECT_FALSE(o.validate(&error));
+  EXPECT_NE(error.find("q90"), std::string::npos);
+  o = options();
+  o.repeats = 0;
+  EXPECT_FALSE(o.validate(&error));
+}
+
+}  // namespace
+}  // namespace compasscal
