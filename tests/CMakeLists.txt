@@ -9,6 +9,7 @@ set(COMPASSCAL_TEST_SOURCES
   calibration/error_separation_test.cpp
   calibration/response_test.cpp
   calibration/checks_test.cpp
+  calibration/handheld_checks_test.cpp
   calibration/joint_test.cpp
   calibration/joint_acceptance_test.cpp
   evaluation/evaluation_test.cpp
@@ -16,6 +17,7 @@ set(COMPASSCAL_TEST_SOURCES
   heading/batch_test.cpp
   io/compass_json_test.cpp
   io/csv_test.cpp
+  io/csv_handheld_test.cpp
   io/csv_mounting_test.cpp
   io/csv_stream_test.cpp
   io/export_test.cpp
@@ -34,6 +36,7 @@ set(COMPASSCAL_TEST_SOURCES
 set(COMPASSCAL_CLI_TEST_SOURCES
   cli/cli_calibrate_test.cpp
   cli/cli_io_test.cpp
+  cli/cli_session_input_test.cpp
   cli/cli_hostile_test.cpp
   cli/cli_apply_test.cpp
   cli/cli_mountings_test.cpp

@@ -99,7 +99,7 @@ void add_apply(CLI::App& app) {
     std::string input = "-";
     std::string out = "-";
     std::string stage = "all";
-    std::string columns;
+    SessionInput session;
     int precision = -1;
     bool assume_level = false;
     bool skip_bad = false;
@@ -114,8 +114,7 @@ void add_apply(CLI::App& app) {
       ->check(CLI::IsMember({"raw", "bias", "bias_scale", "all"}));
   sub->add_flag("--assume-level", o->assume_level,
                 "For a session without accelerometer columns: take pitch = roll = 0");
-  sub->add_option("--columns", o->columns,
-                  "The file's names for compasscal's columns, e.g. mag_x=mx,mag_y=my,mag_z=mz");
+  add_session_input_options(sub, o->session);
   sub->add_option("--precision", o->precision,
                   "Digits after the decimal point of the output angles (default: the shortest exact text)")
       ->check(CLI::Range(0, 17));
@@ -123,13 +122,10 @@ void add_apply(CLI::App& app) {
                 "Skip rows that cannot be read (counted on standard error) instead of stopping at the first");
   sub->callback([o] {
     const Compass cal = load_compass(o->cal);
-    const io::ColumnMapping mapping = [&] {
-      try {
-        return io::ColumnMapping::parse(o->columns);
-      } catch (const io::InputError& e) {
-        throw io::InputError(std::string("--columns: ") + e.what());
-      }
-    }();
+    const io::SessionReadOptions read = o->session.read_options();
+    const io::ColumnMapping& mapping = read.columns;
+    const double acc_factor =
+        read.acc_scale * (read.acc_convention == io::AccConvention::kGravity ? -1.0 : 1.0);
     io::CsvStreamReader in(o->input);
     const std::string source = in.table().source;
     const std::size_t header_line = in.table().header_line;
@@ -139,6 +135,13 @@ void add_apply(CLI::App& app) {
 
     int mag[3], acc[3];
     int n_acc = 0;
+    if (const std::string m = io::suggest_mapping(header); find_column(header, kMag[0]) < 0 && !m.empty())
+      throw io::InputError::at_line(
+          source, header_line,
+          fmt::format("missing column 'mag_x' (every session has the magnetometer's "
+                      "raw output); the header's own names look like another "
+                      "tool's: map them with --columns {}",
+                      m));
     for (int i = 0; i < 3; ++i) {
       if ((mag[i] = find_column(header, kMag[i])) < 0)
         throw io::InputError::at_line(
@@ -192,7 +195,7 @@ void add_apply(CLI::App& app) {
             m[i] = io::parse_number(fields[std::size_t(mag[i])], source, line, kMag[i]);
           if (has_acc)
             for (int i = 0; i < 3; ++i)
-              a[i] = io::parse_number(fields[std::size_t(acc[i])], source, line, kAcc[i]);
+              a[i] = acc_factor * io::parse_number(fields[std::size_t(acc[i])], source, line, kAcc[i]);
         } catch (const io::InputError& e) {
           if (!o->skip_bad) throw;
           if (skipped++ == 0) first_skipped = e.what();

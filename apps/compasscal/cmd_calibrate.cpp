@@ -21,6 +21,7 @@ void add_calibrate(CLI::App& app) {
     std::string out = "-";
     std::string platform;
     MethodOptions methods;
+    SessionInput input;
   };
   auto o = std::make_shared<Opts>();
   CLI::App* sub =
@@ -51,12 +52,13 @@ void add_calibrate(CLI::App& app) {
                   "joint: robust loss on each position (huber, cauchy, none)")
       ->capture_default_str()
       ->check(CLI::IsMember({"huber", "cauchy", "none"}));
+  add_session_input_options(sub, o->input);
   sub->callback([o] {
     if (!o->platform.empty()) o->methods.error_separation.platform = load_compass(o->platform).platform;
     std::string error;
     const std::unique_ptr<Calibrator> calibrator = make_calibrator(o->method, o->methods, &error);
     if (!calibrator) throw io::InputError("calibrate: " + error);
-    const Session s = io::read_session(o->session);
+    const Session s = o->input.read(o->session);
     const CalibrationResult r = calibrator->calibrate(s);
     // Exit 2 for options the method cannot take (bad input), 1 for data that cannot determine it.
     if (r.status == CalibrationStatus::kBadOptions) throw io::InputError(r.message);
@@ -65,6 +67,9 @@ void add_calibrate(CLI::App& app) {
     for (const char* k : {"generator", "compass", "seed", "repeats"})
       if (auto it = s.metadata.find(k); it != s.metadata.end())
         source[std::string("session_") + k] = it->second;
+    o->input.describe(source);
+    if (auto it = s.metadata.find("mag_unit"); it != s.metadata.end())
+      source["session_mag_unit"] = it->second;
     io::write_text_atomically(o->out, io::calibration_to_json(r, source));
     if (o->out == "-")
       note("{}", io::calibration_summary(r));

@@ -3,6 +3,7 @@
 #include "compasscal/evaluation/error_budget.hpp"
 #include "compasscal/evaluation/evaluation.hpp"
 #include "compasscal/io/calibration_json.hpp"
+#include "compasscal/io/columns.hpp"
 #include "compasscal/io/compass_json.hpp"
 #include "compasscal/io/csv.hpp"
 #include "compasscal/io/errors.hpp"
@@ -15,6 +16,56 @@
 #include <optional>
 
 namespace compasscal::cli {
+
+io::SessionReadOptions SessionInput::read_options() const {
+  io::SessionReadOptions r;
+  try {
+    r.columns = io::ColumnMapping::parse(columns);
+  } catch (const io::InputError& e) {
+    throw io::InputError(std::string("--columns: ") + e.what());
+  }
+  r.acc_scale = *io::acc_unit_scale(acc_unit);  // CLI11 checked the name
+  r.acc_convention = *io::acc_convention_from_string(acc_convention);
+  r.mag_unit = mag_unit;
+  return r;
+}
+
+Session SessionInput::read(const std::string& path) const {
+  const io::SessionReadOptions r = read_options();
+  try {
+    return io::read_session(path, r);
+  } catch (const io::InputError& e) {
+    const std::string what = e.what();
+    if (columns.empty() && what.find("with the column mapping ") != std::string::npos)
+      throw io::InputError(what + " (--columns " + what.substr(what.rfind(' ') + 1) + ")");
+    throw;
+  }
+}
+
+void SessionInput::describe(std::map<std::string, std::string>& source) const {
+  if (!columns.empty()) source["session_columns"] = columns;
+  if (acc_unit != "g") source["session_acc_unit"] = acc_unit;
+  if (acc_convention != "specific-force") source["session_acc_convention"] = acc_convention;
+  if (!mag_unit.empty()) source["session_mag_unit"] = mag_unit;
+}
+
+void add_session_input_options(CLI::App* sub, SessionInput& in) {
+  sub->add_option("--columns", in.columns,
+                  "The file's names for compasscal's columns, e.g. mag_x=mx,mag_y=my,mag_z=mz,acc_x=ax,... "
+                  "(also t_s, pose, position, phase, enc_*_deg, mounting)");
+  sub->add_option("--acc-unit", in.acc_unit,
+                  "Unit of the file's acc_* columns: g (or raw LSB) or m/s2 (scaled to g on reading)")
+      ->capture_default_str()
+      ->check(CLI::IsMember({"g", "m/s2", "m/s^2"}));
+  sub->add_option("--acc-convention", in.acc_convention,
+                  "What the accelerometer reports: specific-force (compasscal's: -1 g on z when level, z "
+                  "down) or gravity (the gravity vector: +1 g on the axis pointing down; negated on reading)")
+      ->capture_default_str()
+      ->check(CLI::IsMember({"specific-force", "gravity"}));
+  sub->add_option("--mag-unit", in.mag_unit,
+                  "Unit of the file's mag_* columns (uT, gauss, counts, ...): a label carried into the "
+                  "calibration file; no range is assumed of it");
+}
 
 void require_platform_session(const Session& s, const std::string& path) {
   if (!s.has_platform)
@@ -31,7 +82,7 @@ void require_platform_session(const Session& s, const std::string& path) {
 
 EvaluatedSession load_and_evaluate(const std::string& cal_path, const std::string& session_path,
                                    const std::string& truth_path, bool eval_phase_only,
-                                   double platform_std_deg) {
+                                   double platform_std_deg, const SessionInput& input) {
   EvaluatedSession e;
   if (auto builtin = builtin_compass(cal_path)) {
     e.cal = *builtin;
@@ -40,7 +91,7 @@ EvaluatedSession load_and_evaluate(const std::string& cal_path, const std::strin
     e.cal = load_compass_text(e.cal_text, cal_path);
   }
   if (!truth_path.empty()) e.truth = load_compass(truth_path);
-  e.session = io::read_session(session_path);
+  e.session = input.read(session_path);
   require_platform_session(e.session, session_path);
   EvaluationOptions eo;
   eo.truth = e.truth ? &*e.truth : nullptr;
@@ -61,6 +112,7 @@ void add_evaluate(CLI::App& app) {
     std::string cal, session, truth;
     bool json = false, all_positions = false;
     double platform_std_deg = 0.03;
+    SessionInput input;
   };
   auto o = std::make_shared<Opts>();
   CLI::App* sub = app.add_subcommand(
@@ -76,9 +128,10 @@ void add_evaluate(CLI::App& app) {
          "1-sigma attitude error of the platform for the error budget, deg (the paper's: about 0.03)")
       ->capture_default_str()
       ->check(kFiniteNonNegative);
+  add_session_input_options(sub, o->input);
   sub->callback([o] {
     const EvaluatedSession e =
-        load_and_evaluate(o->cal, o->session, o->truth, !o->all_positions, o->platform_std_deg);
+        load_and_evaluate(o->cal, o->session, o->truth, !o->all_positions, o->platform_std_deg, o->input);
     const ErrorBudget* b = e.budget ? &*e.budget : nullptr;
     const Evaluation& ev = e.ev;
     fmt::print("{}", o->json ? io::evaluation_to_json(ev, b) : io::evaluation_table(ev, b));

@@ -24,6 +24,7 @@ void add_report(CLI::App& app) {
   struct Opts {
     std::string cal, session, truth, out;
     double platform_std_deg = 0.03;
+    SessionInput input;
   };
   auto o = std::make_shared<Opts>();
   CLI::App* sub = app.add_subcommand(
@@ -40,6 +41,7 @@ void add_report(CLI::App& app) {
                   "1-sigma attitude error of the platform for the error budget, deg")
       ->capture_default_str()
       ->check(kFiniteNonNegative);
+  add_session_input_options(sub, o->input);
   sub->callback([o] {
     namespace fs = std::filesystem;
     if (o->out == "-" || o->out.empty() || fs::path(o->out).filename().empty())
@@ -47,7 +49,8 @@ void add_report(CLI::App& app) {
           fmt::format("report: --out '{}': must name a file (the figures' CSV files are written "
                       "beside it)",
                       o->out));
-    const EvaluatedSession e = load_and_evaluate(o->cal, o->session, o->truth, true, o->platform_std_deg);
+    const EvaluatedSession e =
+        load_and_evaluate(o->cal, o->session, o->truth, true, o->platform_std_deg, o->input);
     report::ReportInput in;
     in.cal = &e.cal;
     in.cal_json = e.cal_text;

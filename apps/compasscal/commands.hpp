@@ -7,11 +7,13 @@
 #include "compasscal/evaluation/compare.hpp"
 #include "compasscal/evaluation/error_budget.hpp"
 #include "compasscal/evaluation/evaluation.hpp"
+#include "compasscal/io/csv.hpp"
 
 #include <fmt/format.h>
 #include <CLI/CLI.hpp>
 
 #include <cmath>
+#include <map>
 #include <optional>
 #include <stdexcept>
 #include <string>
@@ -74,6 +76,25 @@ void add_calibrate(CLI::App& app);
 void add_evaluate(CLI::App& app);
 void add_diff(CLI::App& app);
 
+/// How a session file is read, as every command that reads one takes it: --columns, --acc-unit,
+/// --acc-convention, --mag-unit (docs/formats.md, "Session files from other tools").
+struct SessionInput {
+  std::string columns;
+  std::string acc_unit = "g";
+  std::string acc_convention = "specific-force";
+  std::string mag_unit;
+  /// The reading options these give; throws io::InputError naming the flag for a malformed --columns.
+  io::SessionReadOptions read_options() const;
+  /// The session at `path` read with them; a missing mag_x column whose header has another tool's names
+  /// gets the --columns to pass.
+  Session read(const std::string& path) const;
+  /// The session's source keys (session_columns, session_acc_unit, ...) for a calibration file, when not
+  /// the defaults.
+  void describe(std::map<std::string, std::string>& source) const;
+};
+/// Adds the four options to a subcommand.
+void add_session_input_options(CLI::App* sub, SessionInput& in);
+
 /// Throws io::InputError unless the session has platform and accelerometer columns.
 void require_platform_session(const Session& s, const std::string& path);
 
@@ -90,7 +111,7 @@ struct EvaluatedSession {
 };
 EvaluatedSession load_and_evaluate(const std::string& cal_path, const std::string& session_path,
                                    const std::string& truth_path, bool eval_phase_only,
-                                   double platform_std_deg);
+                                   double platform_std_deg, const SessionInput& input = {});
 std::string diff_to_json(const CalibrationDiff& d);
 std::string diff_table(const CalibrationDiff& d);
 void add_response(CLI::App& app);

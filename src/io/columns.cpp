@@ -12,9 +12,9 @@
 namespace compasscal::io {
 
 const std::vector<std::string>& ColumnMapping::known_names() {
-  static const std::vector<std::string> names = {"mag_x",     "mag_y",     "mag_z",     "acc_x",
-                                                 "acc_y",     "acc_z",     "position",  "phase",
-                                                 "enc_x_deg", "enc_y_deg", "enc_z_deg", "mounting"};
+  static const std::vector<std::string> names = {"mag_x",     "mag_y",    "mag_z", "acc_x",     "acc_y",
+                                                 "acc_z",     "position", "phase", "enc_x_deg", "enc_y_deg",
+                                                 "enc_z_deg", "mounting", "t_s",   "pose"};
   return names;
 }
 
@@ -62,6 +62,48 @@ void ColumnMapping::rename(std::vector<std::string>& header, const std::string& 
     at.push_back(std::size_t(it - header.begin()));
   }
   for (std::size_t k = 0; k < at.size(); ++k) header[at[k]] = entries_[k].first;
+}
+
+namespace {
+
+/// A column name folded for comparison: lower case, without '_', '.', '-', ' ' and a trailing unit in
+/// brackets ("Mag_X [uT]" -> "magx").
+std::string fold(std::string_view name) {
+  std::string out;
+  for (const char c : name) {
+    if (c == '[' || c == '(') break;
+    if (c == '_' || c == '.' || c == '-' || c == ' ') continue;
+    out += char(c >= 'A' && c <= 'Z' ? c - 'A' + 'a' : c);
+  }
+  return out;
+}
+
+/// The header's column whose folded name is one of `stems` followed by `axis`, or "".
+std::string find_alias(const std::vector<std::string>& header, const std::vector<std::string>& stems,
+                       char axis) {
+  for (const std::string& stem : stems)
+    for (const auto& h : header)
+      if (fold(h) == stem + axis) return h;
+  return "";
+}
+
+}  // namespace
+
+std::string suggest_mapping(const std::vector<std::string>& header) {
+  static const std::vector<std::string> mag_stems = {"mag", "m", "magnetometer", "magnetic", "compass",
+                                                     "h",   "b"};
+  static const std::vector<std::string> acc_stems = {"acc",          "a", "accel", "accelerometer",
+                                                     "acceleration", "f"};
+  std::vector<std::string> mag, acc;
+  for (const char axis : {'x', 'y', 'z'}) {
+    mag.push_back(find_alias(header, mag_stems, axis));
+    acc.push_back(find_alias(header, acc_stems, axis));
+  }
+  if (std::find(mag.begin(), mag.end(), "") != mag.end()) return "";
+  std::string out = fmt::format("mag_x={},mag_y={},mag_z={}", mag[0], mag[1], mag[2]);
+  if (std::find(acc.begin(), acc.end(), "") == acc.end())
+    out += fmt::format(",acc_x={},acc_y={},acc_z={}", acc[0], acc[1], acc[2]);
+  return out;
 }
 
 }  // namespace compasscal::io

@@ -66,6 +66,16 @@ std::string parse_mounting(const CsvTable& t, std::size_t row, int col) {
   return is_first_mounting(s) ? "0" : s;
 }
 
+/// The `pose` field of a row: empty, or one of kPoseNames (core/session.hpp).
+std::string parse_pose(const CsvTable& t, std::size_t row, int col) {
+  const std::string& v = t.rows[row][col];
+  if (v.empty() || std::find(std::begin(kPoseNames), std::end(kPoseNames), v) != std::end(kPoseNames))
+    return v;
+  throw InputError::at_line(t.source, t.lines[row],
+                            fmt::format("column 'pose': {} is not a pose (empty, or one of {})", excerpt(v),
+                                        fmt::join(kPoseNames, ", ")));
+}
+
 /// The mounting column is written only when some row is not in mounting 0, so that files of one mounting
 /// read and write as before the column existed.
 template <class Rows>
@@ -162,19 +172,49 @@ double parse_number(std::string_view s, const std::string& source, std::size_t l
   if (s.size() > 1 && *first == '+' && s[1] != '-' && s[1] != '+') ++first;
   auto [p, ec] = std::from_chars(first, s.data() + s.size(), v);
   if (s.empty() || ec == std::errc::invalid_argument || p != s.data() + s.size())
-    throw InputError::at_line(source, line, fmt::format("column '{}': {} is not a number", column, excerpt(s)));
+    throw InputError::at_line(source, line,
+                              fmt::format("column '{}': {} is not a number", column, excerpt(s)));
   if (ec == std::errc::result_out_of_range || !std::isfinite(v))
     throw InputError::at_line(source, line,
                               fmt::format("column '{}': {} is not a finite number", column, excerpt(s)));
   return v;
 }
 
+std::optional<double> acc_unit_scale(const std::string& unit) {
+  if (unit == "g") return 1.0;
+  if (unit == "m/s2" || unit == "m/s^2") return 1.0 / 9.80665;  // standard gravity, exact by definition
+  return std::nullopt;
+}
+
+std::optional<AccConvention> acc_convention_from_string(const std::string& name) {
+  if (name == "specific-force") return AccConvention::kSpecificForce;
+  if (name == "gravity") return AccConvention::kGravity;
+  return std::nullopt;
+}
+
+const char* to_string(AccConvention convention) {
+  return convention == AccConvention::kGravity ? "gravity" : "specific-force";
+}
+
 Session session_from_csv(const CsvTable& t) {
+  return session_from_csv(t, SessionReadOptions{});
+}
+
+Session session_from_csv(CsvTable t, const SessionReadOptions& options) {
   check_format(t, "compasscal-session/1");
+  options.columns.rename(t.header, t.source, t.header_line);
   Session s;
   s.source = t.source;
   s.metadata = t.metadata;
+  if (!options.mag_unit.empty()) s.metadata["mag_unit"] = options.mag_unit;
   int mag[3], acc[3] = {-1, -1, -1}, enc[3] = {-1, -1, -1};
+  if (t.column(kMag[0]) < 0)
+    if (const std::string m = suggest_mapping(t.header); !m.empty())
+      throw InputError::at_line(
+          t.source, t.header_line,
+          fmt::format("missing column 'mag_x' (every session has the magnetometer's raw output); the "
+                      "header's own names look like another tool's: map them with the column mapping {}",
+                      m));
   for (int i = 0; i < 3; ++i)
     mag[i] = require_column(t, kMag[i], "every session has the magnetometer's raw output");
   int n_acc = 0, n_enc = 0;
@@ -187,7 +227,13 @@ Session session_from_csv(const CsvTable& t) {
   const int c_pos = t.column("position");
   const int c_phase = t.column("phase");
   const int c_mount = t.column("mounting");
+  const int c_time = t.column("t_s");
+  const int c_pose = t.column("pose");
   s.has_acc = n_acc == 3;
+  s.has_time = c_time >= 0;
+  s.has_pose = c_pose >= 0;
+  const double acc_factor =
+      options.acc_scale * (options.acc_convention == AccConvention::kGravity ? -1.0 : 1.0);
   s.has_platform = n_enc > 0 || c_pos >= 0;
   if (s.has_platform) {
     for (int i = 0; i < 3; ++i)
@@ -201,7 +247,16 @@ Session session_from_csv(const CsvTable& t) {
     rd.line = t.lines[r];
     for (int i = 0; i < 3; ++i) rd.mag[i] = parse_number(t, r, mag[i]);
     if (s.has_acc)
-      for (int i = 0; i < 3; ++i) rd.acc[i] = parse_number(t, r, acc[i]);
+      for (int i = 0; i < 3; ++i) rd.acc[i] = acc_factor * parse_number(t, r, acc[i]);
+    if (s.has_time) {
+      rd.t_s = parse_number(t, r, c_time);
+      if (r > 0 && rd.t_s < s.readings.back().t_s)
+        throw InputError::at_line(
+            t.source, rd.line,
+            fmt::format("column 't_s': {} s is earlier than {} s on line {} (time must not decrease)",
+                        format_number(rd.t_s), format_number(s.readings.back().t_s), s.readings.back().line));
+    }
+    if (s.has_pose) rd.pose = parse_pose(t, r, c_pose);
     if (s.has_platform) {
       for (int i = 0; i < 3; ++i) rd.enc_deg[i] = parse_number(t, r, enc[i]);
       rd.position = parse_int(t, r, c_pos);
@@ -236,7 +291,11 @@ Session session_from_csv(const CsvTable& t) {
 }
 
 Session read_session(const std::string& path) {
-  return session_from_csv(parse_csv(read_text(path), display_name(path)));
+  return read_session(path, SessionReadOptions{});
+}
+
+Session read_session(const std::string& path, const SessionReadOptions& options) {
+  return session_from_csv(parse_csv(read_text(path), display_name(path)), options);
 }
 
 std::string format_number(double x) {
@@ -275,6 +334,8 @@ std::string session_to_csv(const Session& s) {
   if (s.has_platform) cols = {"position", "phase"};
   if (mountings) cols.push_back("mounting");
   if (s.has_platform) cols.insert(cols.end(), {"enc_x_deg", "enc_y_deg", "enc_z_deg"});
+  if (s.has_time) cols.push_back("t_s");
+  if (s.has_pose) cols.push_back("pose");
   cols.insert(cols.end(), {"mag_x", "mag_y", "mag_z"});
   if (s.has_acc) cols.insert(cols.end(), {"acc_x", "acc_y", "acc_z"});
   out += fmt::format("{}\n", fmt::join(cols, ","));
@@ -284,6 +345,8 @@ std::string session_to_csv(const Session& s) {
     if (s.has_platform)
       out += fmt::format("{},{},{},", format_number(r.enc_deg.x()), format_number(r.enc_deg.y()),
                          format_number(r.enc_deg.z()));
+    if (s.has_time) out += fmt::format("{},", format_number(r.t_s));
+    if (s.has_pose) out += fmt::format("{},", r.pose);
     out +=
         fmt::format("{},{},{}", format_number(r.mag.x()), format_number(r.mag.y()), format_number(r.mag.z()));
     if (s.has_acc)

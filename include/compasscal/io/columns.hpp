@@ -10,10 +10,16 @@
 
 namespace compasscal::io {
 
+/// For a header without mag_x..z: a mapping of the header's own names that look like another tool's sensor
+/// columns (mx, magX, mag.x, Mag_X, hx, ...; ax, accX, accel_x, ...), as
+/// "mag_x=mx,mag_y=my,mag_z=mz[,acc_x=ax, acc_y=ay,acc_z=az]", or "" when the header has no such three
+/// magnetometer columns.
+std::string suggest_mapping(const std::vector<std::string>& header);
+
 class ColumnMapping {
  public:
   /// The names a mapping may set: mag_x, mag_y, mag_z, acc_x, acc_y, acc_z, position, phase, enc_x_deg,
-  /// enc_y_deg, enc_z_deg, mounting.
+  /// enc_y_deg, enc_z_deg, mounting, t_s, pose.
   static const std::vector<std::string>& known_names();
 
   /// Parses "NAME=COLUMN[,NAME=COLUMN...]" (spaces around names trimmed; "" is the empty mapping). Throws
