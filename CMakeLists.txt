@@ -29,6 +29,7 @@ find_package(Eigen3 3.3 REQUIRED NO_MODULE)
 find_package(Ceres REQUIRED)
 find_package(fmt REQUIRED)
 find_package(nlohmann_json 3 REQUIRED)
+find_package(Threads REQUIRED)
 
 set(COMPASSCAL_WARNINGS -Wall -Wextra -Wpedantic)
 
@@ -43,7 +44,7 @@ set(COMPASSCAL_CLI_COMMAND_SOURCES
   apps/compasscal/cmd_plan.cpp apps/compasscal/cmd_simulate.cpp apps/compasscal/cmd_calibrate.cpp
   apps/compasscal/cmd_evaluate.cpp apps/compasscal/cmd_report.cpp apps/compasscal/cmd_apply.cpp
   apps/compasscal/cmd_response.cpp apps/compasscal/cmd_diff.cpp apps/compasscal/cmd_demo.cpp
-  apps/compasscal/cmd_export.cpp)
+  apps/compasscal/cmd_export.cpp apps/compasscal/cmd_compare.cpp)
 if(COMPASSCAL_BUILD_APPS OR COMPASSCAL_BUILD_FUZZERS)
   find_package(CLI11 REQUIRED)
   add_library(compasscal_cli_commands OBJECT ${COMPASSCAL_CLI_COMMAND_SOURCES})

@@ -35,7 +35,7 @@ compasscal_layer(calibration
   PUBLIC compasscal_core PRIVATE Ceres::ceres fmt::fmt)
 compasscal_layer(evaluation
   SOURCES evaluation/evaluation.cpp evaluation/error_budget.cpp evaluation/compare.cpp
-  PUBLIC compasscal_calibration PRIVATE Ceres::ceres fmt::fmt)
+  PUBLIC compasscal_calibration compasscal_sim PRIVATE Ceres::ceres fmt::fmt Threads::Threads)
 compasscal_layer(io
   SOURCES io/errors.cpp io/files.cpp io/csv.cpp io/json_input.cpp io/compass_json.cpp
           io/calibration_json.cpp io/evaluation_json.cpp io/csv_stream.cpp io/columns.cpp io/export.cpp

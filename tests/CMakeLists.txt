@@ -13,6 +13,7 @@ set(COMPASSCAL_TEST_SOURCES
   calibration/joint_test.cpp
   calibration/joint_acceptance_test.cpp
   evaluation/evaluation_test.cpp
+  evaluation/compare_study_test.cpp
   heading/heading_test.cpp
   heading/batch_test.cpp
   io/compass_json_test.cpp
@@ -37,6 +38,7 @@ set(COMPASSCAL_CLI_TEST_SOURCES
   cli/cli_calibrate_test.cpp
   cli/cli_io_test.cpp
   cli/cli_session_input_test.cpp
+  cli/cli_compare_test.cpp
   cli/cli_hostile_test.cpp
   cli/cli_apply_test.cpp
   cli/cli_mountings_test.cpp

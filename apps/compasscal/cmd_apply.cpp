@@ -27,42 +27,6 @@ namespace compasscal::cli {
 
 namespace {
 
-/// A bar of the bytes read of the input's size on standard error, when standard error is a terminal, the
-/// output does not go to that terminal too, and the size is known (a file, or standard input redirected from
-/// one); nothing otherwise. It appears once a run
-/// has taken a fifth of a second, is redrawn at most ten times a second and is erased at the end.
-class ProgressBar {
- public:
-  ProgressBar(std::uint64_t total_bytes, bool to_stdout)
-      : enabled_(total_bytes > 0 && ::isatty(STDERR_FILENO) == 1 &&
-                 !(to_stdout && ::isatty(STDOUT_FILENO) == 1)),
-        total_(total_bytes),
-        last_(Clock::now() + std::chrono::milliseconds(100)) {}
-
-  void update(std::uint64_t done) {
-    if (!enabled_) return;
-    const auto now = Clock::now();
-    if (now - last_ < std::chrono::milliseconds(100)) return;
-    last_ = now;
-    const double f = std::min(1.0, double(done) / double(total_));
-    constexpr int kWidth = 32;
-    fmt::print(stderr, "\r[{:<{}}] {:3.0f} %  {:.1f} of {:.1f} MB", std::string(std::size_t(f * kWidth), '#'),
-               kWidth, 100.0 * f, double(done) / 1e6, double(total_) / 1e6);
-    std::fflush(stderr);
-    shown_ = true;
-  }
-  void finish() {
-    if (shown_) fmt::print(stderr, "\r{:72}\r", "");
-  }
-
- private:
-  using Clock = std::chrono::steady_clock;
-  bool enabled_;
-  bool shown_ = false;
-  std::uint64_t total_;
-  Clock::time_point last_;
-};
-
 const char* const kMag[] = {"mag_x", "mag_y", "mag_z"};
 const char* const kAcc[] = {"acc_x", "acc_y", "acc_z"};
 const char* const kOutColumns[] = {"heading_deg", "pitch_deg", "roll_deg"};
@@ -180,7 +144,9 @@ void add_apply(CLI::App& app) {
     const HeadingBatch solver(cal, *mag_stage_from_string(o->stage));
     const NumberWriter number(o->precision);
     io::AtomicStreamWriter out(o->out);
-    ProgressBar bar(in.total_bytes(), o->out == "-");
+    ProgressBar bar(in.total_bytes(), o->out == "-", [](std::uint64_t done, std::uint64_t total) {
+      return fmt::format("{:.1f} of {:.1f} MB", double(done) / 1e6, double(total) / 1e6);
+    });
     std::string block = out_header;
     std::vector<std::string_view> fields;
     std::uint64_t rows = 0, skipped = 0;

@@ -12,7 +12,14 @@
 #include <fmt/format.h>
 #include <CLI/CLI.hpp>
 
+#include <unistd.h>
+
+#include <algorithm>
+#include <chrono>
 #include <cmath>
+#include <cstdint>
+#include <cstdio>
+#include <functional>
 #include <map>
 #include <optional>
 #include <stdexcept>
@@ -62,6 +69,44 @@ void note(fmt::format_string<T...> format, T&&... args) {
   diagnose(fmt::format(format, std::forward<T>(args)...));
 }
 
+/// A bar of progress (`done` of `total`, with a caption such as "3.1 of 12.0 MB") on standard error, when
+/// standard error is a terminal, the output does not go to that terminal too, and the total is known;
+/// nothing otherwise. It appears once a run has taken a fifth of a second, is redrawn at most ten times a
+/// second and is erased by finish().
+class ProgressBar {
+ public:
+  using Caption = std::function<std::string(std::uint64_t done, std::uint64_t total)>;
+  ProgressBar(std::uint64_t total, bool to_stdout, Caption caption)
+      : enabled_(total > 0 && ::isatty(STDERR_FILENO) == 1 && !(to_stdout && ::isatty(STDOUT_FILENO) == 1)),
+        total_(total),
+        caption_(std::move(caption)),
+        last_(Clock::now() + std::chrono::milliseconds(100)) {}
+
+  void update(std::uint64_t done) {
+    if (!enabled_) return;
+    const auto now = Clock::now();
+    if (now - last_ < std::chrono::milliseconds(100)) return;
+    last_ = now;
+    const double f = std::min(1.0, double(done) / double(total_));
+    constexpr int kWidth = 32;
+    fmt::print(stderr, "\r[{:<{}}] {:3.0f} %  {}", std::string(std::size_t(f * kWidth), '#'), kWidth,
+               100.0 * f, caption_(done, total_));
+    std::fflush(stderr);
+    shown_ = true;
+  }
+  void finish() {
+    if (shown_) fmt::print(stderr, "\r{:72}\r", "");
+  }
+
+ private:
+  using Clock = std::chrono::steady_clock;
+  bool enabled_;
+  bool shown_ = false;
+  std::uint64_t total_;
+  Caption caption_;
+  Clock::time_point last_;
+};
+
 /// Reads a compass file (or a built-in name) as the CLI does: unknown keys are named on standard error.
 Compass load_compass(const std::string& path_or_name);
 /// The same for a compass file's text already read (e.g. from standard input).
@@ -75,6 +120,7 @@ void add_demo(CLI::App& app);
 void add_calibrate(CLI::App& app);
 void add_evaluate(CLI::App& app);
 void add_diff(CLI::App& app);
+void add_compare(CLI::App& app);
 
 /// How a session file is read, as every command that reads one takes it: --columns, --acc-unit,
 /// --acc-convention, --mag-unit (docs/formats.md, "Session files from other tools").

@@ -79,6 +79,7 @@ void compasscal::cli::add_commands(CLI::App& app) {
   compasscal::cli::add_demo(app);
   compasscal::cli::add_response(app);
   compasscal::cli::add_report(app);
+  compasscal::cli::add_compare(app);
 }
 
 int compasscal::cli::run(int argc, char** argv) {
