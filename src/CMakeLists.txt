@@ -26,7 +26,7 @@ compasscal_layer(core
   SOURCES core/rotation.cpp core/model.cpp core/session.cpp core/heading.cpp core/batch.cpp
   PUBLIC Eigen3::Eigen)
 compasscal_layer(sim
-  SOURCES sim/plan.cpp sim/simulator.cpp
+  SOURCES sim/plan.cpp sim/simulator.cpp sim/handheld.cpp
   PUBLIC compasscal_core PRIVATE fmt::fmt)
 compasscal_layer(calibration
   SOURCES calibration/calibration.cpp calibration/accelerometer.cpp calibration/harmonic.cpp calibration/response.cpp

@@ -29,7 +29,8 @@ set(COMPASSCAL_TEST_SOURCES
   report/svg_plot_test.cpp
   sim/plan_test.cpp
   sim/simulator_golden_test.cpp
-  sim/mountings_test.cpp)
+  sim/mountings_test.cpp
+  sim/handheld_test.cpp)
 # The tests that run the command-line tool, built only with it (COMPASSCAL_BUILD_APPS).
 set(COMPASSCAL_CLI_TEST_SOURCES
   cli/cli_calibrate_test.cpp

@@ -4,6 +4,7 @@
 #include "compasscal/io/csv.hpp"
 #include "compasscal/io/errors.hpp"
 #include "compasscal/io/files.hpp"
+#include "compasscal/sim/handheld.hpp"
 #include "compasscal/sim/plan.hpp"
 #include "compasscal/sim/simulator.hpp"
 
@@ -38,6 +39,8 @@ void add_simulate(CLI::App& app) {
     std::string out = "-";
     SimulationOptions sim;
     bool noise_free = false;
+    bool handheld = false;
+    HandheldOptions hand;
   };
   auto o = std::make_shared<Opts>();
   CLI::App* sub =
@@ -54,7 +57,68 @@ void add_simulate(CLI::App& app) {
       ->check(kNonNegativeInteger);
   sub->add_option("--out", o->out, "Output session file, or - for standard output")->capture_default_str();
   sub->add_flag("--noise-free", o->noise_free, "Turn off noise, quantisation and setting errors");
+  // The hand-held session (sim/handheld.hpp): free orientations and the six static poses, no platform.
+  CLI::Option* handheld = sub->add_flag(
+      "--handheld", o->handheld,
+      "Simulate a hand-held session (free orientations and the six static poses) instead of the platform");
+  const std::string hh = "Hand-held";
+  std::vector<CLI::Option*> hand_options = {
+      sub->add_option("--samples", o->hand.samples, hh + ": free orientations, one reading each")
+          ->capture_default_str()
+          ->check(kNonNegativeInteger),
+      sub->add_option("--pose-readings", o->hand.pose_readings,
+                      hh + ": readings per static pose (0 = no poses)")
+          ->capture_default_str()
+          ->check(kNonNegativeInteger),
+      sub->add_flag("--pose-twice", o->hand.pose_twice,
+                    hh + ": place each pose a second time, turned 180 deg about the vertical"),
+      sub->add_option("--surface-tilt", o->hand.surface_tilt_deg,
+                      hh + ": the resting surface's tilt from level (deg)")
+          ->capture_default_str()
+          ->check(kFiniteNonNegative),
+      sub->add_option("--pose-placement", o->hand.pose_placement_deg,
+                      hh + ": std. dev. of each pose's placement error (deg)")
+          ->capture_default_str()
+          ->check(kFiniteNonNegative),
+      sub->add_option("--coverage", o->hand.coverage_deg,
+                      hh + ": the body z axis within this angle of down (deg, 180 = all orientations)")
+          ->capture_default_str()
+          ->check(kFiniteNonNegative),
+      sub->add_option("--disturbed-fraction", o->hand.disturbed_fraction,
+                      hh + ": fraction of free samples with a field disturbance")
+          ->capture_default_str()
+          ->check(kFiniteNonNegative),
+      sub->add_option("--disturbance", o->hand.disturbance,
+                      hh + ": the disturbance's size as a fraction of the field")
+          ->capture_default_str()
+          ->check(kFiniteNonNegative),
+      sub->add_option("--motion", o->hand.motion_g,
+                      hh + ": std. dev. of dynamic acceleration on free samples (g)")
+          ->capture_default_str()
+          ->check(kFiniteNonNegative),
+      sub->add_option("--rate", o->hand.rate_hz, hh + ": readings per second (the t_s column)")
+          ->capture_default_str()
+          ->check(kFiniteNonNegative)};
+  for (CLI::Option* h : hand_options) h->needs(handheld);
   sub->callback([o, repeats] {
+    if (o->handheld) {
+      if (!o->plan.empty() || repeats->count() > 0)
+        throw io::InputError("simulate: --handheld has no plan: --plan and --repeats do not apply");
+      o->hand.seed = o->sim.seed;
+      std::string error;
+      if (!o->hand.validate(&error)) throw io::InputError(fmt::format("simulate --handheld: {}", error));
+      Compass truth = load_compass(o->compass);
+      if (o->noise_free) {
+        truth.mag.noise_lsb = truth.mag.resolution_lsb = 0.0;
+        truth.acc.noise_lsb = truth.acc.resolution_lsb = 0.0;
+      }
+      Session s = simulate_handheld(truth, o->hand).session;
+      s.metadata["compass"] = o->compass;
+      if (o->noise_free) s.metadata["noise_free"] = "true";
+      io::write_text_atomically(o->out, io::session_to_csv(s));
+      if (o->out != "-") note("wrote {}: {} hand-held readings\n", o->out, s.readings.size());
+      return;
+    }
     const Plan plan = o->plan.empty() ? default_plan() : io::read_plan(o->plan);
     if (repeats->count() == 0)
       o->sim.repeats = plan_repeats(plan, o->plan.empty() ? "the default plan" : o->plan);

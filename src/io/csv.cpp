@@ -277,6 +277,8 @@ std::string session_to_csv(const Session& s) {
   if (s.has_platform) cols.insert(cols.end(), {"enc_x_deg", "enc_y_deg", "enc_z_deg"});
   cols.insert(cols.end(), {"mag_x", "mag_y", "mag_z"});
   if (s.has_acc) cols.insert(cols.end(), {"acc_x", "acc_y", "acc_z"});
+  if (s.has_time) cols.push_back("t_s");
+  if (s.has_pose) cols.push_back("pose");
   out += fmt::format("{}\n", fmt::join(cols, ","));
   for (const Reading& r : s.readings) {
     if (s.has_platform) out += fmt::format("{},{},", r.position, r.phase);
@@ -289,6 +291,8 @@ std::string session_to_csv(const Session& s) {
     if (s.has_acc)
       out += fmt::format(",{},{},{}", format_number(r.acc.x()), format_number(r.acc.y()),
                          format_number(r.acc.z()));
+    if (s.has_time) out += fmt::format(",{}", format_number(r.t_s));
+    if (s.has_pose) out += fmt::format(",{}", r.pose);
     out += '\n';
   }
   return out;

@@ -1,6 +1,6 @@
 #include "compasscal/sim/simulator.hpp"
 
-#include "compasscal/version.hpp"
+#include "sensor_noise.hpp"
 
 #include <fmt/format.h>
 
@@ -21,49 +21,11 @@ bool SimulationOptions::validate(std::string* error) const {
   return true;
 }
 
+using sim_detail::quantise;
+using sim_detail::read_sensor;
+using sim_detail::StandardNormal;
+
 namespace {
-
-double quantise(double x, double step) {
-  return step > 0.0 ? step * std::round(x / step) : x;
-}
-
-/// Standard normal deviates by the Box–Muller transform of std::mt19937_64's output, which the C++ standard
-/// fixes bit for bit (unlike std::normal_distribution, whose algorithm each standard library chooses): the
-/// same seed gives the same session with libstdc++, libc++ and MSVC, up to the last bit of std::log, std::cos
-/// and std::sin, which the quantisation of the readings hides. Each pair of uniforms u1 in (0, 1], u2 in
-/// [0, 1) (53 bits each) gives z = sqrt(-2 ln u1) cos(2 pi u2), then sqrt(-2 ln u1) sin(2 pi u2).
-class StandardNormal {
- public:
-  explicit StandardNormal(std::uint64_t seed) : rng_(seed) {}
-  double operator()() {
-    if (have_spare_) {
-      have_spare_ = false;
-      return spare_;
-    }
-    const double u1 = 1.0 - double(rng_() >> 11) * 0x1.0p-53;  // (0, 1]: log(u1) is finite
-    const double u2 = double(rng_() >> 11) * 0x1.0p-53;
-    const double r = std::sqrt(-2.0 * std::log(u1));
-    spare_ = r * std::sin(2.0 * kPi * u2);
-    have_spare_ = true;
-    return r * std::cos(2.0 * kPi * u2);
-  }
-
- private:
-  std::mt19937_64 rng_;
-  double spare_ = 0.0;
-  bool have_spare_ = false;
-};
-
-Vec3 read_sensor(const Vec3& ideal, double noise, double resolution, double saturation, StandardNormal& n) {
-  Vec3 out;
-  for (int i = 0; i < 3; ++i) {
-    double v = ideal[i] + (noise > 0.0 ? noise * n() : 0.0);
-    v = quantise(v, resolution);
-    if (saturation > 0.0) v = std::clamp(v, -saturation, saturation);
-    out[i] = v;
-  }
-  return out;
-}
 
 /// R_reseat * turn for a mounting: the case's attitude in the fixture's frame.
 Mat3 case_in_fixture(const Compass& truth, const std::string& mounting, std::uint64_t seed) {
@@ -98,15 +60,8 @@ Session simulate(const Compass& truth, const Plan& plan, const SimulationOptions
   Session s;
   s.has_platform = true;
   s.has_acc = true;
-  s.metadata["format"] = "compasscal-session/1";
-  s.metadata["generator"] = std::string("compasscal ") + kVersion + " simulate";
-  s.metadata["compass"] = truth.name;
-  s.metadata["seed"] = std::to_string(options.seed);
+  sim_detail::add_session_metadata(s, truth, options.seed, "simulate");
   s.metadata["repeats"] = std::to_string(options.repeats);
-  if (truth.mag.saturation_lsb > 0)
-    s.metadata["mag_saturation_lsb"] = fmt::format("{}", truth.mag.saturation_lsb);
-  if (truth.acc.saturation_lsb > 0)
-    s.metadata["acc_saturation_lsb"] = fmt::format("{}", truth.acc.saturation_lsb);
   const Vec3 H_l = truth.field.H_l();
   const Vec3 g_l(0.0, 0.0, -1.0);          // specific force at rest, in g
   std::map<std::string, Mat3> in_fixture;  // per mounting: R_reseat * turn
