@@ -11,6 +11,8 @@ set(COMPASSCAL_TEST_SOURCES
   calibration/checks_test.cpp
   calibration/joint_test.cpp
   calibration/joint_acceptance_test.cpp
+  calibration/handheld_test.cpp
+  calibration/handheld_acceptance_test.cpp
   evaluation/evaluation_test.cpp
   heading/heading_test.cpp
   heading/batch_test.cpp

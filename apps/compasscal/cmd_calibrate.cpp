@@ -51,6 +51,11 @@ void add_calibrate(CLI::App& app) {
                   "joint: robust loss on each position (huber, cauchy, none)")
       ->capture_default_str()
       ->check(CLI::IsMember({"huber", "cauchy", "none"}));
+  sub->add_option("--align", o->methods.handheld.align,
+                  "sphere, ellipsoid, ellipsoid-ml, auto: rotate the magnetometer into the accelerometer's "
+                  "frame from the constant field-gravity angle (accel), or not (none); default: accel when "
+                  "the session has accelerometer columns and its attitudes vary enough")
+      ->check(CLI::IsMember({"accel", "none"}));
   sub->callback([o] {
     if (!o->platform.empty()) o->methods.error_separation.platform = load_compass(o->platform).platform;
     std::string error;

@@ -6,7 +6,7 @@
 namespace compasscal {
 
 std::vector<std::string> calibration_methods() {
-  return {"error-separation", "joint"};
+  return {"error-separation", "joint", "sphere", "ellipsoid", "ellipsoid-ml", "auto"};
 }
 
 std::unique_ptr<Calibrator> make_calibrator(const std::string& method, const MethodOptions& options,
@@ -20,6 +20,12 @@ std::unique_ptr<Calibrator> make_calibrator(const std::string& method, const Met
     o.start = options.error_separation;
     if (!o.validate(error)) return nullptr;
     return std::make_unique<JointCalibrator>(std::move(o));
+  }
+  if (const std::optional<HandheldModel> model = handheld_model_from_string(method)) {
+    HandheldCalibrationOptions o = options.handheld;
+    o.model = *model;
+    if (!o.validate(error)) return nullptr;
+    return std::make_unique<HandheldCalibrator>(std::move(o));
   }
   if (error)
     *error = fmt::format("unknown method '{}' (known: {})", method, fmt::join(calibration_methods(), ", "));

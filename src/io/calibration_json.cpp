@@ -153,6 +153,43 @@ std::string calibration_to_json(const CalibrationResult& r,
                         {"outliers", outliers},
                         {"solve_seconds", jr.solve_seconds}};
   }
+  if (r.handheld) {
+    const HandheldReport& h = *r.handheld;
+    json poses = json::array();
+    for (const PoseSegment& g : h.poses)
+      poses.push_back({{"pose", g.pose},
+                       {"placement", g.placement},
+                       {"first_line", g.first_line},
+                       {"readings", g.readings},
+                       {"mean_acc_lsb", vec(g.mean_acc)},
+                       {"mean_mag_lsb", vec(g.mean_mag)}});
+    json hh = {{"model", h.model},
+               {"aligned", h.aligned},
+               {"align_reason", h.align_reason},
+               {"accel_protocol", h.accel_protocol},
+               {"heading_frame", h.heading_frame},
+               {"regularised", h.regularised},
+               {"samples", h.samples},
+               {"static_readings", h.static_readings},
+               {"poses", poses},
+               {"pose_residual_rms_g", h.pose_residual_rms_g},
+               {"coverage", h.coverage},
+               {"missing_directions", h.missing_directions},
+               {"sphere_radius_lsb", h.radius_lsb},
+               {"field_magnitude_spread", h.magnitude_spread},
+               {"dip_deg", h.dip_deg},
+               {"dip_spread_deg", h.dip_spread_deg},
+               {"mag_sigma_lsb", h.mag_sigma_lsb},
+               {"dip_sigma_deg", h.dip_sigma_deg},
+               {"downweighted", h.downweighted},
+               {"termination", h.termination},
+               {"iterations", h.iterations},
+               {"chi2_per_dof", h.chi2_dof},
+               {"solve_seconds", h.solve_seconds}};
+    if (!h.auto_reason.empty()) hh["auto_reason"] = h.auto_reason;
+    if (h.surface_tilt_deg >= 0.0) hh["surface_tilt_deg"] = h.surface_tilt_deg;
+    quality["handheld"] = hh;
+  }
   json reps = json::array();
   for (const RepeatSpread& s : q.repeats)
     reps.push_back({{"position", s.position},
@@ -276,9 +313,16 @@ std::string calibration_summary(const CalibrationResult& r) {
         "to it)\n";
   else
     s += "  (+- : 1-sigma from the noise alone; a platform's own errors, unknown to the method, add to it)\n";
-  s +=
-      fmt::format("  field: D = {:.3f} +- {:.3f} deg, I = {:.3f} +- {:.3f} deg (relative to the platform)\n",
-                  c.field.declination_deg, pv.std_dev(kParamD), c.field.inclination_deg, pv.std_dev(kParamI));
+  if (r.handheld)
+    s += fmt::format(
+        "  field: I = {:.3f} +- {:.3f} deg from the field-gravity angle (D not observable by hand: held at "
+        "0); "
+        "T in LSB per local field magnitude\n",
+        c.field.inclination_deg, pv.std_dev(kParamI));
+  else
+    s += fmt::format(
+        "  field: D = {:.3f} +- {:.3f} deg, I = {:.3f} +- {:.3f} deg (relative to the platform)\n",
+        c.field.declination_deg, pv.std_dev(kParamD), c.field.inclination_deg, pv.std_dev(kParamI));
   const bool soft = r.joint && r.joint->soft_iron;
   s += soft
            ? "  axis   row norm of T         b (LSB)            residual  unit row of T against x_b y_b z_b "
@@ -317,6 +361,20 @@ std::string calibration_summary(const CalibrationResult& r) {
           "  outlier: position {} (phase {}, mounting {}{}): residual {:.1f} x noise, weight {:.3f}\n",
           o.position, o.phase, o.mounting, o.line ? fmt::format(", line {}", o.line) : "",
           o.normalised_residual, o.weight);
+  }
+  if (r.handheld) {
+    const HandheldReport& h = *r.handheld;
+    s += fmt::format(
+        "  hand-held: {} ({}), heading frame: {}; accelerometer: {}{}; coverage {:.0f} % of 26 directions; "
+        "field magnitude spread {:.2f} %, field-gravity angle spread {:.3f} deg\n",
+        h.model, h.aligned ? "aligned to the accelerometer" : "not aligned", h.heading_frame,
+        h.accel_protocol,
+        h.surface_tilt_deg >= 0.0 ? fmt::format(" (surface tilt {:.3f} deg fitted)", h.surface_tilt_deg) : "",
+        100 * h.coverage, 100 * h.magnitude_spread, h.dip_spread_deg);
+    for (int e = kCoreParameterCount; e < pv.size(); ++e)
+      s += fmt::format("  {} = {:+.4f} +- {:.4f} {}\n", pv.names[std::size_t(e)], pv.value[e], pv.std_dev(e),
+                       pv.units[std::size_t(e)]);
+    for (const std::string& m : h.missing_directions) s += "  missing: " + m + "\n";
   }
   s += fmt::format(
       "  noise: magnetometer {:.2f} LSB, accelerometer {:.2f} LSB per reading; {}-{} readings averaged per "

@@ -144,6 +144,45 @@ struct JointReport {
   double solve_seconds = 0.0;
 };
 
+/// The hand-held methods (calibration/handheld.hpp, docs/method-handheld.md).
+/// A static pose segment: consecutive readings of one pose name.
+struct PoseSegment {
+  std::string pose;
+  int placement = 0;  ///< 0 for the first segment of that pose, 1 for the second, ...
+  std::size_t first_line = 0;
+  int readings = 0;
+  Vec3 mean_acc = Vec3::Zero(), mean_mag = Vec3::Zero();
+};
+
+/// The hand-held method's own report (`quality.handheld` in the calibration file).
+struct HandheldReport {
+  std::string model;                 ///< sphere, ellipsoid, ellipsoid-ml
+  std::string auto_reason;           ///< auto: which model and why
+  bool aligned = false;              ///< HH5: the rotation to the accelerometer estimated
+  std::string align_reason;          ///< why aligned or not
+  std::string accel_protocol;        ///< six-poses, six-poses-twice, static-readings, none
+  std::string heading_frame;         ///< case, accelerometer-axes, magnetometer
+  bool regularised = false;          ///< HH8: the shape held toward the sphere by a prior
+  int samples = 0;                   ///< readings fitted
+  int static_readings = 0;           ///< HH7: readings at rest (without poses)
+  std::vector<PoseSegment> poses;    ///< HH6
+  double surface_tilt_deg = -1.0;    ///< HH6: fitted tilt of the resting surface; -1 when not fitted
+  double pose_residual_rms_g = 0.0;  ///< HH6: RMS misfit of the pose means
+  double coverage = 0.0;             ///< HH8: fraction of the 26 directions with a reading within 30 deg
+  std::vector<std::string> missing_directions;  ///< HH8: the uncovered directions, in body words
+  double radius_lsb = 0.0;                      ///< HH2: the sphere's radius
+  double magnitude_spread = 0.0;                ///< std / mean of the calibrated |h_b| over the readings
+  double dip_deg = 0.0, dip_std_deg = 0.0;      ///< the field's inclination from the field-gravity angle
+  double dip_spread_deg = 0.0;  ///< std of the field-gravity angle over the readings (at rest)
+  double mag_sigma_lsb = 0.0;   ///< HH4: noise of the geometric residual used (robust, from the fit)
+  double dip_sigma_deg = 0.0;   ///< HH5: noise of the angle residual used
+  int downweighted = 0;         ///< readings the robust loss weighed below 0.5
+  std::string termination;      ///< Ceres's termination type (ellipsoid-ml)
+  int iterations = 0;
+  double chi2_dof = 0.0;
+  double solve_seconds = 0.0;
+};
+
 struct CalibrationResult {
   CalibrationStatus status = CalibrationStatus::kInsufficientData;
   StatusHint hint;
@@ -154,6 +193,7 @@ struct CalibrationResult {
   CalibrationQuality quality;
   std::optional<ErrorSeparationReport> error_separation;
   std::optional<JointReport> joint;
+  std::optional<HandheldReport> handheld;
   std::vector<std::string> assumptions;
   std::vector<std::string> notes;  ///< what was done beyond the minimum (e.g. extra accelerometer positions)
 

@@ -3,6 +3,7 @@
 
 #include "compasscal/calibration/calibration.hpp"
 #include "compasscal/calibration/error_separation.hpp"
+#include "compasscal/calibration/handheld.hpp"
 #include "compasscal/calibration/joint.hpp"
 
 #include <memory>
@@ -14,7 +15,8 @@ namespace compasscal {
 /// The options of every method; each method reads its own.
 struct MethodOptions {
   ErrorSeparationOptions error_separation;
-  JointOptions joint;  ///< its `start` is filled from error_separation by make_calibrator
+  JointOptions joint;                   ///< its `start` is filled from error_separation by make_calibrator
+  HandheldCalibrationOptions handheld;  ///< its `model` is set from the method's name by make_calibrator
 };
 
 /// Names of the methods make_calibrator knows.

@@ -1,0 +1,72 @@
+#pragma once
+// The hand-held methods (docs/method-handheld.md, HH1-HH9): the magnetometer from readings taken in many
+// orientations of the case, without a platform, behind the one Calibrator interface.
+//
+//   sphere        HH2  |m - b| = r: offset and radius by linear least squares; T = r I.
+//   ellipsoid     HH3  (m - b)^T Q (m - b) = 1 by algebraic least squares with the ellipsoid constraint
+//                      4 J - I^2 = 1 (Li and Griffiths 2004); T = Q^(-1/2), symmetric.
+//   ellipsoid-ml  HH4  the same model refined by maximum likelihood on geometric (first-order, Sampson)
+//                      residuals in Ceres, robust loss, covariance; with alignment (HH5) T^-1 = U Q^(1/2) is
+//                      a general matrix whose rotation U puts the magnetometer in the accelerometer's frame,
+//                      from the constant angle between field and gravity, the dip I estimated with it.
+//   auto          HH8  the richest of these that the data's coverage of directions determines.
+// The accelerometer (HH6, HH7): from the six static poses (kPoseNames) its 12 parameters against the case,
+// the surface's tilt fitted when each pose was placed twice; without poses, its offset and scale from the
+// readings at rest, heading then relative to the accelerometer's own axes.
+//
+// Units: a hand-held session cannot see the field's magnitude, so T is in LSB per local field magnitude (the
+// unit He: the calibrated |h_b| is 1). Heading needs T only up to scale. The declination is not observable
+// without an azimuth reference: the result holds D = 0 fixed (zero variance) and says so.
+
+#include "compasscal/calibration/calibration.hpp"
+
+#include <optional>
+#include <string>
+#include <vector>
+
+namespace compasscal {
+
+enum class HandheldModel { kSphere, kEllipsoid, kEllipsoidMl, kAuto };
+const char* to_string(HandheldModel model);
+/// The model of a method name: "sphere", "ellipsoid", "ellipsoid-ml", "auto"; nullopt otherwise.
+std::optional<HandheldModel> handheld_model_from_string(const std::string& name);
+
+struct HandheldCalibrationOptions {
+  HandheldModel model = HandheldModel::kEllipsoidMl;
+  /// "accel": the magnetometer rotated into the accelerometer's frame (HH5); "none": not; "default": accel
+  /// when the session has accelerometer columns and its gravity directions vary enough (HH5's rule).
+  std::string align = "default";
+  std::string loss = "cauchy";  ///< robust loss of ellipsoid-ml's residuals: cauchy, huber or none
+  double loss_scale = 3.0;      ///< where the loss leaves the quadratic, in noise sigmas
+  int max_iterations = 100;
+  int min_samples = 12;  ///< fewest readings any model is fitted to
+  /// auto (HH8): the fraction of the 26 directions (HH8) below which the ellipsoid is regularised toward the
+  /// sphere, and below which only the sphere is fitted.
+  double full_coverage = 0.85, min_ellipsoid_coverage = 0.3;
+  /// auto's regularisation: the prior standard deviation of the ellipsoid's shape (T r^-1 - I, each element).
+  double shape_prior = 0.05;
+  double static_tolerance_g = 0.02;  ///< HH7: a reading is at rest when ||f| - 1 g| is within this
+
+  bool validate(std::string* error) const;
+};
+
+/// HH2: offset b and radius r of the sphere |m - b| = r through the readings (linear least squares on
+/// |m|^2 = 2 b.m + (r^2 - |b|^2)). False when fewer than 4 readings or they are coplanar.
+bool fit_sphere(const std::vector<Vec3>& m, Vec3* b, double* r);
+/// HH3: the ellipsoid (m - b)^T Q (m - b) = 1 by algebraic least squares with the constraint 4J - I^2 = 1.
+/// False when fewer than 9 readings or the fit is not an ellipsoid (Q not positive definite).
+bool fit_ellipsoid(const std::vector<Vec3>& m, Vec3* b, Mat3* Q);
+/// Q^(-1/2), the symmetric T of an ellipsoid (|T^-1 (m - b)| = 1 on its surface).
+Mat3 ellipsoid_matrix(const Mat3& Q);
+
+class HandheldCalibrator final : public Calibrator {
+ public:
+  explicit HandheldCalibrator(HandheldCalibrationOptions options = {}) : options_(std::move(options)) {}
+  std::string name() const override { return to_string(options_.model); }
+  CalibrationResult calibrate(const Session& session) const override;
+
+ private:
+  HandheldCalibrationOptions options_;
+};
+
+}  // namespace compasscal

@@ -1,0 +1,725 @@
+#include "compasscal/calibration/handheld.hpp"
+
+#include "compasscal/core/phases.hpp"
+#include "compasscal/core/poses.hpp"
+#include "handheld_fit.hpp"
+
+#include <ceres/ceres.h>
+#include <ceres/rotation.h>
+#include <fmt/format.h>
+
+#include <Eigen/Dense>
+
+#include <algorithm>
+#include <array>
+#include <cmath>
+#include <map>
+
+namespace compasscal {
+
+using handheld_detail::FitSample;
+using handheld_detail::MlProblem;
+using handheld_detail::MlSolution;
+using handheld_detail::Shape;
+
+const char* to_string(HandheldModel model) {
+  switch (model) {
+    case HandheldModel::kSphere:
+      return "sphere";
+    case HandheldModel::kEllipsoid:
+      return "ellipsoid";
+    case HandheldModel::kEllipsoidMl:
+      return "ellipsoid-ml";
+    case HandheldModel::kAuto:
+      return "auto";
+  }
+  return "?";
+}
+
+std::optional<HandheldModel> handheld_model_from_string(const std::string& name) {
+  for (HandheldModel m :
+       {HandheldModel::kSphere, HandheldModel::kEllipsoid, HandheldModel::kEllipsoidMl, HandheldModel::kAuto})
+    if (name == to_string(m)) return m;
+  return std::nullopt;
+}
+
+bool HandheldCalibrationOptions::validate(std::string* error) const {
+  auto fail = [error](std::string m) {
+    if (error) *error = std::move(m);
+    return false;
+  };
+  if (align != "default" && align != "accel" && align != "none")
+    return fail(fmt::format("align '{}': default, accel or none", align));
+  if (loss != "cauchy" && loss != "huber" && loss != "none")
+    return fail(fmt::format("loss '{}': cauchy, huber or none", loss));
+  if (!(loss_scale > 0.0)) return fail("the loss scale must be positive");
+  if (max_iterations < 1) return fail("max_iterations must be at least 1");
+  if (min_samples < 12) return fail("min_samples must be at least 12 (the 12 parameters of an aligned fit)");
+  if (!(min_ellipsoid_coverage >= 0.0 && min_ellipsoid_coverage <= full_coverage && full_coverage <= 1.0))
+    return fail("coverage thresholds: 0 <= min_ellipsoid_coverage <= full_coverage <= 1");
+  if (!(shape_prior > 0.0)) return fail("the shape prior must be positive");
+  if (!(static_tolerance_g > 0.0 && static_tolerance_g < 0.5))
+    return fail("the static tolerance must be between 0 and 0.5 g");
+  return true;
+}
+
+bool fit_sphere(const std::vector<Vec3>& m, Vec3* b, double* r) {
+  if (m.size() < 4) return false;
+  // |m|^2 = 2 b.m + c, c = r^2 - |b|^2, centred on the mean for conditioning.
+  Vec3 mean = Vec3::Zero();
+  for (const Vec3& x : m) mean += x / double(m.size());
+  Eigen::Matrix4d N = Eigen::Matrix4d::Zero();
+  Eigen::Vector4d rhs = Eigen::Vector4d::Zero();
+  for (const Vec3& x : m) {
+    const Vec3 d = x - mean;
+    const Eigen::Vector4d row(2 * d.x(), 2 * d.y(), 2 * d.z(), 1.0);
+    N += row * row.transpose();
+    rhs += row * d.squaredNorm();
+  }
+  const Eigen::FullPivLU<Eigen::Matrix4d> lu(N);
+  if (lu.rank() < 4) return false;
+  const Eigen::Vector4d x = lu.solve(rhs);
+  const Vec3 bc = x.head<3>();
+  const double r2 = x[3] + bc.squaredNorm();
+  if (!(r2 > 0.0)) return false;
+  *b = mean + bc;
+  *r = std::sqrt(r2);
+  return true;
+}
+
+bool fit_ellipsoid(const std::vector<Vec3>& m, Vec3* b, Mat3* Q) {
+  if (m.size() < 9) return false;
+  // Normalised coordinates x' = (x - c) / s for conditioning; the quadric
+  //   a x^2 + b y^2 + c z^2 + 2f yz + 2g xz + 2h xy + 2p x + 2q y + 2r z + d = 0
+  // fitted with the constraint 4J - I^2 = 1 (I = a + b + c, J = ab + bc + ca - f^2 - g^2 - h^2), Li and
+  // Griffiths 2004: the eigenvector of C1^-1 (S11 - S12 S22^-1 S21) with the positive eigenvalue.
+  Vec3 c = Vec3::Zero();
+  for (const Vec3& x : m) c += x / double(m.size());
+  double s = 0.0;
+  for (const Vec3& x : m) s += (x - c).squaredNorm() / double(m.size());
+  s = std::sqrt(s);
+  if (!(s > 0.0)) return false;
+  using Mat10 = Eigen::Matrix<double, 10, 10>;
+  using Vec10 = Eigen::Matrix<double, 10, 1>;
+  Mat10 S = Mat10::Zero();
+  for (const Vec3& xr : m) {
+    const Vec3 x = (xr - c) / s;
+    Vec10 D;
+    D << x.x() * x.x(), x.y() * x.y(), x.z() * x.z(), 2 * x.y() * x.z(), 2 * x.x() * x.z(), 2 * x.x() * x.y(),
+        2 * x.x(), 2 * x.y(), 2 * x.z(), 1.0;
+    S.selfadjointView<Eigen::Lower>().rankUpdate(D);
+  }
+  S = S.selfadjointView<Eigen::Lower>();
+  using Mat6 = Eigen::Matrix<double, 6, 6>;
+  Mat6 C1 = Mat6::Zero();
+  C1.topLeftCorner<3, 3>() << -1, 1, 1, 1, -1, 1, 1, 1, -1;
+  C1.bottomRightCorner<3, 3>() = -4.0 * Eigen::Matrix3d::Identity();
+  const Mat6 S11 = S.topLeftCorner<6, 6>();
+  const Eigen::Matrix<double, 6, 4> S12 = S.topRightCorner<6, 4>();
+  const Eigen::Matrix4d S22 = S.bottomRightCorner<4, 4>();
+  const Eigen::FullPivLU<Eigen::Matrix4d> lu22(S22);
+  if (lu22.rank() < 4) return false;
+  const Eigen::Matrix<double, 4, 6> S22_S21 = lu22.solve(S12.transpose());
+  const Mat6 Mred = S11 - S12 * S22_S21;
+  const Eigen::EigenSolver<Mat6> es(C1.inverse() * Mred);
+  // The eigenvector with v^T C1 v > 0 (an ellipsoid) and the least misfit v^T Mred v / v^T C1 v: the
+  // positive eigenvalue of Li and Griffiths, chosen so that exact data (misfit 0, an eigenvalue that rounding
+  // may make slightly negative) still give it.
+  int best = -1;
+  double best_cost = 0.0;
+  for (int i = 0; i < 6; ++i) {
+    if (std::abs(es.eigenvalues()[i].imag()) > 1e-9 * std::abs(es.eigenvalues()[i].real())) continue;
+    const Eigen::Matrix<double, 6, 1> v = es.eigenvectors().col(i).real();
+    const double c = v.dot(C1 * v);
+    if (!(c > 0.0)) continue;
+    const double cost = v.dot(Mred * v) / c;
+    if (best < 0 || cost < best_cost) best = i, best_cost = cost;
+  }
+  if (best < 0) return false;
+  const Eigen::Matrix<double, 6, 1> v1 = es.eigenvectors().col(best).real();
+  const Eigen::Vector4d v2 = -S22_S21 * v1;
+  Mat3 A;
+  A << v1[0], v1[5], v1[4], v1[5], v1[1], v1[3], v1[4], v1[3], v1[2];
+  const Vec3 n = v2.head<3>();
+  const Eigen::FullPivLU<Mat3> luA(A);
+  if (luA.rank() < 3) return false;
+  const Vec3 bn = -luA.solve(n);
+  const double k = bn.dot(A * bn) - v2[3];
+  if (!(std::abs(k) > 0.0)) return false;
+  const Mat3 Qn = A / k;  // (x' - bn)^T Qn (x' - bn) = 1
+  const Eigen::SelfAdjointEigenSolver<Mat3> eig(Qn);
+  if (!(eig.eigenvalues().minCoeff() > 0.0)) return false;
+  *b = c + s * bn;
+  *Q = Qn / (s * s);
+  return b->allFinite() && Q->allFinite();
+}
+
+Mat3 ellipsoid_matrix(const Mat3& Q) {
+  const Eigen::SelfAdjointEigenSolver<Mat3> eig(Q);
+  return eig.eigenvectors() * eig.eigenvalues().cwiseSqrt().cwiseInverse().asDiagonal() *
+         eig.eigenvectors().transpose();
+}
+
+namespace {
+
+/// Median of |x| times 1.4826: a standard deviation robust to outliers.
+double robust_sigma(std::vector<double> x) {
+  if (x.empty()) return 0.0;
+  for (double& v : x) v = std::abs(v);
+  std::nth_element(x.begin(), x.begin() + long(x.size() / 2), x.end());
+  return 1.4826 * x[x.size() / 2];
+}
+
+/// The symmetric square root's inverse: L = Q^(1/2).
+Mat3 sqrt_of(const Mat3& Q) {
+  const Eigen::SelfAdjointEigenSolver<Mat3> eig(Q);
+  return eig.eigenvectors() * eig.eigenvalues().cwiseSqrt().asDiagonal() * eig.eigenvectors().transpose();
+}
+
+/// The rotation of L's polar decomposition L = U P (P symmetric positive definite).
+Mat3 polar_rotation(const Mat3& L) {
+  const Eigen::JacobiSVD<Mat3> svd(L, Eigen::ComputeFullU | Eigen::ComputeFullV);
+  Mat3 U = svd.matrixU() * svd.matrixV().transpose();
+  if (U.determinant() < 0) {
+    Mat3 D = Mat3::Identity();
+    D(2, 2) = -1;
+    U = svd.matrixU() * D * svd.matrixV().transpose();
+  }
+  return U;
+}
+
+Vec3 rotation_vector_deg(const Mat3& R) {
+  const Eigen::AngleAxisd aa(R);
+  return rad2deg(aa.angle()) * aa.axis();
+}
+
+/// HH5 for a shape held fixed (sphere, algebraic ellipsoid): the rotation U and dip I minimising
+/// sum (U w_k / |w_k| . down_k - sin I)^2, U = exp([r]x) by Ceres's angle-axis.
+struct RotationDipCost {
+  Vec3 w, down;
+  template <typename T>
+  bool operator()(const T* r, const T* I, T* res) const {
+    using std::sin;
+    const T wt[3] = {T(w.x()), T(w.y()), T(w.z())};
+    T uw[3];
+    ceres::AngleAxisRotatePoint(r, wt, uw);
+    res[0] = uw[0] * T(down.x()) + uw[1] * T(down.y()) + uw[2] * T(down.z()) - sin(I[0]);
+    return true;
+  }
+};
+
+void align_fixed_shape(const std::vector<FitSample>& samples, Mat3* L, const Vec3& b, double* I) {
+  double r[3] = {0, 0, 0};
+  ceres::Problem problem;
+  for (const FitSample& x : samples)
+    if (x.has_down)
+      problem.AddResidualBlock(new ceres::AutoDiffCostFunction<RotationDipCost, 1, 3, 1>(
+                                   new RotationDipCost{(*L * (x.m - b)).normalized(), x.down}),
+                               new ceres::CauchyLoss(0.01), r, I);
+  ceres::Solver::Options so;
+  so.linear_solver_type = ceres::DENSE_QR;
+  so.logging_type = ceres::SILENT;
+  ceres::Solver::Summary summary;
+  ceres::Solve(so, &problem, &summary);
+  Mat3 U;
+  ceres::AngleAxisToRotationMatrix(r, ceres::ColumnMajorAdapter3x3(U.data()));
+  *L = U * *L;
+}
+
+double mean_dip(const std::vector<FitSample>& samples, const Mat3& L, const Vec3& b) {
+  double sum = 0.0;
+  int n = 0;
+  for (const FitSample& x : samples)
+    if (x.has_down) {
+      sum += std::asin(std::clamp((L * (x.m - b)).normalized().dot(x.down), -1.0, 1.0));
+      ++n;
+    }
+  return n ? sum / n : 0.0;
+}
+
+/// HH8: the 26 directions (faces, edges and corners of a cube) and the body words for each.
+struct Direction {
+  Vec3 u;
+  std::string words;
+};
+std::vector<Direction> directions26() {
+  std::vector<Direction> out;
+  const char* pos[3] = {"nose", "right side", "bottom"};
+  const char* neg[3] = {"tail", "left side", "top"};
+  for (int x = -1; x <= 1; ++x)
+    for (int y = -1; y <= 1; ++y)
+      for (int z = -1; z <= 1; ++z) {
+        if (!x && !y && !z) continue;
+        const int c[3] = {x, y, z};
+        std::string w;
+        for (int k = 0; k < 3; ++k)
+          if (c[k]) w += std::string(w.empty() ? "" : " and ") + (c[k] > 0 ? pos[k] : neg[k]);
+        out.push_back({Vec3(x, y, z).normalized(), w});
+      }
+  return out;
+}
+
+/// The fraction of the 26 directions with a field direction (m - b, in the magnetometer's frame, close to the
+/// body's) within 30 deg, and the directions missed.
+double coverage_of(const std::vector<FitSample>& samples, const Vec3& b, std::vector<std::string>* missing) {
+  const std::vector<Direction> dirs = directions26();
+  const double c30 = std::cos(deg2rad(30.0));
+  int covered = 0;
+  for (const Direction& d : dirs) {
+    bool hit = false;
+    for (const FitSample& x : samples)
+      if ((x.m - b).normalized().dot(d.u) >= c30) {
+        hit = true;
+        break;
+      }
+    if (hit)
+      ++covered;
+    else if (missing)
+      missing->push_back("turn the case so that its " + d.words +
+                         " points along the field (toward magnetic "
+                         "north, dipping by the inclination)");
+  }
+  return double(covered) / double(dirs.size());
+}
+
+CalibrationResult refuse(CalibrationResult r, CalibrationStatus status, std::string message,
+                         std::string parameter = {}, std::size_t line = 0) {
+  r.status = status;
+  r.message = std::move(message);
+  r.hint.parameter = std::move(parameter);
+  r.hint.line = line;
+  return r;
+}
+
+}  // namespace
+
+CalibrationResult HandheldCalibrator::calibrate(const Session& session) const {
+  const HandheldCalibrationOptions& o = options_;
+  CalibrationResult r;
+  r.method = to_string(o.model);
+  std::string error;
+  if (!o.validate(&error)) return refuse(r, CalibrationStatus::kBadOptions, error);
+  HandheldReport& rep = r.handheld.emplace();
+
+  // The readings fitted: every row but the platform protocol's evaluation phase.
+  std::vector<const Reading*> rows;
+  for (const Reading& x : session.readings)
+    if (x.phase != kPhaseEval) rows.push_back(&x);
+  if (int(rows.size()) < o.min_samples)
+    return refuse(
+        r, CalibrationStatus::kInsufficientData,
+        fmt::format("{} readings: the hand-held methods need {} or more, in as many orientations of "
+                    "the case as possible",
+                    rows.size(), o.min_samples));
+  for (const char* key : {"mag_saturation_lsb", "acc_saturation_lsb"}) {
+    const auto it = session.metadata.find(key);
+    if (it == session.metadata.end()) continue;
+    const double sat = std::atof(it->second.c_str());
+    if (!(sat > 0.0)) continue;
+    const bool mag = key[0] == 'm';
+    if (!mag && !session.has_acc) continue;
+    for (const Reading* x : rows)
+      if ((mag ? x->mag : x->acc).cwiseAbs().maxCoeff() >= sat)
+        return refuse(r, CalibrationStatus::kSaturated,
+                      fmt::format("the {} output reaches its saturation level {} LSB",
+                                  mag ? "magnetometer" : "accelerometer", sat),
+                      "", x->line);
+  }
+
+  // HH6: the static pose segments, runs of consecutive readings of one pose name.
+  std::map<std::string, int> placements;
+  std::vector<int> segment_of(rows.size(), -1);
+  std::string previous;
+  for (std::size_t i = 0; i < rows.size(); ++i) {
+    const Reading* x = rows[i];
+    if (!x->pose.empty() && !is_pose_name(x->pose))
+      return refuse(
+          r, CalibrationStatus::kInsufficientData,
+          fmt::format("pose '{}' is not one of level, back, left, right, nose_up, nose_down", x->pose),
+          "pose", x->line);
+    if (!x->pose.empty() && x->pose != previous) {
+      PoseSegment g;
+      g.pose = x->pose;
+      g.placement = placements[x->pose]++;
+      g.first_line = x->line;
+      rep.poses.push_back(g);
+    }
+    previous = x->pose;
+    if (x->pose.empty()) continue;
+    PoseSegment& g = rep.poses.back();
+    segment_of[i] = int(rep.poses.size()) - 1;
+    ++g.readings;
+    g.mean_acc += x->acc;
+    g.mean_mag += x->mag;
+  }
+  // Noise per reading from the pose segments' repeats (pooled within-segment standard deviation per axis).
+  double mag_ss = 0.0, acc_ss = 0.0;
+  int dof = 0;
+  for (PoseSegment& g : rep.poses) {
+    g.mean_acc /= g.readings;
+    g.mean_mag /= g.readings;
+    dof += 3 * (g.readings - 1);
+  }
+  for (std::size_t i = 0; i < rows.size(); ++i)
+    if (segment_of[i] >= 0) {
+      const PoseSegment& g = rep.poses[std::size_t(segment_of[i])];
+      mag_ss += (rows[i]->mag - g.mean_mag).squaredNorm();
+      acc_ss += (rows[i]->acc - g.mean_acc).squaredNorm();
+    }
+  const double mag_noise = dof > 0 ? std::sqrt(mag_ss / dof) : 0.0;
+  const double acc_noise = dof > 0 ? std::sqrt(acc_ss / dof) : 0.0;
+
+  // HH6 / HH7: the accelerometer.
+  Mat3 A = Mat3::Identity();
+  Vec3 A0 = Vec3::Zero();
+  Eigen::Matrix<double, 12, 12> acc_cov = Eigen::Matrix<double, 12, 12>::Zero();
+  bool acc_calibrated = false;
+  rep.accel_protocol = "none";
+  rep.heading_frame = "magnetometer";
+  if (session.has_acc && !rep.poses.empty()) {
+    const handheld_detail::PoseFit pf = handheld_detail::fit_poses(rep.poses, acc_noise);
+    if (pf.ok) {
+      A = pf.A;
+      A0 = pf.A0;
+      acc_cov = pf.covariance;
+      acc_calibrated = true;
+      rep.accel_protocol = pf.tilt_fitted ? "six-poses-twice" : "six-poses";
+      rep.surface_tilt_deg = pf.tilt_deg;
+      rep.pose_residual_rms_g = pf.residual_rms_g;
+      rep.heading_frame = "case";
+      r.notes.push_back(
+          pf.tilt_fitted
+              ? fmt::format("accelerometer: 12 parameters against the case from the six poses, each placed "
+                            "twice turned 180 deg; the surface's tilt fitted as a nuisance: {:.3f} deg",
+                            pf.tilt_deg)
+              : "accelerometer: 12 parameters against the case from the six poses, each placed once: a "
+                "surface "
+                "out of level by t tilts the accelerometer's frame by about t (place each pose twice, turned "
+                "180 deg about the vertical, to cancel it)");
+    } else {
+      r.notes.push_back("the poses do not calibrate the accelerometer: " + pf.message);
+    }
+  }
+  if (session.has_acc && !acc_calibrated) {
+    // HH7: the readings at rest are those whose calibrated |f| is within static_tolerance_g of 1 g; found
+    // by fitting all, keeping those, and fitting again (twice).
+    std::vector<Vec3> acc;
+    for (const Reading* x : rows) acc.push_back(x->acc);
+    handheld_detail::StaticFit sf = handheld_detail::fit_static(acc);
+    for (int pass = 0; pass < 2 && sf.ok; ++pass) {
+      std::vector<Vec3> still;
+      for (const Vec3& a : acc)
+        if (std::abs((sf.A * a + sf.A0).norm() - 1.0) <= o.static_tolerance_g) still.push_back(a);
+      sf = handheld_detail::fit_static(still);
+    }
+    if (sf.ok) {
+      A = sf.A;
+      A0 = sf.A0;
+      acc_cov = sf.covariance;
+      acc_calibrated = true;
+      rep.accel_protocol = "static-readings";
+      rep.heading_frame = "accelerometer-axes";
+      r.notes.push_back(
+          "accelerometer: offset and scale of each axis only, from the readings at rest (|f| within " +
+          fmt::format("{} g", o.static_tolerance_g) +
+          " of 1 g); its rotation to the case is unknown, so heading is relative to the accelerometer's own "
+          "axes (rest the case on its six faces, the `pose` column, to calibrate it against the case)");
+    } else {
+      r.notes.push_back("accelerometer not calibrated: " + sf.message);
+    }
+  }
+  std::vector<FitSample> samples;
+  std::vector<Vec3> mags;
+  std::vector<Vec3> downs;
+  for (std::size_t i = 0; i < rows.size(); ++i) {
+    FitSample x;
+    x.m = rows[i]->mag;
+    x.line = rows[i]->line;
+    if (acc_calibrated) {
+      const Vec3 f = A * rows[i]->acc + A0;
+      if (std::abs(f.norm() - 1.0) <= o.static_tolerance_g && f.norm() > 0.0) {
+        x.has_down = true;
+        x.down = -f.normalized();
+        downs.push_back(x.down);
+        ++rep.static_readings;
+      }
+    }
+    samples.push_back(x);
+    mags.push_back(x.m);
+  }
+  rep.samples = int(samples.size());
+
+  // HH5's rule: alignment needs the down direction to vary about every body axis.
+  double down_spread = 0.0;
+  if (downs.size() >= 12) {
+    Vec3 mean = Vec3::Zero();
+    for (const Vec3& d : downs) mean += d / double(downs.size());
+    Mat3 C = Mat3::Zero();
+    for (const Vec3& d : downs) C += (d - mean) * (d - mean).transpose() / double(downs.size());
+    down_spread = Eigen::SelfAdjointEigenSolver<Mat3>(C).eigenvalues().minCoeff();
+  }
+  const bool can_align = acc_calibrated && downs.size() >= 12 && down_spread >= 0.02;
+  const std::string why_not_align =
+      !session.has_acc    ? "the session has no accelerometer columns"
+      : !acc_calibrated   ? "the accelerometer could not be calibrated"
+      : downs.size() < 12 ? fmt::format("{} readings at rest: 12 or more are needed", downs.size())
+                          : fmt::format(
+                                "the attitudes do not vary enough (smallest variance of the down "
+                                "direction {:.3f}, 0.02 needed: tilt the case about every axis)",
+                                down_spread);
+  if (o.align == "accel" && !can_align)
+    return refuse(r, CalibrationStatus::kNotIdentifiable,
+                  "the rotation between magnetometer and accelerometer is not determined: " + why_not_align,
+                  "align");
+  rep.aligned = o.align == "accel" || (o.align == "default" && can_align);
+  rep.align_reason = rep.aligned
+                         ? "the magnetometer rotated into the accelerometer's frame from the constant "
+                           "field-gravity angle, the dip estimated"
+                     : o.align == "none" ? "alignment not asked for"
+                                         : "not aligned: " + why_not_align;
+
+  // HH2: the sphere, always (the start, the coverage and auto's fallback).
+  Vec3 b0;
+  double r0 = 0.0;
+  if (!fit_sphere(mags, &b0, &r0))
+    return refuse(r, CalibrationStatus::kNotIdentifiable,
+                  "the magnetometer readings do not determine a sphere (too few, or all in one plane)",
+                  "mag_b");
+  rep.radius_lsb = r0;
+  rep.coverage = coverage_of(samples, b0, &rep.missing_directions);
+
+  HandheldModel model = o.model;
+  if (model == HandheldModel::kAuto) {
+    if (rep.coverage < o.min_ellipsoid_coverage) {
+      model = HandheldModel::kSphere;
+      rep.auto_reason = fmt::format(
+          "sphere: the readings cover {:.0f} % of the directions, below {:.0f} %: an "
+          "ellipsoid would not be determined",
+          100 * rep.coverage, 100 * o.min_ellipsoid_coverage);
+    } else {
+      model = HandheldModel::kEllipsoidMl;
+      rep.regularised = rep.coverage < o.full_coverage;
+      rep.auto_reason =
+          rep.regularised
+              ? fmt::format(
+                    "ellipsoid-ml regularised toward the sphere (prior {} on each element of the shape): "
+                    "the readings cover {:.0f} % of the directions, below {:.0f} %, so the shape is "
+                    "only partly determined and the offset must not be worse than the sphere's",
+                    o.shape_prior, 100 * rep.coverage, 100 * o.full_coverage)
+              : fmt::format("ellipsoid-ml: the readings cover {:.0f} % of the directions",
+                            100 * rep.coverage);
+    }
+    rep.auto_reason += rep.aligned ? ", aligned to the accelerometer" : "; " + rep.align_reason;
+    r.notes.push_back("auto: " + rep.auto_reason);
+  }
+  rep.model = to_string(model);
+
+  MlSolution sol;
+  sol.b = b0;
+  sol.L = Mat3::Identity() / r0;
+  Shape shape = Shape::kScalar;
+  if (model != HandheldModel::kSphere) {
+    Vec3 be;
+    Mat3 Q;
+    if (fit_ellipsoid(mags, &be, &Q)) {
+      sol.b = be;
+      sol.L = sqrt_of(Q);
+    } else if (model == HandheldModel::kEllipsoid) {
+      return refuse(r, CalibrationStatus::kNotIdentifiable,
+                    "the readings do not determine an ellipsoid (the algebraic fit is not one): cover more "
+                    "directions, or use the sphere",
+                    "mag_T");
+    }
+    shape = Shape::kSymmetric;
+  }
+  if (rep.aligned) {
+    sol.I = mean_dip(samples, sol.L, sol.b);
+    align_fixed_shape(samples, &sol.L, sol.b, &sol.I);
+    shape = Shape::kGeneral;
+  }
+  auto sigmas = [&](const MlSolution& x, MlProblem* p) {
+    std::vector<double> g, d;
+    for (const FitSample& s : samples) {
+      g.push_back(handheld_detail::geometric_residual_lsb(x.L, x.b, s.m));
+      if (s.has_down) d.push_back(handheld_detail::dip_residual(x.L, x.b, x.I, s));
+    }
+    p->mag_sigma_lsb = std::max(robust_sigma(g), 1e-9 * r0);
+    p->dip_sigma = std::max(robust_sigma(d), 1e-9);
+  };
+  MlProblem pr;
+  pr.shape = shape;
+  pr.dip = rep.aligned;
+  pr.loss = o.loss;
+  pr.loss_scale = o.loss_scale;
+  pr.shape_prior = rep.regularised ? o.shape_prior : 0.0;
+  pr.prior_radius = r0;
+  pr.max_iterations = model == HandheldModel::kEllipsoidMl ? o.max_iterations : 0;
+  sigmas(sol, &pr);
+  if (model == HandheldModel::kEllipsoidMl) {
+    // HH4: two passes, the residuals' noise re-estimated (robustly) at the first pass's solution.
+    sol = handheld_detail::solve_ml(pr, samples, sol);
+    sigmas(sol, &pr);
+  }
+  sol = handheld_detail::solve_ml(pr, samples, sol);
+  if (!sol.converged)
+    return refuse(r, CalibrationStatus::kNotConverged,
+                  fmt::format("the maximum-likelihood fit stopped without converging ({})", sol.termination));
+  if (!(sol.L.determinant() > 0.0))
+    return refuse(r, CalibrationStatus::kNotIdentifiable, "the fitted magnetometer matrix is singular",
+                  "mag_T");
+  rep.termination = sol.termination;
+  rep.iterations = sol.iterations;
+  rep.chi2_dof = sol.chi2_dof;
+  rep.downweighted = sol.downweighted;
+  rep.solve_seconds = sol.seconds;
+  rep.mag_sigma_lsb = pr.mag_sigma_lsb;
+  if (!rep.aligned) sol.I = mean_dip(samples, sol.L, sol.b);
+  rep.dip_deg = rad2deg(sol.I);
+  rep.dip_sigma_deg = rad2deg(pr.dip_sigma / std::max(1e-6, std::cos(sol.I)));
+  {
+    double sum = 0, sq = 0, asum = 0, asq = 0;
+    int na = 0;
+    for (const FitSample& s : samples) {
+      const double h = (sol.L * (s.m - sol.b)).norm();
+      sum += h;
+      sq += h * h;
+      if (s.has_down) {
+        const double a =
+            rad2deg(std::asin(std::clamp((sol.L * (s.m - sol.b)).normalized().dot(s.down), -1.0, 1.0)));
+        asum += a;
+        asq += a * a;
+        ++na;
+      }
+    }
+    const double n = double(samples.size());
+    rep.magnitude_spread = std::sqrt(std::max(0.0, sq / n - (sum / n) * (sum / n))) / (sum / n);
+    rep.dip_spread_deg = na > 1 ? std::sqrt(std::max(0.0, asq / na - (asum / na) * (asum / na))) : 0.0;
+  }
+
+  // The compass: T = L^-1 = Mk Mo (S = I), the field in the local field's magnitude (He).
+  const Mat3 T = sol.L.inverse();
+  Compass& c = r.compass;
+  c.name = "handheld";
+  c.mag.bias_lsb = sol.b;
+  for (int i = 0; i < 3; ++i) {
+    c.mag.sensitivity_lsb_per_unit[i] = T.row(i).norm();
+    c.mag.axes.row(i) = T.row(i).normalized();
+  }
+  c.mag.noise_lsb = mag_noise > 0.0 ? mag_noise : pr.mag_sigma_lsb;
+  c.acc.matrix = A;
+  c.acc.offset_g = A0;
+  c.acc.noise_lsb = acc_noise;
+  c.field.declination_deg = 0.0;
+  c.field.inclination_deg = rep.dip_deg;
+  c.field.magnitude = 1.0;
+  c.field.unit = "He";
+
+  // P1: the core 26, then align_rot_x/y/z (the rotation U of L's polar decomposition, deg) and the surface
+  // tilt. Covariance: J C J^T with C = diag(mag [vec L, b, I], accelerometer [vec A, A0]) and J by central
+  // differences (T = L^-1 and U are not linear in L).
+  ParameterVector& pv = r.parameters;
+  pv = core_parameters(c.mag, c.acc, c.field);
+  pv.value.conservativeResize(kCoreParameterCount + 3);
+  const char* rot[3] = {"align_rot_x", "align_rot_y", "align_rot_z"};
+  const Vec3 rv = rotation_vector_deg(polar_rotation(sol.L));
+  for (int i = 0; i < 3; ++i) {
+    pv.names.push_back(rot[i]);
+    pv.units.push_back("deg");
+    pv.value[kCoreParameterCount + i] = rv[i];
+  }
+  const bool tilt = rep.surface_tilt_deg >= 0.0;
+  if (tilt) {
+    pv.names.push_back("surface_tilt");
+    pv.units.push_back("deg");
+    pv.value.conservativeResize(pv.size());
+    pv.value[pv.size() - 1] = rep.surface_tilt_deg;
+  }
+  {
+    const int np = pv.size();
+    Eigen::MatrixXd Cin = Eigen::MatrixXd::Zero(25, 25);
+    if (sol.covariance_ok) Cin.topLeftCorner(13, 13) = sol.covariance;
+    Cin.bottomRightCorner(12, 12) = acc_cov;
+    auto outputs = [&](const Eigen::VectorXd& x) {
+      Mat3 L;
+      for (int i = 0; i < 9; ++i) L(i / 3, i % 3) = x[i];
+      const Mat3 Ti = L.inverse();
+      Eigen::VectorXd y = Eigen::VectorXd::Zero(np);
+      for (int i = 0; i < 9; ++i) y[kParamMagT + i] = Ti(i / 3, i % 3);
+      y.segment<3>(kParamMagB) = x.segment<3>(9);
+      y.segment<12>(kParamAccA) = x.segment<12>(13);
+      y[kParamI] = rad2deg(x[12]);
+      y.segment<3>(kCoreParameterCount) = rotation_vector_deg(polar_rotation(L));
+      return y;
+    };
+    Eigen::VectorXd x0(25);
+    for (int i = 0; i < 9; ++i) x0[i] = sol.L(i / 3, i % 3);
+    x0.segment<3>(9) = sol.b;
+    x0[12] = sol.I;
+    for (int i = 0; i < 9; ++i) x0[13 + i] = A(i / 3, i % 3);
+    x0.segment<3>(22) = A0;
+    Eigen::MatrixXd J = Eigen::MatrixXd::Zero(np, 25);
+    for (int k = 0; k < 25; ++k) {
+      if (Cin(k, k) <= 0.0) continue;
+      const double h = 1e-6 * std::max(std::abs(x0[k]), std::sqrt(Cin(k, k)));
+      Eigen::VectorXd xp = x0, xm = x0;
+      xp[k] += h;
+      xm[k] -= h;
+      J.col(k) = (outputs(xp) - outputs(xm)) / (2 * h);
+    }
+    pv.covariance = J * Cin * J.transpose();
+    if (!sol.covariance_ok)
+      r.notes.push_back(
+          "the magnetometer's covariance is not available: the data do not determine every "
+          "parameter of the model (rank deficient)");
+    if (tilt) pv.covariance(np - 1, np - 1) = 0.0;  // the tilt's own spread is not propagated
+  }
+
+  // Quality and the words.
+  CalibrationQuality& q = r.quality;
+  q.readings_used = rep.samples;
+  q.positions_used = rep.samples;
+  q.repeats_min = 1;
+  q.repeats_max = 1;
+  for (const PoseSegment& g : rep.poses) q.repeats_max = std::max(q.repeats_max, g.readings);
+  q.mag_noise_lsb = mag_noise;
+  q.acc_noise_lsb = acc_noise;
+  r.assumptions = {
+      "the field is constant in magnitude and direction over the session (no moving magnets, no iron nearby "
+      "changing)",
+      "the magnetometer is linear: raw = T h_b + b (docs/model.md M3), soft iron fixed to the case is part "
+      "of T",
+      "the declination is not observable without an azimuth reference: D is held at 0 (set it from a chart "
+      "to get true heading)",
+      "T is in LSB per local field magnitude (He): a hand-held session does not see the field's strength"};
+  if (rep.aligned)
+    r.assumptions.push_back(
+        "readings with |f| within " + fmt::format("{}", o.static_tolerance_g) +
+        " g of 1 g are at rest, so the accelerometer measures gravity alone (the dip constraint)");
+  if (rep.heading_frame == "accelerometer-axes")
+    r.notes.push_back(
+        "heading is relative to the accelerometer's own axes, not the case's: where the "
+        "accelerometer is rotated in the case, heading is off by that rotation");
+  else if (rep.heading_frame == "magnetometer" || !rep.aligned)
+    r.notes.push_back(
+        "not aligned: the ellipsoid cannot see the rotation of the magnetometer triad relative "
+        "to the case and the accelerometer; heading is off by that rotation (1-2 deg on typical "
+        "compasses): use --align accel with accelerometer columns and varied attitudes");
+  r.notes.push_back("declination not estimated (no azimuth reference): heading is magnetic heading");
+  if (rep.coverage < 1.0)
+    r.notes.push_back(fmt::format("coverage: {:.0f} % of the 26 directions; {} missing", 100 * rep.coverage,
+                                  rep.missing_directions.size()));
+  if (rep.downweighted > 0)
+    r.notes.push_back(
+        fmt::format("{} readings down-weighted by the robust loss (residual beyond {} sigma): a "
+                    "disturbance or motion",
+                    rep.downweighted, o.loss_scale));
+  r.status = CalibrationStatus::kOk;
+  r.message = fmt::format(
+      "{}{}, {} readings, accelerometer {}; field magnitude spread {:.2f} %, dip {:.3f} "
+      "+- {:.3f} deg (spread {:.3f} deg)",
+      rep.model, rep.aligned ? " aligned to the accelerometer" : "", rep.samples, rep.accel_protocol,
+      100 * rep.magnitude_spread, rep.dip_deg, pv.std_dev(kParamI), rep.dip_spread_deg);
+  return r;
+}
+
+}  // namespace compasscal

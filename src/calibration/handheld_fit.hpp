@@ -1,0 +1,94 @@
+#pragma once
+// Internal to the hand-held methods (docs/method-handheld.md): the maximum-likelihood problem of HH4-HH5 and
+// the accelerometer's calibrations of HH6-HH7, used by handheld.cpp.
+
+#include "compasscal/calibration/handheld.hpp"
+#include "compasscal/core/poses.hpp"
+
+#include <Eigen/Core>
+
+#include <string>
+#include <vector>
+
+namespace compasscal::handheld_detail {
+
+/// How the inverse magnetometer matrix L = T^-1 is parametrised: one scale (L = l I, the sphere), a
+/// symmetric matrix (6: the ellipsoid, no rotation) or a general one (9: the ellipsoid and its rotation U to
+/// the accelerometer's frame, L = U Q^(1/2)).
+enum class Shape { kScalar, kSymmetric, kGeneral };
+int shape_size(Shape s);
+/// L from the shape's parameters, and the parameters of a given L (kSymmetric: of its symmetric part;
+/// kScalar: the mean of its diagonal).
+Mat3 shape_matrix(Shape s, const double* p);
+std::vector<double> shape_parameters(Shape s, const Mat3& L);
+
+/// One reading in the fit: the raw magnetometer output and, at rest, the calibrated down direction in the
+/// accelerometer's frame (-f_b / |f_b|).
+struct FitSample {
+  Vec3 m = Vec3::Zero();
+  bool has_down = false;
+  Vec3 down = Vec3::Zero();
+  std::size_t line = 0;
+};
+
+struct MlProblem {
+  Shape shape = Shape::kSymmetric;
+  bool dip = false;            ///< the field-gravity residuals (HH5) and the dip angle I
+  double mag_sigma_lsb = 1.0;  ///< HH4's residual noise
+  double dip_sigma = 1e-3;     ///< HH5's residual noise (of sin of the angle)
+  std::string loss = "cauchy";
+  double loss_scale = 3.0;
+  double shape_prior = 0.0;  ///< > 0: the shape held toward the sphere of radius prior_radius (HH8)
+  double prior_radius = 1.0;
+  int max_iterations = 100;
+};
+
+/// The estimate: L, b, I (radians), and the covariance of [vec(L) row by row (9), b (3), I (1)].
+struct MlSolution {
+  Mat3 L = Mat3::Identity();
+  Vec3 b = Vec3::Zero();
+  double I = 0.0;
+  Eigen::MatrixXd covariance;  ///< 13 x 13; zero rows and columns for what the shape holds fixed
+  bool covariance_ok = false;
+  std::string termination;
+  bool converged = false;
+  int iterations = 0;
+  double chi2_dof = 0.0;
+  int downweighted = 0;
+  double seconds = 0.0;
+};
+
+/// HH4-HH5: solves (max_iterations > 0) or only evaluates the covariance at the start (max_iterations == 0).
+MlSolution solve_ml(const MlProblem& problem, const std::vector<FitSample>& samples, const MlSolution& start);
+
+/// HH4's residual in LSB: (|L (m - b)| - 1) / |L^T w / |w||, w = L (m - b) (first-order distance to the
+/// ellipsoid); HH5's: w.down / |w| - sin I.
+double geometric_residual_lsb(const Mat3& L, const Vec3& b, const Vec3& m);
+double dip_residual(const Mat3& L, const Vec3& b, double I, const FitSample& s);
+
+/// HH6: the accelerometer's 12 parameters from the six poses' segment means; the surface's tilt fitted as a
+/// nuisance (2 per pose) when every pose has two placements or more (alternate placements turned 180 deg).
+struct PoseFit {
+  bool ok = false;
+  std::string message;
+  Mat3 A = Mat3::Identity();
+  Vec3 A0 = Vec3::Zero();
+  Eigen::Matrix<double, 12, 12> covariance = Eigen::Matrix<double, 12, 12>::Zero();  ///< vec(A) rows, A0
+  bool tilt_fitted = false;
+  double tilt_deg = -1.0;
+  double residual_rms_g = 0.0;
+};
+PoseFit fit_poses(const std::vector<PoseSegment>& segments, double acc_sigma_lsb);
+
+/// HH7: offset and scale of each axis from readings at rest (|A a + A0| = 1 g, A diagonal), robustly.
+struct StaticFit {
+  bool ok = false;
+  std::string message;
+  Mat3 A = Mat3::Identity();
+  Vec3 A0 = Vec3::Zero();
+  Eigen::Matrix<double, 12, 12> covariance = Eigen::Matrix<double, 12, 12>::Zero();
+  double residual_std_g = 0.0;
+};
+StaticFit fit_static(const std::vector<Vec3>& acc_raw);
+
+}  // namespace compasscal::handheld_detail

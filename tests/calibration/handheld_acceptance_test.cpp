@@ -1,0 +1,131 @@
+// Issue 8's acceptance figures for the hand-held methods: 300 hand-held samples (one reading each, the
+// compass's own noise) plus the six poses (20 readings each) on the built-in compasses, each calibration
+// evaluated against the truth on the platform protocol's evaluation positions (level and +-60 deg), its RMS
+// heading error against the noise floor (the true calibration on the same readings), as the joint acceptance
+// test does. Also: without poses, a surface 0.2 deg out of level with and without placing each pose twice, 3
+// % of samples disturbed by 20 % of the field, and partial coverage with auto. Prints the figures the README
+// quotes.
+
+#include "compasscal/calibration/methods.hpp"
+#include "compasscal/evaluation/evaluation.hpp"
+#include "compasscal/sim/handheld.hpp"
+#include "compasscal/sim/plan.hpp"
+#include "compasscal/sim/simulator.hpp"
+
+#include "support/handheld.hpp"
+#include "support/methods.hpp"
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <cstdio>
+#include <string>
+#include <vector>
+
+namespace compasscal {
+namespace {
+
+constexpr int kSeeds = 20;
+
+CalibrationResult run(const std::string& method, const Session& s, const std::string& align = "default") {
+  return test::run_method(method, s, align);
+}
+
+/// Sums of squares over seeds: heading error against the truth and the noise floor's, at level and at +-60;
+/// the largest level error; the offset error.
+struct Tally {
+  double level_sq = 0, level_floor_sq = 0, tilt_sq = 0, tilt_floor_sq = 0, level_max = 0, offset_sq = 0;
+  int level_n = 0, tilt_n = 0, n = 0;
+  void add(const CalibrationResult& r, const Session& eval, const Compass& truth) {
+    ASSERT_TRUE(r.ok()) << r.message;
+    const Evaluation ev = evaluate(r.compass, eval, {&truth, true});
+    for (const EvaluatedPosition& p : ev.positions) {
+      const double e = p.heading_error_deg[int(MagStage::kAll)], f = p.true_cal_heading_error_deg;
+      if (p.nominal_pitch_deg == 0.0 && p.nominal_roll_deg == 0.0) {
+        level_sq += e * e, level_floor_sq += f * f, ++level_n;
+        level_max = std::max(level_max, std::abs(e));
+      } else if (std::abs(p.nominal_pitch_deg) == 60.0) {
+        tilt_sq += e * e, tilt_floor_sq += f * f, ++tilt_n;
+      }
+    }
+    offset_sq += (r.compass.mag.bias_lsb - truth.mag.bias_lsb).squaredNorm();
+    ++n;
+  }
+  double level_ratio() const { return std::sqrt(level_sq / level_floor_sq); }
+  double tilt_ratio() const { return std::sqrt(tilt_sq / tilt_floor_sq); }
+  double level_rms() const { return std::sqrt(level_sq / level_n); }
+  double offset_rms() const { return std::sqrt(offset_sq / n); }
+  double max_level() const { return level_max; }
+};
+
+void print(const char* compass, const char* what, const Tally& t) {
+  std::printf(
+      "[handheld %s] %-44s RMS/floor level %6.2f, +-60 %6.2f; max level %.3f deg; offset err %.3f LSB\n",
+      compass, what, t.level_ratio(), t.tilt_ratio(), t.max_level(), t.offset_rms());
+}
+
+class HandheldAcceptance : public ::testing::TestWithParam<std::string> {};
+
+TEST_P(HandheldAcceptance, ThreeHundredSamplesAndSixPoses) {
+  const std::string name = GetParam();
+  const Compass truth = *builtin_compass(name);
+  Tally ell, ell_ml, aligned, no_poses, tilt_once, tilt_twice, clean, disturbed, sphere90, auto90;
+  for (int seed = 1; seed <= kSeeds; ++seed) {
+    const Session eval = simulate(truth, default_plan(), {5, std::uint64_t(100 + seed)});
+    HandheldOptions ho;
+    ho.seed = std::uint64_t(seed);
+    const Session s = simulate_handheld(truth, ho).session;
+    ell.add(run("ellipsoid", s, "none"), eval, truth);
+    ell_ml.add(run("ellipsoid-ml", s, "none"), eval, truth);
+    aligned.add(run("ellipsoid-ml", s, "accel"), eval, truth);
+    clean.add(run("ellipsoid-ml", s, "accel"), eval, truth);
+    HandheldOptions np = ho;
+    np.pose_readings = 0;
+    no_poses.add(run("ellipsoid-ml", simulate_handheld(truth, np).session, "accel"), eval, truth);
+    HandheldOptions t = ho;
+    t.surface_tilt_deg = 0.2;
+    tilt_once.add(run("ellipsoid-ml", simulate_handheld(truth, t).session, "accel"), eval, truth);
+    t.pose_twice = true;
+    tilt_twice.add(run("ellipsoid-ml", simulate_handheld(truth, t).session, "accel"), eval, truth);
+    HandheldOptions d = ho;
+    d.disturbed_fraction = 0.03;
+    d.disturbance = 0.2;
+    disturbed.add(run("ellipsoid-ml", simulate_handheld(truth, d).session, "accel"), eval, truth);
+    HandheldOptions c = ho;
+    c.coverage_deg = 90.0;
+    c.pose_readings = 0;
+    const Session partial = simulate_handheld(truth, c).session;
+    sphere90.add(run("sphere", partial, "none"), eval, truth);
+    auto90.add(run("auto", partial, "default"), eval, truth);
+  }
+  const char* n = name.c_str();
+  print(n, "ellipsoid (no alignment)", ell);
+  print(n, "ellipsoid-ml (no alignment)", ell_ml);
+  print(n, "ellipsoid-ml --align accel, six poses", aligned);
+  print(n, "ellipsoid-ml --align accel, no poses", no_poses);
+  print(n, "  surface 0.2 deg, poses once", tilt_once);
+  print(n, "  surface 0.2 deg, poses twice", tilt_twice);
+  print(n, "  3 % disturbed by 20 % of the field", disturbed);
+  print(n, "coverage 90 deg: sphere", sphere90);
+  print(n, "coverage 90 deg: auto", auto90);
+  // The issue's targets.
+  EXPECT_LE(aligned.level_ratio(), 1.5);
+  EXPECT_LE(aligned.tilt_ratio(), 1.5);
+  EXPECT_LE(disturbed.offset_rms(), 2.0 * std::max(clean.offset_rms(), 1e-3));
+  EXPECT_LE(auto90.offset_rms(), sphere90.offset_rms() * 1.05);
+  // What is measured, held so that a regression shows: the unaligned fits are many times the floor (the
+  // rotation they cannot see), placing the poses twice does better than once on a tilted surface.
+  EXPECT_GT(ell.level_ratio(), 3.0);
+  EXPECT_LE(tilt_twice.level_ratio(), tilt_once.level_ratio() * 1.05);
+}
+
+INSTANTIATE_TEST_SUITE_P(Builtin, HandheldAcceptance, ::testing::Values("paper", "high-dip", "rough"),
+                         [](const auto& info) {
+                           std::string s = info.param;
+                           for (char& ch : s)
+                             if (ch == '-') ch = '_';
+                           return s;
+                         });
+
+}  // namespace
+}  // namespace compasscal

@@ -1,0 +1,305 @@
+// The hand-held methods (calibration/handheld.hpp) against known truth: the algebraic fits on exact data, the
+// methods' refusals, the recovery of the whole compass at every attitude on noise-free sessions, and the real
+// log of ../shared/data/ck-explorer-acc-mag read as it comes.
+
+#include "compasscal/calibration/handheld.hpp"
+#include "compasscal/calibration/methods.hpp"
+#include "compasscal/core/heading.hpp"
+#include "compasscal/sim/handheld.hpp"
+
+#include "support/handheld.hpp"
+#include "support/methods.hpp"
+
+#include <gtest/gtest.h>
+
+#include <Eigen/Dense>
+
+#include <cmath>
+#include <cstdio>
+#include <fstream>
+#include <random>
+#include <sstream>
+
+namespace compasscal {
+namespace {
+
+using test::noise_free;
+
+CalibrationResult run(const std::string& method, const Session& s, const std::string& align = "default") {
+  return test::run_method(method, s, align);
+}
+
+/// Largest heading error of `cal` against the true magnetic heading over `n` attitudes uniform on SO(3) with
+/// |pitch| <= 80 deg (heading is undefined at +-90), noise-free readings of `truth`.
+double max_heading_error_all_attitudes(const Compass& cal, const Compass& truth, int n, std::uint64_t seed) {
+  std::mt19937_64 rng(seed);
+  std::normal_distribution<double> g;
+  double worst = 0.0;
+  for (int k = 0; k < n;) {
+    Eigen::Quaterniond q(g(rng), g(rng), g(rng), g(rng));
+    q.normalize();
+    const Mat3 R = q.toRotationMatrix();
+    const Euler e = euler_from_R_l_b(R);
+    if (std::abs(rad2deg(e.pitch_rad)) > 80.0) continue;
+    ++k;
+    const Vec3 mag = truth.mag.distort(R.transpose() * truth.field.H_l());
+    const Vec3 acc = truth.acc.raw_from_specific_force(R.transpose() * Vec3(0, 0, -1));
+    const double ref = wrap_deg_360(rad2deg(e.yaw_rad) - truth.field.declination_deg);
+    const HeadingSolution h = solve_heading(cal, mag, acc);
+    worst = std::max(worst, std::abs(wrap_deg_180(h.heading_deg - ref)));
+  }
+  return worst;
+}
+
+TEST(HandheldFits, SphereAndEllipsoidOnExactData) {
+  std::mt19937_64 rng(7);
+  std::normal_distribution<double> g;
+  Mat3 T;
+  T << 410, 12, -7, -5, 380, 9, 14, -3, 455;
+  const Vec3 b(120, -340, 55);
+  std::vector<Vec3> sphere, ellipsoid;
+  for (int k = 0; k < 200; ++k) {
+    const Vec3 u = Vec3(g(rng), g(rng), g(rng)).normalized();
+    sphere.push_back(b + 400.0 * u);
+    ellipsoid.push_back(b + T * u);
+  }
+  Vec3 bs;
+  double r = 0.0;
+  ASSERT_TRUE(fit_sphere(sphere, &bs, &r));
+  EXPECT_NEAR((bs - b).norm(), 0.0, 1e-8);
+  EXPECT_NEAR(r, 400.0, 1e-8);
+  Vec3 be;
+  Mat3 Q;
+  ASSERT_TRUE(fit_ellipsoid(ellipsoid, &be, &Q));
+  EXPECT_NEAR((be - b).norm(), 0.0, 1e-6);
+  // Q = T^-T T^-1: the ellipsoid's matrix, whatever rotation T carries.
+  const Mat3 Ti = T.inverse();
+  EXPECT_NEAR((Q - Ti.transpose() * Ti).norm() / Q.norm(), 0.0, 1e-9);
+  const Mat3 Ts = ellipsoid_matrix(Q);
+  EXPECT_NEAR((Ts - Ts.transpose()).norm(), 0.0, 1e-9);
+  for (const Vec3& m : ellipsoid) EXPECT_NEAR((Ts.inverse() * (m - be)).norm(), 1.0, 1e-9);
+  // Too few, or all in one plane.
+  EXPECT_FALSE(fit_sphere({b, b, b}, &bs, &r));
+  std::vector<Vec3> flat;
+  for (int k = 0; k < 50; ++k) flat.push_back(Vec3(std::cos(k * 0.3), std::sin(k * 0.3), 0.0));
+  EXPECT_FALSE(fit_sphere(flat, &bs, &r));
+  EXPECT_FALSE(fit_ellipsoid(flat, &be, &Q));
+}
+
+TEST(HandheldMethods, RefuseWithAReason) {
+  const Compass truth = *builtin_compass("paper");
+  HandheldOptions ho;
+  ho.samples = 8;
+  ho.pose_readings = 0;
+  Session s = simulate_handheld(truth, ho).session;
+  CalibrationResult r = run("ellipsoid-ml", s);
+  EXPECT_EQ(r.status, CalibrationStatus::kInsufficientData);
+  EXPECT_NE(r.message.find("8 readings"), std::string::npos) << r.message;
+  ho.samples = 100;
+  s = simulate_handheld(truth, ho).session;
+  s.has_acc = false;
+  r = run("ellipsoid-ml", s, "accel");
+  EXPECT_EQ(r.status, CalibrationStatus::kNotIdentifiable);
+  EXPECT_NE(r.message.find("no accelerometer"), std::string::npos) << r.message;
+  EXPECT_EQ(r.hint.parameter, "align");
+  // Without the accelerometer the default is not to align, and says why.
+  r = run("ellipsoid-ml", s);
+  ASSERT_TRUE(r.ok()) << r.message;
+  EXPECT_FALSE(r.handheld->aligned);
+  EXPECT_NE(r.handheld->align_reason.find("no accelerometer"), std::string::npos);
+  // All readings in one plane: no sphere.
+  Session flat = s;
+  for (std::size_t i = 0; i < flat.readings.size(); ++i)
+    flat.readings[i].mag = Vec3(100 * std::cos(0.1 * double(i)), 100 * std::sin(0.1 * double(i)), 5.0);
+  r = run("sphere", flat);
+  EXPECT_EQ(r.status, CalibrationStatus::kNotIdentifiable);
+  // A pose name that is not one of the six.
+  Session bad = s;
+  bad.readings[3].pose = "sideways";
+  bad.readings[3].line = 17;
+  r = run("sphere", bad);
+  EXPECT_EQ(r.status, CalibrationStatus::kInsufficientData);
+  EXPECT_EQ(r.hint.line, 17u);
+  // Options.
+  MethodOptions mo;
+  mo.handheld.align = "gyro";
+  std::string error;
+  EXPECT_FALSE(make_calibrator("ellipsoid", mo, &error));
+  EXPECT_NE(error.find("gyro"), std::string::npos);
+  // Saturation named by line.
+  Session sat = simulate_handheld(truth, ho).session;
+  sat.metadata["mag_saturation_lsb"] = "30000";
+  sat.readings[5].mag.x() = -30000;
+  sat.readings[5].line = 9;
+  r = run("ellipsoid", sat);
+  EXPECT_EQ(r.status, CalibrationStatus::kSaturated);
+  EXPECT_EQ(r.hint.line, 9u);
+}
+
+// The whole compass from a noise-free session with the six poses: aligned ellipsoid-ml gives the true
+// heading at every attitude, on every built-in compass (soft iron included: T is a general matrix).
+TEST(HandheldMethods, AlignedEllipsoidMlRecoversTheTruthAtAllAttitudes) {
+  for (const std::string& name : builtin_compass_names()) {
+    const Compass truth = noise_free(*builtin_compass(name));
+    HandheldOptions ho;
+    ho.samples = 300;
+    ho.pose_readings = 5;
+    const Session s = simulate_handheld(truth, ho).session;
+    const CalibrationResult r = run("ellipsoid-ml", s);
+    ASSERT_TRUE(r.ok()) << name << ": " << r.message;
+    EXPECT_TRUE(r.handheld->aligned);
+    EXPECT_EQ(r.handheld->accel_protocol, "six-poses");
+    EXPECT_EQ(r.handheld->heading_frame, "case");
+    EXPECT_NEAR(r.compass.field.inclination_deg, truth.field.inclination_deg, 1e-6) << name;
+    // T is the truth's in units of the field's magnitude; b exactly.
+    const Mat3 T_true = truth.mag.matrix() * truth.field.magnitude;
+    EXPECT_NEAR((r.compass.mag.matrix() - T_true).norm() / T_true.norm(), 0.0, 1e-7) << name;
+    EXPECT_NEAR((r.compass.mag.bias_lsb - truth.mag.bias_lsb).norm(), 0.0, 1e-5) << name;
+    EXPECT_NEAR((r.compass.acc.matrix - truth.acc.matrix).norm() / truth.acc.matrix.norm(), 0.0, 1e-9);
+    EXPECT_LT(max_heading_error_all_attitudes(r.compass, truth, 2000, 3), 1e-5) << name;
+    EXPECT_EQ(r.parameters.names.size(), std::size_t(kCoreParameterCount + 3));
+    EXPECT_LT(r.handheld->magnitude_spread, 1e-9);
+  }
+}
+
+// Without alignment the ellipsoid leaves the triad's rotation in: heading is off by it (the peers' error).
+TEST(HandheldMethods, UnalignedEllipsoidCannotSeeTheRotation) {
+  const Compass truth = noise_free(*builtin_compass("paper"));
+  HandheldOptions ho;
+  ho.pose_readings = 5;
+  const Session s = simulate_handheld(truth, ho).session;
+  for (const std::string method : {"ellipsoid", "ellipsoid-ml"}) {
+    const CalibrationResult r = run(method, s, "none");
+    ASSERT_TRUE(r.ok()) << r.message;
+    EXPECT_FALSE(r.handheld->aligned);
+    // The ellipsoid is exact: every reading on the unit sphere ...
+    EXPECT_LT(r.handheld->magnitude_spread, 1e-7) << method;
+    // ... yet heading is off by about the triad's rotation (1-2 deg on the paper's compass).
+    const double e = max_heading_error_all_attitudes(r.compass, truth, 2000, 3);
+    EXPECT_GT(e, 0.3) << method;
+    EXPECT_LT(e, 5.0) << method;
+    const CalibrationResult a = run(method, s, "accel");
+    ASSERT_TRUE(a.ok()) << a.message;
+    EXPECT_LT(max_heading_error_all_attitudes(a.compass, truth, 2000, 3), 1e-5) << method << " aligned";
+  }
+}
+
+TEST(HandheldMethods, WithoutPosesHeadingIsRelativeToTheAccelerometer) {
+  // A compass whose accelerometer is aligned with the case, diagonal, so that offset and scale are all of it:
+  // then heading from static readings alone is exact.
+  Compass truth = noise_free(*builtin_compass("paper"));
+  truth.acc.matrix = Vec3(0.98e-3, 1.02e-3, 1.01e-3).asDiagonal();
+  truth.acc.offset_g = Vec3(0.01, -0.02, 0.015);
+  HandheldOptions ho;
+  ho.pose_readings = 0;
+  const Session s = simulate_handheld(truth, ho).session;
+  const CalibrationResult r = run("ellipsoid-ml", s);
+  ASSERT_TRUE(r.ok()) << r.message;
+  EXPECT_EQ(r.handheld->accel_protocol, "static-readings");
+  EXPECT_EQ(r.handheld->heading_frame, "accelerometer-axes");
+  EXPECT_EQ(r.handheld->static_readings, 300);
+  bool said = false;
+  for (const std::string& n : r.notes) said |= n.find("relative to the accelerometer's own axes") != n.npos;
+  EXPECT_TRUE(said);
+  EXPECT_NEAR((r.compass.acc.offset_g - truth.acc.offset_g).norm(), 0.0, 1e-7);
+  EXPECT_LT(max_heading_error_all_attitudes(r.compass, truth, 2000, 3), 1e-4);
+  // With the paper's accelerometer (rotated 1.4 deg about z in the case) heading is off by that rotation.
+  const Compass paper = noise_free(*builtin_compass("paper"));
+  const CalibrationResult rp = run("ellipsoid-ml", simulate_handheld(paper, ho).session);
+  ASSERT_TRUE(rp.ok()) << rp.message;
+  EXPECT_GT(max_heading_error_all_attitudes(rp.compass, paper, 2000, 3), 0.3);
+}
+
+TEST(HandheldMethods, PosesPlacedTwiceCancelTheSurfaceTilt) {
+  const Compass truth = noise_free(*builtin_compass("paper"));
+  HandheldOptions ho;
+  ho.pose_readings = 5;
+  ho.surface_tilt_deg = 0.5;
+  const CalibrationResult once = run("ellipsoid-ml", simulate_handheld(truth, ho).session);
+  ho.pose_twice = true;
+  const CalibrationResult twice = run("ellipsoid-ml", simulate_handheld(truth, ho).session);
+  ASSERT_TRUE(once.ok() && twice.ok()) << once.message << twice.message;
+  EXPECT_EQ(once.handheld->accel_protocol, "six-poses");
+  EXPECT_EQ(twice.handheld->accel_protocol, "six-poses-twice");
+  EXPECT_NEAR(twice.handheld->surface_tilt_deg, 0.5, 1e-3);
+  const double e_once = max_heading_error_all_attitudes(once.compass, truth, 2000, 3);
+  const double e_twice = max_heading_error_all_attitudes(twice.compass, truth, 2000, 3);
+  EXPECT_GT(e_once, 0.05);
+  EXPECT_LT(e_twice, 0.01) << "second order in the tilt only";
+}
+
+TEST(HandheldMethods, SphereAndAutoOnPartialCoverage) {
+  const Compass truth = noise_free(*builtin_compass("paper"));
+  HandheldOptions ho;
+  ho.pose_readings = 0;
+  ho.coverage_deg = 40.0;
+  const Session s = simulate_handheld(truth, ho).session;
+  const CalibrationResult sphere = run("sphere", s, "none");
+  ASSERT_TRUE(sphere.ok()) << sphere.message;
+  EXPECT_EQ(sphere.handheld->model, "sphere");
+  EXPECT_LT(sphere.handheld->coverage, 0.85);
+  EXPECT_FALSE(sphere.handheld->missing_directions.empty());
+  const CalibrationResult a = run("auto", s);
+  ASSERT_TRUE(a.ok()) << a.message;
+  EXPECT_FALSE(a.handheld->auto_reason.empty());
+  const double e_sphere = (sphere.compass.mag.bias_lsb - truth.mag.bias_lsb).norm();
+  const double e_auto = (a.compass.mag.bias_lsb - truth.mag.bias_lsb).norm();
+  EXPECT_LE(e_auto, e_sphere * 1.05) << a.handheld->auto_reason;
+}
+
+/// The CK-Explorer log (../shared/data/ck-explorer-acc-mag, acc in g with +1 g on the axis pointing down ...
+/// -1 g on the axis pointing up, i.e. gravity, not specific force; mag in an unstated unit), read here
+/// without the CSV reader's column mapping.
+Session ck_explorer() {
+  const std::string path =
+      std::string(COMPASSCAL_SOURCE_DIR) + "/../shared/data/ck-explorer-acc-mag/acc_mag_log.csv";
+  std::ifstream in(path);
+  Session s;
+  s.has_acc = true;
+  s.source = path;
+  std::string line;
+  std::getline(in, line);
+  std::size_t n = 1;
+  while (std::getline(in, line)) {
+    ++n;
+    std::stringstream ss(line);
+    double v[6];
+    char comma;
+    ss >> v[0] >> comma >> v[1] >> comma >> v[2] >> comma >> v[3] >> comma >> v[4] >> comma >> v[5];
+    Reading r;
+    r.line = n;
+    r.position = int(n);
+    r.acc = -Vec3(v[0], v[1], v[2]);  // gravity to specific force (C7)
+    r.mag = Vec3(v[3], v[4], v[5]);
+    s.readings.push_back(r);
+  }
+  return s;
+}
+
+TEST(HandheldMethods, RealLogCkExplorer) {
+  const Session s = ck_explorer();
+  if (s.readings.empty()) GTEST_SKIP() << "../shared/data/ck-explorer-acc-mag not found";
+  ASSERT_EQ(s.readings.size(), 12000u);
+  // Raw: |m| spreads by about 30 % of its mean.
+  double sum = 0, sq = 0;
+  for (const Reading& r : s.readings) sum += r.mag.norm(), sq += r.mag.squaredNorm();
+  const double n = double(s.readings.size());
+  const double raw_spread = std::sqrt(sq / n - sum * sum / n / n) / (sum / n);
+  EXPECT_GT(raw_spread, 0.25);
+  for (const std::string method : {"ellipsoid", "ellipsoid-ml"}) {
+    const CalibrationResult none = run(method, s, "none");
+    const CalibrationResult accel = run(method, s, "accel");
+    ASSERT_TRUE(none.ok() && accel.ok()) << none.message << " / " << accel.message;
+    EXPECT_LE(none.handheld->magnitude_spread, 0.015) << method;
+    EXPECT_LE(accel.handheld->magnitude_spread, 0.015) << method;
+    EXPECT_LE(accel.handheld->dip_spread_deg, none.handheld->dip_spread_deg + 1e-9) << method;
+    std::printf(
+        "[ck-explorer %s] field magnitude spread %.3f %% (raw %.1f %%); field-gravity angle spread "
+        "%.3f deg without, %.3f deg with --align accel; dip %.2f deg\n",
+        method.c_str(), 100 * accel.handheld->magnitude_spread, 100 * raw_spread,
+        none.handheld->dip_spread_deg, accel.handheld->dip_spread_deg, accel.handheld->dip_deg);
+  }
+}
+
+}  // namespace
+}  // namespace compasscal
