@@ -26,12 +26,12 @@ compasscal_layer(core
   SOURCES core/rotation.cpp core/model.cpp core/session.cpp core/heading.cpp core/batch.cpp
   PUBLIC Eigen3::Eigen)
 compasscal_layer(sim
-  SOURCES sim/plan.cpp sim/simulator.cpp
+  SOURCES sim/plan.cpp sim/simulator.cpp sim/handheld.cpp
   PUBLIC compasscal_core PRIVATE fmt::fmt)
 compasscal_layer(calibration
   SOURCES calibration/calibration.cpp calibration/accelerometer.cpp calibration/harmonic.cpp calibration/response.cpp
           calibration/error_separation.cpp calibration/joint.cpp calibration/methods.cpp calibration/checks.cpp
-          calibration/handheld_checks.cpp
+          calibration/handheld_checks.cpp calibration/handheld.cpp calibration/handheld_fit.cpp
   PUBLIC compasscal_core PRIVATE Ceres::ceres fmt::fmt)
 compasscal_layer(evaluation
   SOURCES evaluation/evaluation.cpp evaluation/error_budget.cpp evaluation/compare.cpp

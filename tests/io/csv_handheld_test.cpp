@@ -55,7 +55,7 @@ TEST(CsvHandheld, PoseAndTimeColumnsAreReadAndWrittenBack) {
   EXPECT_EQ(s.readings[3].line, 5u);
   // The writer writes both columns, and what it writes reads back to the same session.
   const std::string back = io::session_to_csv(s);
-  EXPECT_NE(back.find("t_s,pose,mag_x"), std::string::npos) << back;
+  EXPECT_NE(back.find("mag_x,mag_y,mag_z,acc_x,acc_y,acc_z,t_s,pose\n"), std::string::npos) << back;
   const Session again = read(back);
   ASSERT_EQ(again.readings.size(), 4u);
   for (std::size_t i = 0; i < 4; ++i) {
