@@ -9,16 +9,21 @@ set(COMPASSCAL_TEST_SOURCES
   calibration/error_separation_test.cpp
   calibration/response_test.cpp
   calibration/checks_test.cpp
+  calibration/handheld_checks_test.cpp
   calibration/joint_test.cpp
   calibration/joint_acceptance_test.cpp
+  calibration/handheld_test.cpp
+  calibration/handheld_acceptance_test.cpp
   evaluation/evaluation_test.cpp
   evaluation/error_budget_joint_test.cpp
   evaluation/design_test.cpp
   evaluation/compare_test.cpp
+  evaluation/compare_study_test.cpp
   heading/heading_test.cpp
   heading/batch_test.cpp
   io/compass_json_test.cpp
   io/csv_test.cpp
+  io/csv_handheld_test.cpp
   io/csv_mounting_test.cpp
   io/csv_stream_test.cpp
   io/export_test.cpp
@@ -32,11 +37,14 @@ set(COMPASSCAL_TEST_SOURCES
   report/svg_plot_test.cpp
   sim/plan_test.cpp
   sim/simulator_golden_test.cpp
-  sim/mountings_test.cpp)
+  sim/mountings_test.cpp
+  sim/handheld_test.cpp)
 # The tests that run the command-line tool, built only with it (COMPASSCAL_BUILD_APPS).
 set(COMPASSCAL_CLI_TEST_SOURCES
   cli/cli_calibrate_test.cpp
   cli/cli_io_test.cpp
+  cli/cli_session_input_test.cpp
+  cli/cli_compare_test.cpp
   cli/cli_hostile_test.cpp
   cli/cli_apply_test.cpp
   cli/cli_mountings_test.cpp

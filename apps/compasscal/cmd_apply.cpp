@@ -27,42 +27,6 @@ namespace compasscal::cli {
 
 namespace {
 
-/// A bar of the bytes read of the input's size on standard error, when standard error is a terminal, the
-/// output does not go to that terminal too, and the size is known (a file, or standard input redirected from
-/// one); nothing otherwise. It appears once a run
-/// has taken a fifth of a second, is redrawn at most ten times a second and is erased at the end.
-class ProgressBar {
- public:
-  ProgressBar(std::uint64_t total_bytes, bool to_stdout)
-      : enabled_(total_bytes > 0 && ::isatty(STDERR_FILENO) == 1 &&
-                 !(to_stdout && ::isatty(STDOUT_FILENO) == 1)),
-        total_(total_bytes),
-        last_(Clock::now() + std::chrono::milliseconds(100)) {}
-
-  void update(std::uint64_t done) {
-    if (!enabled_) return;
-    const auto now = Clock::now();
-    if (now - last_ < std::chrono::milliseconds(100)) return;
-    last_ = now;
-    const double f = std::min(1.0, double(done) / double(total_));
-    constexpr int kWidth = 32;
-    fmt::print(stderr, "\r[{:<{}}] {:3.0f} %  {:.1f} of {:.1f} MB", std::string(std::size_t(f * kWidth), '#'),
-               kWidth, 100.0 * f, double(done) / 1e6, double(total_) / 1e6);
-    std::fflush(stderr);
-    shown_ = true;
-  }
-  void finish() {
-    if (shown_) fmt::print(stderr, "\r{:72}\r", "");
-  }
-
- private:
-  using Clock = std::chrono::steady_clock;
-  bool enabled_;
-  bool shown_ = false;
-  std::uint64_t total_;
-  Clock::time_point last_;
-};
-
 const char* const kMag[] = {"mag_x", "mag_y", "mag_z"};
 const char* const kAcc[] = {"acc_x", "acc_y", "acc_z"};
 const char* const kOutColumns[] = {"heading_deg", "pitch_deg", "roll_deg"};
@@ -99,7 +63,7 @@ void add_apply(CLI::App& app) {
     std::string input = "-";
     std::string out = "-";
     std::string stage = "all";
-    std::string columns;
+    SessionInput session;
     int precision = -1;
     bool assume_level = false;
     bool skip_bad = false;
@@ -114,8 +78,7 @@ void add_apply(CLI::App& app) {
       ->check(CLI::IsMember({"raw", "bias", "bias_scale", "all"}));
   sub->add_flag("--assume-level", o->assume_level,
                 "For a session without accelerometer columns: take pitch = roll = 0");
-  sub->add_option("--columns", o->columns,
-                  "The file's names for compasscal's columns, e.g. mag_x=mx,mag_y=my,mag_z=mz");
+  add_session_input_options(sub, o->session);
   sub->add_option("--precision", o->precision,
                   "Digits after the decimal point of the output angles (default: the shortest exact text)")
       ->check(CLI::Range(0, 17));
@@ -123,13 +86,10 @@ void add_apply(CLI::App& app) {
                 "Skip rows that cannot be read (counted on standard error) instead of stopping at the first");
   sub->callback([o] {
     const Compass cal = load_compass(o->cal);
-    const io::ColumnMapping mapping = [&] {
-      try {
-        return io::ColumnMapping::parse(o->columns);
-      } catch (const io::InputError& e) {
-        throw io::InputError(std::string("--columns: ") + e.what());
-      }
-    }();
+    const io::SessionReadOptions read = o->session.read_options();
+    const io::ColumnMapping& mapping = read.columns;
+    const double acc_factor =
+        read.acc_scale * (read.acc_convention == io::AccConvention::kGravity ? -1.0 : 1.0);
     io::CsvStreamReader in(o->input);
     const std::string source = in.table().source;
     const std::size_t header_line = in.table().header_line;
@@ -139,6 +99,13 @@ void add_apply(CLI::App& app) {
 
     int mag[3], acc[3];
     int n_acc = 0;
+    if (const std::string m = io::suggest_mapping(header); find_column(header, kMag[0]) < 0 && !m.empty())
+      throw io::InputError::at_line(
+          source, header_line,
+          fmt::format("missing column 'mag_x' (every session has the magnetometer's "
+                      "raw output); the header's own names look like another "
+                      "tool's: map them with --columns {}",
+                      m));
     for (int i = 0; i < 3; ++i) {
       if ((mag[i] = find_column(header, kMag[i])) < 0)
         throw io::InputError::at_line(
@@ -177,7 +144,9 @@ void add_apply(CLI::App& app) {
     const HeadingBatch solver(cal, *mag_stage_from_string(o->stage));
     const NumberWriter number(o->precision);
     io::AtomicStreamWriter out(o->out);
-    ProgressBar bar(in.total_bytes(), o->out == "-");
+    ProgressBar bar(in.total_bytes(), o->out == "-", [](std::uint64_t done, std::uint64_t total) {
+      return fmt::format("{:.1f} of {:.1f} MB", double(done) / 1e6, double(total) / 1e6);
+    });
     std::string block = out_header;
     std::vector<std::string_view> fields;
     std::uint64_t rows = 0, skipped = 0;
@@ -192,7 +161,7 @@ void add_apply(CLI::App& app) {
             m[i] = io::parse_number(fields[std::size_t(mag[i])], source, line, kMag[i]);
           if (has_acc)
             for (int i = 0; i < 3; ++i)
-              a[i] = io::parse_number(fields[std::size_t(acc[i])], source, line, kAcc[i]);
+              a[i] = acc_factor * io::parse_number(fields[std::size_t(acc[i])], source, line, kAcc[i]);
         } catch (const io::InputError& e) {
           if (!o->skip_bad) throw;
           if (skipped++ == 0) first_skipped = e.what();

@@ -24,6 +24,7 @@ void add_report(CLI::App& app) {
   struct Opts {
     std::string cal, session, truth, out;
     double platform_std_deg = 0.03;
+    SessionInput input;
   };
   auto o = std::make_shared<Opts>();
   CLI::App* sub = app.add_subcommand(
@@ -42,6 +43,7 @@ void add_report(CLI::App& app) {
          "paper's platform: about 0.03); a joint calibration's estimated errors come from its covariance")
       ->capture_default_str()
       ->check(kFiniteNonNegative);
+  add_session_input_options(sub, o->input);
   sub->callback([o] {
     namespace fs = std::filesystem;
     if (o->out == "-" || o->out.empty() || fs::path(o->out).filename().empty())
@@ -49,7 +51,8 @@ void add_report(CLI::App& app) {
           fmt::format("report: --out '{}': must name a file (the figures' CSV files are written "
                       "beside it)",
                       o->out));
-    const EvaluatedSession e = load_and_evaluate(o->cal, o->session, o->truth, true, o->platform_std_deg);
+    const EvaluatedSession e =
+        load_and_evaluate(o->cal, o->session, o->truth, true, o->platform_std_deg, o->input);
     report::ReportInput in;
     in.cal = &e.cal;
     in.cal_json = e.cal_text;
