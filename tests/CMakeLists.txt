@@ -40,6 +40,7 @@ set(COMPASSCAL_CLI_TEST_SOURCES
   cli/cli_hostile_test.cpp
   cli/cli_apply_test.cpp
   cli/cli_mountings_test.cpp
+  cli/cli_handheld_test.cpp
   cli/response_cli_test.cpp
   report/report_render_test.cpp)
 if(COMPASSCAL_BUILD_APPS)

@@ -556,11 +556,21 @@ CalibrationResult HandheldCalibrator::calibrate(const Session& session) const {
   pr.max_iterations = model == HandheldModel::kEllipsoidMl ? o.max_iterations : 0;
   sigmas(sol, &pr);
   if (model == HandheldModel::kEllipsoidMl) {
-    // HH4: two passes, the residuals' noise re-estimated (robustly) at the first pass's solution.
+    // HH4: solved with the noise estimated at the start, then the noise re-estimated (robustly) at the
+    // solution for the covariance.
     sol = handheld_detail::solve_ml(pr, samples, sol);
+    if (!sol.converged)
+      return refuse(
+          r, CalibrationStatus::kNotConverged,
+          fmt::format("the maximum-likelihood fit stopped without converging ({})", sol.termination));
     sigmas(sol, &pr);
   }
+  const MlSolution solved = sol;
+  pr.max_iterations = 0;
   sol = handheld_detail::solve_ml(pr, samples, sol);
+  sol.termination = solved.termination;
+  sol.iterations = solved.iterations;
+  sol.seconds += solved.seconds;
   if (!sol.converged)
     return refuse(r, CalibrationStatus::kNotConverged,
                   fmt::format("the maximum-likelihood fit stopped without converging ({})", sol.termination));
@@ -681,7 +691,7 @@ CalibrationResult HandheldCalibrator::calibrate(const Session& session) const {
   q.repeats_min = 1;
   q.repeats_max = 1;
   for (const PoseSegment& g : rep.poses) q.repeats_max = std::max(q.repeats_max, g.readings);
-  q.mag_noise_lsb = mag_noise;
+  q.mag_noise_lsb = mag_noise > 0.0 ? mag_noise : pr.mag_sigma_lsb;  // without poses: the fit's residual
   q.acc_noise_lsb = acc_noise;
   r.assumptions = {
       "the field is constant in magnitude and direction over the session (no moving magnets, no iron nearby "

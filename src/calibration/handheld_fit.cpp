@@ -177,6 +177,7 @@ MlSolution solve_ml(const MlProblem& pr, const std::vector<FitSample>& samples, 
   double I = start.I;
   ceres::Problem::Options popt;
   popt.loss_function_ownership = ceres::TAKE_OWNERSHIP;
+  popt.disable_all_safety_checks = true;  // thousands of blocks, all built here
   ceres::Problem problem(popt);
   auto loss = [&]() -> ceres::LossFunction* {
     if (pr.loss == "cauchy") return new ceres::CauchyLoss(pr.loss_scale);
@@ -203,8 +204,8 @@ MlSolution solve_ml(const MlProblem& pr, const std::vector<FitSample>& samples, 
     so.linear_solver_type = ceres::DENSE_QR;
     so.max_num_iterations = pr.max_iterations;
     so.logging_type = ceres::SILENT;
-    so.function_tolerance = 1e-10;
-    so.parameter_tolerance = 1e-10;
+    so.function_tolerance = 1e-9;
+    so.parameter_tolerance = 1e-9;
     ceres::Solver::Summary summary;
     ceres::Solve(so, &problem, &summary);
     out.termination = ceres::TerminationTypeToString(summary.termination_type);
@@ -231,14 +232,17 @@ MlSolution solve_ml(const MlProblem& pr, const std::vector<FitSample>& samples, 
   for (int r = 0; r < crs.num_rows; ++r)
     for (int k = crs.rows[std::size_t(r)]; k < crs.rows[std::size_t(r) + 1]; ++k)
       J(r, crs.cols[std::size_t(k)]) = crs.values[std::size_t(k)];
-  const Eigen::MatrixXd H = J.transpose() * J;
-  const Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> eig(H);
+  // Columns scaled to unit norm first: L (about 1 / gain) and b (LSB) differ by many orders of magnitude.
+  const Eigen::VectorXd scale = J.colwise().norm().cwiseMax(1e-300).cwiseInverse().transpose();
+  const Eigen::MatrixXd Js = J * scale.asDiagonal();
+  const Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> eig(Js.transpose() * Js);
   const double top = eig.eigenvalues().maxCoeff();
   out.covariance = Eigen::MatrixXd::Zero(13, 13);
   out.covariance_ok = top > 0.0 && eig.eigenvalues().minCoeff() > 1e-12 * top;
   if (out.covariance_ok) {
-    const Eigen::MatrixXd C =
+    const Eigen::MatrixXd Cs =
         eig.eigenvectors() * eig.eigenvalues().cwiseInverse().asDiagonal() * eig.eigenvectors().transpose();
+    const Eigen::MatrixXd C = scale.asDiagonal() * Cs * scale.asDiagonal();
     Eigen::MatrixXd G = Eigen::MatrixXd::Zero(13, np);
     G.block(0, 0, 9, n) = shape_jacobian(s);
     G.block(9, n, 3, 3).setIdentity();

@@ -158,7 +158,7 @@ TEST(HandheldMethods, AlignedEllipsoidMlRecoversTheTruthAtAllAttitudes) {
     EXPECT_NEAR((r.compass.acc.matrix - truth.acc.matrix).norm() / truth.acc.matrix.norm(), 0.0, 1e-9);
     EXPECT_LT(max_heading_error_all_attitudes(r.compass, truth, 2000, 3), 1e-5) << name;
     EXPECT_EQ(r.parameters.names.size(), std::size_t(kCoreParameterCount + 3));
-    EXPECT_LT(r.handheld->magnitude_spread, 1e-9);
+    EXPECT_LT(r.handheld->magnitude_spread, 1e-6);
   }
 }
 

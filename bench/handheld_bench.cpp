@@ -1,0 +1,53 @@
+// Timings of the hand-held methods (issue 8's speed targets): the algebraic ellipsoid on 300 samples
+// (target <= 50 us) and ellipsoid-ml with the alignment to the accelerometer on 50, 500 and 5000 free samples
+// plus the six poses of 20 readings (target <= 5 ms), on the paper's compass.
+
+#include "compasscal/calibration/handheld.hpp"
+#include "compasscal/sim/handheld.hpp"
+
+#include <benchmark/benchmark.h>
+
+#include <stdexcept>
+
+namespace compasscal {
+namespace {
+
+Session handheld_session(int samples) {
+  HandheldOptions o;
+  o.samples = samples;
+  return simulate_handheld(paper_compass(), o).session;
+}
+
+void BM_EllipsoidAlgebraic(benchmark::State& state) {
+  HandheldOptions o;
+  o.samples = int(state.range(0));
+  o.pose_readings = 0;
+  const Session s = simulate_handheld(paper_compass(), o).session;
+  std::vector<Vec3> m;
+  for (const Reading& r : s.readings) m.push_back(r.mag);
+  for (auto _ : state) {
+    Vec3 b;
+    Mat3 Q;
+    if (!fit_ellipsoid(m, &b, &Q)) throw std::runtime_error("bench: the ellipsoid fit failed");
+    benchmark::DoNotOptimize(Q.data());
+  }
+}
+BENCHMARK(BM_EllipsoidAlgebraic)->Arg(300)->Unit(benchmark::kMicrosecond);
+
+void BM_EllipsoidMlAligned(benchmark::State& state) {
+  const Session s = handheld_session(int(state.range(0)));
+  HandheldCalibrationOptions o;
+  o.model = HandheldModel::kEllipsoidMl;
+  o.align = "accel";
+  const HandheldCalibrator c(o);
+  for (auto _ : state) {
+    const CalibrationResult r = c.calibrate(s);
+    if (!r.ok()) throw std::runtime_error("bench: " + r.message);
+    benchmark::DoNotOptimize(r.compass.mag.bias_lsb.data());
+  }
+  state.counters["readings"] = double(s.readings.size());
+}
+BENCHMARK(BM_EllipsoidMlAligned)->Arg(50)->Arg(500)->Arg(5000)->Unit(benchmark::kMillisecond);
+
+}  // namespace
+}  // namespace compasscal
