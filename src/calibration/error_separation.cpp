@@ -96,8 +96,8 @@ void axis_system(const std::vector<Observation>& obs, int axis, double D, double
 
 /// Variable projection: for a field direction, the best gains and the remaining misfit. With `gains` the
 /// gains by SVD (rank-revealing); without, only the misfit for the global search, from the 3 x 3 normal
-/// equations (A^T A g = A^T y, cost = y^T y - g^T A^T y): the search only ranks the cells, and the SVD of every
-/// cell's three systems was most of the method's time.
+/// equations (A^T A g = A^T y, cost = y^T y - g^T A^T y): the search only ranks the cells, and the SVD of
+/// every cell's three systems was most of the method's time.
 double projected_cost(const std::vector<Observation>& obs, double D, double I, Mat3* gains) {
   double cost = 0.0;
   for (int i = 0; i < 3; ++i) {
