@@ -217,7 +217,7 @@ void align_fixed_shape(const std::vector<FitSample>& samples, Mat3* L, const Vec
                                    new RotationDipCost{(*L * (x.m - b)).normalized(), x.down}),
                                new ceres::CauchyLoss(0.01), r, I);
   ceres::Solver::Options so;
-  so.linear_solver_type = ceres::DENSE_QR;
+  so.linear_solver_type = ceres::DENSE_NORMAL_CHOLESKY;
   so.logging_type = ceres::SILENT;
   ceres::Solver::Summary summary;
   ceres::Solve(so, &problem, &summary);

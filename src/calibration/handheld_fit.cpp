@@ -201,7 +201,7 @@ MlSolution solve_ml(const MlProblem& pr, const std::vector<FitSample>& samples, 
   MlSolution out = start;
   if (pr.max_iterations > 0) {
     ceres::Solver::Options so;
-    so.linear_solver_type = ceres::DENSE_QR;
+    so.linear_solver_type = ceres::DENSE_NORMAL_CHOLESKY;  // 13 parameters, thousands of residuals
     so.max_num_iterations = pr.max_iterations;
     so.logging_type = ceres::SILENT;
     so.function_tolerance = 1e-9;
@@ -228,14 +228,16 @@ MlSolution solve_ml(const MlProblem& pr, const std::vector<FitSample>& samples, 
   ceres::CRSMatrix crs;
   problem.Evaluate(eo, &cost, &residuals, nullptr, &crs);
   const int n = shape_size(s), np = n + 3 + (pr.dip ? 1 : 0);
-  Eigen::MatrixXd J = Eigen::MatrixXd::Zero(crs.num_rows, crs.num_cols);
+  // J^T J accumulated row by row from the sparse Jacobian (no dense copy of thousands of rows), its columns
+  // then scaled to unit norm: L (about 1 / gain) and b (LSB) differ by many orders of magnitude.
+  Eigen::MatrixXd JtJ = Eigen::MatrixXd::Zero(crs.num_cols, crs.num_cols);
   for (int r = 0; r < crs.num_rows; ++r)
     for (int k = crs.rows[std::size_t(r)]; k < crs.rows[std::size_t(r) + 1]; ++k)
-      J(r, crs.cols[std::size_t(k)]) = crs.values[std::size_t(k)];
-  // Columns scaled to unit norm first: L (about 1 / gain) and b (LSB) differ by many orders of magnitude.
-  const Eigen::VectorXd scale = J.colwise().norm().cwiseMax(1e-300).cwiseInverse().transpose();
-  const Eigen::MatrixXd Js = J * scale.asDiagonal();
-  const Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> eig(Js.transpose() * Js);
+      for (int k2 = crs.rows[std::size_t(r)]; k2 < crs.rows[std::size_t(r) + 1]; ++k2)
+        JtJ(crs.cols[std::size_t(k)], crs.cols[std::size_t(k2)]) +=
+            crs.values[std::size_t(k)] * crs.values[std::size_t(k2)];
+  const Eigen::VectorXd scale = JtJ.diagonal().cwiseSqrt().cwiseMax(1e-300).cwiseInverse();
+  const Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> eig(scale.asDiagonal() * JtJ * scale.asDiagonal());
   const double top = eig.eigenvalues().maxCoeff();
   out.covariance = Eigen::MatrixXd::Zero(13, 13);
   out.covariance_ok = top > 0.0 && eig.eigenvalues().minCoeff() > 1e-12 * top;

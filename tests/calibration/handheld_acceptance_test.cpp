@@ -70,6 +70,9 @@ TEST_P(HandheldAcceptance, ThreeHundredSamplesAndSixPoses) {
   const std::string name = GetParam();
   const Compass truth = *builtin_compass(name);
   Tally ell, ell_ml, aligned, no_poses, tilt_once, tilt_twice, clean, disturbed, sphere90, auto90;
+  // The covariance's honesty: (estimate - truth) / standard error of b and I for the aligned fit.
+  double z_sq = 0.0;
+  int z_n = 0;
   for (int seed = 1; seed <= kSeeds; ++seed) {
     const Session eval = simulate(truth, default_plan(), {5, std::uint64_t(100 + seed)});
     HandheldOptions ho;
@@ -77,8 +80,17 @@ TEST_P(HandheldAcceptance, ThreeHundredSamplesAndSixPoses) {
     const Session s = simulate_handheld(truth, ho).session;
     ell.add(run("ellipsoid", s, "none"), eval, truth);
     ell_ml.add(run("ellipsoid-ml", s, "none"), eval, truth);
-    aligned.add(run("ellipsoid-ml", s, "accel"), eval, truth);
-    clean.add(run("ellipsoid-ml", s, "accel"), eval, truth);
+    const CalibrationResult a = run("ellipsoid-ml", s, "accel");
+    aligned.add(a, eval, truth);
+    clean.add(a, eval, truth);
+    for (int i = 0; i < 3; ++i) {
+      const double z =
+          (a.compass.mag.bias_lsb[i] - truth.mag.bias_lsb[i]) / a.parameters.std_dev(kParamMagB + i);
+      z_sq += z * z, ++z_n;
+    }
+    const double zi =
+        (a.compass.field.inclination_deg - truth.field.inclination_deg) / a.parameters.std_dev(kParamI);
+    z_sq += zi * zi, ++z_n;
     HandheldOptions np = ho;
     np.pose_readings = 0;
     no_poses.add(run("ellipsoid-ml", simulate_handheld(truth, np).session, "accel"), eval, truth);
@@ -108,6 +120,11 @@ TEST_P(HandheldAcceptance, ThreeHundredSamplesAndSixPoses) {
   print(n, "  3 % disturbed by 20 % of the field", disturbed);
   print(n, "coverage 90 deg: sphere", sphere90);
   print(n, "coverage 90 deg: auto", auto90);
+  const double z_rms = std::sqrt(z_sq / z_n);
+  std::printf("[handheld %s] aligned fit: RMS of (estimate - truth) / standard error over b and I: %.2f\n", n,
+              z_rms);
+  EXPECT_GT(z_rms, 0.5);
+  EXPECT_LT(z_rms, 2.0);
   // The targets.
   EXPECT_LE(aligned.level_ratio(), 1.5);
   EXPECT_LE(aligned.tilt_ratio(), 1.5);
