@@ -19,6 +19,7 @@
 
 #include <cmath>
 #include <cstdio>
+#include <random>
 #include <string>
 #include <vector>
 
@@ -134,6 +135,45 @@ TEST_P(HandheldAcceptance, ThreeHundredSamplesAndSixPoses) {
   // rotation they cannot see), placing the poses twice does better than once on a tilted surface.
   EXPECT_GT(ell.level_ratio(), 3.0);
   EXPECT_LE(tilt_twice.level_ratio(), tilt_once.level_ratio() * 1.05);
+}
+
+/// A compass it has never seen: the paper's noise and field strength, every error drawn afresh per seed (axes
+/// off by 1.5 deg per angle, sensitivities by 5 %, hard iron up to 600 LSB, the accelerometer rotated by 1
+/// deg and scaled by 2 %, D uniform, I in [10, 75] deg).
+Compass random_compass(std::uint64_t seed) {
+  std::mt19937_64 rng(seed);
+  std::normal_distribution<double> g;
+  std::uniform_real_distribution<double> u(-1.0, 1.0);
+  Compass c = *builtin_compass("paper");
+  c.name = "random";
+  auto small_rotation = [&](double deg) {
+    return Mat3(Rz(deg2rad(deg * g(rng))) * Ry(deg2rad(deg * g(rng))) * Rx(deg2rad(deg * g(rng))));
+  };
+  for (int i = 0; i < 3; ++i) {
+    c.mag.axes.row(i) = (small_rotation(1.5) * Vec3::Unit(i)).transpose();
+    c.mag.sensitivity_lsb_per_unit[i] = 3200.0 * (1.0 + 0.05 * g(rng));
+    c.mag.bias_lsb[i] = 600.0 * u(rng);
+  }
+  c.acc.matrix = (Vec3::Ones() + 0.02 * Vec3(g(rng), g(rng), g(rng))).asDiagonal() *
+                 small_rotation(1.0).transpose() * 1e-3;
+  c.acc.offset_g = 0.02 * Vec3(u(rng), u(rng), u(rng));
+  c.field.declination_deg = 180.0 * u(rng);
+  c.field.inclination_deg = 42.5 + 32.5 * u(rng);
+  return c;
+}
+
+TEST(HandheldAcceptanceUnseen, RandomCompasses) {
+  Tally aligned;
+  for (int seed = 1; seed <= kSeeds; ++seed) {
+    const Compass truth = random_compass(std::uint64_t(1000 + seed));
+    const Session eval = simulate(truth, default_plan(), {5, std::uint64_t(100 + seed)});
+    HandheldOptions ho;
+    ho.seed = std::uint64_t(seed);
+    aligned.add(run("ellipsoid-ml", simulate_handheld(truth, ho).session, "accel"), eval, truth);
+  }
+  print("unseen", "ellipsoid-ml --align accel, six poses", aligned);
+  EXPECT_LE(aligned.level_ratio(), 1.5);
+  EXPECT_LE(aligned.tilt_ratio(), 1.5);
 }
 
 INSTANTIATE_TEST_SUITE_P(Builtin, HandheldAcceptance, ::testing::Values("paper", "high-dip", "rough"),
