@@ -19,6 +19,7 @@
 
 #include <cmath>
 #include <cstdio>
+#include <random>
 #include <string>
 #include <vector>
 
@@ -70,6 +71,9 @@ TEST_P(HandheldAcceptance, ThreeHundredSamplesAndSixPoses) {
   const std::string name = GetParam();
   const Compass truth = *builtin_compass(name);
   Tally ell, ell_ml, aligned, no_poses, tilt_once, tilt_twice, clean, disturbed, sphere90, auto90;
+  // The covariance's honesty: (estimate - truth) / standard error of b and I for the aligned fit.
+  double z_sq = 0.0;
+  int z_n = 0;
   for (int seed = 1; seed <= kSeeds; ++seed) {
     const Session eval = simulate(truth, default_plan(), {5, std::uint64_t(100 + seed)});
     HandheldOptions ho;
@@ -77,8 +81,17 @@ TEST_P(HandheldAcceptance, ThreeHundredSamplesAndSixPoses) {
     const Session s = simulate_handheld(truth, ho).session;
     ell.add(run("ellipsoid", s, "none"), eval, truth);
     ell_ml.add(run("ellipsoid-ml", s, "none"), eval, truth);
-    aligned.add(run("ellipsoid-ml", s, "accel"), eval, truth);
-    clean.add(run("ellipsoid-ml", s, "accel"), eval, truth);
+    const CalibrationResult a = run("ellipsoid-ml", s, "accel");
+    aligned.add(a, eval, truth);
+    clean.add(a, eval, truth);
+    for (int i = 0; i < 3; ++i) {
+      const double z =
+          (a.compass.mag.bias_lsb[i] - truth.mag.bias_lsb[i]) / a.parameters.std_dev(kParamMagB + i);
+      z_sq += z * z, ++z_n;
+    }
+    const double zi =
+        (a.compass.field.inclination_deg - truth.field.inclination_deg) / a.parameters.std_dev(kParamI);
+    z_sq += zi * zi, ++z_n;
     HandheldOptions np = ho;
     np.pose_readings = 0;
     no_poses.add(run("ellipsoid-ml", simulate_handheld(truth, np).session, "accel"), eval, truth);
@@ -108,6 +121,11 @@ TEST_P(HandheldAcceptance, ThreeHundredSamplesAndSixPoses) {
   print(n, "  3 % disturbed by 20 % of the field", disturbed);
   print(n, "coverage 90 deg: sphere", sphere90);
   print(n, "coverage 90 deg: auto", auto90);
+  const double z_rms = std::sqrt(z_sq / z_n);
+  std::printf("[handheld %s] aligned fit: RMS of (estimate - truth) / standard error over b and I: %.2f\n", n,
+              z_rms);
+  EXPECT_GT(z_rms, 0.5);
+  EXPECT_LT(z_rms, 2.0);
   // The targets.
   EXPECT_LE(aligned.level_ratio(), 1.5);
   EXPECT_LE(aligned.tilt_ratio(), 1.5);
@@ -117,6 +135,45 @@ TEST_P(HandheldAcceptance, ThreeHundredSamplesAndSixPoses) {
   // rotation they cannot see), placing the poses twice does better than once on a tilted surface.
   EXPECT_GT(ell.level_ratio(), 3.0);
   EXPECT_LE(tilt_twice.level_ratio(), tilt_once.level_ratio() * 1.05);
+}
+
+/// A compass it has never seen: the paper's noise and field strength, every error drawn afresh per seed (axes
+/// off by 1.5 deg per angle, sensitivities by 5 %, hard iron up to 600 LSB, the accelerometer rotated by 1
+/// deg and scaled by 2 %, D uniform, I in [10, 75] deg).
+Compass random_compass(std::uint64_t seed) {
+  std::mt19937_64 rng(seed);
+  std::normal_distribution<double> g;
+  std::uniform_real_distribution<double> u(-1.0, 1.0);
+  Compass c = *builtin_compass("paper");
+  c.name = "random";
+  auto small_rotation = [&](double deg) {
+    return Mat3(Rz(deg2rad(deg * g(rng))) * Ry(deg2rad(deg * g(rng))) * Rx(deg2rad(deg * g(rng))));
+  };
+  for (int i = 0; i < 3; ++i) {
+    c.mag.axes.row(i) = (small_rotation(1.5) * Vec3::Unit(i)).transpose();
+    c.mag.sensitivity_lsb_per_unit[i] = 3200.0 * (1.0 + 0.05 * g(rng));
+    c.mag.bias_lsb[i] = 600.0 * u(rng);
+  }
+  c.acc.matrix = (Vec3::Ones() + 0.02 * Vec3(g(rng), g(rng), g(rng))).asDiagonal() *
+                 small_rotation(1.0).transpose() * 1e-3;
+  c.acc.offset_g = 0.02 * Vec3(u(rng), u(rng), u(rng));
+  c.field.declination_deg = 180.0 * u(rng);
+  c.field.inclination_deg = 42.5 + 32.5 * u(rng);
+  return c;
+}
+
+TEST(HandheldAcceptanceUnseen, RandomCompasses) {
+  Tally aligned;
+  for (int seed = 1; seed <= kSeeds; ++seed) {
+    const Compass truth = random_compass(std::uint64_t(1000 + seed));
+    const Session eval = simulate(truth, default_plan(), {5, std::uint64_t(100 + seed)});
+    HandheldOptions ho;
+    ho.seed = std::uint64_t(seed);
+    aligned.add(run("ellipsoid-ml", simulate_handheld(truth, ho).session, "accel"), eval, truth);
+  }
+  print("unseen", "ellipsoid-ml --align accel, six poses", aligned);
+  EXPECT_LE(aligned.level_ratio(), 1.5);
+  EXPECT_LE(aligned.tilt_ratio(), 1.5);
 }
 
 INSTANTIATE_TEST_SUITE_P(Builtin, HandheldAcceptance, ::testing::Values("paper", "high-dip", "rough"),
