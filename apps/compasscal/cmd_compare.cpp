@@ -7,6 +7,7 @@
 #include "compasscal/evaluation/compare.hpp"
 #include "compasscal/io/errors.hpp"
 #include "compasscal/io/files.hpp"
+#include "compasscal/sim/handheld.hpp"
 #include "compasscal/sim/plan.hpp"
 
 #include <fmt/format.h>
@@ -119,6 +120,8 @@ void add_compare(CLI::App& app) {
     int repeats = 5;
     std::uint64_t seed = 1;
     bool json = false;
+    HandheldOptions handheld;
+    bool no_poses = false;
   };
   auto o = std::make_shared<Opts>();
   CLI::App* sub = app.add_subcommand(
@@ -147,6 +150,8 @@ void add_compare(CLI::App& app) {
          "Platform protocol: the case's mountings in its fixture, e.g. 0,z180,x180 (plan --mountings)")
       ->delimiter(',')
       ->capture_default_str();
+  add_handheld_options(sub, o->handheld);
+  sub->add_flag("--no-poses", o->no_poses, "Hand-held: no static poses (--pose-readings 0)");
   sub->add_flag("--json", o->json, "Print JSON instead of the table");
   sub->callback([o] {
     StudyOptions so;
@@ -159,6 +164,14 @@ void add_compare(CLI::App& app) {
     po.repeats = o->repeats;
     if (std::string e; !po.validate(&e)) throw io::InputError("compare: --mountings: " + e);
     so.plan = default_plan(po);
+    HandheldOptions hh = o->handheld;
+    if (o->no_poses) hh.pose_readings = 0;
+    if (std::string e; !hh.validate(&e)) throw io::InputError("compare: hand-held session: " + e);
+    so.handheld_session = [hh](const Compass& truth, std::uint64_t seed) {
+      HandheldOptions t = hh;
+      t.seed = seed;
+      return simulate_handheld(truth, t).session;
+    };
     so.methods = o->methods;
     if (so.methods.empty())
       for (const auto& m : calibration_methods())
@@ -172,7 +185,18 @@ void add_compare(CLI::App& app) {
     Study study = run_study(truth, so);
     bar.finish();
     study.compass = o->compass;  // the name given, as the session files' "# compass:" line holds it
-    const nlohmann::json setup = {{"repeats", o->repeats}, {"mountings", po.mountings}};
+    const nlohmann::json setup = {{"repeats", o->repeats},
+                                  {"mountings", po.mountings},
+                                  {"handheld",
+                                   {{"samples", hh.samples},
+                                    {"pose_readings", hh.pose_readings},
+                                    {"pose_twice", hh.pose_twice},
+                                    {"surface_tilt_deg", hh.surface_tilt_deg},
+                                    {"pose_placement_deg", hh.pose_placement_deg},
+                                    {"coverage_deg", hh.coverage_deg},
+                                    {"disturbed_fraction", hh.disturbed_fraction},
+                                    {"disturbance", hh.disturbance},
+                                    {"motion_g", hh.motion_g}}}};
     io::write_standard_output(o->json ? study_to_json(study, setup) : study_table(study));
   });
 }

@@ -32,6 +32,45 @@ int plan_repeats(const Plan& plan, const std::string& path) {
 
 }  // namespace
 
+std::vector<CLI::Option*> add_handheld_options(CLI::App* sub, HandheldOptions& h) {
+  const std::string hh = "Hand-held";
+  return {
+      sub->add_option("--samples", h.samples, hh + ": free orientations, one reading each")
+          ->capture_default_str()
+          ->check(kNonNegativeInteger),
+      sub->add_option("--pose-readings", h.pose_readings, hh + ": readings per static pose (0 = no poses)")
+          ->capture_default_str()
+          ->check(kNonNegativeInteger),
+      sub->add_flag("--pose-twice", h.pose_twice,
+                    hh + ": place each pose a second time, turned 180 deg about the vertical"),
+      sub->add_option("--surface-tilt", h.surface_tilt_deg,
+                      hh + ": the resting surface's tilt from level (deg)")
+          ->capture_default_str()
+          ->check(kFiniteNonNegative),
+      sub->add_option("--pose-placement", h.pose_placement_deg,
+                      hh + ": std. dev. of each pose's placement error (deg)")
+          ->capture_default_str()
+          ->check(kFiniteNonNegative),
+      sub->add_option("--coverage", h.coverage_deg,
+                      hh + ": the body z axis within this angle of down (deg, 180 = all orientations)")
+          ->capture_default_str()
+          ->check(kFiniteNonNegative),
+      sub->add_option("--disturbed-fraction", h.disturbed_fraction,
+                      hh + ": fraction of free samples with a field disturbance")
+          ->capture_default_str()
+          ->check(kFiniteNonNegative),
+      sub->add_option("--disturbance", h.disturbance,
+                      hh + ": the disturbance's size as a fraction of the field")
+          ->capture_default_str()
+          ->check(kFiniteNonNegative),
+      sub->add_option("--motion", h.motion_g, hh + ": std. dev. of dynamic acceleration on free samples (g)")
+          ->capture_default_str()
+          ->check(kFiniteNonNegative),
+      sub->add_option("--rate", h.rate_hz, hh + ": readings per second (the t_s column)")
+          ->capture_default_str()
+          ->check(kFiniteNonNegative)};
+}
+
 void add_simulate(CLI::App& app) {
   struct Opts {
     std::string compass;
@@ -61,44 +100,7 @@ void add_simulate(CLI::App& app) {
   CLI::Option* handheld = sub->add_flag(
       "--handheld", o->handheld,
       "Simulate a hand-held session (free orientations and the six static poses) instead of the platform");
-  const std::string hh = "Hand-held";
-  std::vector<CLI::Option*> hand_options = {
-      sub->add_option("--samples", o->hand.samples, hh + ": free orientations, one reading each")
-          ->capture_default_str()
-          ->check(kNonNegativeInteger),
-      sub->add_option("--pose-readings", o->hand.pose_readings,
-                      hh + ": readings per static pose (0 = no poses)")
-          ->capture_default_str()
-          ->check(kNonNegativeInteger),
-      sub->add_flag("--pose-twice", o->hand.pose_twice,
-                    hh + ": place each pose a second time, turned 180 deg about the vertical"),
-      sub->add_option("--surface-tilt", o->hand.surface_tilt_deg,
-                      hh + ": the resting surface's tilt from level (deg)")
-          ->capture_default_str()
-          ->check(kFiniteNonNegative),
-      sub->add_option("--pose-placement", o->hand.pose_placement_deg,
-                      hh + ": std. dev. of each pose's placement error (deg)")
-          ->capture_default_str()
-          ->check(kFiniteNonNegative),
-      sub->add_option("--coverage", o->hand.coverage_deg,
-                      hh + ": the body z axis within this angle of down (deg, 180 = all orientations)")
-          ->capture_default_str()
-          ->check(kFiniteNonNegative),
-      sub->add_option("--disturbed-fraction", o->hand.disturbed_fraction,
-                      hh + ": fraction of free samples with a field disturbance")
-          ->capture_default_str()
-          ->check(kFiniteNonNegative),
-      sub->add_option("--disturbance", o->hand.disturbance,
-                      hh + ": the disturbance's size as a fraction of the field")
-          ->capture_default_str()
-          ->check(kFiniteNonNegative),
-      sub->add_option("--motion", o->hand.motion_g,
-                      hh + ": std. dev. of dynamic acceleration on free samples (g)")
-          ->capture_default_str()
-          ->check(kFiniteNonNegative),
-      sub->add_option("--rate", o->hand.rate_hz, hh + ": readings per second (the t_s column)")
-          ->capture_default_str()
-          ->check(kFiniteNonNegative)};
+  const std::vector<CLI::Option*> hand_options = add_handheld_options(sub, o->hand);
   for (CLI::Option* h : hand_options) h->needs(handheld);
   sub->callback([o, repeats] {
     if (o->handheld) {

@@ -8,6 +8,7 @@
 #include "compasscal/evaluation/error_budget.hpp"
 #include "compasscal/evaluation/evaluation.hpp"
 #include "compasscal/io/csv.hpp"
+#include "compasscal/sim/handheld.hpp"
 
 #include <fmt/format.h>
 #include <CLI/CLI.hpp>
@@ -24,6 +25,7 @@
 #include <optional>
 #include <stdexcept>
 #include <string>
+#include <vector>
 
 namespace compasscal::cli {
 
@@ -138,6 +140,10 @@ struct SessionInput {
   /// the defaults.
   void describe(std::map<std::string, std::string>& source) const;
 };
+/// Adds the hand-held simulator's options (--samples, --pose-readings, --pose-twice, --surface-tilt,
+/// --pose-placement, --coverage, --disturbed-fraction, --disturbance, --motion, --rate) to a subcommand.
+std::vector<CLI::Option*> add_handheld_options(CLI::App* sub, HandheldOptions& h);
+
 /// Adds the four options to a subcommand.
 void add_session_input_options(CLI::App* sub, SessionInput& in);
 

@@ -206,10 +206,18 @@ double rms_of(const std::vector<double>& v) {
   return v.empty() ? 0.0 : std::sqrt(s / double(v.size()));
 }
 
+/// "NAME[:ALIGN]" split into the method's name and its alignment ("" when not given).
+std::pair<std::string, std::string> split_entry(const std::string& entry) {
+  const std::size_t colon = entry.find(':');
+  if (colon == std::string::npos) return {entry, ""};
+  return {entry.substr(0, colon), entry.substr(colon + 1)};
+}
+
 }  // namespace
 
 bool is_platform_method(const std::string& method) {
-  return method == "error-separation" || method == "joint";
+  const std::string name = split_entry(method).first;
+  return name == "error-separation" || name == "joint";
 }
 
 bool StudyOptions::validate(std::string* error) const {
@@ -220,8 +228,11 @@ bool StudyOptions::validate(std::string* error) const {
   if (methods.empty()) return fail("no methods to compare");
   const auto known = calibration_methods();
   for (const auto& m : methods) {
-    if (std::find(known.begin(), known.end(), m) == known.end())
-      return fail(fmt::format("'{}' is not a calibration method (one of {})", m, fmt::join(known, ", ")));
+    const auto [name, align] = split_entry(m);
+    if (std::find(known.begin(), known.end(), name) == known.end())
+      return fail(fmt::format("'{}' is not a calibration method (one of {})", name, fmt::join(known, ", ")));
+    if (!align.empty() && (is_platform_method(name) || (align != "accel" && align != "none")))
+      return fail(fmt::format("'{}': only a hand-held method takes an alignment, ':accel' or ':none'", m));
     if (!is_platform_method(m) && !handheld_session)
       return fail(
           fmt::format("'{}' calibrates on a hand-held session, and this build has no hand-held "
@@ -242,7 +253,10 @@ Study run_study(const Compass& truth, const StudyOptions& options) {
   if (!options.validate(&error)) throw std::invalid_argument(error);
   std::vector<std::unique_ptr<Calibrator>> calibrators;
   for (const auto& m : options.methods) {
-    calibrators.push_back(make_calibrator(m, options.method_options, &error));
+    const auto [name, align] = split_entry(m);
+    MethodOptions mo = options.method_options;
+    if (!align.empty()) mo.handheld.align = align;
+    calibrators.push_back(make_calibrator(name, mo, &error));
     if (!calibrators.back()) throw std::invalid_argument(error);
   }
   const int n_methods = int(options.methods.size());

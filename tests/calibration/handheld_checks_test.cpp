@@ -2,13 +2,17 @@
 // known attitudes, field and disturbances, the checks asked to find what was put in.
 
 #include "compasscal/calibration/handheld_checks.hpp"
+#include "compasscal/calibration/handheld.hpp"
 #include "compasscal/core/forward_model.hpp"
 #include "compasscal/core/rotation.hpp"
+#include "compasscal/io/csv.hpp"
 
 #include <fmt/format.h>
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <cstdio>
+#include <filesystem>
 #include <random>
 #include <string>
 #include <vector>
@@ -356,6 +360,61 @@ TEST(HandheldChecks, NoAccelerometerNoStaticSegments) {
   Sim s = random_session(50, 14);
   s.session.has_acc = false;
   EXPECT_TRUE(static_segments(s.session).empty());
+}
+
+}  // namespace
+}  // namespace compasscal
+
+namespace compasscal {
+namespace {
+
+// ---- the real CK-Explorer log (../shared/data/ck-explorer-acc-mag, its README)
+
+TEST(HandheldChecksRealData, CkExplorerLogAfterAnEllipsoidFit) {
+  const std::string path = (std::filesystem::path(COMPASSCAL_SOURCE_DIR) / ".." / "shared" / "data" /
+                            "ck-explorer-acc-mag" / "acc_mag_log.csv")
+                               .string();
+  if (!std::filesystem::exists(path)) GTEST_SKIP() << "no " << path << " (the shared data are not here)";
+  io::SessionReadOptions o;
+  o.columns = io::ColumnMapping::parse("mag_x=mx,mag_y=my,mag_z=mz,acc_x=ax,acc_y=ay,acc_z=az");
+  o.acc_convention = io::AccConvention::kGravity;
+  const Session s = io::read_session(path, o);
+  std::vector<Vec3> raw, f_b;
+  for (const Reading& r : s.readings) raw.push_back(r.mag), f_b.push_back(r.acc);
+  // Raw: the field magnitude is anything but constant (the README: |m| = 0.55 +- 0.17).
+  const SpreadCheck raw_spread = field_magnitude_check(s, raw);
+  ASSERT_TRUE(raw_spread.finding);
+  EXPECT_GT(raw_spread.std / raw_spread.median, 0.2);
+  // After the algebraic ellipsoid (calibration/handheld.hpp), within 1.5 % and no finding.
+  Vec3 b;
+  Mat3 Q;
+  ASSERT_TRUE(fit_ellipsoid(raw, &b, &Q));
+  const Mat3 T_inv = ellipsoid_matrix(Q).inverse();
+  std::vector<Vec3> h_b;
+  for (const Vec3& m : raw) h_b.push_back(T_inv * (m - b));
+  const SpreadCheck cal = field_magnitude_check(s, h_b);
+  EXPECT_LT(cal.std / cal.median, 0.015) << cal.std / cal.median;
+  // The README's tumble covers every direction of gravity.
+  const DirectionCoverage down = direction_coverage(down_of(f_b), DirectionKind::kDown);
+  EXPECT_GE(down.score, 0.95) << down.score;
+  // With the file's accelerometer read as the gravity vector (--acc-convention gravity), the field dips
+  // 17.9 deg below the horizon (the README's 17.8 deg is this angle; it calls it the angle from down): a
+  // downward field. Read as specific force, the same numbers give -17.9 deg: the data alone cannot tell the
+  // conventions apart (docs/formats.md gives the reason for gravity).
+  const SpreadCheck dip = dip_check(s, h_b, f_b);
+  EXPECT_NEAR(dip.median, 17.9, 1.0) << dip.median;
+  std::vector<Vec3> f_as_is;
+  for (const Vec3& f : f_b) f_as_is.push_back(-f);
+  EXPECT_NEAR(dip_check(s, h_b, f_as_is).median, -dip.median, 1e-9);
+  // The log is hand-held with pauses: static segments are found, and each rests near 1 g.
+  const std::vector<StaticSegment> still = static_segments(s);
+  EXPECT_GE(still.size(), 3u);
+  for (const StaticSegment& g : still) EXPECT_NEAR(g.mean_acc.norm(), 1.0, 0.1) << g.span.where();
+  std::printf(
+      "CK log: |h| std %.2f %% of its mean (raw %.1f %%), dip %.2f deg robust std %.2f deg, %zu static "
+      "segments, coverage of down %.2f\n",
+      100.0 * cal.std / cal.median, 100.0 * raw_spread.std / raw_spread.median, dip.median, dip.robust_std,
+      still.size(), down.score);
 }
 
 }  // namespace

@@ -3,6 +3,7 @@
 // options that cannot run refused with the reason.
 
 #include "compasscal/evaluation/compare.hpp"
+#include "compasscal/sim/handheld.hpp"
 
 #include <gtest/gtest.h>
 
@@ -85,6 +86,42 @@ TEST(CompareStudy, ARefusingMethodIsCountedWithItsReason) {
   EXPECT_EQ(s.methods[0].trials_failed, 2);
   EXPECT_NE(s.methods[0].first_failure.find("trial 1: saturated: "), std::string::npos)
       << s.methods[0].first_failure;
+}
+
+TEST(CompareStudy, HandHeldMethodsAreEvaluatedOnTheSameEvalReadings) {
+  StudyOptions o = platform_study(4, 0);
+  o.methods = {"error-separation", "ellipsoid-ml:none", "ellipsoid-ml:accel"};
+  o.handheld_session = [](const Compass& truth, std::uint64_t seed) {
+    HandheldOptions h;  // 300 free orientations and the six poses, 20 readings each
+    h.seed = seed;
+    return simulate_handheld(truth, h).session;
+  };
+  const Study s = run_study(paper_compass(), o);
+  ASSERT_EQ(s.methods.size(), 3u);
+  EXPECT_EQ(s.methods[1].session, "handheld");
+  for (const MethodStudy& m : s.methods) {
+    EXPECT_EQ(m.trials_ok, 4) << m.method << ": " << m.first_failure;
+    expect_same(m.floor_all, s.methods.front().floor_all);  // the platform session's eval readings
+  }
+  // Measured (seed 11, 4 trials): without the alignment about 30 x the floor at level (the rotation of the
+  // magnetometer triad the ellipsoid cannot see), with it about 1.2 x.
+  const MethodStudy& none = s.methods[1];
+  const MethodStudy& accel = s.methods[2];
+  EXPECT_GT(none.level.rms, 10.0 * none.floor_level.rms);
+  EXPECT_GT(none.level.max, 1.0);
+  EXPECT_LT(accel.level.rms, 1.5 * accel.floor_level.rms);
+  EXPECT_LT(accel.tilted60.rms, 1.5 * accel.floor_tilted60.rms);
+  // An alignment on a platform method is refused.
+  o.methods = {"joint:accel"};
+  std::string e;
+  EXPECT_FALSE(o.validate(&e));
+  EXPECT_NE(e.find("only a hand-held method takes an alignment"), std::string::npos) << e;
+  o.methods = {"ellipsoid:sideways"};
+  EXPECT_FALSE(o.validate(&e));
+  o.methods = {"ellipsoid"};
+  o.handheld_session = nullptr;
+  EXPECT_FALSE(o.validate(&e));
+  EXPECT_NE(e.find("no hand-held simulator"), std::string::npos) << e;
 }
 
 TEST(CompareStudy, OptionsThatCannotRunAreRefused) {

@@ -50,7 +50,10 @@ CalibrationDiff compare_calibrations(const Compass& a, const Compass& b);
 bool is_platform_method(const std::string& method);
 
 struct StudyOptions {
-  std::vector<std::string> methods;  ///< names for make_calibrator
+  /// Names for make_calibrator, each optionally with the hand-held alignment: "ellipsoid-ml:accel" (the
+  /// magnetometer rotated into the accelerometer's frame), "ellipsoid-ml:none" (not), "ellipsoid-ml" (the
+  /// method's default). The entry is the row's label.
+  std::vector<std::string> methods;
   MethodOptions method_options;
   int trials = 20;
   std::uint64_t seed = 1;
@@ -74,7 +77,7 @@ struct PooledError {
 
 /// The figures of one method over all trials.
 struct MethodStudy {
-  std::string method;
+  std::string method;   ///< the entry of StudyOptions::methods
   std::string session;  ///< "platform" or "handheld"
   int trials_ok = 0, trials_failed = 0;
   std::string first_failure;         ///< the first refusal's status and message
