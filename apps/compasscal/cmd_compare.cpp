@@ -122,6 +122,7 @@ void add_compare(CLI::App& app) {
     bool json = false;
     HandheldOptions handheld;
     bool no_poses = false;
+    bool perturb = false;
   };
   auto o = std::make_shared<Opts>();
   CLI::App* sub = app.add_subcommand(
@@ -152,6 +153,9 @@ void add_compare(CLI::App& app) {
       ->capture_default_str();
   add_handheld_options(sub, o->handheld);
   sub->add_flag("--no-poses", o->no_poses, "Hand-held: no static poses (--pose-readings 0)");
+  sub->add_flag("--perturb", o->perturb,
+                "Each trial on a compass of its own drawn around --compass (biases, scales, axes, the "
+                "accelerometer, the field's inclination and declination): compasses no method has seen");
   sub->add_flag("--json", o->json, "Print JSON instead of the table");
   sub->callback([o] {
     StudyOptions so;
@@ -159,6 +163,7 @@ void add_compare(CLI::App& app) {
     so.seed = o->seed;
     so.threads = o->threads;
     so.repeats = o->repeats;
+    so.perturb = o->perturb;
     PlanOptions po;
     po.mountings = o->mountings;
     po.repeats = o->repeats;
@@ -184,8 +189,10 @@ void add_compare(CLI::App& app) {
     so.progress = [&bar](int done, int) { bar.update(std::uint64_t(done)); };
     Study study = run_study(truth, so);
     bar.finish();
-    study.compass = o->compass;  // the name given, as the session files' "# compass:" line holds it
+    study.compass =
+        o->compass + (o->perturb ? " (perturbed)" : "");  // the name given, as "# compass:" has it
     const nlohmann::json setup = {{"repeats", o->repeats},
+                                  {"perturb", o->perturb},
                                   {"mountings", po.mountings},
                                   {"handheld",
                                    {{"samples", hh.samples},

@@ -14,6 +14,7 @@
 #include <exception>
 #include <mutex>
 #include <numeric>
+#include <random>
 #include <stdexcept>
 #include <thread>
 
@@ -215,6 +216,31 @@ std::pair<std::string, std::string> split_entry(const std::string& entry) {
 
 }  // namespace
 
+Compass perturbed_compass(const Compass& base, std::uint64_t seed) {
+  std::mt19937_64 rng(seed);
+  std::normal_distribution<double> n(0.0, 1.0);
+  std::uniform_real_distribution<double> u(-1.0, 1.0);
+  auto small_rotation = [&](double std_deg) {
+    return Mat3(Rz(deg2rad(std_deg * n(rng))) * Ry(deg2rad(std_deg * n(rng))) *
+                Rx(deg2rad(std_deg * n(rng))));
+  };
+  Compass c = base;
+  for (int i = 0; i < 3; ++i) {
+    const double k = c.mag.sensitivity_lsb_per_unit[i];
+    c.mag.sensitivity_lsb_per_unit[i] = k * (1.0 + 0.03 * n(rng));
+    c.mag.bias_lsb[i] += 0.1 * std::abs(k) * n(rng);
+    c.mag.axes.row(i) = (small_rotation(1.0) * c.mag.axes.row(i).transpose()).normalized().transpose();
+  }
+  Vec3 acc_scale;
+  for (int i = 0; i < 3; ++i) acc_scale[i] = 1.0 + 0.01 * n(rng);
+  c.acc.matrix = small_rotation(1.0) * c.acc.matrix * acc_scale.asDiagonal();
+  for (int i = 0; i < 3; ++i) c.acc.offset_g[i] += 0.01 * n(rng);
+  c.field.inclination_deg = 70.0 * u(rng);
+  c.field.declination_deg = 30.0 * u(rng);
+  c.name = base.name + " (perturbed)";
+  return c;
+}
+
 bool is_platform_method(const std::string& method) {
   const std::string name = split_entry(method).first;
   return name == "error-separation" || name == "joint";
@@ -248,7 +274,7 @@ bool StudyOptions::validate(std::string* error) const {
   return true;
 }
 
-Study run_study(const Compass& truth, const StudyOptions& options) {
+Study run_study(const Compass& base, const StudyOptions& options) {
   std::string error;
   if (!options.validate(&error)) throw std::invalid_argument(error);
   std::vector<std::unique_ptr<Calibrator>> calibrators;
@@ -264,7 +290,7 @@ Study run_study(const Compass& truth, const StudyOptions& options) {
   for (const auto& m : options.methods) need_handheld = need_handheld || !is_platform_method(m);
 
   Study study;
-  study.compass = truth.name;
+  study.compass = base.name;
   study.trials = options.trials;
   study.seed = options.seed;
   const unsigned hw = std::max(1u, std::thread::hardware_concurrency());
@@ -282,6 +308,8 @@ Study run_study(const Compass& truth, const StudyOptions& options) {
       const int t = next++;
       if (t >= options.trials) return;
       try {
+        const Compass truth =
+            options.perturb ? perturbed_compass(base, trial_seed(options.seed, t, 2)) : base;
         const Session platform =
             simulate(truth, options.plan, {options.repeats, trial_seed(options.seed, t, 0)});
         const Session handheld =

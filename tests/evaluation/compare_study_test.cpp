@@ -124,6 +124,36 @@ TEST(CompareStudy, HandHeldMethodsAreEvaluatedOnTheSameEvalReadings) {
   EXPECT_NE(e.find("no hand-held simulator"), std::string::npos) << e;
 }
 
+TEST(CompareStudy, PerturbedCompassesAreNewAndStillCalibrated) {
+  const Compass base = paper_compass();
+  const Compass a = perturbed_compass(base, 1), b = perturbed_compass(base, 2);
+  EXPECT_GT((a.mag.bias_lsb - base.mag.bias_lsb).norm(), 1.0);
+  EXPECT_GT((a.mag.bias_lsb - b.mag.bias_lsb).norm(), 1.0);
+  EXPECT_NE(a.field.inclination_deg, b.field.inclination_deg);
+  EXPECT_LE(std::abs(a.field.inclination_deg), 70.0);
+  for (int i = 0; i < 3; ++i) EXPECT_NEAR(a.mag.axes.row(i).norm(), 1.0, 1e-12);
+  EXPECT_EQ(perturbed_compass(base, 1).mag.bias_lsb, a.mag.bias_lsb);  // the seed alone decides
+  StudyOptions o = platform_study(4, 0);
+  o.perturb = true;
+  o.methods = {"error-separation", "ellipsoid-ml:accel"};
+  o.handheld_session = [](const Compass& truth, std::uint64_t seed) {
+    HandheldOptions h;
+    h.seed = seed;
+    return simulate_handheld(truth, h).session;
+  };
+  const Study s = run_study(base, o);
+  for (const MethodStudy& m : s.methods) {
+    SCOPED_TRACE(m.method);
+    EXPECT_EQ(m.trials_ok, 4) << m.first_failure;
+    // Measured (seed 11): about 1.1-1.3 x the floor on compasses drawn around the paper's.
+    EXPECT_LT(m.level.rms, 1.6 * m.floor_level.rms);
+    EXPECT_LT(m.tilted60.rms, 1.6 * m.floor_tilted60.rms);
+  }
+  // Not the study without perturbation.
+  o.perturb = false;
+  EXPECT_NE(run_study(base, o).methods[0].floor_all.rms, s.methods[0].floor_all.rms);
+}
+
 TEST(CompareStudy, OptionsThatCannotRunAreRefused) {
   std::string e;
   StudyOptions o = platform_study(2, 1);

@@ -60,6 +60,9 @@ struct StudyOptions {
   int threads = 0;             ///< 0: std::thread::hardware_concurrency()
   Plan plan = default_plan();  ///< the protocol, with its eval phase
   int repeats = 5;             ///< readings per platform position
+  /// Each trial on a compass of its own, drawn around the given one (perturbed_compass): a compass no
+  /// method has seen.
+  bool perturb = false;
   /// Makes the hand-held session of a trial (e.g. simulate_handheld); empty: hand-held methods are refused.
   std::function<Session(const Compass& truth, std::uint64_t seed)> handheld_session;
   /// Called after each trial with (trials done, trials), from one thread at a time.
@@ -100,6 +103,14 @@ struct Study {
   int eval_positions = 0;            ///< per trial
   std::vector<MethodStudy> methods;  ///< in the order asked
 };
+
+/// A compass drawn around `base` from `seed` (compare --perturb): each sensitivity times (1 + N(0, 0.03)),
+/// each bias plus N(0, 0.1) times its axis's sensitivity (a tenth of the field), each sensor axis turned by
+/// N(0, 1 deg) about each body axis (then renormalised), the accelerometer's matrix turned by N(0, 1 deg)
+/// about each axis and scaled by (1 + N(0, 0.01)) per axis, its offset plus N(0, 0.01 g) per axis, the
+/// inclination uniform in
+/// [-70, 70] deg and the declination in [-30, 30] deg; noise, resolution, saturation and platform kept.
+Compass perturbed_compass(const Compass& base, std::uint64_t seed);
 
 /// Runs the study on `truth`. Throws std::invalid_argument for options that fail validate().
 Study run_study(const Compass& truth, const StudyOptions& options);
