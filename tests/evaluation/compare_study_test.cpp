@@ -3,6 +3,7 @@
 // options that cannot run refused with the reason.
 
 #include "compasscal/evaluation/compare.hpp"
+#include "compasscal/sim/handheld.hpp"
 
 #include <gtest/gtest.h>
 
@@ -85,6 +86,72 @@ TEST(CompareStudy, ARefusingMethodIsCountedWithItsReason) {
   EXPECT_EQ(s.methods[0].trials_failed, 2);
   EXPECT_NE(s.methods[0].first_failure.find("trial 1: saturated: "), std::string::npos)
       << s.methods[0].first_failure;
+}
+
+TEST(CompareStudy, HandHeldMethodsAreEvaluatedOnTheSameEvalReadings) {
+  StudyOptions o = platform_study(4, 0);
+  o.methods = {"error-separation", "ellipsoid-ml:none", "ellipsoid-ml:accel"};
+  o.handheld_session = [](const Compass& truth, std::uint64_t seed) {
+    HandheldOptions h;  // 300 free orientations and the six poses, 20 readings each
+    h.seed = seed;
+    return simulate_handheld(truth, h).session;
+  };
+  const Study s = run_study(paper_compass(), o);
+  ASSERT_EQ(s.methods.size(), 3u);
+  EXPECT_EQ(s.methods[1].session, "handheld");
+  for (const MethodStudy& m : s.methods) {
+    EXPECT_EQ(m.trials_ok, 4) << m.method << ": " << m.first_failure;
+    expect_same(m.floor_all, s.methods.front().floor_all);  // the platform session's eval readings
+  }
+  // Measured (seed 11, 4 trials): without the alignment about 30 x the floor at level (the rotation of the
+  // magnetometer triad the ellipsoid cannot see), with it about 1.2 x.
+  const MethodStudy& none = s.methods[1];
+  const MethodStudy& accel = s.methods[2];
+  EXPECT_GT(none.level.rms, 10.0 * none.floor_level.rms);
+  EXPECT_GT(none.level.max, 1.0);
+  EXPECT_LT(accel.level.rms, 1.5 * accel.floor_level.rms);
+  EXPECT_LT(accel.tilted60.rms, 1.5 * accel.floor_tilted60.rms);
+  // An alignment on a platform method is refused.
+  o.methods = {"joint:accel"};
+  std::string e;
+  EXPECT_FALSE(o.validate(&e));
+  EXPECT_NE(e.find("only a hand-held method takes an alignment"), std::string::npos) << e;
+  o.methods = {"ellipsoid:sideways"};
+  EXPECT_FALSE(o.validate(&e));
+  o.methods = {"ellipsoid"};
+  o.handheld_session = nullptr;
+  EXPECT_FALSE(o.validate(&e));
+  EXPECT_NE(e.find("no hand-held simulator"), std::string::npos) << e;
+}
+
+TEST(CompareStudy, PerturbedCompassesAreNewAndStillCalibrated) {
+  const Compass base = paper_compass();
+  const Compass a = perturbed_compass(base, 1), b = perturbed_compass(base, 2);
+  EXPECT_GT((a.mag.bias_lsb - base.mag.bias_lsb).norm(), 1.0);
+  EXPECT_GT((a.mag.bias_lsb - b.mag.bias_lsb).norm(), 1.0);
+  EXPECT_NE(a.field.inclination_deg, b.field.inclination_deg);
+  EXPECT_LE(std::abs(a.field.inclination_deg), 70.0);
+  for (int i = 0; i < 3; ++i) EXPECT_NEAR(a.mag.axes.row(i).norm(), 1.0, 1e-12);
+  EXPECT_EQ(perturbed_compass(base, 1).mag.bias_lsb, a.mag.bias_lsb);  // the seed alone decides
+  StudyOptions o = platform_study(4, 0);
+  o.perturb = true;
+  o.methods = {"error-separation", "ellipsoid-ml:accel"};
+  o.handheld_session = [](const Compass& truth, std::uint64_t seed) {
+    HandheldOptions h;
+    h.seed = seed;
+    return simulate_handheld(truth, h).session;
+  };
+  const Study s = run_study(base, o);
+  for (const MethodStudy& m : s.methods) {
+    SCOPED_TRACE(m.method);
+    EXPECT_EQ(m.trials_ok, 4) << m.first_failure;
+    // Measured (seed 11): about 1.1-1.3 x the floor on compasses drawn around the paper's.
+    EXPECT_LT(m.level.rms, 1.6 * m.floor_level.rms);
+    EXPECT_LT(m.tilted60.rms, 1.6 * m.floor_tilted60.rms);
+  }
+  // Not the study without perturbation.
+  o.perturb = false;
+  EXPECT_NE(run_study(base, o).methods[0].floor_all.rms, s.methods[0].floor_all.rms);
 }
 
 TEST(CompareStudy, OptionsThatCannotRunAreRefused) {
