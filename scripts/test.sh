@@ -43,8 +43,8 @@ stage() {
 
 stage install-deps scripts/install-deps.sh --tests
 if ((!quick)); then
-  stage sanitizers scripts/sanitize.sh
-  stage fuzz-smoke scripts/fuzz.sh "${COMPASSCAL_FUZZ_SECONDS:-30}"
+  stage sanitizers bash scripts/sanitize.sh
+  stage fuzz-smoke bash scripts/fuzz.sh "${COMPASSCAL_FUZZ_SECONDS:-30}"
 fi
 launcher=()
 command -v ccache >/dev/null && launcher=(-DCMAKE_CXX_COMPILER_LAUNCHER=ccache)

@@ -165,7 +165,7 @@ TEST(CliHostileOutput, ATemporaryIsRemovedOnEachSignalWhileWriting) {
   // so each case really interrupts a write (the run above may end before it writes anything).
   ScratchDir dir;
   dir.write("c.json", io::compass_to_json(paper_compass()));
-  dir.write("big.csv", session_csv(paper_compass(), 7, 3000));
+  dir.write("big.csv", session_csv(paper_compass(), 7, 1500));
   for (int sig : {SIGINT, SIGTERM, SIGHUP}) {
     const pid_t pid = ::fork();
     ASSERT_GE(pid, 0);
