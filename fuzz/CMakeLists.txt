@@ -10,6 +10,16 @@ foreach(harness session_csv compass_json options)
   target_compile_options(fuzz_${harness} PRIVATE ${COMPASSCAL_WARNINGS} -fsanitize=fuzzer)
   target_link_options(fuzz_${harness} PRIVATE -fsanitize=fuzzer)
 endforeach()
+# Each harness over its seed corpus once (-runs=0), as ctest cases with the label `fuzz`: a regression test
+# for whatever a seed once crashed (fuzz_options did, on its first seed). scripts/fuzz.sh runs them after it
+# builds the harnesses; scripts/sanitize.sh, which runs before, leaves them out.
+foreach(harness session_csv compass_json options)
+  add_test(NAME fuzz.${harness}.seeds
+           COMMAND fuzz_${harness} -runs=0 -dict=${CMAKE_CURRENT_SOURCE_DIR}/dict/${harness}.dict
+                   ${CMAKE_CURRENT_SOURCE_DIR}/corpus/${harness})
+  set_tests_properties(fuzz.${harness}.seeds PROPERTIES LABELS fuzz
+                       ENVIRONMENT "ASAN_OPTIONS=detect_leaks=1;UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1")
+endforeach()
 target_sources(fuzz_options PRIVATE ${PROJECT_SOURCE_DIR}/apps/compasscal/main.cpp)
 target_include_directories(fuzz_options PRIVATE ${PROJECT_SOURCE_DIR}/apps/compasscal)
 target_compile_definitions(fuzz_options PRIVATE COMPASSCAL_NO_MAIN)

@@ -14,6 +14,8 @@ harnesses=("$@")
 ((${#harnesses[@]})) || harnesses=(session_csv compass_json options)
 scripts/sanitize.sh --configure-only
 cmake --build build-asan -j"$(nproc)" --target "${harnesses[@]/#/fuzz_}"
+# First each harness over its seed corpus once (ctest, label fuzz: fuzz/CMakeLists.txt).
+(cd build-asan && ctest --output-on-failure --no-tests=error -L "^fuzz$" -R "^fuzz\.($(IFS='|'; echo "${harnesses[*]}"))\.seeds$")
 mkdir -p build-asan/fuzz-crashes
 # The harnesses run side by side (they share the machine's cores), each for SECONDS.
 run_one() {

@@ -13,7 +13,8 @@
 # and ctest leaves out what would only repeat the Release run (labels, tests/CMakeLists.txt): the statistical
 # tests over many seeds (label `seeds`: the same code paths as their single-seed tests, 50 times), the package
 # consumers (label `package`: separate projects built without the sanitizers) and the Python derivation of
-# the published figures (label `docs`: no compiled code).
+# the published figures (label `docs`: no compiled code); the fuzz harnesses' runs over their seeds (label
+# `fuzz`) belong to scripts/fuzz.sh, which builds the harnesses.
 # Usage: scripts/sanitize.sh [--configure-only]
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -29,4 +30,4 @@ cmake -S . -B build-asan -DCMAKE_BUILD_TYPE=Debug -DCMAKE_CXX_COMPILER="$CXX_SAN
 cmake --build build-asan -j"$(nproc)" --target compasscal_tests compasscal_cli
 cd build-asan
 ASAN_OPTIONS=detect_leaks=1:abort_on_error=0 UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1 \
-  ctest --output-on-failure --no-tests=error -j"$(nproc)" -LE "^(seeds|package|docs)$"
+  ctest --output-on-failure --no-tests=error -j"$(nproc)" -LE "^(seeds|package|docs|fuzz)$"
