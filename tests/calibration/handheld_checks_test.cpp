@@ -312,12 +312,14 @@ TEST(HandheldChecks, StaticSegmentsAreFoundWithTheirSpansAndMeans) {
     for (std::size_t i = 0; i < n; ++i) s.add(R, rng, 0.002, pose);
   };
   auto tumble = [&](std::size_t n) {
-    // A smooth turn at about 90 deg/s (0.9 deg per reading): far beyond the noise from one reading to the
-    // next.
+    // A smooth turn at about 45 deg/s (0.9 deg per reading at 50 Hz) about a horizontal axis of the level
+    // frame, so that the down direction in the case turns by 0.9 deg per reading: far beyond the noise from one
+    // reading to the next. (A turn about an axis near the vertical would be invisible to the accelerometer,
+    // and whether a random axis is near it would depend on the random stream.)
     const Mat3 R0 = random_attitude(rng);
-    const Vec3 axis = Vec3(1, 2, 3).normalized();
+    const Vec3 axis = Vec3(1, 2, 0).normalized();
     for (std::size_t i = 0; i < n; ++i)
-      s.add(R0 * rotation_about(axis, deg2rad(0.9 * double(i + 1))), rng, 0.002);
+      s.add(rotation_about(axis, deg2rad(0.9 * double(i + 1))) * R0, rng, 0.002);
   };
   tumble(40);
   still(60, Mat3::Identity(), "level");
@@ -344,8 +346,13 @@ TEST(HandheldChecks, StaticSegmentsAreFoundWithTheirSpansAndMeans) {
     EXPECT_EQ(seg[k].pose, seg[k].span.first == t.first && seg[k].span.last == t.last ? t.pose : "") << k;
     EXPECT_LE(seg[k].acc_range.maxCoeff(), 6 * 0.002);
   }
-  // The noise estimated from the session itself (a third of it in motion) finds the same segments.
-  EXPECT_NEAR(estimate_noise(s.session, true), 0.002, 0.0006);
+  // The noise estimated from the session itself (37 % of it in motion) finds the same segments. The motion's
+  // large differences push the lower quartile of all differences up to about the 40th percentile of the
+  // static ones (0.524 instead of 0.3186 x sqrt(2) sigma): an over-estimate of up to about 1.65 x, never an
+  // under-estimate.
+  const double noise = estimate_noise(s.session, true);
+  EXPECT_GE(noise, 0.002 * 0.85);
+  EXPECT_LE(noise, 0.002 * 1.65);
   const std::vector<StaticSegment> est = static_segments(s.session);
   ASSERT_EQ(est.size(), 3u);
   for (std::size_t k = 0; k < 3; ++k)

@@ -177,7 +177,9 @@ struct StaticSegment {
 };
 
 /// The noise of one reading per axis from successive differences, robust to motion in up to half of them:
-/// the lower quartile of |x_i+1 - x_i| over all axes is 0.3186 x sqrt(2) sigma for Gaussian noise.
+/// the lower quartile of |x_i+1 - x_i| over all axes is 0.3186 x sqrt(2) sigma for Gaussian noise. Motion
+/// biases it upward (a fraction m of large differences moves the quartile to the 0.25 / (1 - m) quantile of
+/// the static ones: x 1.65 at m = 0.37), never downward.
 /// `acc` selects the accelerometer columns (else the magnetometer's). 0 when fewer than 4 readings.
 double estimate_noise(const Session& session, bool acc);
 
