@@ -313,9 +313,9 @@ TEST(HandheldChecks, StaticSegmentsAreFoundWithTheirSpansAndMeans) {
   };
   auto tumble = [&](std::size_t n) {
     // A smooth turn at about 45 deg/s (0.9 deg per reading at 50 Hz) about a horizontal axis of the level
-    // frame, so that the down direction in the case turns by 0.9 deg per reading: far beyond the noise from one
-    // reading to the next. (A turn about an axis near the vertical would be invisible to the accelerometer,
-    // and whether a random axis is near it would depend on the random stream.)
+    // frame, so that the down direction in the case turns by 0.9 deg per reading: far beyond the noise from
+    // one reading to the next. (A turn about an axis near the vertical would be invisible to the
+    // accelerometer, and whether a random axis is near it would depend on the random stream.)
     const Mat3 R0 = random_attitude(rng);
     const Vec3 axis = Vec3(1, 2, 0).normalized();
     for (std::size_t i = 0; i < n; ++i)
