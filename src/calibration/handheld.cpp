@@ -1,5 +1,7 @@
 #include "compasscal/calibration/handheld.hpp"
 
+#include "compasscal/calibration/handheld_checks.hpp"
+
 #include "compasscal/core/phases.hpp"
 #include "compasscal/core/poses.hpp"
 #include "handheld_fit.hpp"
@@ -55,8 +57,12 @@ bool HandheldCalibrationOptions::validate(std::string* error) const {
   if (!(loss_scale > 0.0)) return fail("the loss scale must be positive");
   if (max_iterations < 1) return fail("max_iterations must be at least 1");
   if (min_samples < 12) return fail("min_samples must be at least 12 (the 12 parameters of an aligned fit)");
-  if (!(min_ellipsoid_coverage >= 0.0 && min_ellipsoid_coverage <= full_coverage && full_coverage <= 1.0))
-    return fail("coverage thresholds: 0 <= min_ellipsoid_coverage <= full_coverage <= 1");
+  if (!(min_sphere_coverage >= 0.0 && min_sphere_coverage <= min_ellipsoid_coverage &&
+        min_ellipsoid_coverage <= full_coverage && full_coverage <= 1.0))
+    return fail(
+        "coverage thresholds: 0 <= min_sphere_coverage <= min_ellipsoid_coverage <= full_coverage <= 1");
+  if (!(max_disturbed_fraction >= 0.0 && max_disturbed_fraction < 1.0))
+    return fail("max_disturbed_fraction must be in [0, 1)");
   if (!(shape_prior > 0.0)) return fail("the shape prior must be positive");
   if (!(static_tolerance_g > 0.0 && static_tolerance_g < 0.5))
     return fail("the static tolerance must be between 0 and 0.5 g");
@@ -237,49 +243,12 @@ double mean_dip(const std::vector<FitSample>& samples, const Mat3& L, const Vec3
   return n ? sum / n : 0.0;
 }
 
-/// HH8: the 26 directions (faces, edges and corners of a cube) and the body words for each.
-struct Direction {
-  Vec3 u;
-  std::string words;
-};
-std::vector<Direction> directions26() {
-  std::vector<Direction> out;
-  const char* pos[3] = {"nose", "right side", "bottom"};
-  const char* neg[3] = {"tail", "left side", "top"};
-  for (int x = -1; x <= 1; ++x)
-    for (int y = -1; y <= 1; ++y)
-      for (int z = -1; z <= 1; ++z) {
-        if (!x && !y && !z) continue;
-        const int c[3] = {x, y, z};
-        std::string w;
-        for (int k = 0; k < 3; ++k)
-          if (c[k]) w += std::string(w.empty() ? "" : " and ") + (c[k] > 0 ? pos[k] : neg[k]);
-        out.push_back({Vec3(x, y, z).normalized(), w});
-      }
+/// "turn it nose down (...); roll it onto its left side (...)": the advice of a coverage's largest missing
+/// regions, at most `max` of them.
+std::string advice_of(const DirectionCoverage& c, std::size_t max = 4) {
+  std::string out;
+  for (std::size_t i = 0; i < c.missing.size() && i < max; ++i) out += (i ? "; " : "") + c.missing[i].advice;
   return out;
-}
-
-/// The fraction of the 26 directions with a field direction (m - b, in the magnetometer's frame, close to the
-/// body's) within 30 deg, and the directions missed.
-double coverage_of(const std::vector<FitSample>& samples, const Vec3& b, std::vector<std::string>* missing) {
-  const std::vector<Direction> dirs = directions26();
-  const double c30 = std::cos(deg2rad(30.0));
-  int covered = 0;
-  for (const Direction& d : dirs) {
-    bool hit = false;
-    for (const FitSample& x : samples)
-      if ((x.m - b).normalized().dot(d.u) >= c30) {
-        hit = true;
-        break;
-      }
-    if (hit)
-      ++covered;
-    else if (missing)
-      missing->push_back("turn the case so that its " + d.words +
-                         " points along the field (toward magnetic "
-                         "north, dipping by the inclination)");
-  }
-  return double(covered) / double(dirs.size());
 }
 
 CalibrationResult refuse(CalibrationResult r, CalibrationStatus status, std::string message,
@@ -311,20 +280,9 @@ CalibrationResult HandheldCalibrator::calibrate(const Session& session) const {
         fmt::format("{} readings: the hand-held methods need {} or more, in as many orientations of "
                     "the case as possible",
                     rows.size(), o.min_samples));
-  for (const char* key : {"mag_saturation_lsb", "acc_saturation_lsb"}) {
-    const auto it = session.metadata.find(key);
-    if (it == session.metadata.end()) continue;
-    const double sat = std::atof(it->second.c_str());
-    if (!(sat > 0.0)) continue;
-    const bool mag = key[0] == 'm';
-    if (!mag && !session.has_acc) continue;
-    for (const Reading* x : rows)
-      if ((mag ? x->mag : x->acc).cwiseAbs().maxCoeff() >= sat)
-        return refuse(r, CalibrationStatus::kSaturated,
-                      fmt::format("the {} output reaches its saturation level {} LSB",
-                                  mag ? "magnetometer" : "accelerometer", sat),
-                      "", x->line);
-  }
+  // K5: saturation at a known level (the session's metadata) or clipping at an unknown one.
+  if (const auto f = saturation_finding(session))
+    return refuse(r, f->status, f->message, f->hint.parameter, f->hint.line);
 
   // HH6: the static pose segments, runs of consecutive readings of one pose name.
   std::map<std::string, int> placements;
@@ -486,7 +444,36 @@ CalibrationResult HandheldCalibrator::calibrate(const Session& session) const {
                   "the magnetometer readings do not determine a sphere (too few, or all in one plane)",
                   "mag_b");
   rep.radius_lsb = r0;
-  rep.coverage = coverage_of(samples, b0, &rep.missing_directions);
+  // K1: the coverage of the field's directions in the case (m - b of the sphere) decides what the readings
+  // determine; the advice is in terms of the down direction when there is an accelerometer (what a person
+  // turning the case sees), else of the field's direction.
+  std::vector<Vec3> field_dirs, down_dirs;
+  for (std::size_t i = 0; i < rows.size(); ++i) {
+    field_dirs.push_back(samples[i].m - b0);
+    if (session.has_acc) down_dirs.push_back(-(A * rows[i]->acc + A0));
+  }
+  const DirectionCoverage field_cov = direction_coverage(field_dirs, DirectionKind::kField);
+  const DirectionCoverage down_cov =
+      session.has_acc ? direction_coverage(down_dirs, DirectionKind::kDown) : DirectionCoverage{};
+  const DirectionCoverage& words_cov = session.has_acc && !down_cov.missing.empty() ? down_cov : field_cov;
+  rep.coverage = field_cov.score;
+  rep.coverage_cells = field_cov.cells_hit;
+  rep.coverage_cells_total = field_cov.cells;
+  rep.down_coverage = session.has_acc ? down_cov.score : -1.0;
+  for (const MissingRegion& m : words_cov.missing) rep.missing_directions.push_back(m.advice);
+  {
+    const bool sphere_only = o.model == HandheldModel::kSphere || o.model == HandheldModel::kAuto;
+    const double need = sphere_only ? o.min_sphere_coverage : o.min_ellipsoid_coverage;
+    if (auto f = coverage_finding(field_cov, DirectionKind::kField, {1, need, 4})) {
+      std::string msg = fmt::format(
+          "{}: {}", sphere_only ? "the sphere is not determined" : "the ellipsoid is not determined",
+          f->message);
+      if (&words_cov == &down_cov)
+        msg += fmt::format("; the accelerometer's direction of gravity covers {} of {} directions: {}",
+                           down_cov.cells_hit, down_cov.cells, advice_of(down_cov));
+      return refuse(r, f->status, msg, f->hint.parameter);
+    }
+  }
 
   HandheldModel model = o.model;
   if (model == HandheldModel::kAuto) {
@@ -513,6 +500,13 @@ CalibrationResult HandheldCalibrator::calibrate(const Session& session) const {
     r.notes.push_back("auto: " + rep.auto_reason);
   }
   rep.model = to_string(model);
+  {
+    // K2: three readings per parameter of the model fitted (the shape, the offset, and with the alignment
+    // its rotation and the dip).
+    const int p = (model == HandheldModel::kSphere ? 4 : 9) + (rep.aligned ? 4 : 0);
+    if (auto f = too_few_samples(samples.size(), p, rep.model + (rep.aligned ? " aligned" : "")))
+      return refuse(r, f->status, f->message, "samples");
+  }
 
   MlSolution sol;
   sol.b = b0;
@@ -586,6 +580,68 @@ CalibrationResult HandheldCalibrator::calibrate(const Session& session) const {
   if (!rep.aligned) sol.I = mean_dip(samples, sol.L, sol.b);
   rep.dip_deg = rad2deg(sol.I);
   rep.dip_sigma_deg = rad2deg(pr.dip_sigma / std::max(1e-6, std::cos(sol.I)));
+  // K3, K4: the field magnitude and the dip angle of the fitted readings (docs/method-handheld-checks.md).
+  // The rule: a finding whose outlying readings are at most max_disturbed_fraction of those checked is a note
+  // (ellipsoid-ml's robust loss down-weights them; sphere and ellipsoid say that they have none); more is a
+  // refusal, the robust loss cannot save it. A magnitude spread throughout refuses the ellipsoid models (the
+  // constant-field model does not hold) and is a note for the sphere (its own misfit). A dip finding refuses
+  // only an aligned fit (unaligned, the dip also carries the rotation the fit cannot see).
+  {
+    Session fitted;
+    const Session* cs = &session;
+    if (rows.size() != session.readings.size()) {
+      fitted = session;
+      fitted.readings.clear();
+      for (const Reading* x : rows) fitted.readings.push_back(*x);
+      cs = &fitted;
+    }
+    std::vector<Vec3> h, f;
+    std::size_t at_rest = 0;
+    for (const FitSample& x : samples) {
+      h.push_back(sol.L * (x.m - sol.b));
+      f.push_back(x.has_down ? Vec3(-x.down) : Vec3(Vec3::Zero()));
+      at_rest += x.has_down;
+    }
+    const bool robust = model == HandheldModel::kEllipsoidMl && o.loss != "none";
+    const SpreadLimits limits;
+    auto judge = [&](const SpreadCheck& c, std::size_t checked, bool wide, bool may_refuse,
+                     const char* what) -> std::optional<CalibrationResult> {
+      if (!c.finding) return std::nullopt;
+      const double fraction = checked ? double(c.outliers) / double(checked) : 0.0;
+      if (may_refuse && (wide || fraction > o.max_disturbed_fraction))
+        return refuse(
+            r, c.finding->status,
+            wide ? c.finding->message
+                 : fmt::format("{} ({:.0f} % of the readings beyond the noise: more than the {:.0f} % "
+                               "a robust fit can set aside)",
+                               c.finding->message, 100 * fraction, 100 * o.max_disturbed_fraction),
+            c.finding->hint.parameter, c.finding->hint.line);
+      r.notes.push_back(fmt::format(
+          "{}: {}{}", what, c.finding->message,
+          wide ? ""
+          : robust
+              ? fmt::format(" ({:.1f} % of the readings; the robust loss down-weights them)", 100 * fraction)
+              : fmt::format(" ({:.1f} % of the readings; {} has no robust loss, so they pull the fit: use "
+                            "ellipsoid-ml)",
+                            100 * fraction, rep.model)));
+      return std::nullopt;
+    };
+    const SpreadCheck mc = field_magnitude_check(*cs, h, limits);
+    rep.magnitude_outliers = int(mc.outliers);
+    if (!mc.segments.empty()) rep.magnitude_worst_span = mc.segments.front().where();
+    const bool mag_wide = mc.median > 0 && mc.robust_std / mc.median > limits.max_relative_spread;
+    if (auto x = judge(mc, samples.size(), mag_wide, !(mag_wide && model == HandheldModel::kSphere),
+                       "field magnitude"))
+      return *x;
+    if (at_rest > 0) {
+      const SpreadCheck dc = dip_check(*cs, h, f, limits);
+      rep.dip_outliers = int(dc.outliers);
+      if (!dc.segments.empty()) rep.dip_worst_span = dc.segments.front().where();
+      if (auto x = judge(dc, at_rest, false, rep.aligned && dc.robust_std <= limits.max_dip_spread_deg,
+                         "dip angle"))
+        return *x;
+    }
+  }
   {
     double sum = 0, sq = 0, asum = 0, asq = 0;
     int na = 0;
@@ -716,8 +772,10 @@ CalibrationResult HandheldCalibrator::calibrate(const Session& session) const {
         "compasses): use --align accel with accelerometer columns and varied attitudes");
   r.notes.push_back("declination not estimated (no azimuth reference): heading is magnetic heading");
   if (rep.coverage < 1.0)
-    r.notes.push_back(fmt::format("coverage: {:.0f} % of the 26 directions; {} missing", 100 * rep.coverage,
-                                  rep.missing_directions.size()));
+    r.notes.push_back(
+        fmt::format("coverage: the field's direction in {} of {} cells ({:.0f} %){}{}", rep.coverage_cells,
+                    rep.coverage_cells_total, 100 * rep.coverage,
+                    rep.missing_directions.empty() ? "" : "; to fill the gaps: ", advice_of(words_cov)));
   if (rep.downweighted > 0)
     r.notes.push_back(
         fmt::format("{} readings down-weighted by the robust loss (residual beyond {} sigma): a "

@@ -174,7 +174,11 @@ std::string calibration_to_json(const CalibrationResult& r,
                {"poses", poses},
                {"pose_residual_rms_g", h.pose_residual_rms_g},
                {"coverage", h.coverage},
+               {"coverage_cells", h.coverage_cells},
+               {"coverage_cells_total", h.coverage_cells_total},
                {"missing_directions", h.missing_directions},
+               {"magnitude_outliers", h.magnitude_outliers},
+               {"dip_outliers", h.dip_outliers},
                {"sphere_radius_lsb", h.radius_lsb},
                {"field_magnitude_spread", h.magnitude_spread},
                {"dip_deg", h.dip_deg},
@@ -188,6 +192,9 @@ std::string calibration_to_json(const CalibrationResult& r,
                {"solve_seconds", h.solve_seconds}};
     if (!h.auto_reason.empty()) hh["auto_reason"] = h.auto_reason;
     if (h.surface_tilt_deg >= 0.0) hh["surface_tilt_deg"] = h.surface_tilt_deg;
+    if (h.down_coverage >= 0.0) hh["down_coverage"] = h.down_coverage;
+    if (!h.magnitude_worst_span.empty()) hh["magnitude_worst_span"] = h.magnitude_worst_span;
+    if (!h.dip_worst_span.empty()) hh["dip_worst_span"] = h.dip_worst_span;
     quality["handheld"] = hh;
   }
   json reps = json::array();
@@ -336,9 +343,12 @@ std::string calibration_summary(const CalibrationResult& r) {
         "  field: D = {:.3f} +- {:.3f} deg, I = {:.3f} +- {:.3f} deg (relative to the platform)\n",
         c.field.declination_deg, pv.std_dev(kParamD), c.field.inclination_deg, pv.std_dev(kParamI));
   const bool soft = r.joint && r.joint->soft_iron;
-  s += soft
-           ? "  axis   row norm of T         b (LSB)            residual  unit row of T against x_b y_b z_b "
-             "(deg)\n"
+  s += soft ? "  axis   row norm of T         b (LSB)            residual  unit row of T against x_b y_b z_b "
+              "(deg)\n"
+       : r.handheld
+           ? "  axis   k (LSB per |H|)       b (LSB)            residual  axis angles to x_b y_b z_b (deg)\n"
+             "  (a hand-held session does not see the field's strength: k is in LSB per local field "
+             "magnitude, not per He of the platform's field)\n"
            : "  axis   k (LSB/He)            b (LSB)            residual  axis angles to x_b y_b z_b (deg)\n";
   const Mat3 T = c.mag.matrix();
   Mat3 unit_rows;
@@ -377,7 +387,7 @@ std::string calibration_summary(const CalibrationResult& r) {
   if (r.handheld) {
     const HandheldReport& h = *r.handheld;
     s += fmt::format(
-        "  hand-held: {} ({}), heading frame: {}; accelerometer: {}{}; coverage {:.0f} % of 26 directions; "
+        "  hand-held: {} ({}), heading frame: {}; accelerometer: {}{}; coverage {:.0f} % of 80 cells; "
         "field magnitude spread {:.2f} %, field-gravity angle spread {:.3f} deg\n",
         h.model, h.aligned ? "aligned to the accelerometer" : "not aligned", h.heading_frame,
         h.accel_protocol,
@@ -387,6 +397,23 @@ std::string calibration_summary(const CalibrationResult& r) {
       s += fmt::format("  {} = {:+.4f} +- {:.4f} {}\n", pv.names[std::size_t(e)], pv.value[e], pv.std_dev(e),
                        pv.units[std::size_t(e)]);
     for (const std::string& m : h.missing_directions) s += "  missing: " + m + "\n";
+  }
+  if (r.handheld) {
+    // A hand-held session has no repeated positions: the noise is the fit's (the pose segments' repeats,
+    // where there are poses, are given beside it).
+    const HandheldReport& h = *r.handheld;
+    s += fmt::format(
+        "  noise: magnetometer {:.2f} LSB from the fit's residuals (robust sigma of the geometric distance "
+        "to "
+        "the ellipsoid){}; dip residual {:.3f} deg\n",
+        h.mag_sigma_lsb,
+        h.poses.empty()
+            ? std::string()
+            : fmt::format(", {:.2f} LSB from the pose segments' repeats (accelerometer {:.2f} LSB)",
+                          q.mag_noise_lsb, q.acc_noise_lsb),
+        h.dip_sigma_deg);
+    for (const auto& n : r.notes) s += "  note: " + n + "\n";
+    return s;
   }
   s += fmt::format(
       "  noise: magnetometer {:.2f} LSB, accelerometer {:.2f} LSB per reading; {}-{} readings averaged per "

@@ -8,7 +8,10 @@
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
 
+#include <cmath>
+#include <sstream>
 #include <string>
+#include <vector>
 
 namespace compasscal {
 namespace {
@@ -72,6 +75,143 @@ TEST(CliHandheld, BadOptionsAreBadInput) {
   r = run_cli("calibrate few.csv --method ellipsoid-ml", d);
   EXPECT_EQ(r.code, 1);
   EXPECT_TRUE(contains(r.err, "5 readings")) << r.err;
+}
+
+// K1 through the tool: readings with the case never tilted more than 10 deg are refused by the ellipsoid
+// methods, with the coverage and what to do in words; the sphere (4 parameters) still fits them.
+TEST(CliHandheld, NarrowCoverageIsRefusedWithAdvice) {
+  ScratchDir d;
+  ASSERT_EQ(run_cli("simulate --handheld --compass paper --samples 300 --pose-readings 0 --coverage 10 "
+                    "--out narrow.csv",
+                    d)
+                .code,
+            0);
+  for (const std::string method : {"ellipsoid", "ellipsoid-ml"}) {
+    const auto r = run_cli("calibrate narrow.csv --method " + method + " --out n.json", d);
+    EXPECT_EQ(r.code, 1) << method << ": " << r.out;
+    EXPECT_TRUE(contains(r.err, "the ellipsoid is not determined")) << r.err;
+    EXPECT_TRUE(contains(r.err, "of 80 directions")) << r.err;
+    EXPECT_TRUE(contains(r.err, "turn it upside down")) << r.err;
+  }
+  // The full session is not refused, and its coverage is in the calibration file.
+  ASSERT_EQ(
+      run_cli("simulate --handheld --compass paper --samples 300 --pose-readings 0 --out full.csv", d).code,
+      0);
+  const auto r = run_cli("calibrate full.csv --method ellipsoid-ml --out f.json", d);
+  ASSERT_EQ(r.code, 0) << r.err;
+  const nlohmann::json h = nlohmann::json::parse(slurp(d.file("f.json"))).at("quality").at("handheld");
+  EXPECT_EQ(h.at("coverage_cells_total"), 80);
+  EXPECT_GE(h.at("coverage_cells").get<int>(), 72);
+  EXPECT_GE(h.at("down_coverage").get<double>(), 0.9);
+}
+
+/// The session `in` with the magnetometer readings of data rows [first, last] (0-based, header and comments
+/// not counted) moved away from the centre `c` by `factor`: a field magnitude `factor` times the rest's.
+std::string disturb_rows(const std::string& in, int first, int last, double factor) {
+  std::istringstream ss(in);
+  std::string line, out;
+  bool header = false;
+  std::vector<std::string> lines;
+  while (std::getline(ss, line)) lines.push_back(line);
+  // The centre of the readings (close to the offset for readings in all directions).
+  double c[3] = {0, 0, 0};
+  int n = 0;
+  for (const std::string& l : lines) {
+    if (l.empty() || l[0] == '#') continue;
+    if (!header) {
+      header = true;
+      continue;
+    }
+    double v[3];
+    char comma;
+    std::istringstream ls(l);
+    ls >> v[0] >> comma >> v[1] >> comma >> v[2];
+    for (int k = 0; k < 3; ++k) c[k] += v[k];
+    ++n;
+  }
+  for (double& x : c) x /= n;
+  header = false;
+  int row = -1;
+  for (const std::string& l : lines) {
+    if (l.empty() || l[0] == '#' || !header) {
+      if (!(l.empty() || l[0] == '#')) header = true;
+      out += l + "\n";
+      continue;
+    }
+    ++row;
+    if (row < first || row > last) {
+      out += l + "\n";
+      continue;
+    }
+    std::string rest = l;
+    double v[3];
+    for (int k = 0; k < 3; ++k) {
+      const std::size_t comma = rest.find(',');
+      v[k] = std::stod(rest.substr(0, comma));
+      rest = rest.substr(comma + 1);
+    }
+    char buf[128];
+    std::snprintf(buf, sizeof buf, "%.3f,%.3f,%.3f,", c[0] + factor * (v[0] - c[0]),
+                  c[1] + factor * (v[1] - c[1]), c[2] + factor * (v[2] - c[2]));
+    out += buf + rest + "\n";
+  }
+  return out;
+}
+
+// K3 through the tool: a magnet passing the case during 20 consecutive readings (t = 2.00-2.38 s at 50 Hz) is
+// named by its time and line span, in a note (5 % of the readings: ellipsoid-ml's robust loss sets them
+// aside) and in quality.handheld.magnitude_worst_span; during 120 readings (29 %) the calibration is refused.
+TEST(CliHandheld, AMovingDisturbanceIsNamedByItsTimeSpan) {
+  ScratchDir d;
+  ASSERT_EQ(
+      run_cli("simulate --handheld --compass paper --samples 300 --pose-readings 20 --out hh.csv", d).code,
+      0);
+  const std::string text = slurp(d.file("hh.csv"));
+  d.write("short.csv", disturb_rows(text, 100, 119, 1.3));
+  auto r = run_cli("calibrate short.csv --method ellipsoid-ml --out s.json", d);
+  ASSERT_EQ(r.code, 0) << r.err;
+  EXPECT_TRUE(
+      contains(r.out, "note: field magnitude: a moving disturbance between t = 2.0 s and 2.4 s (lines"))
+      << r.out;
+  EXPECT_TRUE(contains(r.out, "the robust loss down-weights them")) << r.out;
+  const nlohmann::json h = nlohmann::json::parse(slurp(d.file("s.json"))).at("quality").at("handheld");
+  EXPECT_TRUE(contains(h.at("magnitude_worst_span").get<std::string>(), "between t = 2.0 s and 2.4 s"))
+      << h.dump();
+  EXPECT_GE(h.at("magnitude_outliers").get<int>(), 20);
+  EXPECT_LE(h.at("magnitude_outliers").get<int>(), 22);
+  // The sphere has no robust loss, and says so.
+  r = run_cli("calibrate short.csv --method ellipsoid --out e.json", d);
+  ASSERT_EQ(r.code, 0) << r.err;
+  EXPECT_TRUE(contains(r.out, "ellipsoid has no robust loss")) << r.out;
+  // Too many disturbed readings: refused, with the span.
+  d.write("long.csv", disturb_rows(text, 100, 219, 1.3));
+  r = run_cli("calibrate long.csv --method ellipsoid-ml --out l.json", d);
+  EXPECT_EQ(r.code, 1) << r.out;
+  EXPECT_TRUE(contains(r.err, "a moving disturbance between t = 2.0 s and 4.4 s")) << r.err;
+  EXPECT_TRUE(contains(r.err, "more than the 10 % a robust fit can set aside")) << r.err;
+  // The clean session: no disturbance named.
+  r = run_cli("calibrate hh.csv --method ellipsoid-ml --out c.json", d);
+  ASSERT_EQ(r.code, 0) << r.err;
+  EXPECT_FALSE(contains(r.out, "moving disturbance")) << r.out;
+}
+
+// The summary of a hand-held calibration gives the fit's noise (a hand-held session has no repeated
+// positions) and T's unit as a hand-held session sees it.
+TEST(CliHandheld, SummaryGivesTheFitsNoise) {
+  ScratchDir d;
+  ASSERT_EQ(
+      run_cli("simulate --handheld --compass paper --samples 300 --pose-readings 0 --out hh.csv", d).code, 0);
+  const auto r = run_cli("calibrate hh.csv --method ellipsoid-ml --out c.json", d);
+  ASSERT_EQ(r.code, 0) << r.err;
+  const nlohmann::json h = nlohmann::json::parse(slurp(d.file("c.json"))).at("quality").at("handheld");
+  const double sigma = h.at("mag_sigma_lsb").get<double>();
+  EXPECT_GT(sigma, 0.05) << "the paper's noise, from the residuals";
+  char expected[96];
+  std::snprintf(expected, sizeof expected, "noise: magnetometer %.2f LSB from the fit's residuals", sigma);
+  EXPECT_TRUE(contains(r.out, expected)) << r.out;
+  EXPECT_FALSE(contains(r.out, "noise: magnetometer 0.00 LSB")) << r.out;
+  EXPECT_TRUE(contains(r.out, "k (LSB per |H|)")) << r.out;
+  EXPECT_FALSE(contains(r.out, "LSB/He")) << r.out;
 }
 
 }  // namespace

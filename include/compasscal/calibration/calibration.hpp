@@ -168,11 +168,15 @@ struct HandheldReport {
   std::vector<PoseSegment> poses;    ///< HH6
   double surface_tilt_deg = -1.0;    ///< HH6: fitted tilt of the resting surface; -1 when not fitted
   double pose_residual_rms_g = 0.0;  ///< HH6: RMS misfit of the pose means
-  double coverage = 0.0;             ///< HH8: fraction of the 26 directions with a reading within 30 deg
-  std::vector<std::string> missing_directions;  ///< HH8: the uncovered directions, in body words
-  double radius_lsb = 0.0;                      ///< HH2: the sphere's radius
-  double magnitude_spread = 0.0;                ///< std / mean of the calibrated |h_b| over the readings
-  double dip_deg = 0.0, dip_std_deg = 0.0;      ///< the field's inclination from the field-gravity angle
+  double coverage = 0.0;             ///< K1: fraction of the 80 cells with a field direction
+  int coverage_cells = 0, coverage_cells_total = 0;  ///< K1: cells of the field's direction hit, of 80
+  double down_coverage = -1.0;  ///< K1: fraction of the 80 cells of the down direction; -1 without acc
+  std::vector<std::string> missing_directions;       ///< K1: the uncovered regions, advice in words
+  int magnitude_outliers = 0, dip_outliers = 0;      ///< K3, K4: readings beyond 5 robust sigma
+  std::string magnitude_worst_span, dip_worst_span;  ///< K3, K4: the worst segment's time and line span
+  double radius_lsb = 0.0;                           ///< HH2: the sphere's radius
+  double magnitude_spread = 0.0;                     ///< std / mean of the calibrated |h_b| over the readings
+  double dip_deg = 0.0, dip_std_deg = 0.0;           ///< the field's inclination from the field-gravity angle
   double dip_spread_deg = 0.0;  ///< std of the field-gravity angle over the readings (at rest)
   double mag_sigma_lsb = 0.0;   ///< HH4: noise of the geometric residual used (robust, from the fit)
   double dip_sigma_deg = 0.0;   ///< HH5: noise of the angle residual used

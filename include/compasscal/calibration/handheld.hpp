@@ -40,9 +40,13 @@ struct HandheldCalibrationOptions {
   double loss_scale = 3.0;      ///< where the loss leaves the quadratic, in noise sigmas
   int max_iterations = 100;
   int min_samples = 12;  ///< fewest readings any model is fitted to
-  /// auto (HH8): the fraction of the 26 directions (HH8) below which the ellipsoid is regularised toward the
+  /// auto (HH8): the coverage below which the ellipsoid is regularised toward the
   /// sphere, and below which only the sphere is fitted.
-  double full_coverage = 0.85, min_ellipsoid_coverage = 0.3;
+  /// These are fractions of the 80 cells of the field's directions (handheld_checks.hpp K1); sphere,
+  /// ellipsoid and ellipsoid-ml refuse below min_sphere_coverage (sphere, auto) or min_ellipsoid_coverage.
+  double full_coverage = 0.85, min_ellipsoid_coverage = 0.3, min_sphere_coverage = 0.1;
+  /// K3/K4's rule: a disturbance of at most this fraction of the readings is a note, more a refusal.
+  double max_disturbed_fraction = 0.1;
   /// auto's regularisation: the prior standard deviation of the ellipsoid's shape (T r^-1 - I, each element).
   double shape_prior = 0.05;
   double static_tolerance_g = 0.02;  ///< HH7: a reading is at rest when ||f| - 1 g| is within this
