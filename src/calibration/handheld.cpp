@@ -771,11 +771,14 @@ CalibrationResult HandheldCalibrator::calibrate(const Session& session) const {
         "to the case and the accelerometer; heading is off by that rotation (1-2 deg on typical "
         "compasses): use --align accel with accelerometer columns and varied attitudes");
   r.notes.push_back("declination not estimated (no azimuth reference): heading is magnetic heading");
-  if (rep.coverage < 1.0)
+  if (rep.coverage < 1.0 || (session.has_acc && down_cov.score < 1.0))
     r.notes.push_back(
-        fmt::format("coverage: the field's direction in {} of {} cells ({:.0f} %){}{}", rep.coverage_cells,
-                    rep.coverage_cells_total, 100 * rep.coverage,
-                    rep.missing_directions.empty() ? "" : "; to fill the gaps: ", advice_of(words_cov)));
+        fmt::format("coverage: the field's direction in {} of {} cells ({:.0f} %){}; to fill the gaps: {}",
+                    rep.coverage_cells, rep.coverage_cells_total, 100 * rep.coverage,
+                    session.has_acc ? fmt::format(", gravity's direction in {} of {} ({:.0f} %)",
+                                                  down_cov.cells_hit, down_cov.cells, 100 * down_cov.score)
+                                    : std::string(),
+                    advice_of(words_cov)));
   if (rep.downweighted > 0)
     r.notes.push_back(
         fmt::format("{} readings down-weighted by the robust loss (residual beyond {} sigma): a "

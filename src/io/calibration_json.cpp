@@ -403,15 +403,14 @@ std::string calibration_summary(const CalibrationResult& r) {
     // where there are poses, are given beside it).
     const HandheldReport& h = *r.handheld;
     s += fmt::format(
-        "  noise: magnetometer {:.2f} LSB from the fit's residuals (robust sigma of the geometric distance "
-        "to "
-        "the ellipsoid){}; dip residual {:.3f} deg\n",
-        h.mag_sigma_lsb,
+        "  noise: magnetometer {:.2f} LSB from the fit's residuals (robust sigma of the readings' geometric "
+        "distance to the fitted {}){}{}\n",
+        h.mag_sigma_lsb, h.model == "sphere" ? "sphere" : "ellipsoid",
         h.poses.empty()
             ? std::string()
             : fmt::format(", {:.2f} LSB from the pose segments' repeats (accelerometer {:.2f} LSB)",
                           q.mag_noise_lsb, q.acc_noise_lsb),
-        h.dip_sigma_deg);
+        h.aligned ? fmt::format("; dip residual {:.3f} deg", h.dip_sigma_deg) : std::string());
     for (const auto& n : r.notes) s += "  note: " + n + "\n";
     return s;
   }

@@ -21,12 +21,19 @@ using test::run_cli;
 using test::ScratchDir;
 using test::slurp;
 
+/// `simulate --handheld --compass paper` with 300 free samples and the six poses of 20 readings, written to
+/// hh.csv in `d`; its text ("" when the simulation failed).
+std::string simulated_paper_session(const ScratchDir& d) {
+  if (run_cli("simulate --handheld --compass paper --samples 300 --pose-readings 20 --out hh.csv", d).code !=
+      0)
+    return "";
+  return slurp(d.file("hh.csv"));
+}
+
 TEST(CliHandheld, SimulateCalibrateAndUseTheCalibration) {
   ScratchDir d;
-  ASSERT_EQ(
-      run_cli("simulate --handheld --compass paper --samples 300 --pose-readings 20 --out hh.csv", d).code,
-      0);
-  const std::string text = slurp(d.file("hh.csv"));
+  const std::string text = simulated_paper_session(d);
+  ASSERT_FALSE(text.empty());
   EXPECT_TRUE(contains(text, "mag_x,mag_y,mag_z,acc_x,acc_y,acc_z,t_s,pose"));
   EXPECT_TRUE(contains(text, ",nose_down\n"));
   for (const std::string method : {"sphere", "ellipsoid", "ellipsoid-ml", "auto"}) {
@@ -163,10 +170,8 @@ std::string disturb_rows(const std::string& in, int first, int last, double fact
 // aside) and in quality.handheld.magnitude_worst_span; during 120 readings (29 %) the calibration is refused.
 TEST(CliHandheld, AMovingDisturbanceIsNamedByItsTimeSpan) {
   ScratchDir d;
-  ASSERT_EQ(
-      run_cli("simulate --handheld --compass paper --samples 300 --pose-readings 20 --out hh.csv", d).code,
-      0);
-  const std::string text = slurp(d.file("hh.csv"));
+  const std::string text = simulated_paper_session(d);
+  ASSERT_FALSE(text.empty());
   d.write("short.csv", disturb_rows(text, 100, 119, 1.3));
   auto r = run_cli("calibrate short.csv --method ellipsoid-ml --out s.json", d);
   ASSERT_EQ(r.code, 0) << r.err;
