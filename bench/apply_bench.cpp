@@ -32,7 +32,7 @@ namespace {
 constexpr std::int64_t kRows = 1'000'000;
 
 const Session& demo_session() {
-  static const Session s = simulate(paper_compass(), default_plan(), {5, 1});
+  static const Session s = simulate(paper_compass(), default_plan(one_mounting_protocol()), {5, 1});
   return s;
 }
 

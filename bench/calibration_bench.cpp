@@ -21,8 +21,9 @@ const Compass& truth() {
   return c;
 }
 
+/// The one-mounting protocol (42 calibration positions, read 5 times), the figures' reference since stop 5.
 const Plan& plan() {
-  static const Plan p = default_plan();
+  static const Plan p = default_plan(one_mounting_protocol());
   return p;
 }
 
@@ -51,13 +52,10 @@ void BM_Simulate(benchmark::State& state) {
 }
 BENCHMARK(BM_Simulate)->Unit(benchmark::kMillisecond);
 
-/// The joint method on today's protocol (42 positions, 5 repeats) and on three mountings (74, 20 repeats).
+/// The joint method on the one-mounting protocol (42 positions, 5 repeats) and on the default protocol (three
+/// mountings, 90 positions, 20 repeats).
 void BM_Joint(benchmark::State& state) {
-  PlanOptions po;
-  if (state.range(0) == 1) {
-    po.mountings = {"0", "z180", "x180"};
-    po.repeats = 20;
-  }
+  const PlanOptions po = state.range(0) == 1 ? PlanOptions{} : one_mounting_protocol();
   const Session s = simulate(truth(), default_plan(po), {po.repeats, 1});
   const JointCalibrator cal;
   for (auto _ : state) {

@@ -87,8 +87,8 @@ std::string methods_table(const std::vector<MethodRow>& rows) {
                      m.protocol, m.ev.heading[int(MagStage::kAll)].rms / m.ev.noise_floor->rms,
                      m.ev.calibration_error->max, m.ev.calibration_error->rms, level, sixty);
   }
-  s += "  recommended: joint on the protocol with three mountings (`compasscal plan --mountings 0,z180,x180 "
-       "--repeats 20`)\n";
+  s += "  recommended: joint on the default protocol (`compasscal plan`: three mountings, 20 readings per "
+       "position)\n";
   return s;
 }
 
@@ -173,21 +173,23 @@ void add_demo(CLI::App& app) {
     if (std::filesystem::exists(o->out, ec) && !std::filesystem::is_directory(o->out, ec))
       throw io::InputError(fmt::format("demo: --out {}: exists and is not a directory", o->out));
     const Compass truth = paper_compass();
-    const Plan plan = default_plan();
+    // The paper's method on the paper's protocol (one mounting, 5 readings); the default protocol (three
+    // mountings, 20 readings: `plan`'s default) below, with the joint method, the recommended result.
+    const PlanOptions one_mounting = one_mounting_protocol();
+    const Plan plan = default_plan(one_mounting);
     fmt::print(
         "compasscal demo: the paper's compass (Tables 1, 3, 4; D = {} deg, I = {} deg) on a simulated "
         "three-axis platform\n",
         truth.field.declination_deg, truth.field.inclination_deg);
     fmt::print(
-        "plan: {} positions, {} for the calibration (sweeps about z_p, y_p, x_p; six accelerometer "
-        "positions) "
-        "and {} for the evaluation\n",
+        "plan (the one-mounting protocol; `plan --mountings 0 --repeats 5`): {} positions, {} for the "
+        "calibration (sweeps about z_p, y_p, x_p; six accelerometer positions) and {} for the evaluation\n",
         plan.positions.size(), calibration_position_count(plan),
         plan.positions.size() - std::size_t(calibration_position_count(plan)));
     fmt::print(
-        "simulate: 5 readings per position, seed {}; noise {} LSB (magnetometer), {} LSB (accelerometer); "
+        "simulate: {} readings per position, seed {}; noise {} LSB (magnetometer), {} LSB (accelerometer); "
         "platform axes perpendicular to 0.05 deg\n\n",
-        o->seed, truth.mag.noise_lsb, truth.acc.noise_lsb);
+        one_mounting.repeats, o->seed, truth.mag.noise_lsb, truth.acc.noise_lsb);
     const Run run = calibrate_and_evaluate(truth, plan, o->seed, o->platform_std_deg);
     const std::map<std::string, std::string> source{
         {"session", "session.csv"}, {"session_compass", "paper"}, {"session_seed", std::to_string(o->seed)}};
@@ -202,19 +204,21 @@ void add_demo(CLI::App& app) {
                 {"evaluation.json", io::evaluation_to_json(run.ev, &run.budget)}};
     add_report(files, "report", truth, run, cal_json, "calibration.json", "session.csv");
 
-    // The joint method beside it, on the same session and on the protocol with three mountings.
-    PlanOptions mounted_options;
-    mounted_options.mountings = {"0", "z180", "x180"};
-    mounted_options.repeats = 20;
+    // The joint method beside it, on the same session and on the default protocol (three mountings).
+    const PlanOptions mounted_options;
     const Plan mounted_plan = default_plan(mounted_options);
     const Session mounted_session = simulate(truth, mounted_plan, {mounted_options.repeats, o->seed});
     std::vector<MethodRow> rows;
     rows.push_back({"error-separation", "one mounting, 5 repeats", run.cal, run.ev});
     rows.push_back(run_method("joint", "one mounting, 5 repeats", run.session, truth));
-    rows.push_back(run_method("error-separation", "mountings 0,z180,x180, 20 rep.", mounted_session, truth));
-    rows.push_back(run_method("joint", "mountings 0,z180,x180, 20 rep.", mounted_session, truth));
+    const std::string mounted_label = fmt::format("default: 3 mountings, {} rep.", mounted_options.repeats);
+    rows.push_back(run_method("error-separation", mounted_label, mounted_session, truth));
+    rows.push_back(run_method("joint", mounted_label, mounted_session, truth));
     fmt::print("\n{}", methods_table(rows));
-    fmt::print("\nThe joint calibration on three mountings:\n{}", io::calibration_summary(rows.back().cal));
+    fmt::print(
+        "\nThe joint calibration on the default protocol (plan_mountings.csv: {} calibration positions in "
+        "mountings 0, z180, x180), the recommended result:\n{}",
+        calibration_position_count(mounted_plan), io::calibration_summary(rows.back().cal));
     files.insert(files.end(),
                  {{"plan_mountings.csv", io::plan_to_csv(mounted_plan)},
                   {"session_mountings.csv", io::session_to_csv(mounted_session)},

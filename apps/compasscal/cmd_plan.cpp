@@ -107,10 +107,13 @@ void add_plan(CLI::App& app) {
                   "Readings per position, written as '# repeats: N' (simulate follows it)")
       ->capture_default_str();
   sub->add_option("--mountings", o->plan.mountings,
-                  "Mountings of the case in its fixture, 0 first (e.g. 0,z180,x180): each after 0 adds a "
-                  "pitch and a roll sweep, for the joint method")
+                  "Mountings of the case in its fixture, 0 first; the further ones are for the joint method: "
+                  "with 0,z180,x180 (the default) 48 designed positions in z180 and x180, otherwise a pitch "
+                  "and a roll sweep in each; 0 alone with --repeats 5 is the one-mounting protocol")
       ->delimiter(',')
       ->capture_default_str();
+  sub->add_flag("--mounting-sweeps", o->plan.mounting_sweeps,
+                "In the mountings after 0, a pitch and a roll sweep each instead of the designed positions");
   sub->add_option("--mounting-step", o->plan.mounting_sweep_step_deg,
                   "Step of the sweeps in the mountings after 0, deg")
       ->capture_default_str();

@@ -43,7 +43,10 @@ std::optional<std::string> clipped_column(const Session& s, const char* column, 
       if (value(r) == end) {
         ++count;
         const Vec3& v = acc ? r.acc : r.mag;
-        positions.insert({v[(axis + 1) % 3], v[(axis + 2) % 3]});
+        // Compared to a millionth of an LSB: a noise-free session's readings of one attitude reached at
+        // several platform settings differ only by the arithmetic's rounding.
+        auto rounded = [](double x) { return std::round(x * 1e6); };
+        positions.insert({rounded(v[(axis + 1) % 3]), rounded(v[(axis + 2) % 3])});
         if (first_line == 0) first_line = r.line;
       }
     if (count >= min_count && int(positions.size()) >= limits.clipped_min_positions)

@@ -806,7 +806,8 @@ CalibrationResult JointCalibrator::calibrate(const Session& session) const {
     res.notes.push_back(
         "the case's mount on the roll stage is held: with the case in one mounting it is confounded with the "
         "rotation of the sensor triads relative to the case, so the axes found are relative to the fixture; "
-        "mount the case more than once (`plan --mountings 0,z180,x180`) to separate them");
+        "mount the case more than once (`plan`'s default protocol: mountings 0, z180, x180) to separate "
+        "them");
   for (const Outlier& o : jr.outliers)
     res.notes.push_back(fmt::format(
         "position {} (phase {}, mounting {}{}) misfits by {:.1f} x the noise{}", o.position, o.phase,

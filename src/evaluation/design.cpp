@@ -176,7 +176,8 @@ class Designer {
   Design design() const {
     Design d;
     d.positions = given_;
-    int number = 0;
+    int number = 0;  // the chosen positions numbered after the given ones
+    for (const PlanPosition& p : given_) number = std::max(number, p.position);
     for (int c : chosen_) {
       PlanPosition p = candidates_[std::size_t(c)].position;
       p.position = ++number;
@@ -283,6 +284,15 @@ Design assess_design(const std::vector<PlanPosition>& positions, const std::vect
                      const DesignOptions& options) {
   Designer d(eval, options);
   d.use(positions);
+  return d.design();
+}
+
+Design augment_design(const std::vector<PlanPosition>& given, int n, const std::vector<PlanPosition>& eval,
+                      const DesignOptions& options) {
+  Designer d(eval, options);
+  d.use(given);
+  while (d.chosen() < n) d.add_best();
+  d.exchange();
   return d.design();
 }
 

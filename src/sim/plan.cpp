@@ -5,6 +5,7 @@
 #include <fmt/format.h>
 
 #include <cmath>
+#include <iterator>
 #include <utility>
 
 namespace compasscal {
@@ -16,7 +17,51 @@ int steps_of(double step_deg) {
   return int(std::lround(360.0 / step_deg));
 }
 
+/// One row of the designed table: the mounting and the encoders (x, y, z), deg.
+struct DesignedRow {
+  const char* mounting;
+  double x, y, z;
+};
+
+// designed_mounting_positions(): printed by augment_design (see plan.hpp), sorted. Do not edit by hand:
+// DesignedMountingPositions.AreTheDOptimalAugmentation recomputes it.
+constexpr DesignedRow kDesigned[] = {
+    {"z180", 90, 0, 45},    {"z180", -135, -90, 90}, {"z180", -90, -90, 90},  {"z180", 135, -90, 90},
+    {"z180", -90, 0, 90},   {"z180", 45, 0, 90},     {"z180", 90, 0, 90},     {"z180", 135, 0, 90},
+    {"z180", 180, 0, 90},   {"z180", -135, 90, 90},  {"z180", 90, 90, 90},    {"z180", -135, 0, 135},
+    {"z180", 135, 0, 135},  {"z180", -135, 0, 225},  {"z180", 135, 0, 225},   {"z180", -135, -90, 270},
+    {"z180", 90, -90, 270}, {"z180", 135, -90, 270}, {"z180", -135, 0, 270},  {"z180", -90, 0, 270},
+    {"z180", 90, 0, 270},   {"z180", -90, 90, 270},  {"z180", 90, 90, 270},   {"z180", -90, 30, 315},
+    {"z180", 180, 30, 315}, {"x180", 90, 0, 0},      {"x180", -45, -90, 90},  {"x180", 0, -90, 90},
+    {"x180", 180, -90, 90}, {"x180", 0, 90, 90},     {"x180", 180, 90, 90},   {"x180", 45, 90, 135},
+    {"x180", 90, 0, 180},   {"x180", -45, 30, 180},  {"x180", 90, 30, 180},   {"x180", -90, 0, 225},
+    {"x180", 45, 0, 225},   {"x180", -90, 30, 225},  {"x180", -45, 90, 225},  {"x180", -45, -90, 270},
+    {"x180", 0, -90, 270},  {"x180", 45, -90, 270},  {"x180", 135, -90, 270}, {"x180", 180, -90, 270},
+    {"x180", -90, 0, 270},  {"x180", 0, 90, 270},    {"x180", 180, 90, 270},  {"x180", -90, 0, 315},
+};
+
+int designed_count(const PlanOptions& o) {
+  return o.mounting_sweeps || !has_designed_mountings(o.mountings) ? 0 : int(std::size(kDesigned));
+}
+
 }  // namespace
+
+PlanOptions one_mounting_protocol() {
+  PlanOptions o;
+  o.mountings = {"0"};
+  o.repeats = 5;
+  return o;
+}
+
+std::vector<PlanPosition> designed_mounting_positions() {
+  std::vector<PlanPosition> v;
+  for (const DesignedRow& r : kDesigned) v.push_back({0, kPhaseDesign, Vec3(r.x, r.y, r.z), r.mounting});
+  return v;
+}
+
+bool has_designed_mountings(const std::vector<std::string>& mountings) {
+  return mountings == std::vector<std::string>{"0", "z180", "x180"};
+}
 
 bool PlanOptions::validate(std::string* error) const {
   auto fail = [&](const std::string& m) {
@@ -62,9 +107,11 @@ bool PlanOptions::validate(std::string* error) const {
     turns.push_back(*turn);
   }
   if (mountings.size() > 1) {
-    if (!divides_360(mounting_sweep_step_deg) || steps_of(mounting_sweep_step_deg) < 4)
+    const bool sweeps = designed_count(*this) == 0;
+    if (sweeps && (!divides_360(mounting_sweep_step_deg) || steps_of(mounting_sweep_step_deg) < 4))
       return fail("mounting sweep step must divide 360 deg into at least 4 positions");
-    const int total = first + int(mountings.size() - 1) * 2 * steps_of(mounting_sweep_step_deg);
+    const int total = first + (sweeps ? int(mountings.size() - 1) * 2 * steps_of(mounting_sweep_step_deg)
+                                      : designed_count(*this));
     if (total > kMaxCalibrationPositions)
       return fail(
           fmt::format("{} mountings would need {} calibration positions (at most {}): fewer "
@@ -90,9 +137,12 @@ Plan default_plan(const PlanOptions& o) {
     add(kPhaseSweepX, signed_angle(k * o.sweep_step_deg), 0.0, o.sweep_x_azimuth_deg);
   const std::pair<double, double> six[] = {{0, 0}, {180, 0}, {0, 90}, {0, -90}, {90, 0}, {-90, 0}};
   for (auto [x, y] : six) add(kPhaseAccel, x, y, 0.0);
-  // The case turned in its fixture: a pitch and a roll sweep each, which tie the turned case's attitude to
-  // mounting 0's and so the fixture's mount to the sensors' axes.
-  for (std::size_t m = 1; m < o.mountings.size(); ++m) {
+  // The case turned in its fixture: the designed positions (z180, then x180), or a pitch and a roll sweep
+  // each; they tie the turned case's attitude to mounting 0's and so the fixture's mount to the sensors'
+  // axes.
+  if (designed_count(o) > 0)
+    for (const DesignedRow& r : kDesigned) add(kPhaseDesign, r.x, r.y, r.z, r.mounting);
+  for (std::size_t m = 1; m < o.mountings.size() && designed_count(o) == 0; ++m) {
     const int k_max = steps_of(o.mounting_sweep_step_deg);
     for (int k = 0; k < k_max; ++k)
       add(kPhaseMountingSweepY, 0.0, signed_angle(k * o.mounting_sweep_step_deg), o.sweep_y_azimuth_deg,

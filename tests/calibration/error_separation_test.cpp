@@ -42,10 +42,11 @@ TEST(Harmonic, RecoversCoefficientsAndMaximum) {
 }
 
 TEST(Harmonic, FindsTheThreeSweepsOfTheDefaultPlan) {
+  // In mounting 0, as the method looks (the other mountings' positions are the joint method's).
   const Plan plan = default_plan();
   std::vector<Vec3> enc;
   for (const auto& p : plan.positions)
-    if (p.phase != kPhaseEval) enc.push_back(p.enc_deg);
+    if (p.phase != kPhaseEval && is_first_mounting(p.mounting)) enc.push_back(p.enc_deg);
   const std::vector<Sweep> sweeps = find_sweeps(enc);
   ASSERT_EQ(sweeps.size(), 3u);
   EXPECT_EQ(sweeps[0].turning_axis, 2);

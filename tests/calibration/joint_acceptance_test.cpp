@@ -1,7 +1,9 @@
 // The joint method against known truth over 50 seeds per built-in compass, beside error separation on the
 // same sessions: heading error against the noise floor, the calibration's own heading error, and whether the
 // covariance is honest (predicted spread of the estimates against their measured spread over the seeds).
-// Prints the figures the README quotes.
+// Prints the figures the README quotes. The honesty check runs on 200 seeds: a spread from 50 seeds is
+// known only to +-10 % (1 sigma), and with 34 parameters a few ratios came out of 0.8-1.25 by chance (field_D
+// on high-dip 1.43 on seeds 1-50, 0.84-1.43 over six batches of 50 seeds, 1.03 on 400).
 #include "compasscal/calibration/error_separation.hpp"
 #include "compasscal/calibration/joint.hpp"
 #include "compasscal/evaluation/error_budget.hpp"
@@ -19,7 +21,8 @@
 namespace compasscal {
 namespace {
 
-constexpr int kSeeds = 50;
+constexpr int kSeeds = 50;          ///< the heading and platform figures (the issue's 50 seeds)
+constexpr int kHonestySeeds = 200;  ///< the standard errors against the spread over the seeds
 
 double quantile(std::vector<double> v, double q) {
   std::sort(v.begin(), v.end());
@@ -49,7 +52,7 @@ Figures figures(const CalibrationResult& r, const Session& s, const Compass& tru
 
 struct Case {
   std::string compass;
-  bool mountings;  ///< the redesigned protocol (0, z180, x180; 20 repeats) or today's (one mounting, 5)
+  bool mountings;  ///< the default protocol (0, z180, x180; 20 repeats) or the one-mounting one (5 repeats)
 };
 
 class JointAcceptance : public ::testing::TestWithParam<Case> {};
@@ -58,27 +61,37 @@ TEST_P(JointAcceptance, FiftySeeds) {
   const Case cs = GetParam();
   const Compass truth = *builtin_compass(cs.compass);
   const bool soft = !truth.mag.soft_iron.isIdentity(0.0);
-  PlanOptions po;
-  if (cs.mountings) {
-    po.mountings = {"0", "z180", "x180"};
-    po.repeats = 20;
-  }
+  const PlanOptions po = cs.mountings ? PlanOptions{} : one_mounting_protocol();
   const Plan plan = default_plan(po);
+  if (cs.mountings) {
+    ASSERT_EQ(calibration_position_count(plan), 90);
+    ASSERT_EQ(po.repeats, 20);
+  }
   JointOptions jo;
   jo.soft_iron = soft;
   std::vector<double> es_ratio, j_ratio, es_cal, j_cal, pred2, meas2, platform_z;
-  // Estimates of a few parameters per seed, with their predicted standard errors, for the honesty check.
-  const std::vector<int> watched = {kParamMagB, kParamMagB + 1, kParamMagB + 2, kParamD,
-                                    kParamI,    kParamAccA0,    kParamAccA0 + 2};
-  const std::vector<std::string> names = core_parameters({}, {}, {}).names;
-  std::vector<std::vector<double>> est(watched.size());
-  std::vector<double> pred_std(watched.size(), 0.0);
+  // Every parameter's estimate per seed, with its predicted standard error, for the honesty check.
+  std::vector<std::vector<double>> est;
+  std::vector<double> pred_std;
+  std::vector<std::string> names;
   const auto e_true = truth.platform.errors_rad();
-  for (int seed = 1; seed <= kSeeds; ++seed) {
+  for (int seed = 1; seed <= kHonestySeeds; ++seed) {
     const Session s = simulate(truth, plan, {po.repeats, std::uint64_t(seed)});
-    const CalibrationResult es = ErrorSeparationCalibrator().calibrate(s);
     const CalibrationResult j = JointCalibrator(jo).calibrate(s);
-    ASSERT_TRUE(es.ok() && j.ok()) << "seed " << seed << ": " << es.message << " / " << j.message;
+    ASSERT_TRUE(j.ok()) << "seed " << seed << ": " << j.message;
+    if (est.empty()) {
+      names = j.parameters.names;
+      est.resize(names.size());
+      pred_std.assign(names.size(), 0.0);
+    }
+    for (std::size_t k = 0; k < names.size(); ++k) {
+      if (!(j.parameters.std_dev(int(k)) > 0)) continue;  // held (a platform error on one mounting)
+      est[k].push_back(j.parameters.value[int(k)]);
+      pred_std[k] += j.parameters.std_dev(int(k));
+    }
+    if (seed > kSeeds) continue;
+    const CalibrationResult es = ErrorSeparationCalibrator().calibrate(s);
+    ASSERT_TRUE(es.ok()) << "seed " << seed << ": " << es.message;
     if (cs.mountings) {
       EXPECT_TRUE(j.joint->platform_held.empty()) << "seed " << seed;
     }
@@ -89,10 +102,6 @@ TEST_P(JointAcceptance, FiftySeeds) {
     j_cal.push_back(fj.cal_max);
     pred2.push_back(fj.predicted_cal_rms * fj.predicted_cal_rms);
     meas2.push_back(fj.cal_rms * fj.cal_rms);
-    for (std::size_t k = 0; k < watched.size(); ++k) {
-      est[k].push_back(j.parameters.value[watched[k]]);
-      pred_std[k] += j.parameters.std_dev(watched[k]) / kSeeds;
-    }
     for (int i = 0; i < kPlatformErrorCount; ++i) {
       const int k = kCoreParameterCount + i;
       if (j.parameters.std_dev(k) > 0)
@@ -116,41 +125,62 @@ TEST_P(JointAcceptance, FiftySeeds) {
       "calibration's own heading error, max over positions up to 60 deg, median / 95th percentile / worst: "
       "error separation %.3f / %.3f / %.3f deg, joint %.3f / %.3f / %.3f deg; predicted / measured RMS of it "
       "%.3f; freed platform errors within 2 sigma of the truth: %.3f of %zu\n",
-      cs.compass.c_str(), cs.mountings ? "mountings 0,z180,x180, 20 repeats" : "one mounting, 5 repeats",
+      cs.compass.c_str(),
+      cs.mountings ? "default: mountings 0,z180,x180, 90 positions, 20 repeats" : "one mounting, 5 repeats",
       kSeeds, quantile(es_ratio, 0.95), quantile(j_ratio, 0.95), quantile(es_cal, 0.5),
       quantile(es_cal, 0.95), quantile(es_cal, 1.0), quantile(j_cal, 0.5), quantile(j_cal, 0.95),
       quantile(j_cal, 1.0), pooled_ratio, within_2sigma, platform_z.size());
-  std::vector<double> std_ratio;
-  for (std::size_t k = 0; k < watched.size(); ++k) {
+  // Standard error (mean over the seeds) / spread over the seeds, per parameter; printed per group.
+  std::vector<double> std_ratio(names.size(), 0.0);
+  for (std::size_t k = 0; k < names.size(); ++k) {
+    if (est[k].size() < 2) continue;
     const double m = mean(est[k]);
     double ss = 0;
     for (double x : est[k]) ss += (x - m) * (x - m);
-    const double spread = std::sqrt(ss / (kSeeds - 1));
-    std_ratio.push_back(pred_std[k] / spread);
-    std::printf("  %-10s predicted std / spread over seeds %.3f\n", names[std::size_t(watched[k])].c_str(),
-                std_ratio.back());
+    const double spread = std::sqrt(ss / double(est[k].size() - 1));
+    std_ratio[k] = pred_std[k] / double(est[k].size()) / spread;
   }
+  const std::pair<const char*, std::pair<int, int>> groups[] = {
+      {"mag T", {kParamMagT, kParamMagB}},
+      {"mag b", {kParamMagB, kParamAccA}},
+      {"acc A", {kParamAccA, kParamAccA0}},
+      {"acc A0", {kParamAccA0, kParamD}},
+      {"field D, I", {kParamD, kCoreParameterCount}},
+      {"platform", {kCoreParameterCount, int(names.size())}}};
+  std::printf("  predicted std / spread over %d seeds, per group (min - max):", kHonestySeeds);
+  for (const auto& [g, range] : groups) {
+    double lo = 1e9, hi = 0;
+    for (int k = range.first; k < range.second; ++k)
+      if (std_ratio[std::size_t(k)] > 0)
+        lo = std::min(lo, std_ratio[std::size_t(k)]), hi = std::max(hi, std_ratio[std::size_t(k)]);
+    if (hi > 0) std::printf(" %s %.2f-%.2f;", g, lo, hi);
+  }
+  std::printf("\n");
   // The joint fit is no worse than error separation on the same sessions.
   EXPECT_LE(quantile(j_cal, 0.5), quantile(es_cal, 0.5) * 1.02);
   if (cs.mountings) {
-    // The redesigned protocol. The issue asks 1.1 x the floor in 95 % of seeds: measured 1.097-1.122 (paper
-    // 1.122, rough 1.107, soft-iron 1.118), so that target is not met yet; this guards what is reached.
-    EXPECT_LE(quantile(j_ratio, 0.95), 1.15);
+    // The default protocol: the issue's targets.
+    EXPECT_LE(quantile(j_ratio, 0.95), 1.1);
     if (cs.compass == "paper") {
-      EXPECT_LE(quantile(j_cal, 0.95), 0.06);
+      EXPECT_LE(quantile(j_cal, 1.0), 0.06);   // every seed
+      EXPECT_LE(quantile(j_cal, 0.95), 0.03);  // the issue's aim, in 95 % of seeds
     }
+    // Under an honest covariance 95.4 % of the z-scores lie within 2; over 50 seeds x 8 errors that fraction
+    // is known to about +-1 % (1 sigma), so 0.95 would fail by chance about a third of the time: 0.93.
+    EXPECT_GE(within_2sigma, 0.93);
     EXPECT_GT(pooled_ratio, 0.8);
     EXPECT_LT(pooled_ratio, 1.25);
-    EXPECT_GE(within_2sigma, 0.93);
   } else {
     EXPECT_LE(quantile(j_ratio, 0.95), quantile(es_ratio, 0.95) * 1.02);
+    // One mounting: the mount is held at 0 (it cannot be told from the sensors' axes) while the truth's is
+    // 0.01-0.02 deg; that bias is in no covariance, so the prediction falls short (0.52-0.82 measured), and
+    // with the assumed --platform-std on it the budget over-predicts (ErrorBudgetJoint). Not asserted.
   }
-  // Standard errors against the spread over the seeds (50 seeds estimate a spread to about +-10 %). The issue
-  // asks 0.8-1.25: met on the paper compass; on three mountings some come out conservative (high-dip D 1.43,
-  // rough acc_A0_x 1.38), so the bound guarded here is 0.75-1.5.
-  for (std::size_t k = 0; k < watched.size(); ++k) {
-    EXPECT_GT(std_ratio[k], 0.75) << names[std::size_t(watched[k])];
-    EXPECT_LT(std_ratio[k], 1.5) << names[std::size_t(watched[k])];
+  // The issue's 0.8-1.25 for every parameter (over 200 seeds a spread is known to about +-5 %, 1 sigma).
+  for (std::size_t k = 0; k < names.size(); ++k) {
+    if (std_ratio[k] == 0.0) continue;
+    EXPECT_GT(std_ratio[k], 0.8) << names[k];
+    EXPECT_LT(std_ratio[k], 1.25) << names[k];
   }
 }
 

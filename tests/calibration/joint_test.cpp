@@ -34,7 +34,7 @@ TEST(Joint, RecoversEveryParameterAndThePlatformErrorsOnNoiseFreeData) {
   // The paper's platform errors (axes off perpendicular, base out of level), the case mounted exactly.
   Compass truth = noise_free(paper_compass());
   truth.platform.mount_deg = Vec3::Zero();
-  const Session s = simulate(truth, default_plan(), {1, 3});
+  const Session s = simulate(truth, default_plan(one_mounting_protocol()), {1, 3});
   const CalibrationResult r = JointCalibrator().calibrate(s);
   ASSERT_TRUE(r.ok()) << r.message;
   const Compass& c = r.compass;
@@ -66,7 +66,8 @@ TEST(Joint, RecoversEveryParameterAndThePlatformErrorsOnNoiseFreeData) {
 
 TEST(Joint, ParameterVectorAndCovarianceAreComplete) {
   const Compass truth = paper_compass();
-  const Session s = simulate(truth, default_plan(), {5, 11});
+  // One mounting: the mount is held.
+  const Session s = simulate(truth, default_plan(one_mounting_protocol()), {5, 11});
   const CalibrationResult r = JointCalibrator().calibrate(s);
   ASSERT_TRUE(r.ok()) << r.message;
   const ParameterVector& p = r.parameters;
@@ -119,7 +120,8 @@ TEST(Joint, ADisturbedPositionIsNamedAndDoesNotPullTheFit) {
 TEST(Joint, RefusesAMountItCannotSeparate) {
   JointOptions o;
   o.platform_errors = "nonperp_xy,mount_x";
-  const CalibrationResult r = JointCalibrator(o).calibrate(simulate(paper_compass(), default_plan(), {3, 1}));
+  const CalibrationResult r = JointCalibrator(o).calibrate(
+      simulate(paper_compass(), default_plan(one_mounting_protocol()), {3, 1}));  // one mounting
   ASSERT_FALSE(r.ok());
   EXPECT_EQ(r.status, CalibrationStatus::kNotIdentifiable);
   EXPECT_EQ(r.hint.parameter, "platform_mount_x");
@@ -199,7 +201,7 @@ TEST(Joint, ADesignedProtocolWithoutSweepsStartsFromTheClosedFormSolution) {
   // Positions error separation cannot use (no sweeps): the closed-form linear start, then the same fit.
   const Compass truth = noise_free(paper_compass());
   PlanOptions po;
-  po.mountings = {"0", "z180", "x180"};
+  po.mounting_sweeps = true;
   Plan plan;
   for (const PlanPosition& p : default_plan(po).positions)
     if (p.phase == kPhaseAccel || p.phase == kPhaseMountingSweepY || p.phase == kPhaseMountingSweepX ||

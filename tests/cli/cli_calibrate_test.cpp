@@ -127,8 +127,12 @@ TEST_F(CliCalibrate, CalibrationFileHasTheSchemaAndTheQualityKeys) {
   }
 
   const json& q = doc.at("quality");
-  const Plan plan = default_plan();
-  EXPECT_EQ(q.at("positions_used").get<int>(), calibration_position_count(plan));
+  // Error separation (calibrate's default method) uses the default plan's 42 positions in mounting 0.
+  int mounting_zero = 0;
+  for (const PlanPosition& p : default_plan().positions)
+    mounting_zero += p.phase != kPhaseEval && is_first_mounting(p.mounting);
+  ASSERT_EQ(mounting_zero, 42);
+  EXPECT_EQ(q.at("positions_used").get<int>(), mounting_zero);
   EXPECT_EQ(q.at("repeats_averaged").at("min").get<int>(), 5);
   EXPECT_EQ(q.at("repeats_averaged").at("max").get<int>(), 5);
   const json& axes = q.at("magnetometer").at("axes");
@@ -149,7 +153,7 @@ TEST_F(CliCalibrate, CalibrationFileHasTheSchemaAndTheQualityKeys) {
   EXPECT_TRUE(rd.contains("worst_ratio_to_noise"));
   EXPECT_LT(rd["worst_ratio_to_noise"].get<double>(), 10.0);
   ASSERT_TRUE(rd.contains("positions") && rd["positions"].is_array());
-  EXPECT_EQ(int(rd["positions"].size()), calibration_position_count(plan));
+  EXPECT_EQ(int(rd["positions"].size()), mounting_zero);
   for (const json& p : rd["positions"]) {
     EXPECT_EQ(p.at("repeats").get<int>(), 5);
     EXPECT_EQ(p.at("mag_std_lsb").size(), 3u);
@@ -184,7 +188,8 @@ TEST_F(CliCalibrate, ApplyWorksOnTheCalibration) {
   const Compass c = io::read_compass(dir.file("calibration.json"));
   const std::vector<std::string> h = lines_of(slurp(dir.file("h.csv")));
   ASSERT_EQ(h.size(), s.readings.size() + 1);
-  EXPECT_EQ(h[0], "position,phase,enc_x_deg,enc_y_deg,enc_z_deg,heading_deg,pitch_deg,roll_deg");
+  // The default plan's session has the mounting column, and apply passes it through.
+  EXPECT_EQ(h[0], "position,phase,mounting,enc_x_deg,enc_y_deg,enc_z_deg,heading_deg,pitch_deg,roll_deg");
   // Each eval reading's heading is the platform's enc_z - D within the noise.
   int checked = 0;
   for (std::size_t i = 0; i < s.readings.size(); ++i) {
@@ -274,7 +279,8 @@ TEST(CliCalibrateRefuses, ASaturatedReading) {
 TEST(CliCalibrateRefuses, ASessionMissingAColumnIsBadInput) {
   ScratchDir dir;
   ASSERT_EQ(run_cli("simulate --compass paper --repeats 1 --seed 1 --out s.csv", dir).code, 0);
-  // Drop the mag_z column (the 8th) from the header and every row.
+  // Drop the mag_z column (the 9th, after position, phase, mounting and the encoders) from the header and
+  // every row.
   std::string bad;
   for (const std::string& line : lines_of(slurp(dir.file("s.csv")))) {
     if (line.empty() || line[0] == '#') {
@@ -286,8 +292,8 @@ TEST(CliCalibrateRefuses, ASessionMissingAColumnIsBadInput) {
     for (std::size_t end; (end = line.find(',', pos)) != std::string::npos; pos = end + 1)
       f.push_back(line.substr(pos, end - pos));
     f.push_back(line.substr(pos));
-    ASSERT_EQ(f.size(), 11u) << line;
-    f.erase(f.begin() + 7);
+    ASSERT_EQ(f.size(), 12u) << line;
+    f.erase(f.begin() + 8);
     std::string joined;
     for (std::size_t i = 0; i < f.size(); ++i) joined += (i ? "," : "") + f[i];
     bad += joined + "\n";
@@ -456,7 +462,10 @@ TEST(CliDemo, WritesTheFilesAndMeetsTheAcceptanceFigures) {
   EXPECT_EQ(files, expected);
 
   const std::string out = (dir.path() / "out").string() + "/";
-  EXPECT_EQ(slurp(out + "plan.csv"), io::plan_to_csv(default_plan()));
+  // plan.csv: the paper's protocol, which error separation's part of the demo uses; plan_mountings.csv: the
+  // default protocol, which the joint method's recommended result uses.
+  EXPECT_EQ(slurp(out + "plan.csv"), io::plan_to_csv(default_plan(one_mounting_protocol())));
+  EXPECT_EQ(slurp(out + "plan_mountings.csv"), io::plan_to_csv(default_plan()));
   EXPECT_NO_THROW(io::read_compass(out + "truth.json"));
   EXPECT_NO_THROW(io::read_compass(out + "calibration.json"));
   EXPECT_NO_THROW(io::read_session(out + "session.csv"));

@@ -106,13 +106,13 @@ TEST(CliIo, PlanSimulateApplyPipeline) {
 
   const std::vector<std::string> h = lines_of(slurp(dir.file("h.csv")));
   ASSERT_EQ(h.size(), s.readings.size() + 1);
-  EXPECT_EQ(h[0], "position,phase,enc_x_deg,enc_y_deg,enc_z_deg,heading_deg,pitch_deg,roll_deg");
+  EXPECT_EQ(h[0], "position,phase,mounting,enc_x_deg,enc_y_deg,enc_z_deg,heading_deg,pitch_deg,roll_deg");
   // Each row is the library's answer for that session row, the non-sensor columns passed through.
   const Compass truth = paper_compass();
   for (std::size_t i = 0; i < s.readings.size(); ++i) {
     const Reading& rd = s.readings[i];
     const HeadingSolution sol = solve_heading(truth, rd.mag, rd.acc);
-    ASSERT_EQ(h[i + 1], std::to_string(rd.position) + "," + rd.phase + "," +
+    ASSERT_EQ(h[i + 1], std::to_string(rd.position) + "," + rd.phase + "," + rd.mounting + "," +
                             io::format_number(rd.enc_deg.x()) + "," + io::format_number(rd.enc_deg.y()) +
                             "," + io::format_number(rd.enc_deg.z()) + "," +
                             io::format_number(sol.heading_deg) + "," + io::format_number(sol.pitch_deg) +

@@ -31,7 +31,7 @@ TEST(CliMountings, PlanWritesItsMountingsAndRepeatsAndSimulateFollowsThem) {
   const Plan plan = default_plan(o);
   EXPECT_EQ(slurp(dir.file("p.csv")), io::plan_to_csv(plan));
   EXPECT_TRUE(contains(slurp(dir.file("p.csv")), "# repeats: 7\n"));
-  EXPECT_TRUE(contains(r.err, "74 for calibration")) << r.err;
+  EXPECT_TRUE(contains(r.err, "90 for calibration")) << r.err;  // 42 in mounting 0, 48 designed
 
   r = run_cli("simulate --compass paper --plan p.csv --seed 3 --out s.csv", dir);
   ASSERT_EQ(r.code, 0) << r.err;
@@ -40,7 +40,13 @@ TEST(CliMountings, PlanWritesItsMountingsAndRepeatsAndSimulateFollowsThem) {
   EXPECT_EQ(s.readings.size(), 7 * plan.positions.size());
   int turned = 0;
   for (const Reading& rd : s.readings) turned += rd.mounting != "0";
-  EXPECT_EQ(turned, 7 * 32);
+  EXPECT_EQ(turned, 7 * 48);
+
+  // --mounting-sweeps: a pitch and a roll sweep in each further mounting instead (74 positions).
+  r = run_cli("plan --mounting-sweeps --out sweeps.csv", dir);
+  ASSERT_EQ(r.code, 0) << r.err;
+  EXPECT_TRUE(contains(r.err, "74 for calibration")) << r.err;
+  EXPECT_TRUE(contains(slurp(dir.file("sweeps.csv")), "mounting_sweep_y")) << r.err;
 
   // An explicit --repeats overrides the plan's.
   r = run_cli("simulate --compass paper --plan p.csv --repeats 2 --seed 3 --out s2.csv", dir);
@@ -50,11 +56,19 @@ TEST(CliMountings, PlanWritesItsMountingsAndRepeatsAndSimulateFollowsThem) {
   EXPECT_EQ(s.readings.size(), 2 * plan.positions.size());
 }
 
-TEST(CliMountings, TheDefaultPlanAndOldPlansKeepFiveRepeats) {
+TEST(CliMountings, TheDefaultPlanHasTwentyRepeatsAndOldPlansFive) {
   ScratchDir dir;
   CliResult r = run_cli("simulate --compass paper --seed 3 --out s.csv", dir);
   ASSERT_EQ(r.code, 0) << r.err;
-  EXPECT_EQ(io::read_session(dir.file("s.csv")).readings.size(), 5 * default_plan().positions.size());
+  EXPECT_EQ(io::read_session(dir.file("s.csv")).readings.size(), 20 * default_plan().positions.size());
+  // The one-mounting protocol as before: 42 + 108 positions, 5 readings each, no mounting column.
+  r = run_cli("plan --mountings 0 --repeats 5 --out one.csv", dir);
+  ASSERT_EQ(r.code, 0) << r.err;
+  EXPECT_EQ(slurp(dir.file("one.csv")), io::plan_to_csv(default_plan(one_mounting_protocol())));
+  r = run_cli("simulate --compass paper --plan one.csv --seed 3 --out s1.csv", dir);
+  ASSERT_EQ(r.code, 0) << r.err;
+  EXPECT_EQ(io::read_session(dir.file("s1.csv")).readings.size(), 5u * 150u);
+  EXPECT_FALSE(contains(slurp(dir.file("s1.csv")), "mounting"));
   // A plan written before the repeats line existed.
   dir.write("old.csv", "position,phase,enc_x_deg,enc_y_deg,enc_z_deg\n1,a,0,0,0\n2,a,0,0,90\n");
   r = run_cli("simulate --compass paper --plan old.csv --seed 3 --out s.csv", dir);

@@ -42,7 +42,7 @@ DesignOptions options() {
 TEST(Design, ChoosesDistinctCandidatesAndBeatsTheHandWrittenProtocolOfAsManyPositions) {
   const DesignOptions o = options();
   PlanOptions po;
-  po.mountings = {"0", "z180", "x180"};
+  po.mounting_sweeps = true;
   const std::vector<PlanPosition> by_hand = calibration_positions(default_plan(po));  // 74 positions
   const Design hand = assess_design(by_hand, eval_positions(), o);
   const Design d = design_positions(int(by_hand.size()), eval_positions(), o);
@@ -116,6 +116,56 @@ TEST(Design, BadOptionsAreNamed) {
   o = options();
   o.repeats = 0;
   EXPECT_FALSE(o.validate(&error));
+}
+
+// The default protocol's positions in mountings z180 and x180 (sim/plan.hpp) are a table, since the planner
+// sits below this layer: here they are recomputed as the D-optimal augmentation of mounting 0's 42
+// error-separation positions (20 readings, design point paper, candidates in z180 and x180), and must be
+// the same set. After a change to the design code or the model, print the new set from here and replace the
+// table in src/sim/plan.cpp (sorted by mounting, z180 first, then enc_z, enc_y, enc_x).
+TEST(DesignedMountingPositions, AreTheDOptimalAugmentation) {
+  const Plan mounting0 = default_plan(one_mounting_protocol());
+  DesignOptions o = options();
+  o.mountings = {"z180", "x180"};
+  const std::vector<PlanPosition> table = designed_mounting_positions();
+  ASSERT_EQ(table.size(), 48u);
+  const Design d = augment_design(calibration_positions(mounting0), 48, eval_positions(), o);
+  using Key = std::tuple<std::string, double, double, double>;
+  std::set<Key> designed, tabled;
+  for (const PlanPosition& p : d.positions)
+    if (p.phase == kPhaseDesign) designed.insert({p.mounting, p.enc_deg.z(), p.enc_deg.y(), p.enc_deg.x()});
+  for (const PlanPosition& p : table)
+    tabled.insert({p.mounting, p.enc_deg.z(), p.enc_deg.y(), p.enc_deg.x()});
+  EXPECT_EQ(designed.size(), 48u);
+  EXPECT_EQ(tabled, designed) << "src/sim/plan.cpp's kDesigned is not the design's output";
+  for (const Key& k : designed)
+    if (!tabled.contains(k))
+      std::printf("{\"%s\", %g, %g, %g},\n", std::get<0>(k).c_str(), std::get<3>(k), std::get<2>(k),
+                  std::get<1>(k));
+  // The default plan holds them after mounting 0's positions, numbered on.
+  const Plan def = default_plan();
+  EXPECT_EQ(calibration_position_count(def), 90);
+  int n = 0;
+  for (const PlanPosition& p : def.positions) {
+    EXPECT_EQ(p.position, ++n);
+    if (p.phase == kPhaseDesign) {
+      EXPECT_TRUE(tabled.contains({p.mounting, p.enc_deg.z(), p.enc_deg.y(), p.enc_deg.x()}));
+      EXPECT_GT(p.position, 42);
+    }
+  }
+  // It adds information over the hand-written sweeps of the same mountings (74 positions) and predicts a
+  // smaller heading error of the calibration itself.
+  PlanOptions sweeps;
+  sweeps.mounting_sweeps = true;
+  const Design by_hand =
+      assess_design(calibration_positions(default_plan(sweeps)), eval_positions(), options());
+  const Design by_design = assess_design(calibration_positions(def), eval_positions(), options());
+  std::printf(
+      "default protocol: predicted own heading error max %.4f / rms %.4f deg (with sweeps: %.4f / %.4f)\n",
+      by_design.predicted_max_deg, by_design.predicted_rms_deg, by_hand.predicted_max_deg,
+      by_hand.predicted_rms_deg);
+  EXPECT_GT(by_design.log_det, by_hand.log_det);
+  EXPECT_LT(by_design.predicted_rms_deg, by_hand.predicted_rms_deg);
 }
 
 }  // namespace

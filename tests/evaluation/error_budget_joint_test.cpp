@@ -21,12 +21,9 @@ namespace {
 
 constexpr double kPaperPlatformStd = 0.03;  // the CLI's default --platform-std
 
+/// The default protocol (three mountings, 20 repeats) or the one-mounting one (5 repeats).
 Plan protocol(bool mountings, int* repeats) {
-  PlanOptions po;
-  if (mountings) {
-    po.mountings = {"0", "z180", "x180"};
-    po.repeats = 20;
-  }
+  const PlanOptions po = mountings ? PlanOptions{} : one_mounting_protocol();
   *repeats = po.repeats;
   return default_plan(po);
 }

@@ -43,7 +43,7 @@ TEST(MountingCsv, AbsentColumnMeansMountingZeroAndIsNotWritten) {
       "position,phase,enc_x_deg,enc_y_deg,enc_z_deg,mag_x,mag_y,mag_z\n1,a,0,0,0,1,2,3\n2,a,0,0,90,4,5,6\n");
   for (const Reading& r : s.readings) EXPECT_EQ(r.mounting, "0");
   EXPECT_EQ(io::session_to_csv(s).find("mounting"), std::string::npos);
-  const Plan p = default_plan();
+  const Plan p = default_plan(one_mounting_protocol());
   const std::string text = io::plan_to_csv(p);
   EXPECT_EQ(text.find("mounting"), std::string::npos);
   for (const PlanPosition& pp : read_plan_text(text).positions) EXPECT_EQ(pp.mounting, "0");
@@ -74,7 +74,7 @@ TEST(MountingCsv, SessionWithMountingsRoundTripsByteForByte) {
     EXPECT_EQ(back.readings[i].mounting, s.readings[i].mounting) << i;
     turned += back.readings[i].mounting != "0";
   }
-  EXPECT_EQ(turned, 2 * 32);
+  EXPECT_EQ(turned, 2 * 48);  // the 48 designed positions in z180 and x180, 2 readings each
   EXPECT_EQ(io::session_to_csv(back), text);
 }
 

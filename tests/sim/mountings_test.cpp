@@ -22,9 +22,12 @@
 namespace compasscal {
 namespace {
 
+/// The one-mounting protocol in more mountings, each with its own sweeps (`plan --mountings LIST
+/// --mounting-sweeps --repeats 5`).
 PlanOptions with_mountings(std::vector<std::string> mountings) {
-  PlanOptions o;
+  PlanOptions o = one_mounting_protocol();
   o.mountings = std::move(mountings);
+  o.mounting_sweeps = true;
   return o;
 }
 
@@ -50,19 +53,53 @@ Compass paper_sums_compass() {
 // ---- the plan
 // -----------------------------------------------------------------------------------------------------
 
-TEST(MountingPlan, DefaultStaysTheSingleMountingProtocolWithItsRepeats) {
-  const Plan p = default_plan();
+TEST(MountingPlan, TheOneMountingProtocolStaysAsItWasWithItsRepeats) {
+  const Plan p = default_plan(one_mounting_protocol());
   EXPECT_EQ(calibration_position_count(p), 42);
   for (const PlanPosition& pp : p.positions) EXPECT_EQ(pp.mounting, "0");
   EXPECT_EQ(p.metadata.at("protocol"), "error-separation");
   EXPECT_EQ(p.metadata.at("repeats"), "5");
-  PlanOptions o;
+  PlanOptions o = one_mounting_protocol();
   o.repeats = 20;
   EXPECT_EQ(default_plan(o).metadata.at("repeats"), "20");
 }
 
+TEST(MountingPlan, TheDefaultHasThreeMountingsNinetyPositionsAndTwentyRepeats) {
+  const Plan p = default_plan();
+  EXPECT_EQ(calibration_position_count(p), kMaxCalibrationPositions);
+  EXPECT_EQ(p.metadata.at("protocol"), "mountings");
+  EXPECT_EQ(p.metadata.at("repeats"), "20");
+  std::map<std::string, std::map<std::string, int>> per;
+  for (const PlanPosition& pp : p.positions) ++per[pp.mounting][pp.phase];
+  const std::map<std::string, int> zero = {
+      {kPhaseSweepZ, 12}, {kPhaseSweepY, 12}, {kPhaseSweepX, 12}, {kPhaseAccel, 6}, {kPhaseEval, 108}};
+  EXPECT_EQ(per["0"], zero);
+  EXPECT_EQ(per["z180"], (std::map<std::string, int>{{kPhaseDesign, 25}}));
+  EXPECT_EQ(per["x180"], (std::map<std::string, int>{{kPhaseDesign, 23}}));
+  EXPECT_EQ(per.size(), 3u);
+  // Mounting 0 is the one-mounting protocol's, position for position.
+  const Plan today = default_plan(one_mounting_protocol());
+  std::size_t k = 0;
+  for (const PlanPosition& pp : p.positions)
+    if (pp.mounting == "0" && pp.phase != kPhaseEval) {
+      ASSERT_LT(k, today.positions.size());
+      EXPECT_EQ(pp.position, today.positions[k].position);
+      EXPECT_EQ(pp.phase, today.positions[k].phase);
+      EXPECT_EQ(pp.enc_deg, today.positions[k].enc_deg);
+      ++k;
+    }
+  EXPECT_EQ(k, 42u);
+  // --mounting-sweeps: the sweeps instead (74 positions), as for any other set of mountings.
+  PlanOptions sweeps;
+  sweeps.mounting_sweeps = true;
+  EXPECT_EQ(calibration_position_count(default_plan(sweeps)), 74);
+  PlanOptions two;
+  two.mountings = {"0", "z180"};
+  EXPECT_EQ(calibration_position_count(default_plan(two)), 58);
+}
+
 TEST(MountingPlan, ExtraMountingsAddTheirOwnSweepsAndKeepMountingZeroAsToday) {
-  const Plan today = default_plan();
+  const Plan today = default_plan(one_mounting_protocol());
   const Plan p = default_plan(with_mountings({"0", "z180", "x180"}));
   const int calibration = calibration_position_count(p);
   EXPECT_EQ(calibration, 42 + 2 * 16);
@@ -132,6 +169,9 @@ TEST(MountingPlan, OptionsAreValidated) {
   o = PlanOptions{};
   o.repeats = 0;
   refused(o, "repeats");
+  o = PlanOptions{};
+  o.repeats = 21;
+  EXPECT_TRUE(o.validate(&error)) << error;  // at most 20 is the default's, not a limit
 }
 
 // ---- what the mountings make observable
@@ -212,12 +252,13 @@ TEST(MountingPlan, TheTurnedMountingsMakeTheFixturesMountObservable) {
   // One mounting: the mount is exactly confounded with the sensors' axes (three directions). Turned 180 deg
   // about z_b the mount's tilt shows, not its yaw (one); a further turn about x_b completes it (none).
   const Compass c = paper_compass();
-  const Information one = information(c, default_plan(), 5);
+  const Information one = information(c, default_plan(one_mounting_protocol()), 5);
   const Information z = information(c, default_plan(with_mountings({"0", "z180"})), 5);
   const Information zx = information(c, default_plan(with_mountings({"0", "z180", "x180"})), 5);
   EXPECT_EQ(one.null_directions, 3);
   EXPECT_EQ(z.null_directions, 1);
   EXPECT_EQ(zx.null_directions, 0);
+  EXPECT_EQ(information(c, default_plan(), 20).null_directions, 0);  // the default's designed positions
   std::printf("mount std with 0,z180,x180 and 5 repeats: %.4f %.4f %.4f deg\n", zx.mount_std_deg.x(),
               zx.mount_std_deg.y(), zx.mount_std_deg.z());
   // Determined well below the demo's mount of 0.01-0.02 deg.
@@ -339,6 +380,18 @@ TEST(MountingMethods, ErrorSeparationOnAMultiMountingSessionIsItsMountingZeroRes
   bool noted = false;
   for (const std::string& n : all.notes)
     noted |= n.find("32 positions in other mountings") != std::string::npos;
+  EXPECT_TRUE(noted);
+  // The default protocol: the same, its 48 designed positions left out.
+  const Session d = simulate(paper_compass(), default_plan(), {20, 4});
+  const CalibrationResult dall = ErrorSeparationCalibrator().calibrate(d);
+  const CalibrationResult dzero = ErrorSeparationCalibrator().calibrate(mounting_zero_subset(d));
+  ASSERT_TRUE(dall.ok() && dzero.ok()) << dall.message;
+  EXPECT_EQ(dall.parameters.value, dzero.parameters.value);
+  EXPECT_EQ(dall.parameters.covariance, dzero.parameters.covariance);
+  EXPECT_EQ(dall.quality.positions_used, 42);
+  noted = false;
+  for (const std::string& n : dall.notes)
+    noted |= n.find("48 positions in other mountings") != std::string::npos;
   EXPECT_TRUE(noted);
 }
 

@@ -23,10 +23,16 @@ TEST(PlanOptions, TinyHugeAndNonFiniteStepsAreRefused) {
     o.eval_step_deg = step;
     EXPECT_FALSE(o.validate(nullptr)) << step;
   }
-  PlanOptions o;
-  o.sweep_step_deg = 20.0;
+  PlanOptions o = one_mounting_protocol();
+  o.sweep_step_deg = 20.0;  // 60 positions in mounting 0, the most it may have
   o.eval_step_deg = 1.0;
   EXPECT_TRUE(o.validate(nullptr));
+  // With the default's 48 positions in the other mountings that is 108, more than 90.
+  PlanOptions d;
+  d.sweep_step_deg = 20.0;
+  std::string error;
+  EXPECT_FALSE(d.validate(&error));
+  EXPECT_NE(error.find("108 calibration positions"), std::string::npos) << error;
 }
 
 }  // namespace

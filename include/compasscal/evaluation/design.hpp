@@ -54,6 +54,11 @@ Design design_positions(int n, const std::vector<PlanPosition>& eval, const Desi
 Design assess_design(const std::vector<PlanPosition>& positions, const std::vector<PlanPosition>& eval,
                      const DesignOptions& options);
 
+/// `given` (e.g. the error-separation protocol's positions, which stay) and `n` more positions chosen
+/// D-optimally (greedy forward, then exchange of the chosen ones only); the figures are those of all of them.
+Design augment_design(const std::vector<PlanPosition>& given, int n, const std::vector<PlanPosition>& eval,
+                      const DesignOptions& options);
+
 /// The designs of every n from `n_min` to `n_max` (greedy forward, then exchange at each reported n), and
 /// the first whose predicted_max_deg <= target_deg; its index in the result, or -1 when none reaches it.
 struct DesignSearch {
