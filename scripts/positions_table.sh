@@ -39,11 +39,13 @@ for n in 12 18 24 36 48 60; do
   "$B" plan --positions "$n" --repeats "$REPEATS" --out "$T/p$n.csv" 2>/dev/null
   row "plan --positions $n" "$T/p$n.csv"
 done
-"$B" plan --step 60 --repeats "$REPEATS" --out "$T/h24.csv" 2>/dev/null
-row "plan --step 60 (one mounting)" "$T/h24.csv"
-"$B" plan --repeats "$REPEATS" --out "$T/h42.csv" 2>/dev/null
-row "plan (one mounting)" "$T/h42.csv"
-"$B" plan --mountings 0,z180,x180 --repeats "$REPEATS" --out "$T/h74.csv" 2>/dev/null
-row "plan --mountings 0,z180,x180" "$T/h74.csv"
+"$B" plan --mountings 0 --step 60 --repeats "$REPEATS" --out "$T/h24.csv" 2>/dev/null
+row "plan --mountings 0 --step 60 (one mounting)" "$T/h24.csv"
+"$B" plan --mountings 0 --repeats "$REPEATS" --out "$T/h42.csv" 2>/dev/null
+row "plan --mountings 0 (one mounting)" "$T/h42.csv"
+"$B" plan --mounting-sweeps --repeats "$REPEATS" --out "$T/h74.csv" 2>/dev/null
+row "plan --mounting-sweeps (three mountings)" "$T/h74.csv"
+"$B" plan --repeats "$REPEATS" --out "$T/h90.csv" 2>/dev/null
+row "plan (the default: three mountings, 48 designed)" "$T/h90.csv"
 echo
 echo "($SEEDS seeds, $REPEATS readings per position; own error: the estimated against the true calibration on the same readings, over the 108 eval positions up to +-60 deg)"
