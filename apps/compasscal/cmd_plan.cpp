@@ -114,8 +114,10 @@ void add_plan(CLI::App& app) {
       ->capture_default_str();
   sub->add_flag("--mounting-sweeps", o->plan.mounting_sweeps,
                 "In the mountings after 0, a pitch and a roll sweep each instead of the designed positions");
-  sub->add_option("--mounting-step", o->plan.mounting_sweep_step_deg,
-                  "Step of the sweeps in the mountings after 0, deg")
+  sub->add_option(
+         "--mounting-step", o->plan.mounting_sweep_step_deg,
+         "Step of the sweeps in the mountings after 0 (with --mounting-sweeps or mountings other than "
+         "0,z180,x180), deg")
       ->capture_default_str();
   CLI::Option* positions = sub->add_option(
       "--positions", o->positions,
