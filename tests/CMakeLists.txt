@@ -67,7 +67,8 @@ if(COMPASSCAL_BUILD_APPS)
 endif()
 # The statistical tests over many seeds carry the label `seeds`: they run the code paths of their single-seed
 # tests 50 to 400 times, which the sanitizer run (scripts/sanitize.sh) leaves to the Release run.
-set(COMPASSCAL_SEEDS_TESTS "*.FiftySeeds*:ErrorBudget.*Over50Seeds:AccelCalibration.*OverManySeeds")
+set(COMPASSCAL_SEEDS_TESTS
+    "*.FiftySeeds*:ErrorBudget.*Over50Seeds:AccelCalibration.*OverManySeeds:HandheldCovariance.*:HandheldAuto.*")
 gtest_discover_tests(compasscal_tests TEST_FILTER "-${COMPASSCAL_SEEDS_TESTS}" DISCOVERY_TIMEOUT 60
                      PROPERTIES TIMEOUT 600)
 gtest_discover_tests(compasscal_tests TEST_FILTER "${COMPASSCAL_SEEDS_TESTS}" DISCOVERY_TIMEOUT 60

@@ -57,6 +57,13 @@ void add_calibrate(CLI::App& app) {
                   "frame from the constant field-gravity angle (accel), or not (none); default: accel when "
                   "the session has accelerometer columns and its attitudes vary enough")
       ->check(CLI::IsMember({"accel", "none"}));
+  sub->add_option("--at-rest", o->methods.handheld.at_rest,
+                  "sphere, ellipsoid, ellipsoid-ml, auto: which readings may be at rest (the accelerometer "
+                  "measures gravity alone): segments (those in static segments of 10 or more readings, and "
+                  "the poses), readings (any with |f| within 0.02 g of 1 g), auto (segments where they hold "
+                  "12 readings or more)")
+      ->capture_default_str()
+      ->check(CLI::IsMember({"auto", "segments", "readings"}));
   add_session_input_options(sub, o->input);
   sub->callback([o] {
     if (!o->platform.empty()) o->methods.error_separation.platform = load_compass(o->platform).platform;

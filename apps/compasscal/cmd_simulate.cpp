@@ -63,9 +63,20 @@ std::vector<CLI::Option*> add_handheld_options(CLI::App* sub, HandheldOptions& h
                       hh + ": the disturbance's size as a fraction of the field")
           ->capture_default_str()
           ->check(kFiniteNonNegative),
-      sub->add_option("--motion", h.motion_g, hh + ": std. dev. of dynamic acceleration on free samples (g)")
+      sub->add_option("--motion", h.motion_g,
+                      hh + ": std. dev. of dynamic acceleration on readings in motion (g): the free "
+                           "samples when --rest-readings is 1, and the turns")
           ->capture_default_str()
           ->check(kFiniteNonNegative),
+      sub->add_option("--rest-readings", h.rest_readings,
+                      hh + ": readings per free orientation (more than 1: the case rests there, a static "
+                           "segment)")
+          ->capture_default_str()
+          ->check(kNonNegativeInteger),
+      sub->add_option("--turn-readings", h.turn_readings,
+                      hh + ": readings while the case turns from one free orientation to the next")
+          ->capture_default_str()
+          ->check(kNonNegativeInteger),
       sub->add_option("--rate", h.rate_hz, hh + ": readings per second (the t_s column)")
           ->capture_default_str()
           ->check(kFiniteNonNegative)};

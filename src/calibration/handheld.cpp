@@ -66,6 +66,8 @@ bool HandheldCalibrationOptions::validate(std::string* error) const {
   if (!(shape_prior > 0.0)) return fail("the shape prior must be positive");
   if (!(static_tolerance_g > 0.0 && static_tolerance_g < 0.5))
     return fail("the static tolerance must be between 0 and 0.5 g");
+  if (at_rest != "auto" && at_rest != "segments" && at_rest != "readings")
+    return fail(fmt::format("at rest '{}': auto, segments or readings", at_rest));
   return true;
 }
 
@@ -93,18 +95,58 @@ bool fit_sphere(const std::vector<Vec3>& m, Vec3* b, double* r) {
   return true;
 }
 
+namespace {
+/// The mean c of the readings and their RMS distance s from it (the normalisation x' = (x - c) / s of the
+/// algebraic fits); false when s is not positive.
+bool centre_and_spread(const std::vector<Vec3>& m, Vec3* c, double* s) {
+  *c = Vec3::Zero();
+  for (const Vec3& x : m) *c += x / double(m.size());
+  *s = 0.0;
+  for (const Vec3& x : m) *s += (x - *c).squaredNorm() / double(m.size());
+  *s = std::sqrt(*s);
+  return *s > 0.0;
+}
+}  // namespace
+
+bool fit_diagonal(const std::vector<Vec3>& m, Vec3* b, Vec3* q) {
+  if (m.size() < 6) return false;
+  // Normalised coordinates x' = (x - c) / s; a x^2 + b y^2 + c z^2 + 2 p x + 2 q y + 2 r z = 1 by linear
+  // least squares, then the centre x0_i = -p_i / a_i and sum a_i (x_i - x0_i)^2 = G = 1 + sum a_i x0_i^2.
+  Vec3 c;
+  double s = 0.0;
+  if (!centre_and_spread(m, &c, &s)) return false;
+  using Vec6 = Eigen::Matrix<double, 6, 1>;
+  Eigen::Matrix<double, 6, 6> N = Eigen::Matrix<double, 6, 6>::Zero();
+  Vec6 rhs = Vec6::Zero();
+  for (const Vec3& xr : m) {
+    const Vec3 x = (xr - c) / s;
+    Vec6 row;
+    row << x.x() * x.x(), x.y() * x.y(), x.z() * x.z(), 2 * x.x(), 2 * x.y(), 2 * x.z();
+    N += row * row.transpose();
+    rhs += row;
+  }
+  const Eigen::FullPivLU<Eigen::Matrix<double, 6, 6>> lu(N);
+  if (lu.rank() < 6) return false;
+  const Vec6 v = lu.solve(rhs);
+  const Vec3 a = v.head<3>();
+  if (!(a.minCoeff() > 0.0)) return false;
+  const Vec3 x0 = -v.tail<3>().cwiseQuotient(a);
+  const double G = 1.0 + a.dot(x0.cwiseProduct(x0));
+  if (!(G > 0.0)) return false;
+  *b = c + s * x0;
+  *q = a / (G * s * s);
+  return b->allFinite() && q->allFinite();
+}
+
 bool fit_ellipsoid(const std::vector<Vec3>& m, Vec3* b, Mat3* Q) {
   if (m.size() < 9) return false;
   // Normalised coordinates x' = (x - c) / s for conditioning; the quadric
   //   a x^2 + b y^2 + c z^2 + 2f yz + 2g xz + 2h xy + 2p x + 2q y + 2r z + d = 0
   // fitted with the constraint 4J - I^2 = 1 (I = a + b + c, J = ab + bc + ca - f^2 - g^2 - h^2), Li and
   // Griffiths 2004: the eigenvector of C1^-1 (S11 - S12 S22^-1 S21) with the positive eigenvalue.
-  Vec3 c = Vec3::Zero();
-  for (const Vec3& x : m) c += x / double(m.size());
+  Vec3 c;
   double s = 0.0;
-  for (const Vec3& x : m) s += (x - c).squaredNorm() / double(m.size());
-  s = std::sqrt(s);
-  if (!(s > 0.0)) return false;
+  if (!centre_and_spread(m, &c, &s)) return false;
   using Mat10 = Eigen::Matrix<double, 10, 10>;
   using Vec10 = Eigen::Matrix<double, 10, 1>;
   Mat10 S = Mat10::Zero();
@@ -358,11 +400,52 @@ CalibrationResult HandheldCalibrator::calibrate(const Session& session) const {
       r.notes.push_back("the poses do not calibrate the accelerometer: " + pf.message);
     }
   }
+  // HH7: which readings are at rest. Where the readings outside the poses hold static segments (K6: runs of
+  // 10 or more consecutive readings whose accelerometer axes stay within a band of 6 sigma, the band capped
+  // at static_tolerance_g so that a session of single readings at unrelated attitudes has none), a log that
+  // rests between turns, only the readings in those segments (and the poses) are; else each reading is taken
+  // by its calibrated |f| alone. Either way a reading at rest has |f| within static_tolerance_g of 1 g.
+  std::vector<char> in_rest(rows.size(), 0);
+  bool by_segments = false;
+  if (session.has_acc && o.at_rest != "readings") {
+    Session free;
+    free.has_acc = true;
+    free.has_time = session.has_time;
+    std::vector<std::size_t> row_of;
+    std::vector<double> norms;
+    for (std::size_t i = 0; i < rows.size(); ++i)
+      if (segment_of[i] < 0) {
+        free.readings.push_back(*rows[i]);
+        row_of.push_back(i);
+        norms.push_back(rows[i]->acc.norm());
+      }
+    if (norms.size() >= 10) {
+      std::nth_element(norms.begin(), norms.begin() + long(norms.size() / 2), norms.end());
+      StaticOptions so;
+      so.acc_noise =
+          std::min(estimate_noise(free, true), o.static_tolerance_g * norms[norms.size() / 2] / so.k_noise);
+      std::size_t resting = 0;
+      for (const StaticSegment& g : static_segments(free, so)) {
+        ++rep.static_segments;
+        for (std::size_t k = g.span.first; k <= g.span.last; ++k) in_rest[row_of[k]] = 1;
+        resting += g.span.count();
+      }
+      by_segments = o.at_rest == "segments" || (o.at_rest == "auto" && resting >= 12);
+    }
+    if (o.at_rest == "segments" && !by_segments)
+      return refuse(r, CalibrationStatus::kInsufficientData,
+                    "--at-rest segments: fewer than 10 readings outside the poses, so no static segment");
+    for (std::size_t i = 0; i < rows.size(); ++i)
+      if (segment_of[i] >= 0) in_rest[i] = 1;
+  }
+  auto may_be_at_rest = [&](std::size_t i) { return !by_segments || in_rest[i]; };
   if (session.has_acc && !acc_calibrated) {
-    // HH7: the readings at rest are those whose calibrated |f| is within static_tolerance_g of 1 g; found
-    // by fitting all, keeping those, and fitting again (twice).
+    // HH7: the readings at rest are those whose calibrated |f| is within static_tolerance_g of 1 g (among
+    // those of the static segments when the rule above found them); found by fitting all, keeping those,
+    // and fitting again (twice).
     std::vector<Vec3> acc;
-    for (const Reading* x : rows) acc.push_back(x->acc);
+    for (std::size_t i = 0; i < rows.size(); ++i)
+      if (may_be_at_rest(i)) acc.push_back(rows[i]->acc);
     handheld_detail::StaticFit sf = handheld_detail::fit_static(acc);
     for (int pass = 0; pass < 2 && sf.ok; ++pass) {
       std::vector<Vec3> still;
@@ -375,11 +458,12 @@ CalibrationResult HandheldCalibrator::calibrate(const Session& session) const {
       A0 = sf.A0;
       acc_cov = sf.covariance;
       acc_calibrated = true;
-      rep.accel_protocol = "static-readings";
+      rep.accel_protocol = by_segments ? "static-segments" : "static-readings";
       rep.heading_frame = "accelerometer-axes";
       r.notes.push_back(
-          "accelerometer: offset and scale of each axis only, from the readings at rest (|f| within " +
-          fmt::format("{} g", o.static_tolerance_g) +
+          "accelerometer: offset and scale of each axis only, from the readings at rest (" +
+          (by_segments ? fmt::format("in {} static segments, ", rep.static_segments) : std::string()) +
+          fmt::format("|f| within {} g", o.static_tolerance_g) +
           " of 1 g); its rotation to the case is unknown, so heading is relative to the accelerometer's own "
           "axes (rest the case on its six faces, the `pose` column, to calibrate it against the case)");
     } else {
@@ -393,7 +477,7 @@ CalibrationResult HandheldCalibrator::calibrate(const Session& session) const {
     FitSample x;
     x.m = rows[i]->mag;
     x.line = rows[i]->line;
-    if (acc_calibrated) {
+    if (acc_calibrated && may_be_at_rest(i)) {
       const Vec3 f = A * rows[i]->acc + A0;
       if (std::abs(f.norm() - 1.0) <= o.static_tolerance_g && f.norm() > 0.0) {
         x.has_down = true;
@@ -681,8 +765,8 @@ CalibrationResult HandheldCalibrator::calibrate(const Session& session) const {
   c.field.unit = "He";
 
   // P1: the core 26, then align_rot_x/y/z (the rotation U of L's polar decomposition, deg) and the surface
-  // tilt. Covariance: J C J^T with C = diag(mag [vec L, b, I], accelerometer [vec A, A0]) and J by central
-  // differences (T = L^-1 and U are not linear in L).
+  // tilt. Covariance: J C J^T with C that of [vec L, b, I, vec A, A0] (HH5b: the cross terms where aligned)
+  // and J by central differences (T = L^-1 and U are not linear in L).
   ParameterVector& pv = r.parameters;
   pv = core_parameters(c.mag, c.acc, c.field);
   pv.value.conservativeResize(kCoreParameterCount + 3);
@@ -705,6 +789,42 @@ CalibrationResult HandheldCalibrator::calibrate(const Session& session) const {
     Eigen::MatrixXd Cin = Eigen::MatrixXd::Zero(25, 25);
     if (sol.covariance_ok) Cin.topLeftCorner(13, 13) = sol.covariance;
     Cin.bottomRightCorner(12, 12) = acc_cov;
+    if (sol.covariance_ok && rep.aligned && !acc_cov.isZero(0.0)) {
+      // HH5b: the accelerometer's uncertainty carried into the magnetometer's estimate. The down directions
+      // of the dip residuals come from the calibrated accelerometer theta = [vec A, A0], so to first order
+      // the estimate x = [vec L, b, I] moves by S dtheta, S = -C_x M, M = sum_k w_k (dr_k/dx)^T (dr_k/dtheta)
+      // / sigma^2 over the dip residuals, C_x the covariance at a fixed accelerometer and w_k the robust
+      // loss's weight; then cov(x) = C_x + S C_theta S^T and cov(x, theta) = S C_theta.
+      Eigen::Matrix<double, 13, 12> M = Eigen::Matrix<double, 13, 12>::Zero();
+      const double sig2 = pr.dip_sigma * pr.dip_sigma, c2 = o.loss_scale * o.loss_scale;
+      for (std::size_t i = 0; i < samples.size(); ++i) {
+        const FitSample& x = samples[i];
+        if (!x.has_down) continue;
+        const Vec3 a = rows[i]->acc, d = x.m - sol.b, w = sol.L * d;
+        const double nw = w.norm(), nf = (A * a + A0).norm();
+        const Vec3 u = w / nw;
+        const double e2 = std::pow(u.dot(x.down) - std::sin(sol.I), 2) / sig2;
+        const double weight = o.loss == "cauchy"             ? 1.0 / (1.0 + e2 / c2)
+                              : o.loss == "huber" && e2 > c2 ? std::sqrt(c2 / e2)
+                                                             : 1.0;
+        const Vec3 g = (x.down - u * u.dot(x.down)) / nw;   // d(u.down)/dw
+        const Vec3 p = -(u - x.down * x.down.dot(u)) / nf;  // d(u.down)/df, down = -f/|f|
+        Eigen::Matrix<double, 1, 13> jx;
+        Eigen::Matrix<double, 1, 12> jt;
+        for (int k = 0; k < 9; ++k) {
+          jx[k] = g[k / 3] * d[k % 3];
+          jt[k] = p[k / 3] * a[k % 3];
+        }
+        jx.segment<3>(9) = -(sol.L.transpose() * g).transpose();
+        jx[12] = -std::cos(sol.I);
+        jt.segment<3>(9) = p.transpose();
+        M += (weight / sig2) * jx.transpose() * jt;
+      }
+      const Eigen::Matrix<double, 13, 12> S = -sol.covariance * M;
+      Cin.topLeftCorner(13, 13) += S * acc_cov * S.transpose();
+      Cin.topRightCorner(13, 12) = S * acc_cov;
+      Cin.bottomLeftCorner(12, 13) = (S * acc_cov).transpose();
+    }
     auto outputs = [&](const Eigen::VectorXd& x) {
       Mat3 L;
       for (int i = 0; i < 9; ++i) L(i / 3, i % 3) = x[i];

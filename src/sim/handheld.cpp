@@ -30,6 +30,10 @@ bool HandheldOptions::validate(std::string* error) const {
     return fail("the disturbed fraction must be between 0 and 1");
   if (!(disturbance >= 0.0 && disturbance <= 10.0)) return fail("the disturbance must be between 0 and 10");
   if (!(motion_g >= 0.0 && motion_g <= 10.0)) return fail("the motion must be between 0 and 10 g");
+  if (rest_readings < 1) return fail("the readings per free orientation must be 1 or more");
+  if (turn_readings < 0) return fail("the readings per turn must be 0 or more");
+  if (double(samples) * (rest_readings + turn_readings) > 1e8)
+    return fail("more than 10^8 free readings (samples x (rest readings + turn readings))");
   if (!(rate_hz > 0.0 && std::isfinite(rate_hz))) return fail("the rate must be a positive number");
   return true;
 }
@@ -91,18 +95,35 @@ HandheldSession simulate_handheld(const Compass& truth, const HandheldOptions& o
   };
 
   const double cos_coverage = std::cos(deg2rad(o.coverage_deg));
+  auto moving = [&]() {
+    Vec3 f_l = g_l;
+    if (o.motion_g > 0.0) f_l += o.motion_g * Vec3(n(), n(), n());
+    return f_l;
+  };
+  Mat3 R_previous = Mat3::Identity();
   for (int i = 0; i < o.samples; ++i) {
     Mat3 R;
     do {
       R = random_rotation(n);
     } while (o.coverage_deg < 180.0 && R(2, 2) < cos_coverage);  // (R e_z)_z = cos(angle of z_b from down)
+    if (i > 0 && o.turn_readings > 0) {
+      const Eigen::Quaterniond q0(R_previous), q1(R);
+      for (int k = 1; k <= o.turn_readings; ++k) {
+        const Mat3 Rt = q0.slerp(double(k) / (o.turn_readings + 1), q1).toRotationMatrix();
+        ++position;
+        add(Rt, H_l, moving(), kPhaseTurn, "");
+      }
+    }
+    R_previous = R;
     Vec3 h_l = H_l;
     if (o.disturbed_fraction > 0.0 && n.uniform() < o.disturbed_fraction)
       h_l += o.disturbance * H_l.norm() * unit_vector(n);
-    Vec3 f_l = g_l;
-    if (o.motion_g > 0.0) f_l += o.motion_g * Vec3(n(), n(), n());
     ++position;
-    add(R, h_l, f_l, kPhaseHandheld, "");
+    if (o.rest_readings == 1) {
+      add(R, h_l, moving(), kPhaseHandheld, "");  // a snapshot in the hand
+    } else {
+      for (int j = 0; j < o.rest_readings; ++j) add(R, h_l, g_l, kPhaseHandheld, "");
+    }
   }
   if (o.pose_readings > 0) {
     const int placements = o.pose_twice ? 2 : 1;

@@ -17,6 +17,7 @@
 #include <cmath>
 #include <cstdio>
 #include <fstream>
+#include <map>
 #include <random>
 #include <sstream>
 
@@ -210,6 +211,131 @@ TEST(HandheldMethods, WithoutPosesHeadingIsRelativeToTheAccelerometer) {
   EXPECT_GT(max_heading_error_all_attitudes(rp.compass, paper, 2000, 3), 0.3);
 }
 
+/// A log that rests at each orientation and turns between them (with dynamic acceleration on the turns): the
+/// static segments (K6) are the readings at rest; by |f| alone, some turning readings pass for resting ones.
+TEST(HandheldMethods, RestsBetweenTurnsAreTheReadingsAtRest) {
+  const Compass truth = *builtin_compass("paper");
+  HandheldOptions ho;
+  ho.samples = 40;
+  ho.rest_readings = 15;
+  ho.turn_readings = 20;
+  ho.motion_g = 0.05;
+  const int rest = 40 * 15;
+  for (const int poses : {20, 0}) {
+    ho.pose_readings = poses;
+    const HandheldSession hs = simulate_handheld(truth, ho);
+    // How many turning readings a per-reading rule takes for resting: |f| within 0.02 g of 1 g.
+    int turning_pass = 0;
+    for (const Reading& r : hs.session.readings)
+      if (r.phase == kPhaseTurn && std::abs(truth.acc.correct(r.acc).norm() - 1.0) <= 0.02) ++turning_pass;
+    ASSERT_GT(turning_pass, 100);
+    std::map<std::string, CalibrationResult> out;
+    for (const std::string rule : {"auto", "segments", "readings"}) {
+      MethodOptions mo;
+      mo.handheld.at_rest = rule;
+      std::string error;
+      out[rule] = make_calibrator("ellipsoid-ml", mo, &error)->calibrate(hs.session);
+    }
+    for (const std::string rule : {"auto", "segments"}) {
+      ASSERT_TRUE(out[rule].ok()) << rule << ": " << out[rule].message;
+      ASSERT_TRUE(out[rule].handheld->aligned) << rule;
+    }
+    const HandheldReport& seg = *out["auto"].handheld;
+    EXPECT_EQ(seg.static_readings, out["segments"].handheld->static_readings);
+    // 40 rests found (a rest may take in the first step of a turn, or be cut in two by the 6 sigma band).
+    EXPECT_GE(seg.static_segments, 40);
+    EXPECT_LE(seg.static_segments, 44);
+    // At rest: the rests and the poses, at most a couple of turning readings at the rests' ends. (Without
+    // poses the accelerometer's offset and scale alone leave |f| off 1 g by more than 0.02 g at a few rests:
+    // the paper's accelerometer is not orthogonal.)
+    EXPECT_GE(seg.static_readings, int((poses ? 0.97 : 0.9) * rest) + 6 * poses);
+    EXPECT_LE(seg.static_readings, rest + 6 * poses + 2 * 40);
+    EXPECT_EQ(seg.accel_protocol, poses ? "six-poses" : "static-segments");
+    EXPECT_EQ(seg.dip_outliers, 0) << "no turning reading among those at rest";
+    // By |f| alone the turning readings that pass are taken for resting: the dip check (K4) then finds the
+    // accelerometer moving on more readings than a robust fit can set aside, and refuses, naming a span.
+    // Without poses the dip's spread is wider (the accelerometer is not calibrated against the case), the
+    // turning readings are not outliers to it, and they are fitted, widening the spread further.
+    const CalibrationResult& all = out["readings"];
+    if (poses) {
+      EXPECT_EQ(all.status, CalibrationStatus::kDisturbed) << all.message;
+      EXPECT_NE(all.message.find("the accelerometer is moving there"), std::string::npos) << all.message;
+    } else {
+      ASSERT_TRUE(all.ok()) << all.message;
+      EXPECT_GE(all.handheld->static_readings, seg.static_readings + turning_pass / 2);
+      EXPECT_GT(all.handheld->dip_spread_deg, 1.5 * seg.dip_spread_deg);
+      EXPECT_EQ(all.handheld->accel_protocol, "static-readings");
+    }
+    const double e_seg = max_heading_error_all_attitudes(out["auto"].compass, truth, 2000, 5);
+    std::printf(
+        "[rests between turns, %s] readings at rest: %d in %d segments (%d turning readings pass |f| alone); "
+        "field-gravity angle spread %.3f deg; max heading error at all attitudes %.3f deg\n",
+        poses ? "six poses" : "no poses", seg.static_readings, seg.static_segments, turning_pass,
+        seg.dip_spread_deg, e_seg);
+    if (poses) {
+      EXPECT_LT(e_seg, 0.3);
+    }
+  }
+  // Asked for segments where there are none (single readings at unrelated attitudes): refused by the rule's
+  // own terms only when there is nothing to look in; here the readings are there, and none rests.
+  HandheldOptions single;
+  single.pose_readings = 0;
+  MethodOptions mo;
+  mo.handheld.at_rest = "segments";
+  std::string error;
+  const CalibrationResult r =
+      make_calibrator("ellipsoid-ml", mo, &error)->calibrate(simulate_handheld(truth, single).session);
+  ASSERT_TRUE(r.ok()) << r.message;
+  EXPECT_EQ(r.handheld->static_segments, 0);
+  EXPECT_FALSE(r.handheld->aligned) << "no reading at rest, so no alignment";
+}
+
+/// HH5b: the standard errors carry the accelerometer's uncertainty. With a noisy accelerometer and few
+/// readings per pose, the accelerometer's rotation errors move the fitted rotation U with them (without the
+/// cross terms the predicted standard error of align_rot is half its spread: 0.50-0.56). The predicted
+/// standard error must match the spread over the seeds (100 seeds estimate a spread to about +-7 %):
+/// the alignment, the accelerometer's own parameters and the offset.
+TEST(HandheldCovariance, AccelerometerUncertaintyIsCarried) {
+  Compass truth = *builtin_compass("paper");
+  truth.acc.noise_lsb *= 6.0;
+  HandheldOptions ho;
+  ho.pose_readings = 5;
+  constexpr int kSeeds = 100;
+  const std::vector<int> watched = {kCoreParameterCount,
+                                    kCoreParameterCount + 1,
+                                    kCoreParameterCount + 2,
+                                    kParamAccA + 1,
+                                    kParamAccA + 3,
+                                    kParamAccA + 5,
+                                    kParamAccA0,
+                                    kParamMagB};
+  std::vector<std::vector<double>> est(watched.size());
+  std::vector<double> pred(watched.size(), 0.0);
+  CalibrationResult r0;
+  for (int seed = 1; seed <= kSeeds; ++seed) {
+    ho.seed = std::uint64_t(seed);
+    const CalibrationResult r = run("ellipsoid-ml", simulate_handheld(truth, ho).session, "accel");
+    ASSERT_TRUE(r.ok()) << r.message;
+    if (seed == 1) r0 = r;
+    for (std::size_t k = 0; k < watched.size(); ++k) {
+      est[k].push_back(r.parameters.value[watched[k]]);
+      pred[k] += r.parameters.std_dev(watched[k]) / kSeeds;
+    }
+  }
+  for (int k = 0; k < int(watched.size()); ++k) {
+    const auto& v = est[std::size_t(k)];
+    double m = 0, ss = 0;
+    for (double x : v) m += x / kSeeds;
+    for (double x : v) ss += (x - m) * (x - m);
+    const double spread = std::sqrt(ss / (kSeeds - 1));
+    const std::string& name = r0.parameters.names[std::size_t(watched[std::size_t(k)])];
+    std::printf("[%s] predicted std %.4g, spread over %d seeds %.4g: ratio %.3f\n", name.c_str(),
+                pred[std::size_t(k)], kSeeds, spread, pred[std::size_t(k)] / spread);
+    EXPECT_GT(pred[std::size_t(k)] / spread, 0.8) << name;
+    EXPECT_LT(pred[std::size_t(k)] / spread, 1.25) << name;
+  }
+}
+
 TEST(HandheldMethods, PosesPlacedTwiceCancelTheSurfaceTilt) {
   const Compass truth = noise_free(*builtin_compass("paper"));
   HandheldOptions ho;
@@ -295,9 +421,51 @@ TEST(HandheldMethods, RealLogCkExplorer) {
     EXPECT_LE(accel.handheld->dip_spread_deg, none.handheld->dip_spread_deg + 1e-9) << method;
     std::printf(
         "[ck-explorer %s] field magnitude spread %.3f %% (raw %.1f %%); field-gravity angle spread "
-        "%.3f deg without, %.3f deg with --align accel; dip %.2f deg\n",
+        "%.3f deg without, %.3f deg with --align accel; dip %.2f deg; readings at rest %d (%d static "
+        "segments)\n",
         method.c_str(), 100 * accel.handheld->magnitude_spread, 100 * raw_spread,
-        none.handheld->dip_spread_deg, accel.handheld->dip_spread_deg, accel.handheld->dip_deg);
+        none.handheld->dip_spread_deg, accel.handheld->dip_spread_deg, accel.handheld->dip_deg,
+        accel.handheld->static_readings, accel.handheld->static_segments);
+  }
+}
+
+/// HH8: auto's offset against the sphere's and the diagonal ellipsoid's (HH3b), from partial to full coverage
+/// (the body z axis within 40-180 deg of down, no poses, 10 seeds, RMS of |b - b_true|). The diagonal is not
+/// a step of auto's ladder because it is never the best: on compasses whose axes are not orthogonal (all the
+/// built-in ones) its misfit biases the offset (2.4-34 LSB), where the regularised ellipsoid-ml stays at
+/// 0.2-6 LSB; this guards that auto is no worse than either at any coverage.
+TEST(HandheldAuto, NoWorseThanTheSphereOrTheDiagonalAtAnyCoverage) {
+  for (const char* name : {"paper", "high-dip", "rough"}) {
+    const Compass truth = *builtin_compass(name);
+    for (const double cov : {40.0, 60.0, 75.0, 90.0, 120.0, 180.0}) {
+      double es = 0, ed = 0, ea = 0, cells = 0;
+      const int kSeeds = 10;
+      for (int seed = 1; seed <= kSeeds; ++seed) {
+        HandheldOptions ho;
+        ho.pose_readings = 0;
+        ho.coverage_deg = cov;
+        ho.seed = std::uint64_t(seed);
+        const Session s = simulate_handheld(truth, ho).session;
+        std::vector<Vec3> m;
+        for (const Reading& r : s.readings) m.push_back(r.mag);
+        Vec3 b, q;
+        double radius = 0;
+        ASSERT_TRUE(fit_sphere(m, &b, &radius));
+        es += (b - truth.mag.bias_lsb).squaredNorm() / kSeeds;
+        ASSERT_TRUE(fit_diagonal(m, &b, &q)) << name << " " << cov;
+        ed += (b - truth.mag.bias_lsb).squaredNorm() / kSeeds;
+        const CalibrationResult a = run("auto", s, "none");
+        ASSERT_TRUE(a.ok()) << a.message;
+        ea += (a.compass.mag.bias_lsb - truth.mag.bias_lsb).squaredNorm() / kSeeds;
+        cells += a.handheld->coverage / kSeeds;
+      }
+      std::printf(
+          "[auto, %s, body z within %.0f deg of down: field coverage %.2f] offset error RMS: sphere %.2f, "
+          "diagonal %.2f, auto %.2f LSB\n",
+          name, cov, cells, std::sqrt(es), std::sqrt(ed), std::sqrt(ea));
+      EXPECT_LT(ea, es) << name << " " << cov;
+      EXPECT_LT(ea, ed) << name << " " << cov;
+    }
   }
 }
 

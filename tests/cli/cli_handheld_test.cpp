@@ -86,6 +86,35 @@ TEST(CliHandheld, BadOptionsAreBadInput) {
 
 // K1 through the tool: readings with the case never tilted more than 10 deg are refused by the ellipsoid
 // methods, with the coverage and what to do in words; the sphere (4 parameters) still fits them.
+TEST(CliHandheld, ALogThatRestsBetweenTurnsIsCalibratedFromItsRests) {
+  ScratchDir d;
+  ASSERT_EQ(run_cli("simulate --handheld --compass paper --samples 40 --rest-readings 15 --turn-readings 20 "
+                    "--motion 0.05 --pose-readings 0 --out rt.csv",
+                    d)
+                .code,
+            0);
+  auto r = run_cli("calibrate rt.csv --method ellipsoid-ml --out seg.json", d);
+  ASSERT_EQ(r.code, 0) << r.err;
+  EXPECT_TRUE(contains(r.out, "static segments")) << r.out;
+  nlohmann::json h = nlohmann::json::parse(slurp(d.file("seg.json"))).at("quality").at("handheld");
+  EXPECT_EQ(h.at("accel_protocol"), "static-segments");
+  EXPECT_GE(h.at("static_segments").get<int>(), 40);
+  const int at_rest = h.at("static_readings").get<int>();
+  EXPECT_GE(at_rest, 40 * 13);
+  // By |f| alone, turning readings pass for resting ones.
+  r = run_cli("calibrate rt.csv --method ellipsoid-ml --at-rest readings --out all.json", d);
+  ASSERT_EQ(r.code, 0) << r.err;
+  h = nlohmann::json::parse(slurp(d.file("all.json"))).at("quality").at("handheld");
+  EXPECT_EQ(h.at("accel_protocol"), "static-readings");
+  EXPECT_GT(h.at("static_readings").get<int>(), at_rest + 100);
+  r = run_cli("calibrate rt.csv --method ellipsoid-ml --at-rest sometimes --out x.json", d);
+  EXPECT_EQ(r.code, 2);
+  EXPECT_FALSE(std::filesystem::exists(d.file("x.json")));
+  r = run_cli("simulate --handheld --compass paper --rest-readings 0 --out y.csv", d);
+  EXPECT_EQ(r.code, 2) << r.err;
+  EXPECT_TRUE(contains(r.err, "free orientation")) << r.err;
+}
+
 TEST(CliHandheld, NarrowCoverageIsRefusedWithAdvice) {
   ScratchDir d;
   ASSERT_EQ(run_cli("simulate --handheld --compass paper --samples 300 --pose-readings 0 --coverage 10 "

@@ -8,6 +8,8 @@
 
 #include <gtest/gtest.h>
 
+#include <Eigen/Geometry>
+
 #include <cmath>
 #include <set>
 #include <string>
@@ -181,6 +183,53 @@ TEST(HandheldSimulator, DisturbancesAndMotionOnTheStatedFraction) {
   // 3 % of 4000 = 120, binomial std 10.8.
   EXPECT_NEAR(disturbed, 120, 45);
   EXPECT_GT(moving, 3900);
+}
+
+TEST(HandheldSimulator, RestsAtEachOrientationAndTurnsBetweenThem) {
+  const Compass truth = noise_free(*builtin_compass("paper"));
+  HandheldOptions o;
+  o.samples = 5;
+  o.rest_readings = 4;
+  o.turn_readings = 3;
+  o.motion_g = 0.05;
+  o.pose_readings = 0;
+  const HandheldSession hs = simulate_handheld(truth, o);
+  const auto& r = hs.session.readings;
+  ASSERT_EQ(r.size(), std::size_t(5 * 4 + 4 * 3));
+  std::size_t i = 0;
+  for (int k = 0; k < 5; ++k) {
+    if (k > 0) {
+      // The turn from the previous rest's attitude to this one's, in equal steps of the angle between them.
+      const Mat3 R0 = hs.attitudes[i - 1], R1 = hs.attitudes[i + 3];
+      const double total = rad2deg(Eigen::AngleAxisd(R0.transpose() * R1).angle());
+      for (int j = 1; j <= 3; ++j, ++i) {
+        EXPECT_EQ(r[i].phase, kPhaseTurn);
+        EXPECT_NEAR(rad2deg(Eigen::AngleAxisd(R0.transpose() * hs.attitudes[i]).angle()), total * j / 4.0,
+                    1e-6);
+        EXPECT_NEAR(rad2deg(Eigen::AngleAxisd(hs.attitudes[i].transpose() * R1).angle()),
+                    total * (4 - j) / 4.0, 1e-6);
+        EXPECT_GT(std::abs(truth.acc.correct(r[i].acc).norm() - 1.0), 1e-9) << "in motion";
+      }
+    }
+    for (int j = 0; j < 4; ++j, ++i) {
+      EXPECT_EQ(r[i].phase, kPhaseHandheld);
+      EXPECT_TRUE(hs.attitudes[i].isApprox(hs.attitudes[i - std::size_t(j)], 0.0)) << "one attitude per rest";
+      // At rest: the accelerometer sees gravity alone, the magnetometer the field, at the recorded attitude.
+      EXPECT_NEAR((truth.acc.correct(r[i].acc) - hs.attitudes[i].transpose() * Vec3(0, 0, -1)).norm(), 0.0,
+                  1e-9);
+      EXPECT_NEAR((truth.mag.correct(r[i].mag) - hs.attitudes[i].transpose() * truth.field.H_l()).norm(), 0.0,
+                  1e-9);
+    }
+  }
+  // The turns' magnetometer readings are the field at their attitudes too (motion moves only the
+  // accelerometer).
+  for (std::size_t k = 0; k < r.size(); ++k)
+    EXPECT_NEAR((truth.mag.correct(r[k].mag) - hs.attitudes[k].transpose() * truth.field.H_l()).norm(), 0.0,
+                1e-9);
+  o.rest_readings = 0;
+  std::string error;
+  EXPECT_FALSE(o.validate(&error));
+  EXPECT_NE(error.find("free orientation"), std::string::npos) << error;
 }
 
 TEST(HandheldSimulator, TheSameSeedGivesTheSameSession) {

@@ -160,11 +160,12 @@ struct HandheldReport {
   std::string auto_reason;           ///< auto: which model and why
   bool aligned = false;              ///< HH5: the rotation to the accelerometer estimated
   std::string align_reason;          ///< why aligned or not
-  std::string accel_protocol;        ///< six-poses, six-poses-twice, static-readings, none
+  std::string accel_protocol;        ///< six-poses(-twice), static-segments, static-readings, none
   std::string heading_frame;         ///< case, accelerometer-axes, magnetometer
   bool regularised = false;          ///< HH8: the shape held toward the sphere by a prior
   int samples = 0;                   ///< readings fitted
-  int static_readings = 0;           ///< HH7: readings at rest (without poses)
+  int static_readings = 0;           ///< HH7: readings at rest (the dip constraint's)
+  int static_segments = 0;           ///< HH7: static segments (K6) among the readings outside the poses
   std::vector<PoseSegment> poses;    ///< HH6
   double surface_tilt_deg = -1.0;    ///< HH6: fitted tilt of the resting surface; -1 when not fitted
   double pose_residual_rms_g = 0.0;  ///< HH6: RMS misfit of the pose means

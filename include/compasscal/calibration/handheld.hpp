@@ -50,6 +50,10 @@ struct HandheldCalibrationOptions {
   /// auto's regularisation: the prior standard deviation of the ellipsoid's shape (T r^-1 - I, each element).
   double shape_prior = 0.05;
   double static_tolerance_g = 0.02;  ///< HH7: a reading is at rest when ||f| - 1 g| is within this
+  /// HH7: which readings may be at rest. "segments": those of the static segments (K6) among the readings
+  /// outside the poses, and the poses; "readings": any reading, by |f| alone; "auto": segments where they
+  /// hold 12 readings or more, else readings.
+  std::string at_rest = "auto";
 
   bool validate(std::string* error) const;
 };
@@ -57,6 +61,10 @@ struct HandheldCalibrationOptions {
 /// HH2: offset b and radius r of the sphere |m - b| = r through the readings (linear least squares on
 /// |m|^2 = 2 b.m + (r^2 - |b|^2)). False when fewer than 4 readings or they are coplanar.
 bool fit_sphere(const std::vector<Vec3>& m, Vec3* b, double* r);
+/// HH3b: the ellipsoid with its axes along the magnetometer's, (m - b)^T diag(q) (m - b) = 1 (offset and a
+/// scale per axis, 6 parameters), by linear least squares on a x^2 + b y^2 + c z^2 + 2 p x + 2 q y + 2 r z
+/// = 1. False when fewer than 6 readings, the system is singular, or the fit is not an ellipsoid.
+bool fit_diagonal(const std::vector<Vec3>& m, Vec3* b, Vec3* q);
 /// HH3: the ellipsoid (m - b)^T Q (m - b) = 1 by algebraic least squares with the constraint 4J - I^2 = 1.
 /// False when fewer than 9 readings or the fit is not an ellipsoid (Q not positive definite).
 bool fit_ellipsoid(const std::vector<Vec3>& m, Vec3* b, Mat3* Q);
