@@ -14,6 +14,7 @@ set(COMPASSCAL_TEST_SOURCES
   calibration/joint_acceptance_test.cpp
   calibration/handheld_test.cpp
   calibration/handheld_acceptance_test.cpp
+  calibration/handheld_fit_test.cpp
   evaluation/evaluation_test.cpp
   evaluation/error_budget_joint_test.cpp
   evaluation/design_test.cpp
@@ -56,7 +57,8 @@ if(COMPASSCAL_BUILD_APPS)
 endif()
 
 add_executable(compasscal_tests ${COMPASSCAL_TEST_SOURCES})
-target_include_directories(compasscal_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
+# The internal headers of src/ (handheld_fit_test.cpp tests calibration/handheld_fit.hpp).
+target_include_directories(compasscal_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR} ${PROJECT_SOURCE_DIR}/src)
 target_link_libraries(compasscal_tests PRIVATE compasscal GTest::gtest GTest::gmock GTest::gtest_main fmt::fmt
                                                nlohmann_json::nlohmann_json Ceres::ceres)
 target_compile_options(compasscal_tests PRIVATE ${COMPASSCAL_WARNINGS})

@@ -199,39 +199,6 @@ Vec3 rotation_vector_deg(const Mat3& R) {
   return rad2deg(aa.angle()) * aa.axis();
 }
 
-/// HH5 for a shape held fixed (sphere, algebraic ellipsoid): the rotation U and dip I minimising
-/// sum (U w_k / |w_k| . down_k - sin I)^2, U = exp([r]x) by Ceres's angle-axis.
-struct RotationDipCost {
-  Vec3 w, down;
-  template <typename T>
-  bool operator()(const T* r, const T* I, T* res) const {
-    using std::sin;
-    const T wt[3] = {T(w.x()), T(w.y()), T(w.z())};
-    T uw[3];
-    ceres::AngleAxisRotatePoint(r, wt, uw);
-    res[0] = uw[0] * T(down.x()) + uw[1] * T(down.y()) + uw[2] * T(down.z()) - sin(I[0]);
-    return true;
-  }
-};
-
-void align_fixed_shape(const std::vector<FitSample>& samples, Mat3* L, const Vec3& b, double* I) {
-  double r[3] = {0, 0, 0};
-  ceres::Problem problem;
-  for (const FitSample& x : samples)
-    if (x.has_down)
-      problem.AddResidualBlock(new ceres::AutoDiffCostFunction<RotationDipCost, 1, 3, 1>(
-                                   new RotationDipCost{(*L * (x.m - b)).normalized(), x.down}),
-                               new ceres::CauchyLoss(0.01), r, I);
-  ceres::Solver::Options so;
-  so.linear_solver_type = ceres::DENSE_NORMAL_CHOLESKY;
-  so.logging_type = ceres::SILENT;
-  ceres::Solver::Summary summary;
-  ceres::Solve(so, &problem, &summary);
-  Mat3 U;
-  ceres::AngleAxisToRotationMatrix(r, ceres::ColumnMajorAdapter3x3(U.data()));
-  *L = U * *L;
-}
-
 double mean_dip(const std::vector<FitSample>& samples, const Mat3& L, const Vec3& b) {
   double sum = 0.0;
   int n = 0;
@@ -528,7 +495,7 @@ CalibrationResult HandheldCalibrator::calibrate(const Session& session) const {
   }
   if (rep.aligned) {
     sol.I = mean_dip(samples, sol.L, sol.b);
-    align_fixed_shape(samples, &sol.L, sol.b, &sol.I);
+    sol.L = handheld_detail::align_rotation(samples, sol.L, sol.b, &sol.I) * sol.L;
     shape = Shape::kGeneral;
   }
   auto sigmas = [&](const MlSolution& x, MlProblem* p) {

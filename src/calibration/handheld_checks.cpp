@@ -65,12 +65,66 @@ const Geodesic& geodesic() {
   return g;
 }
 
+/// The cube map of the unit sphere, kCubeBins x kCubeBins bins on each face (the largest |component| names
+/// the face, the other two over it the bin), and for each bin the cells that can be the nearest to a
+/// direction in it: c with angle(c, c0) <= min over c' of angle(c', c0) + 2 rho (c0 the bin's centre
+/// direction, rho its angular radius, the largest angle to a corner), so that no other cell can be (triangle
+/// inequality).
+constexpr int kCubeBins = 8;
+
+int cube_bin(const Vec3& u) {
+  int k = 0;
+  u.cwiseAbs().maxCoeff(&k);
+  const double z = std::abs(u[k]);
+  const auto cell = [z](double x) {
+    return std::clamp(int((x / z + 1.0) * 0.5 * kCubeBins), 0, kCubeBins - 1);
+  };
+  const int face = 2 * k + (u[k] < 0 ? 1 : 0);
+  return (face * kCubeBins + cell(u[(k + 1) % 3])) * kCubeBins + cell(u[(k + 2) % 3]);
+}
+
+const std::vector<std::vector<int>>& cube_candidates() {
+  static const std::vector<std::vector<int>> bins = [] {
+    const auto& c = geodesic().centres;
+    std::vector<std::vector<int>> out(std::size_t(6 * kCubeBins * kCubeBins));
+    for (int face = 0; face < 6; ++face)
+      for (int i = 0; i < kCubeBins; ++i)
+        for (int j = 0; j < kCubeBins; ++j) {
+          const int k = face / 2;
+          const double sign = face % 2 ? -1.0 : 1.0;
+          auto point = [&](double a, double b) {
+            Vec3 v = Vec3::Zero();
+            v[k] = sign;
+            v[(k + 1) % 3] = 2.0 * a / kCubeBins - 1.0;
+            v[(k + 2) % 3] = 2.0 * b / kCubeBins - 1.0;
+            return Vec3(v.normalized());
+          };
+          const Vec3 c0 = point(i + 0.5, j + 0.5);
+          double rho = 0.0;
+          for (const double a : {0.0, 1.0})
+            for (const double b : {0.0, 1.0})
+              rho = std::max(rho, std::acos(std::clamp(c0.dot(point(i + a, j + b)), -1.0, 1.0)));
+          std::vector<double> angle(c.size());
+          for (std::size_t m = 0; m < c.size(); ++m)
+            angle[m] = std::acos(std::clamp(c[m].dot(c0), -1.0, 1.0));
+          const double nearest = *std::min_element(angle.begin(), angle.end());
+          std::vector<int>& bin = out[std::size_t((face * kCubeBins + i) * kCubeBins + j)];
+          for (std::size_t m = 0; m < c.size(); ++m)
+            if (angle[m] <= nearest + 2.0 * rho * 1.01 + 1e-9) bin.push_back(int(m));
+        }
+    return out;
+  }();
+  return bins;
+}
+
+/// The cell whose centre is nearest to the unit vector u (the first of equals): the largest dot product over
+/// the candidates of u's cube-map bin, which is that over all 80 cells.
 int nearest_cell(const Vec3& u) {
   const auto& c = geodesic().centres;
   int best = 0;
   double best_dot = -2.0;
-  for (std::size_t i = 0; i < c.size(); ++i)
-    if (const double d = c[i].dot(u); d > best_dot) best_dot = d, best = int(i);
+  for (const int i : cube_candidates()[std::size_t(cube_bin(u))])
+    if (const double d = c[std::size_t(i)].dot(u); d > best_dot) best_dot = d, best = i;
   return best;
 }
 
@@ -201,6 +255,14 @@ std::string direction_advice(const Vec3& direction_b, DirectionKind kind) {
       std::abs(d[b]) > 0.38 ? fmt::format(" (and partly {})", parts[b][d[b] > 0 ? 1 : 0]) : std::string();
   return fmt::format("point {}{} along the field (toward magnetic north, tilted down by the dip angle)",
                      parts[a][positive ? 1 : 0], also);
+}
+
+const std::vector<Vec3>& coverage_cell_centres() {
+  return geodesic().centres;
+}
+
+int coverage_cell(const Vec3& u) {
+  return nearest_cell(u);
 }
 
 DirectionCoverage direction_coverage(const std::vector<Vec3>& directions_b, DirectionKind kind,

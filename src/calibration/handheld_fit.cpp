@@ -1,6 +1,7 @@
 #include "handheld_fit.hpp"
 
 #include <ceres/ceres.h>
+#include <ceres/rotation.h>
 #include <fmt/format.h>
 
 #include <Eigen/Dense>
@@ -8,6 +9,8 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <functional>
+#include <limits>
 #include <map>
 #include <memory>
 
@@ -146,6 +149,250 @@ Eigen::MatrixXd shape_jacobian(Shape s) {
   return G;
 }
 
+inline void loss_values(const RobustLoss& l, double s, double rho[3], bool value) {
+  const double a = l.a;
+  constexpr double kMin = std::numeric_limits<double>::min();
+  if (l.kind == RobustLoss::Kind::kCauchy) {
+    // rho = a^2 log(1 + s / a^2), rho' = 1 / (1 + s / a^2), rho'' = -rho'^2 / a^2
+    const double c = 1.0 / (a * a), sum = 1.0 + s * c, inv = 1.0 / sum;
+    rho[0] = value ? a * a * std::log(sum) : 0.0;
+    rho[1] = std::max(kMin, inv);
+    rho[2] = -c * (inv * inv);
+  } else if (l.kind == RobustLoss::Kind::kHuber && s > a * a) {
+    // rho = 2 a sqrt(s) - a^2, rho' = a / sqrt(s), rho'' = -rho' / (2 s)
+    const double r = std::sqrt(s);
+    rho[0] = 2.0 * a * r - a * a;
+    rho[1] = std::max(kMin, a / r);
+    rho[2] = -rho[1] / (2.0 * s);
+  } else {
+    rho[0] = s, rho[1] = 1.0, rho[2] = 0.0;  // no loss, or Huber's inliers
+  }
+}
+
+inline RobustScale corrector(double r, const double rho[3]) {
+  const double s = r * r;
+  const double sqrt_rho1 = std::sqrt(rho[1]);
+  // Ceres's Corrector: the plain scaling by sqrt(rho') where rho'' <= 0 (which includes every case of
+  // rho' + 2 rho'' s <= 0) or s = 0; else residual sqrt(rho') / (1 - alpha) r and Jacobian
+  // sqrt(rho') (J - alpha / s r r^T J), which for one residual is sqrt(rho') (1 - alpha) J, with
+  // alpha = 1 - sqrt(1 + 2 s rho'' / rho').
+  if (s == 0.0 || rho[2] <= 0.0) return {sqrt_rho1, sqrt_rho1, rho[0]};
+  const double alpha = 1.0 - std::sqrt(1.0 + 2.0 * s * rho[2] / rho[1]);
+  return {sqrt_rho1 / (1.0 - alpha), sqrt_rho1 * (1.0 - alpha), rho[0]};
+}
+
+/// HH10: the normal equations of many scalar rows (a residual and its Jacobian over K columns), each
+/// robustified as Ceres's Corrector does; the rows are gathered in batches for one rank update each.
+template <int K>
+class NormalSums {
+ public:
+  void reset() {
+    H_.setZero();
+    g_.setZero();
+    rho_ = 0.0;
+    fill_ = 0;
+  }
+  /// The row (w r, w j) robustified; its cost is summed when need_cost.
+  void add(double r, const Eigen::Matrix<double, K, 1>& j, double w, const RobustLoss& loss, bool need_cost) {
+    r *= w;
+    double rho[3];
+    loss_values(loss, r * r, rho, need_cost);
+    const RobustScale c = corrector(r, rho);
+    rho_ += c.rho;
+    B_.col(fill_) = (w * c.jacobian_scale) * j;
+    R_[fill_] = c.residual_scale * r;
+    if (++fill_ == kBatch) flush();
+  }
+  void add_cost(double r, const RobustLoss& loss) {
+    double rho[3];
+    loss_values(loss, r * r, rho, true);
+    rho_ += rho[0];
+  }
+  /// sum rho(r_k^2) (twice the cost)
+  double rho() const { return rho_; }
+  /// sum J_k^T J_k and sum J_k^T r_k of the robustified rows
+  Eigen::Matrix<double, K, K> H() {
+    flush();
+    return H_.template selfadjointView<Eigen::Lower>();
+  }
+  Eigen::Matrix<double, K, 1> g() {
+    flush();
+    return g_;
+  }
+
+ private:
+  static constexpr int kBatch = 128;
+  void flush() {
+    if (fill_ == 0) return;
+    H_.template selfadjointView<Eigen::Lower>().rankUpdate(B_.leftCols(fill_));
+    g_.noalias() += B_.leftCols(fill_) * R_.head(fill_);
+    fill_ = 0;
+  }
+  Eigen::Matrix<double, K, K> H_ = Eigen::Matrix<double, K, K>::Zero();
+  Eigen::Matrix<double, K, 1> g_ = Eigen::Matrix<double, K, 1>::Zero();
+  Eigen::Matrix<double, K, kBatch> B_;
+  Eigen::Matrix<double, kBatch, 1> R_;
+  double rho_ = 0.0;
+  int fill_ = 0;
+};
+
+/// HH10: one Ceres residual block that stands for all the rows of a problem through their normal equations.
+/// With H = sum J_k^T J_k = M^T M (M square) and g = sum J_k^T r_k = M^T y, the block returns the residuals
+/// [y, c] with the Jacobian [M, 0] and c^2 = sum rho_k - |y|^2: Ceres's cost (0.5 sum rho_k), gradient
+/// (M^T y = g), Gauss-Newton matrix (M^T M = H), Jacobi scaling (the column norms of M, sqrt(diag H)) and
+/// model decrease are those of the problem of one block per row, so its trust-region steps are too. A
+/// cost-only evaluation (no Jacobian asked) returns [0, ..., 0, sqrt(sum rho_k)].
+template <int K>
+class NormalEquationsCost : public ceres::CostFunction {
+ public:
+  /// rows(parameters, sums, with_jacobian, need_cost) adds every row (or, without the Jacobian, its cost
+  /// alone); P maps the parameter blocks' values (in order) to the rows' K columns. A Jacobian asked at the
+  /// point of the last cost-only evaluation (Ceres's trust region does that after accepting a step) reuses
+  /// its cost.
+  using Rows = std::function<void(const double* const*, NormalSums<K>*, bool, bool)>;
+  NormalEquationsCost(const std::vector<int>& block_sizes, Eigen::Matrix<double, K, Eigen::Dynamic> P,
+                      Rows rows)
+      : P_(std::move(P)), rows_(std::move(rows)) {
+    for (int s : block_sizes) mutable_parameter_block_sizes()->push_back(s);
+    set_num_residuals(int(P_.cols()) + 1);
+  }
+  bool Evaluate(const double* const* parameters, double* residuals, double** jacobians) const override {
+    const int np = int(P_.cols());
+    x_.clear();
+    for (std::size_t k = 0; k < parameter_block_sizes().size(); ++k)
+      x_.insert(x_.end(), parameters[k], parameters[k] + parameter_block_sizes()[k]);
+    const bool known = jacobians != nullptr && cost_known_ && x_ == cost_x_;
+    sums_.reset();
+    rows_(parameters, &sums_, jacobians != nullptr, !known);
+    const double rho = known ? cost_rho_ : sums_.rho();
+    if (!std::isfinite(rho)) return false;
+    if (jacobians == nullptr) {
+      cost_x_ = x_, cost_rho_ = rho, cost_known_ = true;
+      for (int i = 0; i < np; ++i) residuals[i] = 0.0;
+      residuals[np] = std::sqrt(rho);
+      return true;
+    }
+    const Eigen::MatrixXd H = P_.transpose() * sums_.H() * P_;
+    const Eigen::VectorXd g = P_.transpose() * sums_.g();
+    // M and y from the Cholesky factor of H with its columns scaled to unit diagonal (L and b differ by many
+    // orders of magnitude), or its eigen-decomposition where H is singular.
+    const Eigen::VectorXd D = H.diagonal().cwiseSqrt().cwiseMax(1e-300).cwiseInverse();
+    const Eigen::MatrixXd Hs = D.asDiagonal() * H * D.asDiagonal();
+    Eigen::MatrixXd M;
+    Eigen::VectorXd y;
+    const Eigen::LLT<Eigen::MatrixXd> llt(Hs);
+    if (llt.info() == Eigen::Success) {
+      M = Eigen::MatrixXd(llt.matrixU()) * D.cwiseInverse().asDiagonal();
+      y = llt.matrixL().solve(D.asDiagonal() * g);
+    } else {
+      const Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> eig(Hs);
+      const double top = std::max(0.0, eig.eigenvalues().maxCoeff());
+      Eigen::VectorXd s(np), si(np);
+      for (int i = 0; i < np; ++i) {
+        const double l = eig.eigenvalues()[i];
+        s[i] = l > 1e-14 * top ? std::sqrt(l) : 0.0;
+        si[i] = s[i] > 0.0 ? 1.0 / s[i] : 0.0;
+      }
+      M = s.asDiagonal() * eig.eigenvectors().transpose() * D.cwiseInverse().asDiagonal();
+      y = si.asDiagonal() * eig.eigenvectors().transpose() * (D.asDiagonal() * g);
+    }
+    for (int i = 0; i < np; ++i) residuals[i] = y[i];
+    // sum r_k'^2 <= sum rho_k for the losses offered (rho'' <= 0: r'^2 = rho' s <= rho(s) for concave rho
+    // with rho(0) = 0), and |y|^2 <= sum r_k'^2 (a projection).
+    residuals[np] = std::sqrt(std::max(0.0, rho - y.squaredNorm()));
+    int col = 0;
+    for (std::size_t k = 0; k < parameter_block_sizes().size(); ++k) {
+      const int bs = parameter_block_sizes()[k];
+      if (jacobians[k] != nullptr) {
+        for (int i = 0; i < np; ++i)
+          for (int c = 0; c < bs; ++c) jacobians[k][i * bs + c] = M(i, col + c);
+        for (int c = 0; c < bs; ++c) jacobians[k][np * bs + c] = 0.0;
+      }
+      col += bs;
+    }
+    return true;
+  }
+
+ private:
+  Eigen::Matrix<double, K, Eigen::Dynamic> P_;
+  Rows rows_;
+  mutable NormalSums<K> sums_;
+  mutable std::vector<double> x_, cost_x_;
+  mutable double cost_rho_ = 0.0;
+  mutable bool cost_known_ = false;
+};
+
+ceres::LossFunction* make_loss(const std::string& name, double scale) {
+  if (name == "cauchy") return new ceres::CauchyLoss(scale);
+  if (name == "huber") return new ceres::HuberLoss(scale);
+  return nullptr;
+}
+
+/// The geometric row of a reading and, with dip, its dip row (HH10), sharing w = L (m - b).
+inline void sample_rows(const Mat3& L, const Vec3& b, double sin_i, double cos_i, const FitSample& x,
+                        bool dip, ResidualRow* mag, ResidualRow* dr) {
+  // e = (n - 1) / g with w = L d, d = m - b, n = |w|, u = w / n, q = L^T u, g = |q|:
+  //   de/dL = ((u - k p) d^T - k u q^T) / g,  de/db = (k L^T p - q) / g,  k = e / g,  p = (I - u u^T) L q / n
+  const Vec3 d = x.m - b;
+  const Vec3 w = L * d;
+  const double n = w.norm();
+  const Vec3 u = w / n;
+  const Vec3 q = L.transpose() * u;
+  const double g = q.norm();
+  const Vec3 Lq = L * q;
+  const Vec3 p = (Lq - u * u.dot(Lq)) / n;
+  mag->r = (n - 1.0) / g;
+  const double k = mag->r / g;
+  const Vec3 a1 = (u - k * p) / g, a2 = (k / g) * u;
+  for (int i = 0; i < 3; ++i) mag->j.segment<3>(3 * i) = a1[i] * d - a2[i] * q;
+  mag->j.segment<3>(9) = (k * (L.transpose() * p) - q) / g;
+  mag->j[12] = 0.0;
+  if (!dip) return;
+  // r = u . down - sin I:  dr/dL = v d^T,  dr/db = -L^T v,  dr/dI = -cos I,  v = (I - u u^T) down / n
+  const double ud = u.dot(x.down);
+  const Vec3 v = (x.down - u * ud) / n;
+  dr->r = ud - sin_i;
+  for (int i = 0; i < 3; ++i) dr->j.segment<3>(3 * i) = v[i] * d;
+  dr->j.segment<3>(9) = -(L.transpose() * v);
+  dr->j[12] = -cos_i;
+}
+
+/// The rows of HH4-HH5 (every reading's geometric residual, and at rest its dip residual) at (l, b, I).
+void ml_rows(const MlProblem& pr, const std::vector<FitSample>& samples, const RobustLoss& loss,
+             const double* l, const double* b_, double I, NormalSums<13>* sums, bool with_jacobian,
+             bool need_cost) {
+  const Mat3 L = shape_matrix_t(pr.shape, l);
+  const Vec3 b(b_[0], b_[1], b_[2]);
+  const double wm = 1.0 / pr.mag_sigma_lsb, wd = 1.0 / pr.dip_sigma;
+  const double sin_i = std::sin(I), cos_i = std::cos(I);
+  ResidualRow g, d;
+  for (const FitSample& x : samples) {
+    if (with_jacobian) {
+      const bool dip = pr.dip && x.has_down;
+      sample_rows(L, b, sin_i, cos_i, x, dip, &g, &d);
+      sums->add(g.r, g.j, wm, loss, need_cost);
+      if (dip) sums->add(d.r, d.j, wd, loss, need_cost);
+    } else {
+      // the residuals of sample_rows, without their derivatives
+      const Vec3 w = L * (x.m - b);
+      const double n = w.norm();
+      const Vec3 u = w / n;
+      sums->add_cost((n - 1.0) / (L.transpose() * u).norm() * wm, loss);
+      if (pr.dip && x.has_down) sums->add_cost((u.dot(x.down) - sin_i) * wd, loss);
+    }
+  }
+}
+
+/// [vec(L), b, I] (13) from the problem's parameter blocks [shape, b, (I)].
+Eigen::Matrix<double, 13, Eigen::Dynamic> ml_map(const MlProblem& pr) {
+  const int n = shape_size(pr.shape), np = n + 3 + (pr.dip ? 1 : 0);
+  Eigen::Matrix<double, 13, Eigen::Dynamic> P = Eigen::MatrixXd::Zero(13, np);
+  P.block(0, 0, 9, n) = shape_jacobian(pr.shape);
+  P.block(9, n, 3, 3).setIdentity();
+  if (pr.dip) P(12, n + 3) = 1.0;
+  return P;
+}
+
 }  // namespace
 
 Mat3 shape_matrix(Shape s, const double* p) {
@@ -169,39 +416,77 @@ double dip_residual(const Mat3& L, const Vec3& b, double I, const FitSample& s) 
   return dip<double>(L, b.data(), I, s.m, s.down);
 }
 
+ResidualRow geometric_row(const Mat3& L, const Vec3& b, const Vec3& m) {
+  FitSample x;
+  x.m = m;
+  ResidualRow row;
+  sample_rows(L, b, 0.0, 1.0, x, false, &row, nullptr);
+  return row;
+}
+
+ResidualRow dip_row(const Mat3& L, const Vec3& b, double I, const FitSample& s) {
+  ResidualRow mag, row;
+  sample_rows(L, b, std::sin(I), std::cos(I), s, true, &mag, &row);
+  return row;
+}
+
+RobustLoss RobustLoss::named(const std::string& name, double scale) {
+  RobustLoss l;
+  l.kind = name == "cauchy" ? Kind::kCauchy : name == "huber" ? Kind::kHuber : Kind::kNone;
+  l.a = scale;
+  return l;
+}
+
+void RobustLoss::evaluate(double s, double rho[3], bool value) const {
+  loss_values(*this, s, rho, value);
+}
+
+RobustScale robust_scale(double r, const double rho[3]) {
+  return corrector(r, rho);
+}
+
 MlSolution solve_ml(const MlProblem& pr, const std::vector<FitSample>& samples, const MlSolution& start) {
   const auto t0 = std::chrono::steady_clock::now();
   const Shape s = pr.shape;
   std::vector<double> l = shape_parameters(s, start.L);
   Vec3 b = start.b;
   double I = start.I;
+  const RobustLoss loss = RobustLoss::named(pr.loss, pr.loss_scale);
   ceres::Problem::Options popt;
   popt.loss_function_ownership = ceres::TAKE_OWNERSHIP;
   popt.disable_all_safety_checks = true;  // thousands of blocks, all built here
   ceres::Problem problem(popt);
-  auto loss = [&]() -> ceres::LossFunction* {
-    if (pr.loss == "cauchy") return new ceres::CauchyLoss(pr.loss_scale);
-    if (pr.loss == "huber") return new ceres::HuberLoss(pr.loss_scale);
-    return nullptr;
-  };
-  std::vector<ceres::ResidualBlockId> mag_ids;
+  std::vector<double*> blocks = {l.data(), b.data()};
+  if (pr.dip) blocks.push_back(&I);
   int n_res = 0;
-  for (const FitSample& x : samples) {
-    mag_ids.push_back(
-        problem.AddResidualBlock(make_mag(s, x.m, 1.0 / pr.mag_sigma_lsb), loss(), l.data(), b.data()));
-    ++n_res;
-    if (pr.dip && x.has_down) {
-      problem.AddResidualBlock(make_dip(s, x, 1.0 / pr.dip_sigma), loss(), l.data(), b.data(), &I);
-      ++n_res;
+  for (const FitSample& x : samples) n_res += 1 + (pr.dip && x.has_down ? 1 : 0);
+  const int n = shape_size(s), np = n + 3 + (pr.dip ? 1 : 0);
+  if (pr.per_sample_blocks) {
+    for (const FitSample& x : samples) {
+      problem.AddResidualBlock(make_mag(s, x.m, 1.0 / pr.mag_sigma_lsb), make_loss(pr.loss, pr.loss_scale),
+                               l.data(), b.data());
+      if (pr.dip && x.has_down)
+        problem.AddResidualBlock(make_dip(s, x, 1.0 / pr.dip_sigma), make_loss(pr.loss, pr.loss_scale),
+                                 l.data(), b.data(), &I);
     }
+  } else {
+    std::vector<int> sizes = {n, 3};
+    if (pr.dip) sizes.push_back(1);
+    problem.AddResidualBlock(
+        new NormalEquationsCost<13>(
+            sizes, ml_map(pr),
+            [&pr, &samples, &loss](const double* const* p, NormalSums<13>* sums, bool jac, bool need_cost) {
+              ml_rows(pr, samples, loss, p[0], p[1], pr.dip ? p[2][0] : 0.0, sums, jac, need_cost);
+            }),
+        nullptr, blocks);
   }
-  if (pr.shape_prior > 0.0)
-    problem.AddResidualBlock(make_prior(s, pr.prior_radius * pr.prior_radius, 1.0 / pr.shape_prior), nullptr,
-                             l.data());
+  ceres::CostFunction* prior =
+      pr.shape_prior > 0.0 ? make_prior(s, pr.prior_radius * pr.prior_radius, 1.0 / pr.shape_prior) : nullptr;
+  if (prior) problem.AddResidualBlock(prior, nullptr, l.data());
   MlSolution out = start;
   if (pr.max_iterations > 0) {
     ceres::Solver::Options so;
-    so.linear_solver_type = ceres::DENSE_NORMAL_CHOLESKY;  // 13 parameters, thousands of residuals
+    so.linear_solver_type = ceres::DENSE_NORMAL_CHOLESKY;
     so.max_num_iterations = pr.max_iterations;
     so.logging_type = ceres::SILENT;
     so.function_tolerance = 1e-9;
@@ -219,23 +504,39 @@ MlSolution solve_ml(const MlProblem& pr, const std::vector<FitSample>& samples, 
   out.b = b;
   out.I = pr.dip ? I : start.I;
   // The covariance: (J^T J)^-1 of the loss-weighted Jacobian at the estimate, mapped to [vec(L), b, I].
-  std::vector<double*> blocks = {l.data(), b.data()};
-  if (pr.dip) blocks.push_back(&I);
-  ceres::Problem::EvaluateOptions eo;
-  eo.parameter_blocks = blocks;
+  Eigen::MatrixXd JtJ;
   double cost = 0.0;
-  std::vector<double> residuals;
-  ceres::CRSMatrix crs;
-  problem.Evaluate(eo, &cost, &residuals, nullptr, &crs);
-  const int n = shape_size(s), np = n + 3 + (pr.dip ? 1 : 0);
-  // J^T J accumulated row by row from the sparse Jacobian (no dense copy of thousands of rows), its columns
-  // then scaled to unit norm: L (about 1 / gain) and b (LSB) differ by many orders of magnitude.
-  Eigen::MatrixXd JtJ = Eigen::MatrixXd::Zero(crs.num_cols, crs.num_cols);
-  for (int r = 0; r < crs.num_rows; ++r)
-    for (int k = crs.rows[std::size_t(r)]; k < crs.rows[std::size_t(r) + 1]; ++k)
-      for (int k2 = crs.rows[std::size_t(r)]; k2 < crs.rows[std::size_t(r) + 1]; ++k2)
-        JtJ(crs.cols[std::size_t(k)], crs.cols[std::size_t(k2)]) +=
-            crs.values[std::size_t(k)] * crs.values[std::size_t(k2)];
+  if (pr.per_sample_blocks) {
+    ceres::Problem::EvaluateOptions eo;
+    eo.parameter_blocks = blocks;
+    std::vector<double> residuals;
+    ceres::CRSMatrix crs;
+    problem.Evaluate(eo, &cost, &residuals, nullptr, &crs);
+    // J^T J accumulated row by row from the sparse Jacobian (no dense copy of thousands of rows).
+    JtJ = Eigen::MatrixXd::Zero(crs.num_cols, crs.num_cols);
+    for (int r = 0; r < crs.num_rows; ++r)
+      for (int k = crs.rows[std::size_t(r)]; k < crs.rows[std::size_t(r) + 1]; ++k)
+        for (int k2 = crs.rows[std::size_t(r)]; k2 < crs.rows[std::size_t(r) + 1]; ++k2)
+          JtJ(crs.cols[std::size_t(k)], crs.cols[std::size_t(k2)]) +=
+              crs.values[std::size_t(k)] * crs.values[std::size_t(k2)];
+  } else {
+    // The same sums from the analytic rows, and the prior's rows (automatic differentiation) added.
+    NormalSums<13> sums;
+    ml_rows(pr, samples, loss, l.data(), b.data(), I, &sums, true, true);
+    const Eigen::Matrix<double, 13, Eigen::Dynamic> P = ml_map(pr);
+    JtJ = P.transpose() * sums.H() * P;
+    cost = 0.5 * sums.rho();
+    if (prior) {
+      double res[6], jac[6 * 9];
+      double* jacs[1] = {jac};
+      const double* params[1] = {l.data()};
+      prior->Evaluate(params, res, jacs);
+      const Eigen::Map<const Eigen::Matrix<double, 6, Eigen::Dynamic, Eigen::RowMajor>> Jp(jac, 6, n);
+      JtJ.topLeftCorner(n, n) += Jp.transpose() * Jp;
+      cost += 0.5 * Eigen::Map<const Eigen::Matrix<double, 6, 1>>(res).squaredNorm();
+    }
+  }
+  // Its columns scaled to unit norm: L (about 1 / gain) and b (LSB) differ by many orders of magnitude.
   const Eigen::VectorXd scale = JtJ.diagonal().cwiseSqrt().cwiseMax(1e-300).cwiseInverse();
   const Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> eig(scale.asDiagonal() * JtJ * scale.asDiagonal());
   const double top = eig.eigenvalues().maxCoeff();
@@ -245,10 +546,7 @@ MlSolution solve_ml(const MlProblem& pr, const std::vector<FitSample>& samples, 
     const Eigen::MatrixXd Cs =
         eig.eigenvectors() * eig.eigenvalues().cwiseInverse().asDiagonal() * eig.eigenvectors().transpose();
     const Eigen::MatrixXd C = scale.asDiagonal() * Cs * scale.asDiagonal();
-    Eigen::MatrixXd G = Eigen::MatrixXd::Zero(13, np);
-    G.block(0, 0, 9, n) = shape_jacobian(s);
-    G.block(9, n, 3, 3).setIdentity();
-    if (pr.dip) G(12, n + 3) = 1.0;
+    const Eigen::MatrixXd G = ml_map(pr);
     out.covariance = G * C * G.transpose();
   }
   const int dof = std::max(1, n_res - np);
@@ -259,6 +557,84 @@ MlSolution solve_ml(const MlProblem& pr, const std::vector<FitSample>& samples, 
       ++out.downweighted;
   out.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   return out;
+}
+
+namespace {
+
+/// HH5's fixed-shape rows: r_k = (U(a) w_k) . down_k - sin I over [a (angle-axis, 3), I], with
+/// d(U w)/da = -[U w]x J_l(a) (J_l the left Jacobian of SO(3)), so dr/da = J_l(a)^T (U w x down).
+struct RotationDipCost {
+  Vec3 w, down;
+  template <typename T>
+  bool operator()(const T* r, const T* I, T* res) const {
+    using std::sin;
+    const T wt[3] = {T(w.x()), T(w.y()), T(w.z())};
+    T uw[3];
+    ceres::AngleAxisRotatePoint(r, wt, uw);
+    res[0] = uw[0] * T(down.x()) + uw[1] * T(down.y()) + uw[2] * T(down.z()) - sin(I[0]);
+    return true;
+  }
+};
+
+}  // namespace
+
+Mat3 so3_left_jacobian(const Vec3& a) {
+  const double t = a.norm();
+  Mat3 X;
+  X << 0, -a.z(), a.y(), a.z(), 0, -a.x(), -a.y(), a.x(), 0;
+  // (1 - cos t) / t^2 and (t - sin t) / t^3, by their series below 1e-4 rad
+  const double c1 = t < 1e-4 ? 0.5 - t * t / 24.0 : (1.0 - std::cos(t)) / (t * t);
+  const double c2 = t < 1e-4 ? 1.0 / 6.0 - t * t / 120.0 : (t - std::sin(t)) / (t * t * t);
+  return Mat3::Identity() + c1 * X + c2 * X * X;
+}
+
+Mat3 align_rotation(const std::vector<FitSample>& samples, const Mat3& L, const Vec3& b, double* I,
+                    bool per_sample_blocks) {
+  double a[3] = {0, 0, 0};
+  std::vector<std::pair<Vec3, Vec3>> rows;  // (w_k, down_k)
+  for (const FitSample& x : samples)
+    if (x.has_down) rows.emplace_back((L * (x.m - b)).normalized(), x.down);
+  ceres::Problem problem;
+  if (per_sample_blocks) {
+    for (const auto& [w, down] : rows)
+      problem.AddResidualBlock(
+          new ceres::AutoDiffCostFunction<RotationDipCost, 1, 3, 1>(new RotationDipCost{w, down}),
+          new ceres::CauchyLoss(0.01), a, I);
+  } else {
+    const RobustLoss loss = RobustLoss::named("cauchy", 0.01);
+    Eigen::Matrix<double, 4, Eigen::Dynamic> P = Eigen::Matrix4d::Identity();
+    problem.AddResidualBlock(
+        new NormalEquationsCost<4>(
+            {3, 1}, P,
+            [&rows, &loss](const double* const* p, NormalSums<4>* sums, bool jac, bool need_cost) {
+              const Vec3 av(p[0][0], p[0][1], p[0][2]);
+              Mat3 U;
+              ceres::AngleAxisToRotationMatrix(p[0], ceres::ColumnMajorAdapter3x3(U.data()));
+              const double sin_i = std::sin(p[1][0]), cos_i = std::cos(p[1][0]);
+              const Mat3 JlT = so3_left_jacobian(av).transpose();
+              Eigen::Vector4d j;
+              j[3] = -cos_i;
+              for (const auto& [w, down] : rows) {
+                const Vec3 uw = U * w;
+                const double r = uw.dot(down) - sin_i;
+                if (!jac) {
+                  sums->add_cost(r, loss);
+                  continue;
+                }
+                j.head<3>() = JlT * uw.cross(down);
+                sums->add(r, j, 1.0, loss, need_cost);
+              }
+            }),
+        nullptr, a, I);
+  }
+  ceres::Solver::Options so;
+  so.linear_solver_type = ceres::DENSE_NORMAL_CHOLESKY;
+  so.logging_type = ceres::SILENT;
+  ceres::Solver::Summary summary;
+  ceres::Solve(so, &problem, &summary);
+  Mat3 U;
+  ceres::AngleAxisToRotationMatrix(a, ceres::ColumnMajorAdapter3x3(U.data()));
+  return U;
 }
 
 PoseFit fit_poses(const std::vector<PoseSegment>& segments, double acc_sigma_lsb) {

@@ -41,6 +41,9 @@ struct MlProblem {
   double shape_prior = 0.0;  ///< > 0: the shape held toward the sphere of radius prior_radius (HH8)
   double prior_radius = 1.0;
   int max_iterations = 100;
+  /// The reference formulation (HH10): one automatically differentiated residual block per residual with
+  /// Ceres's own loss. false (the method's): the analytic rows summed into one block of normal equations.
+  bool per_sample_blocks = false;
 };
 
 /// The estimate: L, b, I (radians), and the covariance of [vec(L) row by row (9), b (3), I (1)].
@@ -65,6 +68,42 @@ MlSolution solve_ml(const MlProblem& problem, const std::vector<FitSample>& samp
 /// ellipsoid); HH5's: w.down / |w| - sin I.
 double geometric_residual_lsb(const Mat3& L, const Vec3& b, const Vec3& m);
 double dip_residual(const Mat3& L, const Vec3& b, double I, const FitSample& s);
+
+/// HH10: a residual with its analytic derivatives with respect to [vec(L) row by row (9), b (3), I (1)].
+struct ResidualRow {
+  double r = 0.0;
+  Eigen::Matrix<double, 13, 1> j = Eigen::Matrix<double, 13, 1>::Zero();
+};
+ResidualRow geometric_row(const Mat3& L, const Vec3& b, const Vec3& m);
+ResidualRow dip_row(const Mat3& L, const Vec3& b, double I, const FitSample& s);
+
+/// HH10: Ceres's CauchyLoss and HuberLoss (rho(s), rho'(s), rho''(s) of the squared residual s, with Ceres's
+/// formulas), evaluated without a virtual call and, when value is false, without rho itself (no log).
+struct RobustLoss {
+  enum class Kind { kNone, kCauchy, kHuber };
+  Kind kind = Kind::kNone;
+  double a = 1.0;  ///< the scale
+  static RobustLoss named(const std::string& name, double scale);
+  void evaluate(double s, double rho[3], bool value = true) const;
+};
+
+/// HH10: Ceres's Corrector (Triggs et al.) on one scalar residual r with rho = [rho, rho', rho''] at r^2: the
+/// robustified residual is residual_scale r, its Jacobian jacobian_scale J, its cost 0.5 rho.
+struct RobustScale {
+  double residual_scale = 1.0;
+  double jacobian_scale = 1.0;
+  double rho = 0.0;
+};
+RobustScale robust_scale(double r, const double rho[3]);
+
+/// HH10: the left Jacobian of SO(3) at the angle-axis a: d(exp([a]x) w)/da = -[exp([a]x) w]x J_l(a).
+Mat3 so3_left_jacobian(const Vec3& a);
+
+/// HH5 for a shape held fixed: the rotation U (Ceres's angle-axis, started at 0) and the dip I minimising
+/// sum rho((U w_k . down_k - sin I)^2), w_k = L (m_k - b) / |L (m_k - b)|, rho Cauchy at 0.01. Returns U;
+/// I is the start on entry. per_sample_blocks: the reference formulation (automatic differentiation).
+Mat3 align_rotation(const std::vector<FitSample>& samples, const Mat3& L, const Vec3& b, double* I,
+                    bool per_sample_blocks = false);
 
 /// HH6: the accelerometer's 12 parameters from the six poses' segment means; the surface's tilt fitted as a
 /// nuisance (2 per pose) when every pose has two placements or more (alternate placements turned 180 deg).

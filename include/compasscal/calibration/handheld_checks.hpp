@@ -63,6 +63,11 @@ enum class DirectionKind {
   kField,  ///< the field's direction in b, h_b / |h_b|: "point its nose along the field"
 };
 
+/// The partition's 80 cell centres (unit vectors), and the cell of a unit vector: the centre nearest to it
+/// (the first of equals), found through a cube map of candidate cells (docs/method-handheld-checks.md K1).
+const std::vector<Vec3>& coverage_cell_centres();
+int coverage_cell(const Vec3& u);
+
 /// Coverage of unit (or any non-zero) vectors in b; zero vectors are ignored.
 DirectionCoverage direction_coverage(const std::vector<Vec3>& directions_b, DirectionKind kind,
                                      const CoverageOptions& options = {});

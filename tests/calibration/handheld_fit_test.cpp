@@ -1,0 +1,353 @@
+// The hand-held fit's fast formulation (docs/method-handheld.md HH10) against its reference: the analytic
+// rows against Ridders' numeric differentiation of the residuals at random points, the loss formulas and the
+// Corrector against Ceres's own, the left Jacobian of SO(3) against automatic differentiation, the
+// normal-equations block against one automatically differentiated block per residual (same solution,
+// covariance, iterations) on simulated readings with outliers, and the cube map of the coverage cells
+// against the search over all 80 cells.
+
+#include "compasscal/calibration/handheld_checks.hpp"
+
+#include "calibration/handheld_fit.hpp"
+
+#include <ceres/ceres.h>
+#include <ceres/rotation.h>
+#include <gtest/gtest.h>
+
+#include <Eigen/Dense>
+
+#include <cmath>
+#include <random>
+
+namespace compasscal::handheld_detail {
+namespace {
+
+Mat3 random_matrix(std::mt19937_64& rng, double scale, double spread) {
+  std::normal_distribution<double> g;
+  Mat3 M = Mat3::Identity();
+  for (int i = 0; i < 9; ++i) M(i / 3, i % 3) += spread * g(rng);
+  return scale * M;
+}
+
+Vec3 random_unit(std::mt19937_64& rng) {
+  std::normal_distribution<double> g;
+  return Vec3(g(rng), g(rng), g(rng)).normalized();
+}
+
+/// HH4's and HH5's residuals written out again from their definitions, for automatic differentiation:
+/// e = (|w| - 1) / |L^T w / |w||, w = L (m - b); r = w . down / |w| - sin I.
+template <typename T>
+Eigen::Matrix<T, 3, 1> field_of(const T* l, const T* b, const Vec3& m, Eigen::Matrix<T, 3, 3>* L) {
+  for (int i = 0; i < 9; ++i) (*L)(i / 3, i % 3) = l[i];
+  const Eigen::Matrix<T, 3, 1> d(T(m.x()) - b[0], T(m.y()) - b[1], T(m.z()) - b[2]);
+  return *L * d;
+}
+struct GeometricOf {
+  Vec3 m;
+  template <typename T>
+  bool operator()(const T* l, const T* b, T* r) const {
+    Eigen::Matrix<T, 3, 3> L;
+    const Eigen::Matrix<T, 3, 1> w = field_of(l, b, m, &L);
+    const T n = sqrt(w.squaredNorm());
+    r[0] = (n - T(1)) / sqrt((L.transpose() * w / n).squaredNorm());
+    return true;
+  }
+};
+struct DipOf {
+  FitSample x;
+  template <typename T>
+  bool operator()(const T* l, const T* b, const T* I, T* r) const {
+    Eigen::Matrix<T, 3, 3> L;
+    const Eigen::Matrix<T, 3, 1> w = field_of(l, b, x.m, &L);
+    r[0] = w.dot(x.down.cast<T>()) / sqrt(w.squaredNorm()) - sin(I[0]);
+    return true;
+  }
+};
+
+TEST(HandheldFit, AnalyticRowsMatchAutomaticDifferentiationAtRandomPoints) {
+  std::mt19937_64 rng(11);
+  std::uniform_real_distribution<double> u(-1.0, 1.0);
+  for (int trial = 0; trial < 200; ++trial) {
+    // L about 1 / (gain 2000 LSB), readings at radius about 2000 LSB off a bias of a few hundred LSB, and a
+    // few far off the ellipsoid (the residual's nonlinear part matters there).
+    const Mat3 L = random_matrix(rng, 1.0 / 2000.0, 0.2);
+    const Vec3 b(300 * u(rng), 300 * u(rng), 300 * u(rng));
+    const double radius = trial % 5 == 0 ? 1.5 : 1.0 + 0.02 * u(rng);
+    FitSample x;
+    x.m = b + L.inverse() * (radius * random_unit(rng));
+    x.has_down = true;
+    x.down = random_unit(rng);
+    const double I = 1.2 * u(rng);
+    double l[9], bb[3] = {b.x(), b.y(), b.z()};
+    for (int i = 0; i < 9; ++i) l[i] = L(i / 3, i % 3);
+    const ResidualRow g = geometric_row(L, b, x.m);
+    const ResidualRow d = dip_row(L, b, I, x);
+    ceres::AutoDiffCostFunction<GeometricOf, 1, 9, 3> ng(new GeometricOf{x.m});
+    ceres::AutoDiffCostFunction<DipOf, 1, 9, 3, 1> nd(new DipOf{x});
+    double r, jl[9], jb[3], jI[1];
+    double* jg[2] = {jl, jb};
+    const double* pg[2] = {l, bb};
+    ASSERT_TRUE(ng.Evaluate(pg, &r, jg));
+    EXPECT_NEAR(g.r, r, 1e-9 * std::max(1.0, std::abs(r)));
+    EXPECT_NEAR(geometric_residual_lsb(L, b, x.m), r, 1e-9 * std::max(1.0, std::abs(r)));
+    for (int i = 0; i < 9; ++i)
+      EXPECT_NEAR(g.j[i], jl[i], 1e-9 * std::abs(jl[i]) + 1e-6) << trial << " L" << i;
+    for (int i = 0; i < 3; ++i) EXPECT_NEAR(g.j[9 + i], jb[i], 1e-9 * std::abs(jb[i]) + 1e-12) << trial;
+    EXPECT_EQ(g.j[12], 0.0);
+    double* jd[3] = {jl, jb, jI};
+    const double* pd[3] = {l, bb, &I};
+    ASSERT_TRUE(nd.Evaluate(pd, &r, jd));
+    EXPECT_NEAR(d.r, r, 1e-14);
+    EXPECT_NEAR(dip_residual(L, b, I, x), r, 1e-14);
+    for (int i = 0; i < 9; ++i)
+      EXPECT_NEAR(d.j[i], jl[i], 1e-9 * std::abs(jl[i]) + 1e-9) << trial << " L" << i;
+    for (int i = 0; i < 3; ++i) EXPECT_NEAR(d.j[9 + i], jb[i], 1e-9 * std::abs(jb[i]) + 1e-15) << trial;
+    EXPECT_NEAR(d.j[12], jI[0], 1e-14);
+  }
+}
+
+TEST(HandheldFit, LossFormulasAreCeresOwn) {
+  for (const double a : {0.5, 3.0}) {
+    const ceres::CauchyLoss cauchy(a);
+    const ceres::HuberLoss huber(a);
+    const RobustLoss mc = RobustLoss::named("cauchy", a), mh = RobustLoss::named("huber", a);
+    for (const double s : {0.0, 1e-6, 0.1, 1.0, 8.9, 9.0, 9.1, 50.0, 1e4}) {
+      double want[3], got[3];
+      cauchy.Evaluate(s, want);
+      mc.evaluate(s, got);
+      for (int k = 0; k < 3; ++k) EXPECT_DOUBLE_EQ(got[k], want[k]) << "cauchy s=" << s << " k=" << k;
+      mc.evaluate(s, got, false);  // the derivatives alone
+      for (int k = 1; k < 3; ++k) EXPECT_DOUBLE_EQ(got[k], want[k]);
+      huber.Evaluate(s, want);
+      mh.evaluate(s, got);
+      for (int k = 0; k < 3; ++k) EXPECT_DOUBLE_EQ(got[k], want[k]) << "huber s=" << s << " k=" << k;
+    }
+  }
+  double rho[3];
+  RobustLoss::named("none", 1.0).evaluate(4.0, rho);
+  EXPECT_EQ(rho[0], 4.0);
+  EXPECT_EQ(rho[1], 1.0);
+  EXPECT_EQ(rho[2], 0.0);
+}
+
+/// A convex loss (rho'' > 0), which takes the Corrector's second-order branch.
+class ConvexLoss : public ceres::LossFunction {
+ public:
+  void Evaluate(double s, double rho[3]) const override {
+    rho[0] = s + 0.1 * s * s;
+    rho[1] = 1.0 + 0.2 * s;
+    rho[2] = 0.2;
+  }
+};
+
+/// r(x) = x0 x1 - 1.5 (one residual, two parameters).
+struct Product {
+  template <typename T>
+  bool operator()(const T* x, T* r) const {
+    r[0] = x[0] * x[1] - T(1.5);
+    return true;
+  }
+};
+
+TEST(HandheldFit, CorrectorIsCeresOwnOnBothBranches) {
+  // Ceres's corrected residual and Jacobian of one residual block, against robust_scale.
+  for (const int which : {0, 1, 2}) {
+    for (const double x1 : {0.3, 2.0, 7.0}) {
+      double x[2] = {1.1, x1};
+      ceres::Problem::Options po;
+      po.loss_function_ownership = ceres::TAKE_OWNERSHIP;
+      ceres::Problem problem(po);
+      ceres::LossFunction* loss = which == 0   ? static_cast<ceres::LossFunction*>(new ConvexLoss)
+                                  : which == 1 ? static_cast<ceres::LossFunction*>(new ceres::CauchyLoss(1.0))
+                                               : static_cast<ceres::LossFunction*>(new ceres::HuberLoss(1.0));
+      problem.AddResidualBlock(new ceres::AutoDiffCostFunction<Product, 1, 2>(new Product), loss, x);
+      double cost = 0.0;
+      std::vector<double> res;
+      ceres::CRSMatrix J;
+      problem.Evaluate(ceres::Problem::EvaluateOptions(), &cost, &res, nullptr, &J);
+      const double r = x[0] * x[1] - 1.5;
+      double rho[3];
+      loss->Evaluate(r * r, rho);
+      const RobustScale c = robust_scale(r, rho);
+      EXPECT_NEAR(res[0], c.residual_scale * r, 1e-14) << which << " " << x1;
+      EXPECT_NEAR(J.values[0], c.jacobian_scale * x[1], 1e-13) << which << " " << x1;
+      EXPECT_NEAR(J.values[1], c.jacobian_scale * x[0], 1e-13) << which << " " << x1;
+      EXPECT_NEAR(cost, 0.5 * c.rho, 1e-13);
+      // The second-order branch (rho'' > 0) scales residual and Jacobian differently, the first alike.
+      if (which == 0)
+        EXPECT_LT(c.residual_scale, c.jacobian_scale);
+      else
+        EXPECT_EQ(c.residual_scale, c.jacobian_scale);
+    }
+  }
+}
+
+struct RotatedDot {
+  Vec3 w, down;
+  template <typename T>
+  bool operator()(const T* a, T* r) const {
+    const T wt[3] = {T(w.x()), T(w.y()), T(w.z())};
+    T uw[3];
+    ceres::AngleAxisRotatePoint(a, wt, uw);
+    r[0] = uw[0] * T(down.x()) + uw[1] * T(down.y()) + uw[2] * T(down.z());
+    return true;
+  }
+};
+
+TEST(HandheldFit, LeftJacobianOfSo3MatchesAutomaticDifferentiation) {
+  std::mt19937_64 rng(5);
+  for (int trial = 0; trial < 100; ++trial) {
+    const double angle = trial < 10 ? 1e-6 * trial : 0.03 * trial;  // through the series' range too
+    const Vec3 a = angle * random_unit(rng);
+    const Vec3 w = random_unit(rng), down = random_unit(rng);
+    ceres::AutoDiffCostFunction<RotatedDot, 1, 3> f(new RotatedDot{w, down});
+    double r, j[3];
+    double* jp[1] = {j};
+    const double* p[1] = {a.data()};
+    ASSERT_TRUE(f.Evaluate(p, &r, jp));
+    Mat3 U;
+    ceres::AngleAxisToRotationMatrix(a.data(), ceres::ColumnMajorAdapter3x3(U.data()));
+    const Vec3 analytic = so3_left_jacobian(a).transpose() * (U * w).cross(down);
+    // (Ceres's rotation is first order below an angle of 1e-8 rad or so, hence 1e-9 and not 1e-15.)
+    for (int i = 0; i < 3; ++i) EXPECT_NEAR(analytic[i], j[i], 1e-9) << trial;
+  }
+}
+
+/// Readings of an ellipsoid rotated to the accelerometer, with noise and a few disturbed readings.
+std::vector<FitSample> simulated_samples(std::mt19937_64& rng, int n, Mat3* L, Vec3* b, double* I,
+                                         double spread = 0.1) {
+  std::normal_distribution<double> g;
+  *L = random_matrix(rng, 1.0 / 2500.0, spread);
+  *b = Vec3(400 * g(rng), 400 * g(rng), 400 * g(rng));
+  *I = 0.9;
+  const Vec3 H(std::cos(*I), 0.0, std::sin(*I));
+  const Mat3 T = L->inverse();
+  std::vector<FitSample> out;
+  for (int k = 0; k < n; ++k) {
+    Eigen::Quaterniond q(g(rng), g(rng), g(rng), g(rng));
+    const Mat3 R = q.normalized().toRotationMatrix();  // R_l_b
+    FitSample x;
+    Vec3 h = R.transpose() * H;
+    if (k % 33 == 0) h += 0.2 * random_unit(rng);  // 3 % disturbed by 20 % of the field
+    x.m = T * h + *b + 2.0 * Vec3(g(rng), g(rng), g(rng));
+    x.has_down = k % 4 != 3;
+    x.down = (R.transpose() * Vec3::UnitZ() + 1e-3 * Vec3(g(rng), g(rng), g(rng))).normalized();
+    x.line = std::size_t(k + 2);
+    out.push_back(x);
+  }
+  return out;
+}
+
+TEST(HandheldFit, NormalEquationsBlockGivesThePerSampleBlocksSolution) {
+  std::mt19937_64 rng(21);
+  struct Case {
+    Shape shape;
+    bool dip;
+    const char* loss;
+    double prior;
+  };
+  for (const Case& c :
+       {Case{Shape::kGeneral, true, "cauchy", 0.0}, Case{Shape::kGeneral, true, "huber", 0.0},
+        Case{Shape::kSymmetric, false, "cauchy", 0.0}, Case{Shape::kGeneral, true, "none", 0.0},
+        Case{Shape::kGeneral, true, "cauchy", 0.05}, Case{Shape::kScalar, false, "cauchy", 0.0}}) {
+    Mat3 L;
+    Vec3 b;
+    double I;
+    // (the sphere's case on a sphere: on an ellipsoid most readings would be outliers to it)
+    const std::vector<FitSample> samples =
+        simulated_samples(rng, 400, &L, &b, &I, c.shape == Shape::kScalar ? 0.0 : 0.1);
+    MlProblem pr;
+    pr.shape = c.shape;
+    pr.dip = c.dip;
+    pr.loss = c.loss;
+    pr.mag_sigma_lsb = 2.0;
+    pr.dip_sigma = 1e-3;
+    pr.shape_prior = c.prior;
+    pr.prior_radius = 2500.0;
+    MlSolution start;
+    start.L = L + random_matrix(rng, 2e-6, 0.0) - Mat3::Identity() * 2e-6 + 1e-5 * Mat3::Ones() / 3.0;
+    start.b = b + Vec3(15.0, -10.0, 5.0);
+    start.I = I + 0.02;
+    if (c.shape == Shape::kScalar) start.L = Mat3::Identity() * L.trace() / 3.0;
+    const MlSolution fast = solve_ml(pr, samples, start);
+    MlProblem ref_pr = pr;
+    ref_pr.per_sample_blocks = true;
+    const MlSolution ref = solve_ml(ref_pr, samples, start);
+    const std::string what = std::string(c.loss) + " shape " + std::to_string(int(c.shape)) +
+                             (c.dip ? " dip" : "") + (c.prior > 0 ? " prior" : "");
+    ASSERT_TRUE(ref.converged) << what << " " << ref.termination;
+    ASSERT_TRUE(fast.converged) << what << " " << fast.termination;
+    EXPECT_EQ(fast.iterations, ref.iterations) << what;
+    EXPECT_LT((fast.L - ref.L).norm(), 1e-9 * ref.L.norm()) << what;
+    EXPECT_LT((fast.b - ref.b).norm(), 1e-7) << what;  // LSB
+    EXPECT_NEAR(fast.I, ref.I, 1e-10) << what;
+    EXPECT_NEAR(fast.chi2_dof, ref.chi2_dof, 1e-9 * ref.chi2_dof) << what;
+    EXPECT_EQ(fast.downweighted, ref.downweighted) << what;
+    ASSERT_EQ(fast.covariance_ok, ref.covariance_ok) << what;
+    for (int i = 0; i < 13; ++i)
+      for (int j = 0; j < 13; ++j)
+        EXPECT_NEAR(fast.covariance(i, j), ref.covariance(i, j),
+                    1e-6 * std::sqrt(ref.covariance(i, i) * ref.covariance(j, j)) + 1e-300)
+            << what << " " << i << "," << j;
+    // The covariance only (no solve) at the same point.
+    pr.max_iterations = 0;
+    ref_pr.max_iterations = 0;
+    const MlSolution c0 = solve_ml(pr, samples, ref), c1 = solve_ml(ref_pr, samples, ref);
+    EXPECT_NEAR(c0.chi2_dof, c1.chi2_dof, 1e-10 * c1.chi2_dof) << what;
+    EXPECT_LT((c0.covariance - c1.covariance).norm(), 1e-8 * c1.covariance.norm()) << what;
+  }
+}
+
+TEST(HandheldFit, AlignmentRotationMatchesPerSampleBlocks) {
+  std::mt19937_64 rng(8);
+  Mat3 L;
+  Vec3 b;
+  double I;
+  const std::vector<FitSample> samples = simulated_samples(rng, 500, &L, &b, &I);
+  // The shape held as the symmetric part of L: the rotation left to find.
+  const Eigen::JacobiSVD<Mat3> svd(L, Eigen::ComputeFullU | Eigen::ComputeFullV);
+  const Mat3 S = svd.matrixV() * svd.singularValues().asDiagonal() * svd.matrixV().transpose();
+  double I_fast = 0.8, I_ref = 0.8;
+  const Mat3 U_fast = align_rotation(samples, S, b, &I_fast);
+  const Mat3 U_ref = align_rotation(samples, S, b, &I_ref, true);
+  EXPECT_LT((U_fast - U_ref).norm(), 1e-8);
+  EXPECT_NEAR(I_fast, I_ref, 1e-9);
+  EXPECT_GT(Eigen::AngleAxisd(U_fast).angle(), 1e-3);  // there was a rotation to find
+}
+
+TEST(HandheldFit, CoverageCellOfTheCubeMapIsTheNearestOfAll) {
+  const std::vector<Vec3>& c = coverage_cell_centres();
+  ASSERT_EQ(c.size(), 80u);
+  std::mt19937_64 rng(3);
+  std::uniform_real_distribution<double> u(-1.0, 1.0);
+  auto brute = [&c](const Vec3& v) {
+    int best = 0;
+    double best_dot = -2.0;
+    for (std::size_t i = 0; i < c.size(); ++i)
+      if (const double d = c[i].dot(v); d > best_dot) best_dot = d, best = int(i);
+    return best;
+  };
+  std::vector<Vec3> probes;
+  for (int k = 0; k < 200000; ++k) probes.push_back(random_unit(rng));
+  // Near the cube map's bin edges and the cells' boundaries (midpoints between centres), and the axes.
+  for (int k = 0; k < 20000; ++k) {
+    Vec3 v(1.0, std::round(8 * u(rng)) / 8.0 + 1e-12 * u(rng), u(rng));
+    for (int p = 0; p < k % 3; ++p) v = Vec3(v.z(), v.x(), v.y());
+    probes.push_back((k % 2 ? -v : v).normalized());
+  }
+  for (std::size_t i = 0; i < c.size(); ++i)
+    for (std::size_t j = i + 1; j < c.size(); ++j)
+      if (c[i].dot(c[j]) > -0.5) probes.push_back((c[i] + c[j]).normalized());
+  for (int k = 0; k < 3; ++k) probes.push_back(Vec3::Unit(k)), probes.push_back(-Vec3::Unit(k));
+  int wrong = 0;
+  for (const Vec3& v : probes)
+    if (coverage_cell(v) != brute(v)) {
+      ++wrong;
+      if (wrong < 5)
+        ADD_FAILURE() << v.transpose() << " cube " << coverage_cell(v) << " brute " << brute(v) << " dots "
+                      << c[std::size_t(coverage_cell(v))].dot(v) - c[std::size_t(brute(v))].dot(v);
+    }
+  EXPECT_EQ(wrong, 0) << "of " << probes.size();
+}
+
+}  // namespace
+}  // namespace compasscal::handheld_detail
