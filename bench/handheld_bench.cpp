@@ -1,6 +1,6 @@
 // Timings of the hand-held methods (issue 8's speed targets): the algebraic ellipsoid on 300 samples
 // (target <= 50 us) and ellipsoid-ml with the alignment to the accelerometer on 50, 500 and 5000 free samples
-// plus the six poses of 20 readings (target <= 5 ms), on the paper's compass.
+// plus the six poses of 20 readings (target <= 5 ms), and without the alignment, on the paper's compass.
 
 #include "compasscal/calibration/handheld.hpp"
 #include "compasscal/sim/handheld.hpp"
@@ -8,6 +8,7 @@
 #include <benchmark/benchmark.h>
 
 #include <stdexcept>
+#include <string>
 
 namespace compasscal {
 namespace {
@@ -34,11 +35,13 @@ void BM_EllipsoidAlgebraic(benchmark::State& state) {
 }
 BENCHMARK(BM_EllipsoidAlgebraic)->Arg(300)->Unit(benchmark::kMicrosecond);
 
-void BM_EllipsoidMlAligned(benchmark::State& state) {
+/// The whole calibration (checks, poses, sphere, algebraic start, alignment, ML, covariance), with the
+/// alignment to the accelerometer (align "accel") or without it ("none").
+void ellipsoid_ml(benchmark::State& state, const std::string& align) {
   const Session s = handheld_session(int(state.range(0)));
   HandheldCalibrationOptions o;
   o.model = HandheldModel::kEllipsoidMl;
-  o.align = "accel";
+  o.align = align;
   const HandheldCalibrator c(o);
   for (auto _ : state) {
     const CalibrationResult r = c.calibrate(s);
@@ -47,7 +50,14 @@ void BM_EllipsoidMlAligned(benchmark::State& state) {
   }
   state.counters["readings"] = double(s.readings.size());
 }
+void BM_EllipsoidMlAligned(benchmark::State& state) {
+  ellipsoid_ml(state, "accel");
+}
+void BM_EllipsoidMlUnaligned(benchmark::State& state) {
+  ellipsoid_ml(state, "none");
+}
 BENCHMARK(BM_EllipsoidMlAligned)->Arg(50)->Arg(500)->Arg(5000)->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_EllipsoidMlUnaligned)->Arg(50)->Arg(500)->Arg(5000)->Unit(benchmark::kMillisecond);
 
 }  // namespace
 }  // namespace compasscal
