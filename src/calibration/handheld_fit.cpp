@@ -190,26 +190,27 @@ class NormalSums {
     H_.setZero();
     g_.setZero();
     rho_ = 0.0;
+    product_ = 1.0;
     fill_ = 0;
   }
   /// The row (w r, w j) robustified; its cost is summed when need_cost.
   void add(double r, const Eigen::Matrix<double, K, 1>& j, double w, const RobustLoss& loss, bool need_cost) {
     r *= w;
     double rho[3];
-    loss_values(loss, r * r, rho, need_cost);
+    loss_values(loss, r * r, rho, false);
+    if (need_cost) add_rho(r * r, loss, rho);
     const RobustScale c = corrector(r, rho);
-    rho_ += c.rho;
     B_.col(fill_) = (w * c.jacobian_scale) * j;
     R_[fill_] = c.residual_scale * r;
     if (++fill_ == kBatch) flush();
   }
   void add_cost(double r, const RobustLoss& loss) {
     double rho[3];
-    loss_values(loss, r * r, rho, true);
-    rho_ += rho[0];
+    loss_values(loss, r * r, rho, false);
+    add_rho(r * r, loss, rho);
   }
   /// sum rho(r_k^2) (twice the cost)
-  double rho() const { return rho_; }
+  double rho() const { return rho_ + cauchy_a2_ * std::log(product_); }
   /// sum J_k^T J_k and sum J_k^T r_k of the robustified rows
   Eigen::Matrix<double, K, K> H() {
     flush();
@@ -232,7 +233,25 @@ class NormalSums {
   Eigen::Matrix<double, K, 1> g_ = Eigen::Matrix<double, K, 1>::Zero();
   Eigen::Matrix<double, K, kBatch> B_;
   Eigen::Matrix<double, kBatch, 1> R_;
+  /// rho(s) summed; Cauchy's a^2 log(1 + s / a^2) as a^2 log of the product of the (1 + s / a^2), folded
+  /// into rho_ before it could overflow: one logarithm per many rows instead of one per row.
+  void add_rho(double s, const RobustLoss& loss, const double rho[3]) {
+    if (loss.kind != RobustLoss::Kind::kCauchy) {
+      rho_ += rho[0];
+      return;
+    }
+    cauchy_a2_ = loss.a * loss.a;
+    const double factor = 1.0 + s * (1.0 / cauchy_a2_);  // as Ceres's CauchyLoss
+    if (factor > 1e100) {
+      rho_ += cauchy_a2_ * std::log(factor);
+      return;
+    }
+    product_ *= factor;
+    if (product_ > 1e200) rho_ += cauchy_a2_ * std::log(product_), product_ = 1.0;
+  }
   double rho_ = 0.0;
+  double product_ = 1.0;
+  double cauchy_a2_ = 0.0;
   int fill_ = 0;
 };
 
@@ -606,7 +625,7 @@ Mat3 align_rotation(const std::vector<FitSample>& samples, const Mat3& L, const 
     problem.AddResidualBlock(
         new NormalEquationsCost<4>(
             {3, 1}, P,
-            [&rows, &loss](const double* const* p, NormalSums<4>* sums, bool jac, bool need_cost) {
+            [&rows, loss](const double* const* p, NormalSums<4>* sums, bool jac, bool need_cost) {
               const Vec3 av(p[0][0], p[0][1], p[0][2]);
               Mat3 U;
               ceres::AngleAxisToRotationMatrix(p[0], ceres::ColumnMajorAdapter3x3(U.data()));
