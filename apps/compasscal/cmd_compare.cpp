@@ -114,10 +114,10 @@ void add_compare(CLI::App& app) {
   struct Opts {
     std::vector<std::string> methods;
     std::string compass = "paper";
-    std::vector<std::string> mountings = {"0"};
+    std::vector<std::string> mountings = PlanOptions{}.mountings;  // the default protocol's
     int trials = 20;
     int threads = 0;
-    int repeats = 5;
+    int repeats = PlanOptions{}.repeats;
     std::uint64_t seed = 1;
     bool json = false;
     HandheldOptions handheld;

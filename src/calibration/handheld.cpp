@@ -6,8 +6,6 @@
 #include "compasscal/core/poses.hpp"
 #include "handheld_fit.hpp"
 
-#include <ceres/ceres.h>
-#include <ceres/rotation.h>
 #include <fmt/format.h>
 
 #include <Eigen/Dense>

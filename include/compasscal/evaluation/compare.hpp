@@ -83,9 +83,9 @@ struct StudyOptions {
   MethodOptions method_options;
   int trials = 20;
   std::uint64_t seed = 1;
-  int threads = 0;             ///< 0: std::thread::hardware_concurrency()
-  Plan plan = default_plan();  ///< the protocol, with its eval phase
-  int repeats = 5;             ///< readings per platform position
+  int threads = 0;                      ///< 0: std::thread::hardware_concurrency()
+  Plan plan = default_plan();           ///< the protocol, with its eval phase
+  int repeats = PlanOptions{}.repeats;  ///< readings per platform position (the default protocol's)
   /// Each trial on a compass of its own, drawn around the given one (perturbed_compass): a compass no
   /// method has seen.
   bool perturb = false;
