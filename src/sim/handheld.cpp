@@ -32,7 +32,7 @@ bool HandheldOptions::validate(std::string* error) const {
   if (!(motion_g >= 0.0 && motion_g <= 10.0)) return fail("the motion must be between 0 and 10 g");
   if (rest_readings < 1) return fail("the readings per free orientation must be 1 or more");
   if (turn_readings < 0) return fail("the readings per turn must be 0 or more");
-  if (double(samples) * (rest_readings + turn_readings) > 1e8)
+  if (double(samples) * (double(rest_readings) + double(turn_readings)) > 1e8)
     return fail("more than 10^8 free readings (samples x (rest readings + turn readings))");
   if (!(rate_hz > 0.0 && std::isfinite(rate_hz))) return fail("the rate must be a positive number");
   return true;

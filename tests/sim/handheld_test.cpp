@@ -11,6 +11,7 @@
 #include <Eigen/Geometry>
 
 #include <cmath>
+#include <limits>
 #include <set>
 #include <string>
 
@@ -230,6 +231,10 @@ TEST(HandheldSimulator, RestsAtEachOrientationAndTurnsBetweenThem) {
   std::string error;
   EXPECT_FALSE(o.validate(&error));
   EXPECT_NE(error.find("free orientation"), std::string::npos) << error;
+  // Counts whose sum overflows an int are refused by their product with the samples, without overflowing.
+  o.rest_readings = o.turn_readings = std::numeric_limits<int>::max();
+  EXPECT_FALSE(o.validate(&error));
+  EXPECT_NE(error.find("10^8"), std::string::npos) << error;
 }
 
 TEST(HandheldSimulator, TheSameSeedGivesTheSameSession) {
