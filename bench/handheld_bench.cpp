@@ -3,12 +3,14 @@
 // plus the six poses of 20 readings (target <= 5 ms), and without the alignment, on the paper's compass.
 
 #include "compasscal/calibration/handheld.hpp"
+#include "compasscal/calibration/handheld_checks.hpp"
 #include "compasscal/sim/handheld.hpp"
 
 #include <benchmark/benchmark.h>
 
 #include <stdexcept>
 #include <string>
+#include <vector>
 
 namespace compasscal {
 namespace {
@@ -19,13 +21,18 @@ Session handheld_session(int samples) {
   return simulate_handheld(paper_compass(), o).session;
 }
 
-void BM_EllipsoidAlgebraic(benchmark::State& state) {
+/// One triad's readings of a hand-held session of `samples` free orientations without poses.
+std::vector<Vec3> free_readings(int samples, Vec3 Reading::*triad) {
   HandheldOptions o;
-  o.samples = int(state.range(0));
+  o.samples = samples;
   o.pose_readings = 0;
-  const Session s = simulate_handheld(paper_compass(), o).session;
-  std::vector<Vec3> m;
-  for (const Reading& r : s.readings) m.push_back(r.mag);
+  std::vector<Vec3> out;
+  for (const Reading& r : simulate_handheld(paper_compass(), o).session.readings) out.push_back(r.*triad);
+  return out;
+}
+
+void BM_EllipsoidAlgebraic(benchmark::State& state) {
+  const std::vector<Vec3> m = free_readings(int(state.range(0)), &Reading::mag);
   for (auto _ : state) {
     Vec3 b;
     Mat3 Q;
@@ -34,6 +41,16 @@ void BM_EllipsoidAlgebraic(benchmark::State& state) {
   }
 }
 BENCHMARK(BM_EllipsoidAlgebraic)->Arg(300)->Unit(benchmark::kMicrosecond);
+
+/// K1's coverage of 5000 directions (the nearest of the 80 cells of each).
+void BM_DirectionCoverage(benchmark::State& state) {
+  const std::vector<Vec3> d = free_readings(int(state.range(0)), &Reading::acc);
+  for (auto _ : state) {
+    const DirectionCoverage c = direction_coverage(d, DirectionKind::kDown);
+    benchmark::DoNotOptimize(c.cells_hit);
+  }
+}
+BENCHMARK(BM_DirectionCoverage)->Arg(5000)->Unit(benchmark::kMicrosecond);
 
 /// The whole calibration (checks, poses, sphere, algebraic start, alignment, ML, covariance), with the
 /// alignment to the accelerometer (align "accel") or without it ("none").

@@ -146,14 +146,20 @@ bool fit_ellipsoid(const std::vector<Vec3>& m, Vec3* b, Mat3* Q) {
   double s = 0.0;
   if (!centre_and_spread(m, &c, &s)) return false;
   using Mat10 = Eigen::Matrix<double, 10, 10>;
-  using Vec10 = Eigen::Matrix<double, 10, 1>;
+  // S = sum D D^T over the design rows, gathered in batches for one rank update each.
+  constexpr int kBatch = 128;
   Mat10 S = Mat10::Zero();
-  for (const Vec3& xr : m) {
-    const Vec3 x = (xr - c) / s;
-    Vec10 D;
-    D << x.x() * x.x(), x.y() * x.y(), x.z() * x.z(), 2 * x.y() * x.z(), 2 * x.x() * x.z(), 2 * x.x() * x.y(),
-        2 * x.x(), 2 * x.y(), 2 * x.z(), 1.0;
-    S.selfadjointView<Eigen::Lower>().rankUpdate(D);
+  Eigen::Matrix<double, 10, kBatch> D;
+  const double inv_s = 1.0 / s;
+  int fill = 0;
+  for (std::size_t k = 0; k < m.size(); ++k) {
+    const Vec3 x = (m[k] - c) * inv_s;
+    D.col(fill) << x.x() * x.x(), x.y() * x.y(), x.z() * x.z(), 2 * x.y() * x.z(), 2 * x.x() * x.z(),
+        2 * x.x() * x.y(), 2 * x.x(), 2 * x.y(), 2 * x.z(), 1.0;
+    if (++fill == kBatch || k + 1 == m.size()) {
+      S.selfadjointView<Eigen::Lower>().rankUpdate(D.leftCols(fill));
+      fill = 0;
+    }
   }
   S = S.selfadjointView<Eigen::Lower>();
   using Mat6 = Eigen::Matrix<double, 6, 6>;
@@ -577,15 +583,15 @@ CalibrationResult HandheldCalibrator::calibrate(const Session& session) const {
   }
   if (rep.aligned) {
     sol.I = mean_dip(samples, sol.L, sol.b);
-    sol.L = handheld_detail::align_rotation(samples, sol.L, sol.b, &sol.I) * sol.L;
+    // For ellipsoid-ml only its start (on at most 1000 readings at rest), which the ML fit refines on all.
+    sol.L = handheld_detail::align_rotation(samples, sol.L, sol.b, &sol.I, false,
+                                            model == HandheldModel::kEllipsoidMl ? 1000 : 0) *
+            sol.L;
     shape = Shape::kGeneral;
   }
   auto sigmas = [&](const MlSolution& x, MlProblem* p) {
     std::vector<double> g, d;
-    for (const FitSample& s : samples) {
-      g.push_back(handheld_detail::geometric_residual_lsb(x.L, x.b, s.m));
-      if (s.has_down) d.push_back(handheld_detail::dip_residual(x.L, x.b, x.I, s));
-    }
+    handheld_detail::ml_residuals(x.L, x.b, x.I, samples, &g, &d);
     p->mag_sigma_lsb = std::max(robust_sigma(g), 1e-9 * r0);
     p->dip_sigma = std::max(robust_sigma(d), 1e-9);
   };
@@ -601,7 +607,9 @@ CalibrationResult HandheldCalibrator::calibrate(const Session& session) const {
   if (model == HandheldModel::kEllipsoidMl) {
     // HH4: solved with the noise estimated at the start, then the noise re-estimated (robustly) at the
     // solution for the covariance.
+    pr.covariance = false;  // the covariance follows, with the noise re-estimated
     sol = handheld_detail::solve_ml(pr, samples, sol);
+    pr.covariance = true;
     if (!sol.converged)
       return refuse(
           r, CalibrationStatus::kNotConverged,
@@ -760,31 +768,37 @@ CalibrationResult HandheldCalibrator::calibrate(const Session& session) const {
       // the estimate x = [vec L, b, I] moves by S dtheta, S = -C_x M, M = sum_k w_k (dr_k/dx)^T (dr_k/dtheta)
       // / sigma^2 over the dip residuals, C_x the covariance at a fixed accelerometer and w_k the robust
       // loss's weight; then cov(x) = C_x + S C_theta S^T and cov(x, theta) = S C_theta.
-      Eigen::Matrix<double, 13, 12> M = Eigen::Matrix<double, 13, 12>::Zero();
+      // The rows of the dip residuals at rest, weighted, gathered as columns for one product.
       const double sig2 = pr.dip_sigma * pr.dip_sigma, c2 = o.loss_scale * o.loss_scale;
+      const double sin_i = std::sin(sol.I), cos_i = std::cos(sol.I);
+      const bool cauchy = o.loss == "cauchy", huber = o.loss == "huber";
+      std::size_t n_rest = 0;
+      for (const FitSample& x : samples) n_rest += x.has_down;
+      Eigen::Matrix<double, 13, Eigen::Dynamic> X(13, Eigen::Index(n_rest));
+      Eigen::Matrix<double, 12, Eigen::Dynamic> Y(12, Eigen::Index(n_rest));
+      const Mat3 Lt = sol.L.transpose();
+      Eigen::Index col = 0;
       for (std::size_t i = 0; i < samples.size(); ++i) {
         const FitSample& x = samples[i];
         if (!x.has_down) continue;
         const Vec3 a = rows[i]->acc, d = x.m - sol.b, w = sol.L * d;
         const double nw = w.norm(), nf = (A * a + A0).norm();
         const Vec3 u = w / nw;
-        const double e2 = std::pow(u.dot(x.down) - std::sin(sol.I), 2) / sig2;
-        const double weight = o.loss == "cauchy"             ? 1.0 / (1.0 + e2 / c2)
-                              : o.loss == "huber" && e2 > c2 ? std::sqrt(c2 / e2)
-                                                             : 1.0;
-        const Vec3 g = (x.down - u * u.dot(x.down)) / nw;   // d(u.down)/dw
+        const double ud = u.dot(x.down), e2 = (ud - sin_i) * (ud - sin_i) / sig2;
+        const double weight = cauchy ? 1.0 / (1.0 + e2 / c2) : huber && e2 > c2 ? std::sqrt(c2 / e2) : 1.0;
+        const Vec3 g = (x.down - u * ud) / nw;              // d(u.down)/dw
         const Vec3 p = -(u - x.down * x.down.dot(u)) / nf;  // d(u.down)/df, down = -f/|f|
-        Eigen::Matrix<double, 1, 13> jx;
-        Eigen::Matrix<double, 1, 12> jt;
+        const double s = weight / sig2;
         for (int k = 0; k < 9; ++k) {
-          jx[k] = g[k / 3] * d[k % 3];
-          jt[k] = p[k / 3] * a[k % 3];
+          X(k, col) = s * g[k / 3] * d[k % 3];
+          Y(k, col) = p[k / 3] * a[k % 3];
         }
-        jx.segment<3>(9) = -(sol.L.transpose() * g).transpose();
-        jx[12] = -std::cos(sol.I);
-        jt.segment<3>(9) = p.transpose();
-        M += (weight / sig2) * jx.transpose() * jt;
+        X.block<3, 1>(9, col) = -s * (Lt * g);
+        X(12, col) = -s * cos_i;
+        Y.block<3, 1>(9, col) = p;
+        ++col;
       }
+      const Eigen::Matrix<double, 13, 12> M = X * Y.transpose();
       const Eigen::Matrix<double, 13, 12> S = -sol.covariance * M;
       Cin.topLeftCorner(13, 13) += S * acc_cov * S.transpose();
       Cin.topRightCorner(13, 12) = S * acc_cov;

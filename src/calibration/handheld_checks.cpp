@@ -8,6 +8,7 @@
 #include <algorithm>
 #include <array>
 #include <cmath>
+#include <cstdint>
 #include <cstdlib>
 #include <limits>
 #include <numeric>
@@ -70,7 +71,7 @@ const Geodesic& geodesic() {
 /// direction in it: c with angle(c, c0) <= min over c' of angle(c', c0) + 2 rho (c0 the bin's centre
 /// direction, rho its angular radius, the largest angle to a corner), so that no other cell can be (triangle
 /// inequality).
-constexpr int kCubeBins = 8;
+constexpr int kCubeBins = 16;
 
 int cube_bin(const Vec3& u) {
   int k = 0;
@@ -83,8 +84,14 @@ int cube_bin(const Vec3& u) {
   return (face * kCubeBins + cell(u[(k + 1) % 3])) * kCubeBins + cell(u[(k + 2) % 3]);
 }
 
-const std::vector<std::vector<int>>& cube_candidates() {
-  static const std::vector<std::vector<int>> bins = [] {
+/// The candidates of every bin, contiguous: those of bin i are cells[first[i]] .. cells[first[i + 1] - 1].
+struct CubeCandidates {
+  std::vector<std::uint16_t> first;
+  std::vector<std::uint8_t> cells;
+};
+
+const CubeCandidates& cube_candidates() {
+  static const CubeCandidates flat = [] {
     const auto& c = geodesic().centres;
     std::vector<std::vector<int>> out(std::size_t(6 * kCubeBins * kCubeBins));
     for (int face = 0; face < 6; ++face)
@@ -112,9 +119,15 @@ const std::vector<std::vector<int>>& cube_candidates() {
           for (std::size_t m = 0; m < c.size(); ++m)
             if (angle[m] <= nearest + 2.0 * rho * 1.01 + 1e-9) bin.push_back(int(m));
         }
-    return out;
+    CubeCandidates f;
+    for (const std::vector<int>& bin : out) {
+      f.first.push_back(std::uint16_t(f.cells.size()));
+      for (const int m : bin) f.cells.push_back(std::uint8_t(m));
+    }
+    f.first.push_back(std::uint16_t(f.cells.size()));
+    return f;
   }();
-  return bins;
+  return flat;
 }
 
 /// The cell whose centre is nearest to the unit vector u (the first of equals): the largest dot product over
@@ -123,8 +136,10 @@ int nearest_cell(const Vec3& u) {
   const auto& c = geodesic().centres;
   int best = 0;
   double best_dot = -2.0;
-  for (const int i : cube_candidates()[std::size_t(cube_bin(u))])
-    if (const double d = c[std::size_t(i)].dot(u); d > best_dot) best_dot = d, best = i;
+  const CubeCandidates& cc = cube_candidates();
+  const std::size_t bin = std::size_t(cube_bin(u));
+  for (std::size_t k = cc.first[bin]; k < cc.first[bin + 1]; ++k)
+    if (const double d = c[cc.cells[k]].dot(u); d > best_dot) best_dot = d, best = cc.cells[k];
   return best;
 }
 

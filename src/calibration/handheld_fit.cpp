@@ -154,7 +154,7 @@ inline void loss_values(const RobustLoss& l, double s, double rho[3], bool value
   constexpr double kMin = std::numeric_limits<double>::min();
   if (l.kind == RobustLoss::Kind::kCauchy) {
     // rho = a^2 log(1 + s / a^2), rho' = 1 / (1 + s / a^2), rho'' = -rho'^2 / a^2
-    const double c = 1.0 / (a * a), sum = 1.0 + s * c, inv = 1.0 / sum;
+    const double c = l.inv_a2, sum = 1.0 + s * c, inv = 1.0 / sum;
     rho[0] = value ? a * a * std::log(sum) : 0.0;
     rho[1] = std::max(kMin, inv);
     rho[2] = -c * (inv * inv);
@@ -193,15 +193,29 @@ class NormalSums {
     product_ = 1.0;
     fill_ = 0;
   }
+  /// HH10b: with newton, a row's weight in H is the loss's own curvature along it, kappa = d^2/dr^2
+  /// (rho(r^2) / 2) = rho' + 2 s rho'', where that is at least kNewtonMin rho' (inside the loss's knee), and
+  /// rho' (the Corrector's, an upper bound of the loss) beyond; g is the same (sum rho' r j). Newton's model
+  /// near the optimum, the Corrector's safe one for the rows beyond the knee far from it. Used by the
+  /// minimisation only: the covariance keeps the Corrector's H.
+  static constexpr double kNewtonMin = 0.01;
+  void set_newton(bool newton) { newton_ = newton; }
   /// The row (w r, w j) robustified; its cost is summed when need_cost.
   void add(double r, const Eigen::Matrix<double, K, 1>& j, double w, const RobustLoss& loss, bool need_cost) {
     r *= w;
     double rho[3];
     loss_values(loss, r * r, rho, false);
     if (need_cost) add_rho(r * r, loss, rho);
-    const RobustScale c = corrector(r, rho);
-    B_.col(fill_) = (w * c.jacobian_scale) * j;
-    R_[fill_] = c.residual_scale * r;
+    if (newton_) {
+      const double kappa = rho[1] + 2.0 * (r * r) * rho[2];
+      const double root = std::sqrt(kappa >= kNewtonMin * rho[1] ? kappa : rho[1]);
+      B_.col(fill_) = (w * root) * j;
+      R_[fill_] = rho[1] * r / root;  // B R = rho' r (w j)
+    } else {
+      const RobustScale c = corrector(r, rho);
+      B_.col(fill_) = (w * c.jacobian_scale) * j;
+      R_[fill_] = c.residual_scale * r;
+    }
     if (++fill_ == kBatch) flush();
   }
   void add_cost(double r, const RobustLoss& loss) {
@@ -209,6 +223,55 @@ class NormalSums {
     loss_values(loss, r * r, rho, false);
     add_rho(r * r, loss, rho);
   }
+  /// HH10c: rows at once: row i is (w_i r_i, w_i J.row(i)), robustified as add() does (a row of weight 0
+  /// adds nothing). For the losses of RobustLoss (rho'' <= 0 everywhere) the Corrector is the plain scaling
+  /// by sqrt(rho'), so the loss is evaluated over the rows in Eigen's packets.
+  template <typename Rows, typename Vector>
+  void add_rows(const Eigen::MatrixBase<Rows>& J, const Eigen::ArrayBase<Vector>& r_in,
+                const Eigen::ArrayBase<Vector>& w, const RobustLoss& loss, bool need_cost) {
+    flush();
+    using Array = Eigen::Array<double, Eigen::Dynamic, 1, 0, 2 * kBatch, 1>;
+    const Array r = w * r_in, s = r.square();
+    Array rho1, rho2;
+    if (loss.kind == RobustLoss::Kind::kCauchy) {
+      const Array inv = (1.0 + s * loss.inv_a2).inverse();
+      rho1 = inv.max(std::numeric_limits<double>::min());
+      rho2 = -loss.inv_a2 * inv.square();
+    } else if (loss.kind == RobustLoss::Kind::kHuber) {
+      const double a2 = loss.a * loss.a;
+      const Array root_s = s.sqrt();
+      const auto out = s > a2;
+      rho1 = out.select((loss.a / root_s).max(std::numeric_limits<double>::min()), 1.0);
+      rho2 = out.select(-rho1 / (2.0 * s), 0.0);
+    } else {
+      rho1 = Array::Ones(r.size());
+      rho2 = Array::Zero(r.size());
+    }
+    if (need_cost)
+      for (Eigen::Index i = 0; i < r.size(); ++i) {
+        double rho[3] = {0.0, rho1[i], rho2[i]};
+        if (loss.kind == RobustLoss::Kind::kHuber)
+          rho[0] = s[i] > loss.a * loss.a ? 2.0 * loss.a * std::sqrt(s[i]) - loss.a * loss.a : s[i];
+        else if (loss.kind == RobustLoss::Kind::kNone)
+          rho[0] = s[i];
+        add_rho(s[i], loss, rho);  // (Cauchy's from s alone)
+      }
+    Array jac_scale, res_scale;
+    if (newton_) {
+      const Array kappa = rho1 + 2.0 * s * rho2;
+      const Array root = (kappa >= kNewtonMin * rho1).select(kappa, rho1).sqrt();
+      jac_scale = w * root;
+      res_scale = rho1 / root;
+    } else {
+      jac_scale = w * rho1.sqrt();
+      res_scale = rho1.sqrt();
+    }
+    const Eigen::Matrix<double, Eigen::Dynamic, K, 0, 2 * kBatch, K> B =
+        jac_scale.matrix().asDiagonal() * J.derived();
+    H_.template selfadjointView<Eigen::Lower>().rankUpdate(B.transpose());
+    g_.noalias() += B.transpose() * (res_scale * r).matrix();
+  }
+  static constexpr int kBatch = 128;
   /// sum rho(r_k^2) (twice the cost)
   double rho() const { return rho_ + cauchy_a2_ * std::log(product_); }
   /// sum J_k^T J_k and sum J_k^T r_k of the robustified rows
@@ -222,7 +285,6 @@ class NormalSums {
   }
 
  private:
-  static constexpr int kBatch = 128;
   void flush() {
     if (fill_ == 0) return;
     H_.template selfadjointView<Eigen::Lower>().rankUpdate(B_.leftCols(fill_));
@@ -253,6 +315,7 @@ class NormalSums {
   double product_ = 1.0;
   double cauchy_a2_ = 0.0;
   int fill_ = 0;
+  bool newton_ = false;
 };
 
 /// HH10: one Ceres residual block that stands for all the rows of a problem through their normal equations.
@@ -270,8 +333,9 @@ class NormalEquationsCost : public ceres::CostFunction {
   /// its cost.
   using Rows = std::function<void(const double* const*, NormalSums<K>*, bool, bool)>;
   NormalEquationsCost(const std::vector<int>& block_sizes, Eigen::Matrix<double, K, Eigen::Dynamic> P,
-                      Rows rows)
+                      Rows rows, bool newton = true)
       : P_(std::move(P)), rows_(std::move(rows)) {
+    sums_.set_newton(newton);
     for (int s : block_sizes) mutable_parameter_block_sizes()->push_back(s);
     set_num_residuals(int(P_.cols()) + 1);
   }
@@ -353,52 +417,106 @@ inline void sample_rows(const Mat3& L, const Vec3& b, double sin_i, double cos_i
   // e = (n - 1) / g with w = L d, d = m - b, n = |w|, u = w / n, q = L^T u, g = |q|:
   //   de/dL = ((u - k p) d^T - k u q^T) / g,  de/db = (k L^T p - q) / g,  k = e / g,  p = (I - u u^T) L q / n
   const Vec3 d = x.m - b;
+  // (reciprocals taken once: a division costs several multiplications)
   const Vec3 w = L * d;
-  const double n = w.norm();
-  const Vec3 u = w / n;
+  const double n = w.norm(), inv_n = 1.0 / n;
+  const Vec3 u = w * inv_n;
   const Vec3 q = L.transpose() * u;
-  const double g = q.norm();
+  const double g = q.norm(), inv_g = 1.0 / g;
   const Vec3 Lq = L * q;
-  const Vec3 p = (Lq - u * u.dot(Lq)) / n;
-  mag->r = (n - 1.0) / g;
-  const double k = mag->r / g;
-  const Vec3 a1 = (u - k * p) / g, a2 = (k / g) * u;
+  const Vec3 p = (Lq - u * u.dot(Lq)) * inv_n;
+  mag->r = (n - 1.0) * inv_g;
+  const double k = mag->r * inv_g;
+  const Vec3 a1 = (u - k * p) * inv_g, a2 = (k * inv_g) * u;
   for (int i = 0; i < 3; ++i) mag->j.segment<3>(3 * i) = a1[i] * d - a2[i] * q;
-  mag->j.segment<3>(9) = (k * (L.transpose() * p) - q) / g;
+  mag->j.segment<3>(9) = (k * (L.transpose() * p) - q) * inv_g;
   mag->j[12] = 0.0;
   if (!dip) return;
   // r = u . down - sin I:  dr/dL = v d^T,  dr/db = -L^T v,  dr/dI = -cos I,  v = (I - u u^T) down / n
   const double ud = u.dot(x.down);
-  const Vec3 v = (x.down - u * ud) / n;
+  const Vec3 v = (x.down - u * ud) * inv_n;
   dr->r = ud - sin_i;
   for (int i = 0; i < 3; ++i) dr->j.segment<3>(3 * i) = v[i] * d;
   dr->j.segment<3>(9) = -(L.transpose() * v);
   dr->j[12] = -cos_i;
 }
 
-/// The rows of HH4-HH5 (every reading's geometric residual, and at rest its dip residual) at (l, b, I).
+/// The rows of HH4-HH5 (every reading's geometric residual, and at rest its dip residual) at (l, b, I): the
+/// formulas of sample_rows, evaluated kBatch readings at a time over arrays (HH10c), each quantity's x, y, z
+/// an array over the readings, so that Eigen's packets run over readings rather than over 3-vectors.
 void ml_rows(const MlProblem& pr, const std::vector<FitSample>& samples, const RobustLoss& loss,
              const double* l, const double* b_, double I, NormalSums<13>* sums, bool with_jacobian,
              bool need_cost) {
+  constexpr int kB = NormalSums<13>::kBatch;
+  using A = Eigen::Array<double, Eigen::Dynamic, 1, 0, kB, 1>;
   const Mat3 L = shape_matrix_t(pr.shape, l);
-  const Vec3 b(b_[0], b_[1], b_[2]);
   const double wm = 1.0 / pr.mag_sigma_lsb, wd = 1.0 / pr.dip_sigma;
   const double sin_i = std::sin(I), cos_i = std::cos(I);
-  ResidualRow g, d;
-  for (const FitSample& x : samples) {
-    if (with_jacobian) {
-      const bool dip = pr.dip && x.has_down;
-      sample_rows(L, b, sin_i, cos_i, x, dip, &g, &d);
-      sums->add(g.r, g.j, wm, loss, need_cost);
-      if (dip) sums->add(d.r, d.j, wd, loss, need_cost);
-    } else {
-      // the residuals of sample_rows, without their derivatives
-      const Vec3 w = L * (x.m - b);
-      const double n = w.norm();
-      const Vec3 u = w / n;
-      sums->add_cost((n - 1.0) / (L.transpose() * u).norm() * wm, loss);
-      if (pr.dip && x.has_down) sums->add_cost((u.dot(x.down) - sin_i) * wd, loss);
+  const bool dip = pr.dip;
+  Eigen::Matrix<double, Eigen::Dynamic, 13, 0, 2 * kB, 13> J;
+  Eigen::Array<double, Eigen::Dynamic, 1, 0, 2 * kB, 1> r, w;
+  A d[3], down[3], has;
+  for (std::size_t first = 0; first < samples.size(); first += kB) {
+    const int nb = int(std::min<std::size_t>(kB, samples.size() - first));
+    for (int c = 0; c < 3; ++c) d[c].resize(nb), down[c].resize(nb);
+    has.resize(nb);
+    for (int i = 0; i < nb; ++i) {
+      const FitSample& x = samples[first + std::size_t(i)];
+      for (int c = 0; c < 3; ++c) d[c][i] = x.m[c] - b_[c], down[c][i] = x.down[c];
+      has[i] = dip && x.has_down ? 1.0 : 0.0;
     }
+    // w = L d, n = |w|, u = w / n
+    A wv[3], u[3];
+    for (int i = 0; i < 3; ++i) wv[i] = L(i, 0) * d[0] + L(i, 1) * d[1] + L(i, 2) * d[2];
+    const A n = (wv[0].square() + wv[1].square() + wv[2].square()).sqrt(), inv_n = n.inverse();
+    for (int i = 0; i < 3; ++i) u[i] = wv[i] * inv_n;
+    // q = L^T u, g = |q|
+    A q[3];
+    for (int j = 0; j < 3; ++j) q[j] = L(0, j) * u[0] + L(1, j) * u[1] + L(2, j) * u[2];
+    const A inv_g = (q[0].square() + q[1].square() + q[2].square()).rsqrt();
+    const int rows = dip ? 2 * nb : nb;
+    r.resize(rows);
+    w.resize(rows);
+    r.head(nb) = (n - 1.0) * inv_g;
+    w.head(nb).setConstant(wm);
+    A ud;
+    if (dip) {
+      ud = u[0] * down[0] + u[1] * down[1] + u[2] * down[2];
+      r.tail(nb) = ud - sin_i;
+      w.tail(nb) = wd * has;
+    }
+    if (!with_jacobian) {
+      for (Eigen::Index k = 0; k < rows; ++k) sums->add_cost(r[k] * w[k], loss);
+      continue;
+    }
+    // de/dL = a1 d^T - a2 q^T, de/db = (k L^T p - q) / g, with p = (I - u u^T) L q / n, k = e / g,
+    // a1 = (u - k p) / g, a2 = (k / g) u
+    J.resize(rows, 13);
+    A Lq[3], p[3];
+    for (int i = 0; i < 3; ++i) Lq[i] = L(i, 0) * q[0] + L(i, 1) * q[1] + L(i, 2) * q[2];
+    const A uLq = u[0] * Lq[0] + u[1] * Lq[1] + u[2] * Lq[2];
+    for (int i = 0; i < 3; ++i) p[i] = (Lq[i] - u[i] * uLq) * inv_n;
+    const A k = r.head(nb) * inv_g, kg = k * inv_g;
+    for (int i = 0; i < 3; ++i) {
+      const A a1 = (u[i] - k * p[i]) * inv_g, a2 = kg * u[i];
+      for (int j = 0; j < 3; ++j) J.col(3 * i + j).head(nb) = (a1 * d[j] - a2 * q[j]).matrix();
+    }
+    for (int j = 0; j < 3; ++j) {
+      const A Ltp = L(0, j) * p[0] + L(1, j) * p[1] + L(2, j) * p[2];
+      J.col(9 + j).head(nb) = ((k * Ltp - q[j]) * inv_g).matrix();
+    }
+    J.col(12).head(nb).setZero();
+    if (dip) {
+      // dr/dL = v d^T, dr/db = -L^T v, dr/dI = -cos I, v = (I - u u^T) down / n
+      A v[3];
+      for (int i = 0; i < 3; ++i) v[i] = (down[i] - u[i] * ud) * inv_n;
+      for (int i = 0; i < 3; ++i)
+        for (int j = 0; j < 3; ++j) J.col(3 * i + j).tail(nb) = (v[i] * d[j]).matrix();
+      for (int j = 0; j < 3; ++j)
+        J.col(9 + j).tail(nb) = (-(L(0, j) * v[0] + L(1, j) * v[1] + L(2, j) * v[2])).matrix();
+      J.col(12).tail(nb).setConstant(-cos_i);
+    }
+    sums->add_rows(J, r, w, loss, need_cost);
   }
 }
 
@@ -435,6 +553,20 @@ double dip_residual(const Mat3& L, const Vec3& b, double I, const FitSample& s) 
   return dip<double>(L, b.data(), I, s.m, s.down);
 }
 
+void ml_residuals(const Mat3& L, const Vec3& b, double I, const std::vector<FitSample>& samples,
+                  std::vector<double>* geometric, std::vector<double>* dip) {
+  const double sin_i = std::sin(I);
+  geometric->clear();
+  dip->clear();
+  geometric->reserve(samples.size());
+  for (const FitSample& x : samples) {
+    const Vec3 w = L * (x.m - b);
+    const double n = w.norm();
+    geometric->push_back((n - 1.0) / (L.transpose() * w).norm() * n);
+    if (x.has_down) dip->push_back(w.dot(x.down) / n - sin_i);
+  }
+}
+
 ResidualRow geometric_row(const Mat3& L, const Vec3& b, const Vec3& m) {
   FitSample x;
   x.m = m;
@@ -453,6 +585,7 @@ RobustLoss RobustLoss::named(const std::string& name, double scale) {
   RobustLoss l;
   l.kind = name == "cauchy" ? Kind::kCauchy : name == "huber" ? Kind::kHuber : Kind::kNone;
   l.a = scale;
+  l.inv_a2 = 1.0 / (scale * scale);
   return l;
 }
 
@@ -508,7 +641,7 @@ MlSolution solve_ml(const MlProblem& pr, const std::vector<FitSample>& samples, 
     so.linear_solver_type = ceres::DENSE_NORMAL_CHOLESKY;
     so.max_num_iterations = pr.max_iterations;
     so.logging_type = ceres::SILENT;
-    so.function_tolerance = 1e-9;
+    so.function_tolerance = pr.cost_tolerance / (0.5 * std::max(1, n_res));
     so.parameter_tolerance = 1e-9;
     ceres::Solver::Summary summary;
     ceres::Solve(so, &problem, &summary);
@@ -522,6 +655,10 @@ MlSolution solve_ml(const MlProblem& pr, const std::vector<FitSample>& samples, 
   out.L = shape_matrix(s, l.data());
   out.b = b;
   out.I = pr.dip ? I : start.I;
+  if (!pr.covariance) {
+    out.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    return out;
+  }
   // The covariance: (J^T J)^-1 of the loss-weighted Jacobian at the estimate, mapped to [vec(L), b, I].
   Eigen::MatrixXd JtJ;
   double cost = 0.0;
@@ -571,9 +708,10 @@ MlSolution solve_ml(const MlProblem& pr, const std::vector<FitSample>& samples, 
   const int dof = std::max(1, n_res - np);
   out.chi2_dof = 2.0 * cost / dof;
   out.downweighted = 0;
-  for (const FitSample& x : samples)
-    if (std::abs(geometric_residual_lsb(out.L, out.b, x.m)) > pr.loss_scale * pr.mag_sigma_lsb)
-      ++out.downweighted;
+  std::vector<double> geometric, dip;
+  ml_residuals(out.L, out.b, out.I, samples, &geometric, &dip);
+  for (const double e : geometric)
+    if (std::abs(e) > pr.loss_scale * pr.mag_sigma_lsb) ++out.downweighted;
   out.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   return out;
 }
@@ -608,11 +746,17 @@ Mat3 so3_left_jacobian(const Vec3& a) {
 }
 
 Mat3 align_rotation(const std::vector<FitSample>& samples, const Mat3& L, const Vec3& b, double* I,
-                    bool per_sample_blocks) {
+                    bool per_sample_blocks, std::size_t max_rows) {
   double a[3] = {0, 0, 0};
-  std::vector<std::pair<Vec3, Vec3>> rows;  // (w_k, down_k)
+  // (w_k, down_k), of at most max_rows readings at rest evenly spaced through the log (0: all).
+  std::size_t at_rest = 0;
+  for (const FitSample& x : samples) at_rest += x.has_down;
+  const std::size_t stride =
+      max_rows == 0 ? 1 : std::max<std::size_t>(1, (at_rest + max_rows - 1) / max_rows);
+  std::vector<std::pair<Vec3, Vec3>> rows;
+  std::size_t k = 0;
   for (const FitSample& x : samples)
-    if (x.has_down) rows.emplace_back((L * (x.m - b)).normalized(), x.down);
+    if (x.has_down && k++ % stride == 0) rows.emplace_back((L * (x.m - b)).normalized(), x.down);
   ceres::Problem problem;
   if (per_sample_blocks) {
     for (const auto& [w, down] : rows)
@@ -643,7 +787,8 @@ Mat3 align_rotation(const std::vector<FitSample>& samples, const Mat3& L, const 
                 j.head<3>() = JlT * uw.cross(down);
                 sums->add(r, j, 1.0, loss, need_cost);
               }
-            }),
+            },
+            false),
         nullptr, a, I);
   }
   ceres::Solver::Options so;

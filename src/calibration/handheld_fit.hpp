@@ -41,6 +41,14 @@ struct MlProblem {
   double shape_prior = 0.0;  ///< > 0: the shape held toward the sphere of radius prior_radius (HH8)
   double prior_radius = 1.0;
   int max_iterations = 100;
+  /// HH4: the solve stops when a step would lower the cost (half chi^2, the residuals divided by their sigma)
+  /// by less than this, taken relative to the expected cost at the optimum (half the number of residuals) for
+  /// Ceres's function tolerance: the estimate is then within about sqrt(2 * 5e-5) = 0.01 standard errors of
+  /// the optimum (the steps are Newton's in the loss, HH10b, so the next one would be far smaller).
+  double cost_tolerance = 5e-5;
+  /// false: the solve alone (a start for another solve), without the covariance, chi^2 and down-weighted
+  /// count
+  bool covariance = true;
   /// The reference formulation (HH10): one automatically differentiated residual block per residual with
   /// Ceres's own loss. false (the method's): the analytic rows summed into one block of normal equations.
   bool per_sample_blocks = false;
@@ -68,6 +76,9 @@ MlSolution solve_ml(const MlProblem& problem, const std::vector<FitSample>& samp
 /// ellipsoid); HH5's: w.down / |w| - sin I.
 double geometric_residual_lsb(const Mat3& L, const Vec3& b, const Vec3& m);
 double dip_residual(const Mat3& L, const Vec3& b, double I, const FitSample& s);
+/// Both for every sample: geometric[k] for each, dip[] for those with a down direction, in order.
+void ml_residuals(const Mat3& L, const Vec3& b, double I, const std::vector<FitSample>& samples,
+                  std::vector<double>* geometric, std::vector<double>* dip);
 
 /// HH10: a residual with its analytic derivatives with respect to [vec(L) row by row (9), b (3), I (1)].
 struct ResidualRow {
@@ -82,7 +93,8 @@ ResidualRow dip_row(const Mat3& L, const Vec3& b, double I, const FitSample& s);
 struct RobustLoss {
   enum class Kind { kNone, kCauchy, kHuber };
   Kind kind = Kind::kNone;
-  double a = 1.0;  ///< the scale
+  double a = 1.0;       ///< the scale
+  double inv_a2 = 1.0;  ///< 1 / a^2 (as Ceres's CauchyLoss keeps it)
   static RobustLoss named(const std::string& name, double scale);
   void evaluate(double s, double rho[3], bool value = true) const;
 };
@@ -101,9 +113,11 @@ Mat3 so3_left_jacobian(const Vec3& a);
 
 /// HH5 for a shape held fixed: the rotation U (Ceres's angle-axis, started at 0) and the dip I minimising
 /// sum rho((U w_k . down_k - sin I)^2), w_k = L (m_k - b) / |L (m_k - b)|, rho Cauchy at 0.01. Returns U;
-/// I is the start on entry. per_sample_blocks: the reference formulation (automatic differentiation).
+/// I is the start on entry. max_rows > 0: of more samples with a down direction, every k-th, at most
+/// max_rows (where the result is only the start of the ML fit, which refines it on every reading).
+/// per_sample_blocks: the reference formulation (automatic differentiation).
 Mat3 align_rotation(const std::vector<FitSample>& samples, const Mat3& L, const Vec3& b, double* I,
-                    bool per_sample_blocks = false);
+                    bool per_sample_blocks = false, std::size_t max_rows = 0);
 
 /// HH6: the accelerometer's 12 parameters from the six poses' segment means; the surface's tilt fitted as a
 /// nuisance (2 per pose) when every pose has two placements or more (alternate placements turned 180 deg).

@@ -1,9 +1,9 @@
 // The hand-held fit's fast formulation (docs/method-handheld.md HH10) against its reference: the analytic
 // rows against Ridders' numeric differentiation of the residuals at random points, the loss formulas and the
 // Corrector against Ceres's own, the left Jacobian of SO(3) against automatic differentiation, the
-// normal-equations block against one automatically differentiated block per residual (same solution,
-// covariance, iterations) on simulated readings with outliers, and the cube map of the coverage cells
-// against the search over all 80 cells.
+// normal-equations block against one automatically differentiated block per residual (same optimum,
+// covariance, no more iterations) on simulated readings with outliers, HH4's stopping rule, and the cube map
+// of the coverage cells against the search over all 80 cells.
 
 #include "compasscal/calibration/handheld_checks.hpp"
 
@@ -268,6 +268,8 @@ TEST(HandheldFit, NormalEquationsBlockGivesThePerSampleBlocksSolution) {
     start.b = b + Vec3(15.0, -10.0, 5.0);
     start.I = I + 0.02;
     if (c.shape == Shape::kScalar) start.L = Mat3::Identity() * L.trace() / 3.0;
+    // Both solved far past the method's tolerance (HH4), so that the two formulations' optima are compared.
+    pr.cost_tolerance = 1e-12;
     const MlSolution fast = solve_ml(pr, samples, start);
     MlProblem ref_pr = pr;
     ref_pr.per_sample_blocks = true;
@@ -276,9 +278,10 @@ TEST(HandheldFit, NormalEquationsBlockGivesThePerSampleBlocksSolution) {
                              (c.dip ? " dip" : "") + (c.prior > 0 ? " prior" : "");
     ASSERT_TRUE(ref.converged) << what << " " << ref.termination;
     ASSERT_TRUE(fast.converged) << what << " " << fast.termination;
-    EXPECT_EQ(fast.iterations, ref.iterations) << what;
+    // HH10b: Newton's curvature inside the loss's knee converges in no more steps than the Corrector's.
+    EXPECT_LE(fast.iterations, ref.iterations) << what;
     EXPECT_LT((fast.L - ref.L).norm(), 1e-9 * ref.L.norm()) << what;
-    EXPECT_LT((fast.b - ref.b).norm(), 1e-7) << what;  // LSB
+    EXPECT_LT((fast.b - ref.b).norm(), 2e-6) << what;  // LSB (Ceres's parameter tolerance, 1e-9 of |x|)
     EXPECT_NEAR(fast.I, ref.I, 1e-10) << what;
     EXPECT_NEAR(fast.chi2_dof, ref.chi2_dof, 1e-9 * ref.chi2_dof) << what;
     EXPECT_EQ(fast.downweighted, ref.downweighted) << what;
@@ -294,6 +297,49 @@ TEST(HandheldFit, NormalEquationsBlockGivesThePerSampleBlocksSolution) {
     const MlSolution c0 = solve_ml(pr, samples, ref), c1 = solve_ml(ref_pr, samples, ref);
     EXPECT_NEAR(c0.chi2_dof, c1.chi2_dof, 1e-10 * c1.chi2_dof) << what;
     EXPECT_LT((c0.covariance - c1.covariance).norm(), 1e-8 * c1.covariance.norm()) << what;
+  }
+}
+
+/// HH4's stopping rule: a step that would lower the cost by less than 5e-5 ends the solve, which then stands
+/// within about 0.01 (at most 0.02) standard errors of the optimum (here: of the same problem solved to
+/// 1e-12), from starts near and far, with and without the dip and with Cauchy's and Huber's loss.
+TEST(HandheldFit, DefaultToleranceStopsWithinAHundredthOfAStandardError) {
+  std::mt19937_64 rng(5);
+  for (int trial = 0; trial < 6; ++trial) {
+    Mat3 L;
+    Vec3 b;
+    double I;
+    const std::vector<FitSample> samples = simulated_samples(rng, trial < 3 ? 400 : 3000, &L, &b, &I);
+    MlProblem pr;
+    pr.shape = trial % 3 == 2 ? Shape::kSymmetric : Shape::kGeneral;
+    pr.dip = pr.shape == Shape::kGeneral;
+    pr.loss = trial == 1 ? "huber" : "cauchy";
+    pr.mag_sigma_lsb = 2.0;
+    pr.dip_sigma = 1e-3;
+    MlSolution start;
+    const double far = trial % 2 ? 1.0 : 0.1;  // 15 or 1.5 LSB, about 1e-3 or 1e-4 of L
+    start.L = L + far * (random_matrix(rng, 2e-6, 0.0) - Mat3::Identity() * 2e-6 + 1e-5 * Mat3::Ones() / 3.0);
+    start.b = b + far * Vec3(15.0, -10.0, 5.0);
+    start.I = I + far * 0.02;
+    const MlSolution fast = solve_ml(pr, samples, start);
+    MlProblem tight = pr;
+    tight.cost_tolerance = 1e-12;
+    const MlSolution best = solve_ml(tight, samples, start);
+    ASSERT_TRUE(fast.converged && best.converged) << trial;
+    ASSERT_TRUE(best.covariance_ok) << trial;
+    Eigen::VectorXd dx(13);
+    for (int i = 0; i < 9; ++i) dx[i] = fast.L(i / 3, i % 3) - best.L(i / 3, i % 3);
+    dx.segment<3>(9) = fast.b - best.b;
+    dx[12] = fast.I - best.I;
+    double worst = 0.0;
+    for (int i = 0; i < 13; ++i)
+      if (best.covariance(i, i) > 0)
+        worst = std::max(worst, std::abs(dx[i]) / std::sqrt(best.covariance(i, i)));
+    // sqrt(2 * 5e-5) = 0.01 in the metric of the cost's curvature; the covariance is the Corrector's (HH4),
+    // whose curvature is a little larger, hence the bound 0.02.
+    EXPECT_LT(worst, 0.02) << "trial " << trial << ": " << fast.iterations << " iterations against "
+                           << best.iterations;
+    EXPECT_LE(fast.iterations, best.iterations) << trial;
   }
 }
 
