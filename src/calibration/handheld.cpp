@@ -285,6 +285,7 @@ CalibrationResult HandheldCalibrator::calibrate(const Session& session) const {
 
   // The readings fitted: every row but the platform protocol's evaluation phase.
   std::vector<const Reading*> rows;
+  rows.reserve(session.readings.size());
   for (const Reading& x : session.readings)
     if (x.phase != kPhaseEval) rows.push_back(&x);
   if (int(rows.size()) < o.min_samples)
@@ -380,6 +381,7 @@ CalibrationResult HandheldCalibrator::calibrate(const Session& session) const {
   bool by_segments = false;
   if (session.has_acc && o.at_rest != "readings") {
     Session free;
+    free.readings.reserve(rows.size());
     free.has_acc = true;
     free.has_time = session.has_time;
     std::vector<std::size_t> row_of;
@@ -444,6 +446,9 @@ CalibrationResult HandheldCalibrator::calibrate(const Session& session) const {
   std::vector<FitSample> samples;
   std::vector<Vec3> mags;
   std::vector<Vec3> downs;
+  samples.reserve(rows.size());
+  mags.reserve(rows.size());
+  downs.reserve(rows.size());
   for (std::size_t i = 0; i < rows.size(); ++i) {
     FitSample x;
     x.m = rows[i]->mag;
@@ -503,6 +508,8 @@ CalibrationResult HandheldCalibrator::calibrate(const Session& session) const {
   // determine; the advice is in terms of the down direction when there is an accelerometer (what a person
   // turning the case sees), else of the field's direction.
   std::vector<Vec3> field_dirs, down_dirs;
+  field_dirs.reserve(rows.size());
+  down_dirs.reserve(session.has_acc ? rows.size() : 0);
   for (std::size_t i = 0; i < rows.size(); ++i) {
     field_dirs.push_back(samples[i].m - b0);
     if (session.has_acc) down_dirs.push_back(-(A * rows[i]->acc + A0));
@@ -653,6 +660,8 @@ CalibrationResult HandheldCalibrator::calibrate(const Session& session) const {
       cs = &fitted;
     }
     std::vector<Vec3> h, f;
+    h.reserve(samples.size());
+    f.reserve(samples.size());
     std::size_t at_rest = 0;
     for (const FitSample& x : samples) {
       h.push_back(sol.L * (x.m - sol.b));
@@ -822,8 +831,12 @@ CalibrationResult HandheldCalibrator::calibrate(const Session& session) const {
     x0[12] = sol.I;
     for (int i = 0; i < 9; ++i) x0[13 + i] = A(i / 3, i % 3);
     x0.segment<3>(22) = A0;
+    // b, I, A and A0 pass to the outputs linearly (I in degrees): their columns exactly; L's by differences.
     Eigen::MatrixXd J = Eigen::MatrixXd::Zero(np, 25);
-    for (int k = 0; k < 25; ++k) {
+    for (int i = 0; i < 3; ++i) J(kParamMagB + i, 9 + i) = 1.0;
+    J(kParamI, 12) = rad2deg(1.0);
+    for (int i = 0; i < 12; ++i) J(kParamAccA + i, 13 + i) = 1.0;
+    for (int k = 0; k < 9; ++k) {
       if (Cin(k, k) <= 0.0) continue;
       const double h = 1e-6 * std::max(std::abs(x0[k]), std::sqrt(Cin(k, k)));
       Eigen::VectorXd xp = x0, xm = x0;
