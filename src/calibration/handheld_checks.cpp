@@ -84,9 +84,11 @@ int cube_bin(const Vec3& u) {
   return (face * kCubeBins + cell(u[(k + 1) % 3])) * kCubeBins + cell(u[(k + 2) % 3]);
 }
 
-/// The candidates of every bin, contiguous: those of bin i are cells[first[i]] .. cells[first[i + 1] - 1].
+/// The candidates of every bin, `width` per bin (a bin with fewer repeats its first), contiguous: those of
+/// bin i are cells[i * width] .. cells[i * width + width - 1]. A fixed count makes the search of a bin free
+/// of data-dependent branches (a log's directions are in no order a branch predictor could learn).
 struct CubeCandidates {
-  std::vector<std::uint16_t> first;
+  std::size_t width = 0;
   std::vector<std::uint8_t> cells;
 };
 
@@ -120,11 +122,9 @@ const CubeCandidates& cube_candidates() {
             if (angle[m] <= nearest + 2.0 * rho * 1.01 + 1e-9) bin.push_back(int(m));
         }
     CubeCandidates f;
-    for (const std::vector<int>& bin : out) {
-      f.first.push_back(std::uint16_t(f.cells.size()));
-      for (const int m : bin) f.cells.push_back(std::uint8_t(m));
-    }
-    f.first.push_back(std::uint16_t(f.cells.size()));
+    for (const std::vector<int>& bin : out) f.width = std::max(f.width, bin.size());
+    for (const std::vector<int>& bin : out)
+      for (std::size_t k = 0; k < f.width; ++k) f.cells.push_back(std::uint8_t(bin[k < bin.size() ? k : 0]));
     return f;
   }();
   return flat;
@@ -137,9 +137,13 @@ int nearest_cell(const Vec3& u) {
   int best = 0;
   double best_dot = -2.0;
   const CubeCandidates& cc = cube_candidates();
-  const std::size_t bin = std::size_t(cube_bin(u));
-  for (std::size_t k = cc.first[bin]; k < cc.first[bin + 1]; ++k)
-    if (const double d = c[cc.cells[k]].dot(u); d > best_dot) best_dot = d, best = cc.cells[k];
+  const std::uint8_t* cell = cc.cells.data() + std::size_t(cube_bin(u)) * cc.width;
+  for (std::size_t k = 0; k < cc.width; ++k) {
+    const double d = c[cell[k]].dot(u);
+    const bool better = d > best_dot;
+    best_dot = better ? d : best_dot;
+    best = better ? cell[k] : best;
+  }
   return best;
 }
 
