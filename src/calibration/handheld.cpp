@@ -748,7 +748,7 @@ CalibrationResult HandheldCalibrator::calibrate(const Session& session) const {
 
   // P1: the core 26, then align_rot_x/y/z (the rotation U of L's polar decomposition, deg) and the surface
   // tilt. Covariance: J C J^T with C that of [vec L, b, I, vec A, A0] (HH5b: the cross terms where aligned)
-  // and J by central differences (T = L^-1 and U are not linear in L).
+  // and J by central differences in L (T = L^-1 and U are not linear in L), exact for the rest.
   ParameterVector& pv = r.parameters;
   pv = core_parameters(c.mag, c.acc, c.field);
   pv.value.conservativeResize(kCoreParameterCount + 3);

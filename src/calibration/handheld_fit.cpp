@@ -193,11 +193,11 @@ class NormalSums {
     product_ = 1.0;
     fill_ = 0;
   }
-  /// HH10b: with newton, a row's weight in H is the loss's own curvature along it, kappa = d^2/dr^2
-  /// (rho(r^2) / 2) = rho' + 2 s rho'', where that is at least kNewtonMin rho' (inside the loss's knee), and
-  /// rho' (the Corrector's, an upper bound of the loss) beyond; g is the same (sum rho' r j). Newton's model
-  /// near the optimum, the Corrector's safe one for the rows beyond the knee far from it. Used by the
-  /// minimisation only: the covariance keeps the Corrector's H.
+  /// HH10b: with newton, in add_rows (add() is the Corrector's alone), a row's weight in H is the loss's own
+  /// curvature along it, kappa = d^2/dr^2 (rho(r^2) / 2) = rho' + 2 s rho'', where that is at least
+  /// kNewtonMin rho' (inside the loss's knee), and rho' (the Corrector's, an upper bound of the loss) beyond;
+  /// g is the same (sum rho' r j). Newton's model near the optimum, the Corrector's safe one for the rows
+  /// beyond the knee far from it. Used by the minimisation only: the covariance keeps the Corrector's H.
   static constexpr double kNewtonMin = 0.01;
   void set_newton(bool newton) { newton_ = newton; }
   /// The row (w r, w j) robustified; its cost is summed when need_cost.
@@ -206,16 +206,9 @@ class NormalSums {
     double rho[3];
     loss_values(loss, r * r, rho, false);
     if (need_cost) add_rho(r * r, loss, rho);
-    if (newton_) {
-      const double kappa = rho[1] + 2.0 * (r * r) * rho[2];
-      const double root = std::sqrt(kappa >= kNewtonMin * rho[1] ? kappa : rho[1]);
-      B_.col(fill_) = (w * root) * j;
-      R_[fill_] = rho[1] * r / root;  // B R = rho' r (w j)
-    } else {
-      const RobustScale c = corrector(r, rho);
-      B_.col(fill_) = (w * c.jacobian_scale) * j;
-      R_[fill_] = c.residual_scale * r;
-    }
+    const RobustScale c = corrector(r, rho);
+    B_.col(fill_) = (w * c.jacobian_scale) * j;
+    R_[fill_] = c.residual_scale * r;
     if (++fill_ == kBatch) flush();
   }
   void add_cost(double r, const RobustLoss& loss) {
@@ -334,7 +327,7 @@ class NormalEquationsCost : public ceres::CostFunction {
   using Rows = std::function<void(const double* const*, NormalSums<K>*, bool, bool)>;
   NormalEquationsCost(const std::vector<int>& block_sizes, Eigen::Matrix<double, K, Eigen::Dynamic> P,
                       Rows rows, bool newton = true)
-      : P_(std::move(P)), rows_(std::move(rows)) {
+      : P_(std::move(P)), rows_(std::move(rows)), newton_(newton) {
     sums_.set_newton(newton);
     for (int s : block_sizes) mutable_parameter_block_sizes()->push_back(s);
     set_num_residuals(int(P_.cols()) + 1);
@@ -355,33 +348,22 @@ class NormalEquationsCost : public ceres::CostFunction {
       residuals[np] = std::sqrt(rho);
       return true;
     }
-    const Eigen::MatrixXd H = P_.transpose() * sums_.H() * P_;
-    const Eigen::VectorXd g = P_.transpose() * sums_.g();
-    // M and y from the Cholesky factor of H with its columns scaled to unit diagonal (L and b differ by many
-    // orders of magnitude), or its eigen-decomposition where H is singular.
-    const Eigen::VectorXd D = H.diagonal().cwiseSqrt().cwiseMax(1e-300).cwiseInverse();
-    const Eigen::MatrixXd Hs = D.asDiagonal() * H * D.asDiagonal();
     Eigen::MatrixXd M;
     Eigen::VectorXd y;
-    const Eigen::LLT<Eigen::MatrixXd> llt(Hs);
-    if (llt.info() == Eigen::Success) {
-      M = Eigen::MatrixXd(llt.matrixU()) * D.cwiseInverse().asDiagonal();
-      y = llt.matrixL().solve(D.asDiagonal() * g);
-    } else {
-      const Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> eig(Hs);
-      const double top = std::max(0.0, eig.eigenvalues().maxCoeff());
-      Eigen::VectorXd s(np), si(np);
-      for (int i = 0; i < np; ++i) {
-        const double l = eig.eigenvalues()[i];
-        s[i] = l > 1e-14 * top ? std::sqrt(l) : 0.0;
-        si[i] = s[i] > 0.0 ? 1.0 / s[i] : 0.0;
-      }
-      M = s.asDiagonal() * eig.eigenvectors().transpose() * D.cwiseInverse().asDiagonal();
-      y = si.asDiagonal() * eig.eigenvectors().transpose() * (D.asDiagonal() * g);
+    factor(&M, &y);
+    if (newton_ && y.squaredNorm() > rho) {
+      // HH10b: Newton's H is too small here for Ceres's Gauss-Newton model, whose least value is
+      // 0.5 (sum rho - g^T H^-1 g): the Corrector's rows instead, for which g^T H^-1 g <= sum rho (below).
+      sums_.set_newton(false);
+      sums_.reset();
+      rows_(parameters, &sums_, true, false);
+      sums_.set_newton(true);
+      factor(&M, &y);
     }
     for (int i = 0; i < np; ++i) residuals[i] = y[i];
-    // sum r_k'^2 <= sum rho_k for the losses offered (rho'' <= 0: r'^2 = rho' s <= rho(s) for concave rho
-    // with rho(0) = 0), and |y|^2 <= sum r_k'^2 (a projection).
+    // With the Corrector's rows sum r_k'^2 <= sum rho_k for the losses offered (rho'' <= 0: r'^2 = rho' s <=
+    // rho(s) for concave rho with rho(0) = 0), and |y|^2 <= sum r_k'^2 (a projection); Newton's rows are
+    // used only where |y|^2 <= sum rho_k too.
     residuals[np] = std::sqrt(std::max(0.0, rho - y.squaredNorm()));
     int col = 0;
     for (std::size_t k = 0; k < parameter_block_sizes().size(); ++k) {
@@ -397,8 +379,34 @@ class NormalEquationsCost : public ceres::CostFunction {
   }
 
  private:
+  /// M and y from the sums: the Cholesky factor of H with its columns scaled to unit diagonal (L and b differ
+  /// by many orders of magnitude), or its eigen-decomposition where H is singular.
+  void factor(Eigen::MatrixXd* M, Eigen::VectorXd* y) const {
+    const int np = int(P_.cols());
+    const Eigen::MatrixXd H = P_.transpose() * sums_.H() * P_;
+    const Eigen::VectorXd g = P_.transpose() * sums_.g();
+    const Eigen::VectorXd D = H.diagonal().cwiseSqrt().cwiseMax(1e-300).cwiseInverse();
+    const Eigen::MatrixXd Hs = D.asDiagonal() * H * D.asDiagonal();
+    const Eigen::LLT<Eigen::MatrixXd> llt(Hs);
+    if (llt.info() == Eigen::Success) {
+      *M = Eigen::MatrixXd(llt.matrixU()) * D.cwiseInverse().asDiagonal();
+      *y = llt.matrixL().solve(D.asDiagonal() * g);
+      return;
+    }
+    const Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> eig(Hs);
+    const double top = std::max(0.0, eig.eigenvalues().maxCoeff());
+    Eigen::VectorXd s(np), si(np);
+    for (int i = 0; i < np; ++i) {
+      const double l = eig.eigenvalues()[i];
+      s[i] = l > 1e-14 * top ? std::sqrt(l) : 0.0;
+      si[i] = s[i] > 0.0 ? 1.0 / s[i] : 0.0;
+    }
+    *M = s.asDiagonal() * eig.eigenvectors().transpose() * D.cwiseInverse().asDiagonal();
+    *y = si.asDiagonal() * eig.eigenvectors().transpose() * (D.asDiagonal() * g);
+  }
   Eigen::Matrix<double, K, Eigen::Dynamic> P_;
   Rows rows_;
+  bool newton_ = false;
   mutable NormalSums<K> sums_;
   mutable std::vector<double> x_, cost_x_;
   mutable double cost_rho_ = 0.0;
@@ -557,13 +565,13 @@ void ml_residuals(const Mat3& L, const Vec3& b, double I, const std::vector<FitS
                   std::vector<double>* geometric, std::vector<double>* dip) {
   const double sin_i = std::sin(I);
   geometric->clear();
-  dip->clear();
   geometric->reserve(samples.size());
+  if (dip) dip->clear();
   for (const FitSample& x : samples) {
     const Vec3 w = L * (x.m - b);
     const double n = w.norm();
     geometric->push_back((n - 1.0) / (L.transpose() * w).norm() * n);
-    if (x.has_down) dip->push_back(w.dot(x.down) / n - sin_i);
+    if (dip && x.has_down) dip->push_back(w.dot(x.down) / n - sin_i);
   }
 }
 
@@ -648,6 +656,7 @@ MlSolution solve_ml(const MlProblem& pr, const std::vector<FitSample>& samples, 
     out.termination = ceres::TerminationTypeToString(summary.termination_type);
     out.converged = summary.termination_type == ceres::CONVERGENCE;
     out.iterations = int(summary.iterations.size()) - 1;
+    out.initial_cost = summary.initial_cost;
   } else {
     out.termination = "NOT_SOLVED";
     out.converged = true;
@@ -656,6 +665,10 @@ MlSolution solve_ml(const MlProblem& pr, const std::vector<FitSample>& samples, 
   out.b = b;
   out.I = pr.dip ? I : start.I;
   if (!pr.covariance) {
+    out.covariance = Eigen::MatrixXd::Zero(13, 13);
+    out.covariance_ok = false;
+    out.chi2_dof = 0.0;
+    out.downweighted = 0;
     out.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
     return out;
   }
@@ -708,8 +721,8 @@ MlSolution solve_ml(const MlProblem& pr, const std::vector<FitSample>& samples, 
   const int dof = std::max(1, n_res - np);
   out.chi2_dof = 2.0 * cost / dof;
   out.downweighted = 0;
-  std::vector<double> geometric, dip;
-  ml_residuals(out.L, out.b, out.I, samples, &geometric, &dip);
+  std::vector<double> geometric;
+  ml_residuals(out.L, out.b, out.I, samples, &geometric, nullptr);
   for (const double e : geometric)
     if (std::abs(e) > pr.loss_scale * pr.mag_sigma_lsb) ++out.downweighted;
   out.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();

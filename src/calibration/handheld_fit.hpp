@@ -42,9 +42,10 @@ struct MlProblem {
   double prior_radius = 1.0;
   int max_iterations = 100;
   /// HH4: the solve stops when a step would lower the cost (half chi^2, the residuals divided by their sigma)
-  /// by less than this, taken relative to the expected cost at the optimum (half the number of residuals) for
-  /// Ceres's function tolerance: the estimate is then within about sqrt(2 * 5e-5) = 0.01 standard errors of
-  /// the optimum (the steps are Newton's in the loss, HH10b, so the next one would be far smaller).
+  /// by less than about this: Ceres's function tolerance is this over half the number of residuals, which
+  /// Ceres multiplies by the current cost (about half that number on clean readings, a few times more with
+  /// disturbed ones). The estimate is then within about 0.01-0.02 standard errors of the optimum (the steps
+  /// are Newton's in the loss, HH10b, so the next one would be far smaller).
   double cost_tolerance = 5e-5;
   /// false: the solve alone (a start for another solve), without the covariance, chi^2 and down-weighted
   /// count
@@ -64,6 +65,7 @@ struct MlSolution {
   std::string termination;
   bool converged = false;
   int iterations = 0;
+  double initial_cost = 0.0;  ///< Ceres's cost at the start (0.5 sum rho, the prior's included)
   double chi2_dof = 0.0;
   int downweighted = 0;
   double seconds = 0.0;
@@ -76,7 +78,8 @@ MlSolution solve_ml(const MlProblem& problem, const std::vector<FitSample>& samp
 /// ellipsoid); HH5's: w.down / |w| - sin I.
 double geometric_residual_lsb(const Mat3& L, const Vec3& b, const Vec3& m);
 double dip_residual(const Mat3& L, const Vec3& b, double I, const FitSample& s);
-/// Both for every sample: geometric[k] for each, dip[] for those with a down direction, in order.
+/// Both for every sample: geometric[k] for each, dip[] (unless null) for those with a down direction, in
+/// order.
 void ml_residuals(const Mat3& L, const Vec3& b, double I, const std::vector<FitSample>& samples,
                   std::vector<double>* geometric, std::vector<double>* dip);
 

@@ -300,6 +300,35 @@ TEST(HandheldFit, NormalEquationsBlockGivesThePerSampleBlocksSolution) {
   }
 }
 
+/// HH10b: Newton's weights lower H, so g^T H^-1 g can exceed the cost where the start's misfit is systematic
+/// and inside the loss's knee; the block must still give Ceres the cost itself (its GN model cannot fall
+/// below zero), here checked as Ceres's cost at the start against one block per residual's.
+TEST(HandheldFit, NormalEquationsBlockKeepsTheCostWhereNewtonWouldOvershoot) {
+  std::mt19937_64 rng(13);
+  for (const double misfit : {1.0, 2.0, 3.0}) {  // the start's offset error in sigma
+    Mat3 L;
+    Vec3 b;
+    double I;
+    std::vector<FitSample> samples = simulated_samples(rng, 600, &L, &b, &I);
+    MlProblem pr;
+    pr.shape = Shape::kSymmetric;
+    pr.loss = "cauchy";
+    pr.mag_sigma_lsb = 6.0;     // three times the noise: the misfit dominates
+    pr.cost_tolerance = 1e-12;  // (the optima compared)
+    const Eigen::JacobiSVD<Mat3> svd(L, Eigen::ComputeFullU | Eigen::ComputeFullV);
+    MlSolution start;
+    start.L = svd.matrixV() * svd.singularValues().asDiagonal() * svd.matrixV().transpose();
+    start.b = b + misfit * pr.mag_sigma_lsb * Vec3(1.0, 0.0, 0.0);
+    const MlSolution fast = solve_ml(pr, samples, start);
+    MlProblem ref_pr = pr;
+    ref_pr.per_sample_blocks = true;
+    const MlSolution ref = solve_ml(ref_pr, samples, start);
+    ASSERT_TRUE(fast.converged && ref.converged) << misfit;
+    EXPECT_NEAR(fast.initial_cost, ref.initial_cost, 1e-9 * ref.initial_cost) << misfit << " sigma";
+    EXPECT_LT((fast.b - ref.b).norm(), 2e-6) << misfit << " sigma";  // LSB
+  }
+}
+
 /// HH4's stopping rule: a step that would lower the cost by less than 5e-5 ends the solve, which then stands
 /// within about 0.01 (at most 0.02) standard errors of the optimum (here: of the same problem solved to
 /// 1e-12), from starts near and far, with and without the dip and with Cauchy's and Huber's loss.
