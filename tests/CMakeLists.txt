@@ -15,6 +15,7 @@ set(COMPASSCAL_TEST_SOURCES
   calibration/handheld_test.cpp
   calibration/handheld_acceptance_test.cpp
   calibration/handheld_fit_test.cpp
+  calibration/handheld_real_test.cpp
   evaluation/evaluation_test.cpp
   evaluation/error_budget_joint_test.cpp
   evaluation/design_test.cpp
@@ -68,9 +69,11 @@ if(COMPASSCAL_BUILD_APPS)
   add_dependencies(compasscal_tests compasscal_cli)
 endif()
 # The statistical tests over many seeds carry the label `seeds`: they run the code paths of their single-seed
-# tests 50 to 400 times, which the sanitizer run (scripts/sanitize.sh) leaves to the Release run.
+# tests 50 to 400 times, which the sanitizer run (scripts/sanitize.sh) leaves to the Release run; so do the
+# real recordings' acceptance tests (HandheldRealRecordings: the code paths of the hand-held unit tests on
+# 30,000 readings).
 set(COMPASSCAL_SEEDS_TESTS
-    "*.FiftySeeds*:ErrorBudget.*Over50Seeds:AccelCalibration.*OverManySeeds:HandheldCovariance.*:HandheldAuto.*")
+    "*.FiftySeeds*:ErrorBudget.*Over50Seeds:AccelCalibration.*OverManySeeds:HandheldCovariance.*:HandheldAuto.*:HandheldRealRecordings.*")
 gtest_discover_tests(compasscal_tests TEST_FILTER "-${COMPASSCAL_SEEDS_TESTS}" DISCOVERY_TIMEOUT 60
                      PROPERTIES TIMEOUT 600)
 gtest_discover_tests(compasscal_tests TEST_FILTER "${COMPASSCAL_SEEDS_TESTS}" DISCOVERY_TIMEOUT 60

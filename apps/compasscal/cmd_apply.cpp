@@ -86,6 +86,7 @@ void add_apply(CLI::App& app) {
                 "Skip rows that cannot be read (counted on standard error) instead of stopping at the first");
   sub->callback([o] {
     const Compass cal = load_compass(o->cal);
+    o->session.check_against_calibration(o->cal);
     const io::SessionReadOptions read = o->session.read_options();
     const io::ColumnMapping& mapping = read.columns;
     const double acc_factor =

@@ -14,6 +14,14 @@
 
 namespace compasscal::cli {
 
+namespace {
+/// The magnetometer's unit as the session names it ("# mag_unit:" or --mag-unit), else LSB.
+std::string mag_unit_of(const Session& s) {
+  const auto it = s.metadata.find("mag_unit");
+  return it == s.metadata.end() || it->second.empty() ? std::string("LSB") : it->second;
+}
+}  // namespace
+
 void add_calibrate(CLI::App& app) {
   struct Opts {
     std::string session;
@@ -64,6 +72,12 @@ void add_calibrate(CLI::App& app) {
                   "12 readings or more)")
       ->capture_default_str()
       ->check(CLI::IsMember({"auto", "segments", "readings"}));
+  sub->add_option("--acc-calibration", o->methods.handheld.acc_calibration,
+                  "sphere, ellipsoid, ellipsoid-ml, auto: calibrate the accelerometer from the poses or the "
+                  "readings at rest (auto), or use it as given (given: already in g, or in m/s^2 read with "
+                  "--acc-unit m/s2; heading then relative to its axes)")
+      ->capture_default_str()
+      ->check(CLI::IsMember({"auto", "given"}));
   add_session_input_options(sub, o->input);
   sub->callback([o] {
     if (!o->platform.empty()) o->methods.error_separation.platform = load_compass(o->platform).platform;
@@ -82,11 +96,13 @@ void add_calibrate(CLI::App& app) {
     o->input.describe(source);
     if (auto it = s.metadata.find("mag_unit"); it != s.metadata.end())
       source["session_mag_unit"] = it->second;
+    if (r.handheld && r.handheld->accel_protocol == "given") source["session_acc_given"] = "true";
     io::write_text_atomically(o->out, io::calibration_to_json(r, source));
     if (o->out == "-")
-      note("{}", io::calibration_summary(r));
+      note("{}", io::calibration_summary(r, mag_unit_of(s)));
     else
-      io::write_standard_output(io::calibration_summary(r) + fmt::format("wrote {}\n", o->out));
+      io::write_standard_output(io::calibration_summary(r, mag_unit_of(s)) +
+                                fmt::format("wrote {}\n", o->out));
   });
 }
 

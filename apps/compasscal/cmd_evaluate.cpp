@@ -11,6 +11,7 @@
 #include "compasscal/io/files.hpp"
 
 #include <fmt/format.h>
+#include <nlohmann/json.hpp>
 
 #include <memory>
 #include <optional>
@@ -47,6 +48,44 @@ void SessionInput::describe(std::map<std::string, std::string>& source) const {
   if (acc_unit != "g") source["session_acc_unit"] = acc_unit;
   if (acc_convention != "specific-force") source["session_acc_convention"] = acc_convention;
   if (!mag_unit.empty()) source["session_mag_unit"] = mag_unit;
+}
+
+void SessionInput::check_against_calibration(const std::string& cal_path) const {
+  if (cal_path.empty() || cal_path == "-") return;
+  std::string text;
+  try {
+    text = io::read_text(cal_path);
+  } catch (const std::exception&) {
+    return;  // a built-in compass's name, or a file the loader reports on
+  }
+  const nlohmann::json doc = nlohmann::json::parse(text, nullptr, false);
+  if (!doc.is_object() || !doc.contains("source") || !doc["source"].is_object()) return;
+  const nlohmann::json& src = doc["source"];
+  auto recorded = [&](const char* key, const std::string& fallback) {
+    const auto it = src.find(key);
+    return it != src.end() && it->is_string() ? it->get<std::string>() : fallback;
+  };
+  auto normal = [](std::string u) { return u == "m/s^2" ? std::string("m/s2") : u; };
+  const std::string cal_acc = normal(recorded("session_acc_unit", "g")), here_acc = normal(acc_unit);
+  if (cal_acc != here_acc)
+    throw io::InputError(
+        fmt::format("{}: the calibration was made from a session whose accelerometer was in {} "
+                    "(source.session_acc_unit), "
+                    "and this session's is read as {}: give --acc-unit {} (or recalibrate)",
+                    io::display_name(cal_path), cal_acc, here_acc, cal_acc));
+  const std::string cal_conv = recorded("session_acc_convention", "specific-force");
+  if (cal_conv != acc_convention)
+    throw io::InputError(fmt::format(
+        "{}: the calibration was made with the accelerometer read as {} (source.session_acc_convention), and "
+        "this session's is read as {}: give --acc-convention {}",
+        io::display_name(cal_path), cal_conv, acc_convention, cal_conv));
+  const std::string cal_mag = recorded("session_mag_unit", "");
+  if (!mag_unit.empty() && !cal_mag.empty() && cal_mag != mag_unit)
+    throw io::InputError(
+        fmt::format("{}: the calibration was made from a magnetometer in {} (source.session_mag_unit), and "
+                    "this session's "
+                    "is given as {}: the offsets would be applied in the wrong unit",
+                    io::display_name(cal_path), cal_mag, mag_unit));
 }
 
 void add_session_input_options(CLI::App* sub, SessionInput& in) {

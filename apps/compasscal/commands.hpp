@@ -139,6 +139,9 @@ struct SessionInput {
   /// The session's source keys (session_columns, session_acc_unit, ...) for a calibration file, when not
   /// the defaults.
   void describe(std::map<std::string, std::string>& source) const;
+  /// Throws io::InputError when the calibration file at cal_path records a session read with other units or
+  /// another accelerometer convention than these (its `source.session_*` keys; absent keys: the defaults).
+  void check_against_calibration(const std::string& cal_path) const;
 };
 /// Adds the hand-held simulator's options (--samples, --pose-readings, --pose-twice, --surface-tilt,
 /// --pose-placement, --coverage, --disturbed-fraction, --disturbance, --motion, --rate) to a subcommand.

@@ -1,5 +1,7 @@
 #include "compasscal/calibration/checks.hpp"
 
+#include "compasscal/calibration/handheld_checks.hpp"
+
 #include <fmt/format.h>
 
 #include <algorithm>
@@ -33,30 +35,40 @@ std::optional<std::string> clipped_column(const Session& s, const char* column, 
   double lo = INFINITY, hi = -INFINITY;
   for (const Reading& r : s.readings) lo = std::min(lo, value(r)), hi = std::max(hi, value(r));
   if (!(hi > lo)) return std::nullopt;  // a constant axis: another check's business
+  // Two readings are of one attitude where the other axes agree within 8 sigma of the noise (the noise from
+  // successive differences, as for static segments), or to a millionth of the range for noise-free readings.
+  const double tolerance = std::max(8.0 * estimate_noise(s, acc), 1e-6 * (hi - lo));
   for (const double end : {hi, lo}) {
     std::size_t count = 0;
-    // A clipped axis is pinned while the sensor's other two axes go on changing; readings that agree in all
-    // three (a noise-free session, a turn about the sensor's own axis) are one reading, not a ceiling.
-    std::set<std::array<double, 2>> positions;
+    // A clipped axis is pinned while the case takes different attitudes: the readings at the end fall in
+    // several attitudes, told apart by the sensor's other two axes differing by more than its noise allows
+    // (a pose held still repeats the end with only noise on the others: one attitude, not a ceiling).
+    std::vector<std::array<double, 2>> attitudes;
     std::size_t first_line = 0;
     for (const Reading& r : s.readings)
       if (value(r) == end) {
         ++count;
-        const Vec3& v = acc ? r.acc : r.mag;
-        // Compared to a millionth of an LSB: a noise-free session's readings of one attitude reached at
-        // several platform settings differ only by the arithmetic's rounding.
-        auto rounded = [](double x) { return std::round(x * 1e6); };
-        positions.insert({rounded(v[(axis + 1) % 3]), rounded(v[(axis + 2) % 3])});
         if (first_line == 0) first_line = r.line;
+        if (int(attitudes.size()) >= limits.clipped_min_positions) continue;  // enough to tell
+        const Vec3& v = acc ? r.acc : r.mag;
+        const std::array<double, 2> o = {v[(axis + 1) % 3], v[(axis + 2) % 3]};
+        const bool known =
+            std::any_of(attitudes.begin(), attitudes.end(), [&](const std::array<double, 2>& a) {
+              return std::abs(a[0] - o[0]) <= tolerance && std::abs(a[1] - o[1]) <= tolerance;
+            });
+        if (!known) attitudes.push_back(o);
       }
+    const std::vector<std::array<double, 2>>& positions = attitudes;
     if (count >= min_count && int(positions.size()) >= limits.clipped_min_positions)
       return fmt::format(
-          "{} readings ({} distinct) sit exactly at {} = {:g} LSB, the {} value of that column (first on "
+          "{} readings (in {}{} different attitudes) sit exactly at {} = {:g} LSB, the {} value of that "
+          "column (first on "
           "line {}): the sensor clipped them (saturated), and a clipped reading says nothing of the field; "
           "give the level with the session's '# {}_saturation_lsb:' line or --{}-saturation so that the "
           "readings are checked against it, or record the session with a range that does not clip",
-          count, positions.size(), column, end, end == hi ? "largest" : "smallest", first_line,
-          acc ? "acc" : "mag", acc ? "acc" : "mag");
+          count, int(positions.size()) >= limits.clipped_min_positions ? "at least " : "", positions.size(),
+          column, end, end == hi ? "largest" : "smallest", first_line, acc ? "acc" : "mag",
+          acc ? "acc" : "mag");
   }
   return std::nullopt;
 }

@@ -265,6 +265,20 @@ std::string direction_advice(const Vec3& direction_b, DirectionKind kind) {
                                       {"roll it onto its left side", "roll it onto its right side"},
                                       {"turn it upside down (resting on its back)", "hold it level"}};
     auto whole = [](double x) { return std::abs(x) < 0.5 ? 0.0 : x; };  // no "-0"
+    if (a == 2 && positive) {
+      // Near level the words say the tilt too, so that they agree with the numbers: "hold it level" only
+      // within 10 deg of level, else "hold it tilted nose down 19 deg" (pitch > 0 nose up, roll > 0 right
+      // side down, C8).
+      std::string tilt;
+      if (std::abs(pitch) >= 10)
+        tilt += fmt::format("nose {} {:.0f} deg", pitch > 0 ? "up" : "down", std::abs(pitch));
+      if (std::abs(roll) >= 10)
+        tilt += fmt::format("{}{} side down {:.0f} deg", tilt.empty() ? "" : " and ",
+                            roll > 0 ? "right" : "left", std::abs(roll));
+      return fmt::format("{} (pitch {:+.0f} deg, roll {:+.0f} deg)",
+                         tilt.empty() ? std::string("hold it level") : "hold it tilted " + tilt, whole(pitch),
+                         whole(roll));
+    }
     return fmt::format("{} (pitch {:+.0f} deg, roll {:+.0f} deg)", words[a][positive ? 1 : 0], whole(pitch),
                        whole(roll));
   }

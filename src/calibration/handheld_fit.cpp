@@ -463,15 +463,17 @@ void ml_rows(const MlProblem& pr, const std::vector<FitSample>& samples, const R
   const bool dip = pr.dip;
   Eigen::Matrix<double, Eigen::Dynamic, 13, 0, 2 * kB, 13> J;
   Eigen::Array<double, Eigen::Dynamic, 1, 0, 2 * kB, 1> r, w;
-  A d[3], down[3], has;
+  A d[3], down[3], has, mw;
   for (std::size_t first = 0; first < samples.size(); first += kB) {
     const int nb = int(std::min<std::size_t>(kB, samples.size() - first));
     for (int c = 0; c < 3; ++c) d[c].resize(nb), down[c].resize(nb);
     has.resize(nb);
+    mw.resize(nb);
     for (int i = 0; i < nb; ++i) {
       const FitSample& x = samples[first + std::size_t(i)];
       for (int c = 0; c < 3; ++c) d[c][i] = x.m[c] - b_[c], down[c][i] = x.down[c];
       has[i] = dip && x.has_down ? 1.0 : 0.0;
+      mw[i] = x.mag_weight;
     }
     // w = L d, n = |w|, u = w / n
     A wv[3], u[3];
@@ -486,7 +488,7 @@ void ml_rows(const MlProblem& pr, const std::vector<FitSample>& samples, const R
     r.resize(rows);
     w.resize(rows);
     r.head(nb) = (n - 1.0) * inv_g;
-    w.head(nb).setConstant(wm);
+    w.head(nb) = wm * mw;
     A ud;
     if (dip) {
       ud = u[0] * down[0] + u[1] * down[1] + u[2] * down[2];
@@ -528,8 +530,9 @@ void ml_rows(const MlProblem& pr, const std::vector<FitSample>& samples, const R
   }
 }
 
-/// [vec(L), b, I] (13) from the problem's parameter blocks [shape, b, (I)].
-Eigen::Matrix<double, 13, Eigen::Dynamic> ml_map(const MlProblem& pr) {
+}  // namespace
+
+Eigen::Matrix<double, 13, Eigen::Dynamic> ml_parameter_map(const MlProblem& pr) {
   const int n = shape_size(pr.shape), np = n + 3 + (pr.dip ? 1 : 0);
   Eigen::Matrix<double, 13, Eigen::Dynamic> P = Eigen::MatrixXd::Zero(13, np);
   P.block(0, 0, 9, n) = shape_jacobian(pr.shape);
@@ -537,8 +540,6 @@ Eigen::Matrix<double, 13, Eigen::Dynamic> ml_map(const MlProblem& pr) {
   if (pr.dip) P(12, n + 3) = 1.0;
   return P;
 }
-
-}  // namespace
 
 Mat3 shape_matrix(Shape s, const double* p) {
   return shape_matrix_t(s, p);
@@ -619,12 +620,13 @@ MlSolution solve_ml(const MlProblem& pr, const std::vector<FitSample>& samples, 
   std::vector<double*> blocks = {l.data(), b.data()};
   if (pr.dip) blocks.push_back(&I);
   int n_res = 0;
-  for (const FitSample& x : samples) n_res += 1 + (pr.dip && x.has_down ? 1 : 0);
+  for (const FitSample& x : samples) n_res += (x.mag_weight > 0.0 ? 1 : 0) + (pr.dip && x.has_down ? 1 : 0);
   const int n = shape_size(s), np = n + 3 + (pr.dip ? 1 : 0);
   if (pr.per_sample_blocks) {
     for (const FitSample& x : samples) {
-      problem.AddResidualBlock(make_mag(s, x.m, 1.0 / pr.mag_sigma_lsb), make_loss(pr.loss, pr.loss_scale),
-                               l.data(), b.data());
+      if (x.mag_weight > 0.0)
+        problem.AddResidualBlock(make_mag(s, x.m, x.mag_weight / pr.mag_sigma_lsb),
+                                 make_loss(pr.loss, pr.loss_scale), l.data(), b.data());
       if (pr.dip && x.has_down)
         problem.AddResidualBlock(make_dip(s, x, 1.0 / pr.dip_sigma), make_loss(pr.loss, pr.loss_scale),
                                  l.data(), b.data(), &I);
@@ -634,7 +636,7 @@ MlSolution solve_ml(const MlProblem& pr, const std::vector<FitSample>& samples, 
     if (pr.dip) sizes.push_back(1);
     problem.AddResidualBlock(
         new NormalEquationsCost<13>(
-            sizes, ml_map(pr),
+            sizes, ml_parameter_map(pr),
             [&pr, &samples, &loss](const double* const* p, NormalSums<13>* sums, bool jac, bool need_cost) {
               ml_rows(pr, samples, loss, p[0], p[1], pr.dip ? p[2][0] : 0.0, sums, jac, need_cost);
             }),
@@ -692,7 +694,7 @@ MlSolution solve_ml(const MlProblem& pr, const std::vector<FitSample>& samples, 
     // The same sums from the analytic rows, and the prior's rows (automatic differentiation) added.
     NormalSums<13> sums;
     ml_rows(pr, samples, loss, l.data(), b.data(), I, &sums, true, true);
-    const Eigen::Matrix<double, 13, Eigen::Dynamic> P = ml_map(pr);
+    const Eigen::Matrix<double, 13, Eigen::Dynamic> P = ml_parameter_map(pr);
     JtJ = P.transpose() * sums.H() * P;
     cost = 0.5 * sums.rho();
     if (prior) {
@@ -715,7 +717,7 @@ MlSolution solve_ml(const MlProblem& pr, const std::vector<FitSample>& samples, 
     const Eigen::MatrixXd Cs =
         eig.eigenvectors() * eig.eigenvalues().cwiseInverse().asDiagonal() * eig.eigenvectors().transpose();
     const Eigen::MatrixXd C = scale.asDiagonal() * Cs * scale.asDiagonal();
-    const Eigen::MatrixXd G = ml_map(pr);
+    const Eigen::MatrixXd G = ml_parameter_map(pr);
     out.covariance = G * C * G.transpose();
   }
   const int dof = std::max(1, n_res - np);
@@ -723,8 +725,9 @@ MlSolution solve_ml(const MlProblem& pr, const std::vector<FitSample>& samples, 
   out.downweighted = 0;
   std::vector<double> geometric;
   ml_residuals(out.L, out.b, out.I, samples, &geometric, nullptr);
-  for (const double e : geometric)
-    if (std::abs(e) > pr.loss_scale * pr.mag_sigma_lsb) ++out.downweighted;
+  for (std::size_t k = 0; k < geometric.size(); ++k)
+    if (samples[k].mag_weight > 0.0 && std::abs(geometric[k]) > pr.loss_scale * pr.mag_sigma_lsb)
+      ++out.downweighted;
   out.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   return out;
 }

@@ -29,6 +29,9 @@ struct FitSample {
   bool has_down = false;
   Vec3 down = Vec3::Zero();
   std::size_t line = 0;
+  /// HH11: 1, or 0 for a reading at rest kept for its dip residual alone (its geometric residual left out
+  /// where balancing over the field's directions drops it).
+  double mag_weight = 1.0;
 };
 
 struct MlProblem {
@@ -73,6 +76,9 @@ struct MlSolution {
 
 /// HH4-HH5: solves (max_iterations > 0) or only evaluates the covariance at the start (max_iterations == 0).
 MlSolution solve_ml(const MlProblem& problem, const std::vector<FitSample>& samples, const MlSolution& start);
+
+/// [vec(L) row by row (9), b (3), I (1)] from the problem's free parameters [shape, b, (I)]: d full / d free.
+Eigen::Matrix<double, 13, Eigen::Dynamic> ml_parameter_map(const MlProblem& problem);
 
 /// HH4's residual in LSB: (|L (m - b)| - 1) / |L^T w / |w||, w = L (m - b) (first-order distance to the
 /// ellipsoid); HH5's: w.down / |w| - sin I.

@@ -24,6 +24,9 @@ std::unique_ptr<Calibrator> make_calibrator(const std::string& method, const Met
   if (const std::optional<HandheldModel> model = handheld_model_from_string(method)) {
     HandheldCalibrationOptions o = options.handheld;
     o.model = *model;
+    // K5: the saturation levels given once for every method
+    if (!(o.mag_saturation_lsb > 0)) o.mag_saturation_lsb = options.error_separation.mag_saturation_lsb;
+    if (!(o.acc_saturation_lsb > 0)) o.acc_saturation_lsb = options.error_separation.acc_saturation_lsb;
     if (!o.validate(error)) return nullptr;
     return std::make_unique<HandheldCalibrator>(std::move(o));
   }

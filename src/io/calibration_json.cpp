@@ -192,6 +192,26 @@ std::string calibration_to_json(const CalibrationResult& r,
                {"chi2_per_dof", h.chi2_dof},
                {"solve_seconds", h.solve_seconds}};
     if (!h.auto_reason.empty()) hh["auto_reason"] = h.auto_reason;
+    hh["dip_measured"] = h.dip_measured;
+    if (!h.dip_measured) hh.erase("dip_deg"), hh.erase("dip_spread_deg"), hh.erase("dip_sigma_deg");
+    hh["balanced_samples"] = h.balanced_samples;
+    hh["systematic_sigma"] = h.systematic_sigma;
+    hh["correlation_inflation"] = h.correlation_inflation;
+    if (std::isfinite(h.offset_significance)) {
+      hh["offset_significance_chi2"] = h.offset_significance;
+      hh["offset_significance_limit"] = h.offset_significance_limit;
+    }
+    if (std::isfinite(h.mag_lag_s)) hh["mag_lag_s"] = h.mag_lag_s;
+    if (!h.candidates.empty()) {
+      json cands = json::array();
+      for (const HandheldReport::Candidate& c : h.candidates) {
+        json j = {{"model", c.model}, {"chosen", c.chosen}};
+        if (std::isfinite(c.magnitude_rms)) j["cv_magnitude_rms"] = c.magnitude_rms;
+        if (std::isfinite(c.dip_rms_deg)) j["cv_dip_rms_deg"] = c.dip_rms_deg;
+        cands.push_back(j);
+      }
+      hh["candidates"] = cands;
+    }
     if (h.surface_tilt_deg >= 0.0) hh["surface_tilt_deg"] = h.surface_tilt_deg;
     if (h.down_coverage >= 0.0) hh["down_coverage"] = h.down_coverage;
     if (!h.magnitude_worst_span.empty()) hh["magnitude_worst_span"] = h.magnitude_worst_span;
@@ -322,7 +342,8 @@ std::optional<CalibrationUncertainty> uncertainty_from_calibration_json(const st
   return u;
 }
 
-std::string calibration_summary(const CalibrationResult& r) {
+std::string calibration_summary(const CalibrationResult& r, const std::string& mag_unit) {
+  const std::string unit = mag_unit.empty() ? std::string("LSB") : mag_unit;
   const CalibrationQuality& q = r.quality;
   const Compass& c = r.compass;
   const ParameterVector& pv = r.parameters;
@@ -334,11 +355,15 @@ std::string calibration_summary(const CalibrationResult& r) {
   else
     s += "  (+- : 1-sigma from the noise alone; a platform's own errors, unknown to the method, add to it)\n";
   if (r.handheld)
-    s += fmt::format(
-        "  field: I = {:.3f} +- {:.3f} deg from the field-gravity angle (D not observable by hand: held at "
-        "0); "
-        "T in LSB per local field magnitude\n",
-        c.field.inclination_deg, pv.std_dev(kParamI));
+    s += r.handheld->dip_measured
+             ? fmt::format(
+                   "  field: I = {:.3f} +- {:.3f} deg from the field-gravity angle (D not observable "
+                   "by hand: held at 0); T in {} per local field magnitude\n",
+                   c.field.inclination_deg, pv.std_dev(kParamI), unit)
+             : fmt::format(
+                   "  field: I not measured (no reading at rest with a calibrated accelerometer), D not "
+                   "observable by hand; T in {} per local field magnitude\n",
+                   unit);
   else
     s += fmt::format(
         "  field: D = {:.3f} +- {:.3f} deg, I = {:.3f} +- {:.3f} deg (relative to the platform)\n",
@@ -347,9 +372,12 @@ std::string calibration_summary(const CalibrationResult& r) {
   s += soft ? "  axis   row norm of T         b (LSB)            residual  unit row of T against x_b y_b z_b "
               "(deg)\n"
        : r.handheld
-           ? "  axis   k (LSB per |H|)       b (LSB)            residual  axis angles to x_b y_b z_b (deg)\n"
-             "  (a hand-held session does not see the field's strength: k is in LSB per local field "
-             "magnitude, not per He of the platform's field)\n"
+           ? fmt::format(
+                 "  axis   k ({} per |H|)       b ({})            residual  axis angles to x_b y_b "
+                 "z_b (deg)\n"
+                 "  (a hand-held session does not see the field's strength: k is in {} per local "
+                 "field magnitude, not per He of the platform's field)\n",
+                 unit, unit, unit)
            : "  axis   k (LSB/He)            b (LSB)            residual  axis angles to x_b y_b z_b (deg)\n";
   const Mat3 T = c.mag.matrix();
   Mat3 unit_rows;
@@ -358,13 +386,17 @@ std::string calibration_summary(const CalibrationResult& r) {
   for (int i = 0; i < 3; ++i) {
     const AxisUncertainty a = axis_uncertainty(pv, T, i);
     const double k = a.gain, k_std = a.gain_std, axis_std = a.direction_std_deg;
+    // Decimals for two significant digits of the smaller standard error (at least 3, at most 8).
+    const double smallest = std::min(k_std > 0 ? k_std : INFINITY,
+                                     pv.std_dev(kParamMagB + i) > 0 ? pv.std_dev(kParamMagB + i) : INFINITY);
+    const int dec = std::isfinite(smallest) ? std::clamp(1 - int(std::floor(std::log10(smallest))), 3, 8) : 3;
     const std::string resid =
         r.error_separation ? fmt::format("{:6.2f}", r.error_separation->response[std::size_t(i)].residual_std)
                            : std::string("     -");
     s += fmt::format(
-        "  {}  {:9.3f} +- {:<6.3f}  {:9.3f} +- {:<6.3f}  {}    {:8.4f} {:8.4f} {:8.4f}  (+- {:.4f})\n",
-        kAxis[i], k, k_std, c.mag.bias_lsb[i], pv.std_dev(kParamMagB + i), resid, ang(i, 0), ang(i, 1),
-        ang(i, 2), axis_std);
+        "  {}  {:9.{}f} +- {:<6.{}f}  {:9.{}f} +- {:<6.{}f}  {}    {:8.4f} {:8.4f} {:8.4f}  (+- {:.4f})\n",
+        kAxis[i], k, dec, k_std, dec, c.mag.bias_lsb[i], dec, pv.std_dev(kParamMagB + i), dec, resid,
+        ang(i, 0), ang(i, 1), ang(i, 2), axis_std);
   }
   if (soft)
     s += "  soft iron: T fitted as a general matrix; its split into sensitivities, axis directions and soft "
@@ -389,11 +421,20 @@ std::string calibration_summary(const CalibrationResult& r) {
     const HandheldReport& h = *r.handheld;
     s += fmt::format(
         "  hand-held: {} ({}), heading frame: {}; accelerometer: {}{}; coverage {:.0f} % of 80 cells; "
-        "field magnitude spread {:.2f} %, field-gravity angle spread {:.3f} deg\n",
+        "field magnitude spread {:.2f} %{}\n",
         h.model, h.aligned ? "aligned to the accelerometer" : "not aligned", h.heading_frame,
         h.accel_protocol,
         h.surface_tilt_deg >= 0.0 ? fmt::format(" (surface tilt {:.3f} deg fitted)", h.surface_tilt_deg) : "",
-        100 * h.coverage, 100 * h.magnitude_spread, h.dip_spread_deg);
+        100 * h.coverage, 100 * h.magnitude_spread,
+        h.dip_measured && std::isfinite(h.dip_spread_deg)
+            ? fmt::format(", field-gravity angle spread {:.3f} deg", h.dip_spread_deg)
+            : std::string(", field-gravity angle not measured (no reading at rest)"));
+    for (const HandheldReport::Candidate& c : h.candidates)
+      s += fmt::format("  candidate {:<13} held-out |h| RMS {:.3f} %{}{}\n", c.model, 100 * c.magnitude_rms,
+                       std::isfinite(c.dip_rms_deg)
+                           ? fmt::format(", field-gravity angle RMS {:.3f} deg", c.dip_rms_deg)
+                           : std::string(),
+                       c.chosen ? "  <- chosen" : "");
     for (int e = kCoreParameterCount; e < pv.size(); ++e)
       s += fmt::format("  {} = {:+.4f} +- {:.4f} {}\n", pv.names[std::size_t(e)], pv.value[e], pv.std_dev(e),
                        pv.units[std::size_t(e)]);
@@ -404,14 +445,19 @@ std::string calibration_summary(const CalibrationResult& r) {
     // where there are poses, are given beside it).
     const HandheldReport& h = *r.handheld;
     s += fmt::format(
-        "  noise: magnetometer {:.2f} LSB from the fit's residuals (robust sigma of the readings' geometric "
+        "  noise: magnetometer {:.3g} {} from the fit's residuals (robust sigma of the readings' geometric "
         "distance to the fitted {}){}{}\n",
-        h.mag_sigma_lsb, h.model == "sphere" ? "sphere" : "ellipsoid",
+        h.mag_sigma_lsb, unit, h.model == "sphere" ? "sphere" : "ellipsoid",
         h.poses.empty()
             ? std::string()
-            : fmt::format(", {:.2f} LSB from the pose segments' repeats (accelerometer {:.2f} LSB)",
-                          q.mag_noise_lsb, q.acc_noise_lsb),
+            : fmt::format(", {:.3g} {} from the pose segments' repeats (accelerometer {:.3g} LSB)",
+                          q.mag_noise_lsb, unit, q.acc_noise_lsb),
         h.aligned ? fmt::format("; dip residual {:.3f} deg", h.dip_sigma_deg) : std::string());
+    if (h.systematic_sigma > 0)
+      s += fmt::format(
+          "  the field varies by {:.3f} % (relative RMS) beyond the noise over the session: that part of the "
+          "misfit enters the uncertainty (and the residuals' correlation in time x {:.3g} its variance)\n",
+          100 * h.systematic_sigma, h.correlation_inflation);
     for (const auto& n : r.notes) s += "  note: " + n + "\n";
     return s;
   }

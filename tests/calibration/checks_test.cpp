@@ -1,6 +1,8 @@
 // calibration/checks: the silent-garbage checks on their own.
 
 #include "compasscal/calibration/checks.hpp"
+#include "compasscal/evaluation/compare.hpp"
+#include "compasscal/sim/handheld.hpp"
 #include "compasscal/sim/plan.hpp"
 #include "compasscal/sim/simulator.hpp"
 
@@ -19,6 +21,36 @@ TEST(Checks, AnOrdinarySessionIsNotClipped) {
   c.platform = PlatformModel{};
   const auto m = find_clipped_readings(simulate(c, default_plan(), {5, 1}), 0.0, 0.0);
   EXPECT_FALSE(m) << "noise-free: " << m.value_or("");
+}
+
+// Clipping is judged by attitudes, not values: a pose held still repeats a quantised axis's value with only
+// noise on the others (one attitude). 200 hand-held sessions of compasses drawn as compare --perturb draws
+// them (around every built-in compass in turn) are none of them clipped; the same sessions really clipped
+// (the magnetometer's y axis cut 30 % of its range below its largest output, the level left out of the
+// metadata) all are.
+TEST(Checks, TwoHundredPerturbedHandheldSessionsClippedOnlyWhenClipped) {
+  const std::vector<std::string> names = builtin_compass_names();
+  int clean_refused = 0, clipped_found = 0;
+  for (std::uint64_t seed = 1; seed <= 200; ++seed) {
+    const Compass c = perturbed_compass(*builtin_compass(names[seed % names.size()]), seed);
+    HandheldOptions o;
+    o.seed = seed;
+    o.samples = 150;
+    o.pose_readings = 10;
+    Session s = simulate_handheld(c, o).session;
+    s.metadata.erase("mag_saturation_lsb");
+    s.metadata.erase("acc_saturation_lsb");
+    if (const auto m = find_clipped_readings(s, 0.0, 0.0)) {
+      ++clean_refused;
+      ADD_FAILURE() << "seed " << seed << ": " << *m;
+    }
+    double top = -1e300, bottom = 1e300;
+    for (const Reading& r : s.readings) top = std::max(top, r.mag.y()), bottom = std::min(bottom, r.mag.y());
+    for (Reading& r : s.readings) r.mag.y() = std::min(r.mag.y(), top - 0.3 * (top - bottom));
+    clipped_found += find_clipped_readings(s, 0.0, 0.0).has_value();
+  }
+  EXPECT_EQ(clean_refused, 0);
+  EXPECT_EQ(clipped_found, 200);
 }
 
 TEST(Checks, ReadingsAtOneCeilingAreClipped) {

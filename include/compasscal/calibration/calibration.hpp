@@ -156,7 +156,7 @@ struct PoseSegment {
 
 /// The hand-held method's own report (`quality.handheld` in the calibration file).
 struct HandheldReport {
-  std::string model;                 ///< sphere, ellipsoid, ellipsoid-ml
+  std::string model;                 ///< none (as recorded), sphere, ellipsoid, ellipsoid-ml
   std::string auto_reason;           ///< auto: which model and why
   bool aligned = false;              ///< HH5: the rotation to the accelerometer estimated
   std::string align_reason;          ///< why aligned or not
@@ -186,6 +186,21 @@ struct HandheldReport {
   int iterations = 0;
   double chi2_dof = 0.0;
   double solve_seconds = 0.0;
+  bool dip_measured = false;  ///< the dip was estimated from readings at rest (false: dip_deg means nothing)
+  /// HH12: every candidate's score on readings it was not fitted to (time-blocked cross-validation).
+  struct Candidate {
+    std::string model;           ///< none (as recorded), sphere, ellipsoid, ellipsoid-ml
+    double magnitude_rms = NAN;  ///< held-out |h| relative to its mean, RMS (a fraction)
+    double dip_rms_deg = NAN;  ///< held-out field-gravity angle about the fitted dip, RMS; NaN: none at rest
+    bool chosen = false;
+  };
+  std::vector<Candidate> candidates;
+  int balanced_samples = 0;            ///< HH11: readings kept after balancing over the field's directions
+  double systematic_sigma = 0.0;       ///< HH13: the field's unmodelled variation, relative RMS
+  double correlation_inflation = 1.0;  ///< HH13: variance factor for residuals correlated in time
+  double offset_significance = NAN;    ///< HH13: chi^2 of the correction against the readings as recorded
+  double offset_significance_limit = NAN;  ///< its 0.999 quantile
+  double mag_lag_s = NAN;  ///< HH14: magnetometer's lag behind the accelerometer; NaN: not seen
 };
 
 struct CalibrationResult {

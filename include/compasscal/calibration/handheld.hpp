@@ -9,7 +9,10 @@
 //                      residuals in Ceres, robust loss, covariance; with alignment (HH5) T^-1 = U Q^(1/2) is
 //                      a general matrix whose rotation U puts the magnetometer in the accelerometer's frame,
 //                      from the constant angle between field and gravity, the dip I estimated with it.
-//   auto          HH8  the richest of these that the data's coverage of directions determines.
+//   auto          HH8, HH12-HH13  the candidates (the readings as recorded, sphere, ellipsoid, ellipsoid-ml)
+//                      judged on readings they were not fitted to; the best that predicts no worse than a
+//                      simpler one, and a correction only where it is larger than what the session's own
+//                      field variation could make.
 // The accelerometer (HH6, HH7): from the six static poses (kPoseNames) its 12 parameters against the case,
 // the surface's tilt fitted when each pose was placed twice; without poses, its offset and scale from the
 // readings at rest, heading then relative to the accelerometer's own axes.
@@ -54,6 +57,15 @@ struct HandheldCalibrationOptions {
   /// outside the poses, and the poses; "readings": any reading, by |f| alone; "auto": segments where they
   /// hold 12 readings or more, else readings.
   std::string at_rest = "auto";
+  /// HH7: "auto": the accelerometer calibrated from the poses or the readings at rest; "given": used as
+  /// given, already in g (an accelerometer in m/s^2 read with its unit), heading relative to its axes.
+  std::string acc_calibration = "auto";
+  /// K5: saturation levels (LSB); 0: the session's metadata lines, if any.
+  double mag_saturation_lsb = 0.0, acc_saturation_lsb = 0.0;
+  /// HH12: blocks of the time-blocked cross-validation; HH13: the probability at which auto leaves the
+  /// readings as recorded rather than take a correction that the session does not show to be real.
+  int cv_blocks = 10;
+  double significance = 0.999;
 
   bool validate(std::string* error) const;
 };

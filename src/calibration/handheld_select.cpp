@@ -1,0 +1,270 @@
+#include "handheld_select.hpp"
+
+#include <Eigen/Dense>
+
+#include <algorithm>
+#include <array>
+#include <cmath>
+#include <map>
+#include <numeric>
+
+namespace compasscal::handheld_detail {
+
+namespace {
+
+/// The cube-map cell of a non-zero direction: face (6) by a per_face x per_face grid on it.
+int cube_cell(const Vec3& v, int per_face) {
+  int axis = 0;
+  for (int i = 1; i < 3; ++i)
+    if (std::abs(v[i]) > std::abs(v[axis])) axis = i;
+  const double a = std::abs(v[axis]);
+  const int face = 2 * axis + (v[axis] > 0 ? 1 : 0);
+  auto grid = [&](double x) { return std::clamp(int((x / a + 1.0) * 0.5 * per_face), 0, per_face - 1); };
+  return (face * per_face + grid(v[(axis + 1) % 3])) * per_face + grid(v[(axis + 2) % 3]);
+}
+
+double median_of(std::vector<double> x) {
+  if (x.empty()) return NAN;
+  const auto mid = x.begin() + long(x.size() / 2);
+  std::nth_element(x.begin(), mid, x.end());
+  return *mid;
+}
+
+/// The standard normal quantile (Acklam's rational approximation, relative error below 1.2e-9).
+double normal_quantile(double p) {
+  static const double a[] = {-3.969683028665376e+01, 2.209460984245205e+02,  -2.759285104469687e+02,
+                             1.383577518672690e+02,  -3.066479806614716e+01, 2.506628277459239e+00};
+  static const double b[] = {-5.447609879822406e+01, 1.615858368580409e+02, -1.556989798598866e+02,
+                             6.680131188771972e+01, -1.328068155288572e+01};
+  static const double c[] = {-7.784894002430293e-03, -3.223964580411365e-01, -2.400758277161838e+00,
+                             -2.549732539343734e+00, 4.374664141464968e+00,  2.938163982698783e+00};
+  static const double d[] = {7.784695709041462e-03, 3.224671290700398e-01, 2.445134137142996e+00,
+                             3.754408661907416e+00};
+  const double lo = 0.02425;
+  if (p < lo) {
+    const double q = std::sqrt(-2 * std::log(p));
+    return (((((c[0] * q + c[1]) * q + c[2]) * q + c[3]) * q + c[4]) * q + c[5]) /
+           ((((d[0] * q + d[1]) * q + d[2]) * q + d[3]) * q + 1);
+  }
+  if (p > 1 - lo) return -normal_quantile(1 - p);
+  const double q = p - 0.5, r = q * q;
+  return (((((a[0] * r + a[1]) * r + a[2]) * r + a[3]) * r + a[4]) * r + a[5]) * q /
+         (((((b[0] * r + b[1]) * r + b[2]) * r + b[3]) * r + b[4]) * r + 1);
+}
+
+/// The field-gravity angle of a calibrated field h and a down direction, degrees.
+double angle_deg(const Vec3& h, const Vec3& down) {
+  return std::asin(std::clamp(h.normalized().dot(down), -1.0, 1.0)) * 180.0 / M_PI;
+}
+
+}  // namespace
+
+std::vector<std::size_t> balance_by_direction(const std::vector<Vec3>& directions, int per_face) {
+  std::map<int, std::vector<std::size_t>> cells;
+  for (std::size_t i = 0; i < directions.size(); ++i)
+    if (directions[i].squaredNorm() > 0.0) cells[cube_cell(directions[i], per_face)].push_back(i);
+  std::vector<std::size_t> kept;
+  if (cells.empty()) return kept;
+  std::size_t total = 0;
+  for (const auto& [cell, members] : cells) total += members.size();
+  const std::size_t cap = (total + cells.size() - 1) / cells.size();
+  kept.reserve(total);
+  for (const auto& [cell, members] : cells) {
+    if (members.size() <= cap) {
+      kept.insert(kept.end(), members.begin(), members.end());
+      continue;
+    }
+    // cap readings evenly spaced over the cell's, first and last included
+    for (std::size_t k = 0; k < cap; ++k)
+      kept.push_back(members[cap == 1 ? 0 : (k * (members.size() - 1) + (cap - 1) / 2) / (cap - 1)]);
+  }
+  std::sort(kept.begin(), kept.end());
+  kept.erase(std::unique(kept.begin(), kept.end()), kept.end());
+  return kept;
+}
+
+CrossValidation cross_validate(const std::vector<FitSample>& samples, const CandidateFitter& fit,
+                               int blocks) {
+  CrossValidation cv;
+  const std::size_t n = samples.size();
+  if (blocks < 2 || n < std::size_t(blocks) * 4) return cv;
+  cv.blocks = blocks;
+  double sum = 0.0, dip_sum = 0.0;
+  std::size_t count = 0;
+  std::vector<FitSample> train;
+  train.reserve(n);
+  for (int j = 0; j < blocks; ++j) {
+    const std::size_t first = n * std::size_t(j) / std::size_t(blocks);
+    const std::size_t last = n * std::size_t(j + 1) / std::size_t(blocks);
+    train.clear();
+    for (std::size_t k = 0; k < n; ++k)
+      if (k < first || k >= last) train.push_back(samples[k]);
+    const std::optional<CandidateFit> f = fit(train);
+    if (!f) return cv;
+    // The training readings' mean magnitude and median angle: what the candidate predicts for the others.
+    double mean = 0.0;
+    std::vector<double> angles;
+    std::size_t weighted = 0;
+    for (const FitSample& x : train) {
+      const Vec3 h = f->L * (x.m - f->b);
+      if (x.mag_weight > 0.0) mean += h.norm(), ++weighted;
+      if (x.has_down) angles.push_back(angle_deg(h, x.down));
+    }
+    mean /= double(std::max<std::size_t>(1, weighted));
+    const double dip = median_of(angles);
+    double block = 0.0;
+    std::size_t scored = 0;
+    for (std::size_t k = first; k < last; ++k) {
+      const Vec3 h = f->L * (samples[k].m - f->b);
+      if (samples[k].mag_weight > 0.0) {
+        const double e = h.norm() / mean - 1.0;
+        block += e * e;
+        ++scored;
+      }
+      if (samples[k].has_down && std::isfinite(dip)) {
+        const double a = angle_deg(h, samples[k].down) - dip;
+        dip_sum += a * a;
+        ++cv.dip_readings;
+      }
+    }
+    sum += block;
+    count += scored;
+    cv.block_ms.push_back(block / double(std::max<std::size_t>(1, scored)));
+  }
+  cv.magnitude_rms = std::sqrt(sum / double(count));
+  if (cv.dip_readings > 0) cv.dip_rms_deg = std::sqrt(dip_sum / cv.dip_readings);
+  cv.ok = true;
+  return cv;
+}
+
+double paired_standard_error(const CrossValidation& a, const CrossValidation& b) {
+  const std::size_t k = std::min(a.block_ms.size(), b.block_ms.size());
+  if (k < 2) return INFINITY;
+  std::vector<double> d(k);
+  for (std::size_t i = 0; i < k; ++i) d[i] = a.block_ms[i] - b.block_ms[i];
+  const double mean = std::accumulate(d.begin(), d.end(), 0.0) / double(k);
+  double ss = 0.0;
+  for (const double x : d) ss += (x - mean) * (x - mean);
+  return std::sqrt(ss / double(k - 1) / double(k));
+}
+
+Eigen::MatrixXd systematic_covariance(const MlProblem& problem, const std::vector<FitSample>& samples,
+                                      const MlSolution& solution, double sigma_rel) {
+  Eigen::MatrixXd C = Eigen::MatrixXd::Zero(13, 13);
+  if (!(sigma_rel > 0.0) || samples.size() < 13) return C;
+  const Eigen::Matrix<double, 13, Eigen::Dynamic> P = ml_parameter_map(problem);
+  const Eigen::Index np = P.cols();
+  constexpr int kHarmonics = 9;
+  // Rows of the problem (geometric in units of its noise; dip rows, unchanged by a change of magnitude) and
+  // each harmonic's change of the geometric rows per unit relative change of the magnitude.
+  Eigen::MatrixXd JtJ = Eigen::MatrixXd::Zero(np, np), JtR = Eigen::MatrixXd::Zero(np, kHarmonics);
+  std::vector<std::array<double, kHarmonics>> phi(samples.size());
+  std::array<double, kHarmonics> rms{};
+  std::size_t weighted = 0;
+  for (std::size_t k = 0; k < samples.size(); ++k) {
+    if (!(samples[k].mag_weight > 0.0)) continue;
+    ++weighted;
+    const Vec3 u = (solution.L * (samples[k].m - solution.b)).normalized();
+    phi[k] = {1.0,
+              u.x(),
+              u.y(),
+              u.z(),
+              u.x() * u.y(),
+              u.y() * u.z(),
+              u.x() * u.z(),
+              u.x() * u.x() - u.y() * u.y(),
+              3 * u.z() * u.z() - 1};
+    for (int j = 0; j < kHarmonics; ++j)
+      rms[std::size_t(j)] += phi[k][std::size_t(j)] * phi[k][std::size_t(j)];
+  }
+  for (double& r : rms) r = std::sqrt(r / double(std::max<std::size_t>(1, weighted)));
+  const double inv_m = 1.0 / problem.mag_sigma_lsb, inv_d = 1.0 / problem.dip_sigma;
+  for (std::size_t k = 0; k < samples.size(); ++k) {
+    const FitSample& x = samples[k];
+    if (x.mag_weight > 0.0) {
+      const ResidualRow g = geometric_row(solution.L, solution.b, x.m);
+      const Eigen::VectorXd jg = (P.transpose() * g.j) * inv_m;
+      JtJ += jg * jg.transpose();
+      // e = (|w| - 1) / |L^T u|: scaling w by (1 + eps phi) changes e by |w| phi eps / |L^T u|
+      const Vec3 w = solution.L * (x.m - solution.b);
+      const double de = w.norm() / (solution.L.transpose() * w.normalized()).norm() * inv_m;
+      for (int j = 0; j < kHarmonics; ++j)
+        if (rms[std::size_t(j)] > 0.0) JtR.col(j) += jg * (de * phi[k][std::size_t(j)] / rms[std::size_t(j)]);
+    }
+    if (problem.dip && x.has_down) {
+      const ResidualRow d = dip_row(solution.L, solution.b, solution.I, x);
+      const Eigen::VectorXd jd = (P.transpose() * d.j) * inv_d;
+      JtJ += jd * jd.transpose();
+    }
+  }
+  const Eigen::VectorXd D = JtJ.diagonal().cwiseSqrt().cwiseMax(1e-300).cwiseInverse();
+  const Eigen::MatrixXd G =
+      D.asDiagonal() *
+      (D.asDiagonal() * JtJ * D.asDiagonal()).completeOrthogonalDecomposition().solve(D.asDiagonal() * JtR);
+  const Eigen::MatrixXd full = P * G;  // 13 x 9: the estimate's change per unit of each harmonic
+  C = (sigma_rel * sigma_rel / kHarmonics) * full * full.transpose();
+  return C;
+}
+
+double correlation_inflation(const std::vector<double>& e) {
+  const std::size_t n = e.size();
+  if (n < 20) return 1.0;
+  const double mean = std::accumulate(e.begin(), e.end(), 0.0) / double(n);
+  double c0 = 0.0, c1 = 0.0;
+  for (std::size_t k = 0; k < n; ++k) {
+    c0 += (e[k] - mean) * (e[k] - mean);
+    if (k) c1 += (e[k] - mean) * (e[k - 1] - mean);
+  }
+  if (!(c0 > 0.0)) return 1.0;
+  const double rho = std::clamp(c1 / c0, 0.0, 0.999);
+  return std::clamp((1 + rho) / (1 - rho), 1.0, std::max(1.0, double(n) / 10.0));
+}
+
+std::optional<LagEstimate> estimate_lag(const std::vector<double>& t, const std::vector<Vec3>& h,
+                                        const std::vector<Vec3>& down, double max_lag_s) {
+  const std::size_t n = t.size();
+  if (n < 50 || h.size() != n || down.size() != n) return std::nullopt;
+  std::vector<double> dt;
+  for (std::size_t k = 1; k < n; ++k) dt.push_back(t[k] - t[k - 1]);
+  const double step = median_of(dt);
+  if (!(step > 0.0)) return std::nullopt;
+  // The spread (1.4826 MAD) of the angle with the magnetometer's readings taken at t + lag.
+  auto spread = [&](double lag, int* used) {
+    std::vector<double> a;
+    a.reserve(n);
+    std::size_t j = 0;
+    for (std::size_t k = 0; k < n; ++k) {
+      if (down[k].squaredNorm() == 0.0) continue;
+      const double tk = t[k] + lag;
+      while (j + 1 < n && t[j + 1] <= tk) ++j;
+      if (j + 1 >= n || t[j] > tk || t[j + 1] - t[j] > 2.5 * step) continue;
+      const double f = (tk - t[j]) / (t[j + 1] - t[j]);
+      a.push_back(angle_deg((1 - f) * h[j] + f * h[j + 1], down[k]));
+    }
+    if (used) *used = int(a.size());
+    if (a.size() < 50) return double(NAN);
+    const double med = median_of(a);
+    for (double& x : a) x = std::abs(x - med);
+    return 1.4826 * median_of(a);
+  };
+  LagEstimate best;
+  int used = 0;
+  best.angle_std_at_zero_deg = spread(0.0, &used);
+  if (!std::isfinite(best.angle_std_at_zero_deg)) return std::nullopt;
+  best.angle_std_deg = best.angle_std_at_zero_deg;
+  best.readings = used;
+  const double grid = std::max(step / 8.0, 1e-4);
+  for (double lag = -max_lag_s; lag <= max_lag_s + 1e-12; lag += grid) {
+    const double s = spread(lag, nullptr);
+    if (s < best.angle_std_deg) best.angle_std_deg = s, best.lag_s = lag;
+  }
+  return best;
+}
+
+double chi2_quantile(int dof, double p) {
+  const double k = double(std::max(1, dof)), z = normal_quantile(p);
+  const double c = 1.0 - 2.0 / (9.0 * k) + z * std::sqrt(2.0 / (9.0 * k));
+  return k * c * c * c;
+}
+
+}  // namespace compasscal::handheld_detail
