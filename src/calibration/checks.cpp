@@ -37,7 +37,9 @@ std::optional<std::string> clipped_column(const Session& s, const char* column, 
   if (!(hi > lo)) return std::nullopt;  // a constant axis: another check's business
   // Two readings are of one attitude where the other axes agree within 8 sigma of the noise (the noise from
   // successive differences, as for static segments), or to a millionth of the range for noise-free readings.
-  const double tolerance = std::max(8.0 * estimate_noise(s, acc), 1e-6 * (hi - lo));
+  // The noise estimate is of readings of one attitude in a row; where every reading is another attitude it is
+  // the motion's, so the tolerance is at most 2 % of the column's range.
+  const double tolerance = std::clamp(8.0 * estimate_noise(s, acc), 1e-6 * (hi - lo), 0.02 * (hi - lo));
   for (const double end : {hi, lo}) {
     std::size_t count = 0;
     // A clipped axis is pinned while the case takes different attitudes: the readings at the end fall in

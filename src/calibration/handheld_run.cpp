@@ -250,11 +250,10 @@ class HandheldRun {
           resting += g.span.count();
         }
       }
-      by_segments_ = o_.at_rest == "segments" || resting >= 12 || s_.has_time;
-      if (o_.at_rest == "segments" && resting == 0 && rep().poses.empty())
+      by_segments_ = o_.at_rest == "segments" || resting >= 12;
+      if (o_.at_rest == "segments" && norms.size() < 10)
         return refuse(CalibrationStatus::kInsufficientData,
-                      "at rest: segments asked for, and the readings hold no static segment (10 or more "
-                      "consecutive readings with the accelerometer still) and no pose");
+                      "--at-rest segments: fewer than 10 readings outside the poses, so no static segment");
     }
     for (std::size_t i = 0; i < rows_.size(); ++i)
       if (segment_of_[i] >= 0) in_rest_[i] = 1;
@@ -662,7 +661,14 @@ class HandheldRun {
     e.reserve(fit_.size());
     for (const FitSample& x : fit_)
       if (x.mag_weight > 0.0) e.push_back((sol_.L * (x.m - sol_.b)).norm() - 1.0);
-    const double total = robust_sigma(e);
+    // The misfit's RMS over the readings within 5 robust sigma (those beyond, the robust loss sets aside): a
+    // field that varies over the session shows in the tails as much as in the core.
+    const double core = robust_sigma(e);
+    double ss = 0.0;
+    std::size_t used = 0;
+    for (const double x : e)
+      if (std::abs(x) <= 5.0 * core) ss += x * x, ++used;
+    const double total = used ? std::sqrt(ss / double(used)) : core;
     // The noise of |h| from successive readings (differences of a rotation-invariant quantity: motion does
     // not enter), over every reading in file order.
     std::vector<double> d;
@@ -670,7 +676,12 @@ class HandheldRun {
       d.push_back((sol_.L * (samples_[k].m - sol_.b)).norm() -
                   (sol_.L * (samples_[k - 1].m - sol_.b)).norm());
     const double noise = robust_sigma(d) / std::sqrt(2.0);
-    rep().systematic_sigma = std::sqrt(std::max(0.0, total * total - noise * noise));
+    // The excess variance only where it is beyond its own sampling error (one standard error of a robust
+    // variance estimate from n residuals, about 1.65 sqrt(2 / n) of it): a clean session adds nothing.
+    const double excess = total * total - noise * noise;
+    const double excess_se =
+        1.65 * std::sqrt(2.0 / double(std::max<std::size_t>(1, e.size()))) * noise * noise;
+    rep().systematic_sigma = excess > excess_se ? std::sqrt(excess) : 0.0;
     rep().correlation_inflation = correlation_inflation(e);
     if (!sol_.covariance_ok) return;
     sol_.covariance = rep().correlation_inflation * sol_.covariance +
@@ -856,15 +867,22 @@ class HandheldRun {
 
   /// HH14: the magnetometer's lag behind the accelerometer, where the session has times and motion.
   void estimate_magnetometer_lag() {
-    if (!s_.has_time || !acc_calibrated_) return;
+    if (!s_.has_time || !s_.has_acc) return;
+    // The direction of the specific force needs no calibration: the raw one where the accelerometer is not
+    // calibrated, |f| judged against its median.
+    std::vector<double> norms;
+    for (const Reading* x : rows_) norms.push_back(calibrated_acc(*x).norm());
+    std::nth_element(norms.begin(), norms.begin() + long(norms.size() / 2), norms.end());
+    const double unit = acc_calibrated_ ? 1.0 : norms[norms.size() / 2];
+    if (!(unit > 0.0)) return;
     std::vector<double> t;
     std::vector<Vec3> h, down;
     for (std::size_t i = 0; i < rows_.size(); ++i) {
       t.push_back(rows_[i]->t_s);
       h.push_back(sol_.L * (rows_[i]->mag - sol_.b));
       const Vec3 f = calibrated_acc(*rows_[i]);
-      down.push_back(std::abs(f.norm() - 1.0) <= 0.05 && f.norm() > 0 ? Vec3(-f.normalized())
-                                                                      : Vec3(Vec3::Zero()));
+      down.push_back(std::abs(f.norm() / unit - 1.0) <= 0.05 && f.norm() > 0 ? Vec3(-f.normalized())
+                                                                             : Vec3(Vec3::Zero()));
     }
     if (const auto lag = estimate_lag(t, h, down)) {
       rep().mag_lag_s = lag->lag_s;

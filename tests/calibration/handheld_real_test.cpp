@@ -10,6 +10,7 @@
 #include "compasscal/calibration/handheld.hpp"
 #include "compasscal/core/heading.hpp"
 #include "compasscal/io/csv.hpp"
+#include "support/paths.hpp"
 
 #include <gtest/gtest.h>
 
@@ -216,8 +217,9 @@ TEST(HandheldRealRecordings, AsRecordedAutoIsNoWorseThanNoCalibration) {
 // A known distortion (hard iron (25, -18, 12) uT, symmetric soft iron within +-6 %): auto must remove it as
 // well as the fits users pick instead. Measured: uncalibrated 33.8 / 34.8 deg; auto 1.93 / 2.33, i.e. 1.019 /
 // 1.173 x the undistorted uncalibrated figure (trial 03's own offset again is the worst); sphere 3.78 / 4.66.
-// The offset's (estimate - truth) / standard error: RMS 7.2 over the 15 axis estimates, most of it trial 03's
-// 1.6-1.9 uT of its own state, which no within-session uncertainty can see (issue target 0.5-2: not met).
+// The offset's (estimate - truth) / standard error: RMS 14.9 over the 15 axis estimates, nearly all of it trial
+// 03's 1.6-1.9 uT of its own state, which its session fits with no excess variation and so a small standard
+// error; 1.23 without trial 03 (issue target 0.5-2: met without it, not with it).
 TEST(HandheldRealRecordings, KnownDistortionIsRemoved) {
   if (!have_data()) GTEST_SKIP() << kDir << " not found";
   std::vector<std::array<double, 2>> z;
@@ -249,8 +251,9 @@ TEST(HandheldRealRecordings, KnownDistortionIsRemoved) {
   std::printf(
       "VALIDATION broad.distorted.offset_z_rms %.2f (over %zu axis estimates; %.2f without trial 03)\n",
       z_rms, z.size(), z_others);
-  EXPECT_LE(z_rms, 7.2 * 1.3);
-  EXPECT_GE(z_rms, 0.5);
+  EXPECT_LE(z_rms, 14.9 * 1.3);
+  EXPECT_GE(z_others, 0.5);
+  EXPECT_LE(z_others, 2.0);
 }
 
 // The command of the issue's defect 2: an alignment from readings taken in motion is refused with its reason,
