@@ -108,10 +108,11 @@ TEST(Joint, ADisturbedPositionIsNamedAndDoesNotPullTheFit) {
   EXPECT_LT(r.joint->outliers.front().weight, 0.1);
   const Evaluation e0 = evaluate(r0.compass, clean, {&truth, true});
   const Evaluation e = evaluate(r.compass, clean, {&truth, true});
-  std::printf("[joint, one position disturbed by 5 %% of the field] own heading error RMS %.4f deg against %.4f "
-              "undisturbed (%.2f x); the position's weight %.3f\n",
-              e.calibration_error->rms, e0.calibration_error->rms,
-              e.calibration_error->rms / e0.calibration_error->rms, r.joint->outliers.front().weight);
+  std::printf(
+      "[joint, one position disturbed by 5 %% of the field] own heading error RMS %.4f deg against %.4f "
+      "undisturbed (%.2f x); the position's weight %.3f\n",
+      e.calibration_error->rms, e0.calibration_error->rms,
+      e.calibration_error->rms / e0.calibration_error->rms, r.joint->outliers.front().weight);
   EXPECT_LT(e.calibration_error->rms, 1.5 * e0.calibration_error->rms)
       << e.calibration_error->rms << " against " << e0.calibration_error->rms;
   // Without the robust loss the same position pulls the fit.

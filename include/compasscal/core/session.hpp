@@ -48,8 +48,8 @@ struct Session {
   std::vector<Reading> readings;
   bool has_platform = false;  ///< position, phase and encoder columns present
   bool has_acc = false;
-  bool has_pose = false;  ///< a pose column present
-  bool has_time = false;  ///< a time column (t_s) present
+  bool has_pose = false;                        ///< a pose column present
+  bool has_time = false;                        ///< a time column (t_s) present
   std::map<std::string, std::string> metadata;  ///< "# key: value" lines
   std::string source;                           ///< file name, for messages
 };
