@@ -1,4 +1,4 @@
-// Timings of the hand-held methods (issue 8's speed targets): the algebraic ellipsoid on 300 samples
+// Timings of the hand-held methods: the algebraic ellipsoid on 300 samples
 // (target <= 50 us) and ellipsoid-ml with the alignment to the accelerometer on 50, 500 and 5000 free samples
 // plus the six poses of 20 readings (target <= 5 ms), and without the alignment, on the paper's compass.
 

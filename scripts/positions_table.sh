@@ -1,5 +1,5 @@
 #!/bin/bash
-# The heading error against the number of calibration positions (issue 7): D-optimal designs
+# The heading error against the number of calibration positions: D-optimal designs
 # (`plan --positions N`) beside the hand-written protocols, each simulated on the built-in `paper` compass
 # (imperfect platform and mount), calibrated with `--method joint` and evaluated against the truth, over a few
 # seeds. Prints a Markdown table. Usage: scripts/positions_table.sh [BUILD_DIR] [SEEDS] [REPEATS]

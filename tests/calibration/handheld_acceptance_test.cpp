@@ -1,4 +1,4 @@
-// Issue 8's acceptance figures for the hand-held methods: 300 hand-held samples (one reading each, the
+// The acceptance figures of the hand-held methods: 300 hand-held samples (one reading each, the
 // compass's own noise) plus the six poses (20 readings each) on the built-in compasses, each calibration
 // evaluated against the truth on the platform protocol's evaluation positions (level and +-60 deg), its RMS
 // heading error against the noise floor (the true calibration on the same readings), as the joint acceptance
@@ -126,7 +126,7 @@ TEST_P(HandheldAcceptance, ThreeHundredSamplesAndSixPoses) {
               z_rms);
   EXPECT_GT(z_rms, 0.5);
   EXPECT_LT(z_rms, 2.0);
-  // The issue's targets.
+  // The targets.
   EXPECT_LE(aligned.level_ratio(), 1.5);
   EXPECT_LE(aligned.tilt_ratio(), 1.5);
   EXPECT_LE(disturbed.offset_rms(), 2.0 * std::max(clean.offset_rms(), 1e-3));

@@ -1,4 +1,4 @@
-// The protocol's mountings and readings per position through the tool (issue 7): `plan --mountings` and
+// The protocol's mountings and readings per position through the tool: `plan --mountings` and
 // `--repeats`, and `simulate` following the plan's "# repeats: N" unless told otherwise.
 
 #include "support/cli.hpp"

@@ -57,7 +57,7 @@ TEST(Diff, WithAGeneralTScaleAndAxesGiveWayToTAsAWhole) {
 }
 
 TEST(Diff, TwoSoftIronJointCalibrationsOfOneCompassDifferByNoiseAlone) {
-  // The case: a soft-iron compass, k off by 2 % and axes by 0.6-0.8 deg in the Mk Mo split, headings
+  // The case: a soft-iron compass, k off by 2 % and axes by 0.6-0.8 deg in the Mk Mo split, headings
   // fine. With --soft-iron the file says T is general; diff compares T whole.
   const Compass truth = *builtin_compass("soft-iron");
   PlanOptions po;

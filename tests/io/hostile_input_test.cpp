@@ -1,4 +1,4 @@
-// The readers under hostile input (issue 10): every problem is an InputError naming the place, never a crash,
+// The readers under hostile input (docs/hostile-input.md): every problem is an InputError naming the place, never a crash,
 // a raw library exception or a whole value echoed.
 
 #include "compasscal/io/calibration_json.hpp"

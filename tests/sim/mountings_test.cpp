@@ -1,4 +1,4 @@
-// The protocol with more than one mounting of the case in its fixture (issue 7): the plan, the simulated
+// The protocol with more than one mounting of the case in its fixture: the plan, the simulated
 // attitude of the turned case, and the methods that know mounting 0 only (error separation, the evaluation).
 
 #include "compasscal/calibration/error_separation.hpp"

@@ -1,5 +1,5 @@
 // The seeded simulator against a golden file: a silent change to the models, the random stream or the file
-// format shows here (house style 6). Regenerate tests/data/golden_session_paper_seed42.csv only for an
+// format shows here. Regenerate tests/data/golden_session_paper_seed42.csv only for an
 // intended change, and say so in the commit: COMPASSCAL_REGENERATE_GOLDEN=1 bin/compasscal_tests
 // --gtest_filter='SimulatorGolden*' rewrites it. The noise is the simulator's own Box-Muller transform of
 // std::mt19937_64 (src/sim/simulator.cpp), both fixed by the standard, so the file does not depend on the

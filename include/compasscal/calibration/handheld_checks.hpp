@@ -1,5 +1,5 @@
 #pragma once
-// Checks with reasons for hand-held sessions (issue 8; docs/method-handheld-checks.md): pure functions on a
+// Checks with reasons for hand-held sessions (docs/method-handheld-checks.md): pure functions on a
 // Session and on vectors the caller has already calibrated, so that every hand-held method (sphere,
 // ellipsoid, ellipsoid-ml, the accelerometer-aided alignment, auto) can call them before and after its fit.
 //
