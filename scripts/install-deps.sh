@@ -2,11 +2,12 @@
 # Installs the Debian 12 packages compasscal needs to build, test and run (as root, or through sudo).
 #   build:  cmake g++ make libeigen3-dev libceres-dev libcli11-dev nlohmann-json3-dev libfmt-dev
 #   tests:  libgtest-dev libbenchmark-dev chromium (headless rendering of the HTML report), clang-14 (the
-#           sanitizer build and the libFuzzer harnesses)
+#           sanitizer build and the libFuzzer harnesses), clang-format-14 (the format check), ccache (a
+#           compiler cache that a fresh clone on a machine that built the same code reuses)
 set -euo pipefail
 packages=(cmake g++ make libeigen3-dev libceres-dev libcli11-dev nlohmann-json3-dev libfmt-dev)
 if [[ "${1:-}" == "--tests" ]]; then
-  packages+=(libgtest-dev libbenchmark-dev chromium clang-14 libclang-rt-14-dev)
+  packages+=(libgtest-dev libbenchmark-dev chromium clang-14 libclang-rt-14-dev clang-format-14 ccache)
 fi
 missing=()
 for p in "${packages[@]}"; do
