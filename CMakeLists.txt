@@ -14,6 +14,8 @@ option(COMPASSCAL_BUILD_BENCH "Build the benchmarks" ${COMPASSCAL_TOP_LEVEL})
 option(COMPASSCAL_BUILD_APPS "Build the compasscal command-line tool" ${COMPASSCAL_TOP_LEVEL})
 option(COMPASSCAL_INSTALL "Generate the install target and the installed package" ${COMPASSCAL_TOP_LEVEL})
 option(COMPASSCAL_BUILD_FUZZERS "Build the libFuzzer harnesses under fuzz/ (clang, -fsanitize=fuzzer)" OFF)
+option(COMPASSCAL_UNITY_BUILD "Compile the tests in groups of sources, one translation unit each (cmake/unity.cmake)"
+       OFF)
 
 # Only a top-level build sets the build type and the output directory; a parent project keeps its own.
 if(COMPASSCAL_TOP_LEVEL)
@@ -24,6 +26,7 @@ if(COMPASSCAL_TOP_LEVEL)
 endif()
 include(GNUInstallDirs)
 include(CMakePackageConfigHelpers)
+include(${PROJECT_SOURCE_DIR}/cmake/unity.cmake)
 
 find_package(Eigen3 3.3 REQUIRED NO_MODULE)
 find_package(Ceres REQUIRED)

@@ -31,6 +31,16 @@ std::string describe_direction(const Vec3& v) {
   return fmt::format("the body direction ({:.2f}, {:.2f}, {:.2f})", u.x(), u.y(), u.z());
 }
 
+/// The SVD of a tall n x 3 matrix M (n >= 3) through the 3 x 3 R of its QR decomposition: M = Q R and
+/// R = U S V^T give M = (Q U) S V^T, the same singular values S and right singular vectors V. Eigen's SVD of
+/// a matrix with dynamic rows would instead instantiate its QR preconditioners, the most expensive code of
+/// this layer to compile (docs/development.md, "Build time"), for the same result.
+Eigen::JacobiSVD<Mat3> svd_of_tall(const Eigen::MatrixX3d& m, unsigned options) {
+  const Eigen::HouseholderQR<Eigen::MatrixX3d> qr(m);
+  const Mat3 R = qr.matrixQR().topRows<3>().triangularView<Eigen::Upper>();
+  return Eigen::JacobiSVD<Mat3>(R, options);
+}
+
 AccelCalibrationResult refuse(AccelCalibrationResult r, std::string message) {
   r.ok = false;
   r.message = std::move(message);
@@ -64,7 +74,7 @@ AccelCalibrationResult calibrate_accelerometer(const std::vector<StaticPosition>
   // invertible A) = 1 + rank of the centred reference. The reference is noise-free, so its spread decides.
   const Eigen::RowVector3d f_mean = f_ref.colwise().mean();
   const Eigen::MatrixX3d f_c = f_ref.rowwise() - f_mean;
-  const Eigen::JacobiSVD<Eigen::MatrixX3d> svd_f(f_c, Eigen::ComputeFullV);
+  const Eigen::JacobiSVD<Mat3> svd_f = svd_of_tall(f_c, Eigen::ComputeFullV);
   const Vec3 spread_g = svd_f.singularValues() / std::sqrt(double(n));  // RMS along each principal direction
   int excited = 0;
   for (int k = 0; k < 3; ++k) excited += spread_g[k] >= kMinReferenceSpread_g;
@@ -96,7 +106,7 @@ AccelCalibrationResult calibrate_accelerometer(const std::vector<StaticPosition>
                                 "xyz"[j]));
   }
   const Eigen::MatrixX3d raw_s = raw_c * scale.cwiseInverse().asDiagonal();
-  const Vec3 sv = Eigen::JacobiSVD<Eigen::MatrixX3d>(raw_s).singularValues();
+  const Vec3 sv = svd_of_tall(raw_s, 0).singularValues();
   if (!(sv[2] > kMinRawConditionRatio * sv[0]))
     return refuse(r,
                   "the raw outputs vary along fewer than three independent directions although the attitude "

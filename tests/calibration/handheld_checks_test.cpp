@@ -7,6 +7,8 @@
 #include "compasscal/core/rotation.hpp"
 #include "compasscal/io/csv.hpp"
 
+#include "support/paths.hpp"
+
 #include <fmt/format.h>
 #include <gtest/gtest.h>
 

@@ -9,6 +9,7 @@
 
 #include "support/handheld.hpp"
 #include "support/methods.hpp"
+#include "support/paths.hpp"
 
 #include <gtest/gtest.h>
 

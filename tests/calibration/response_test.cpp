@@ -3,6 +3,8 @@
 #include "compasscal/io/csv.hpp"
 #include "compasscal/io/files.hpp"
 
+#include "support/paths.hpp"
+
 #include <gtest/gtest.h>
 
 #include <cmath>

@@ -6,6 +6,8 @@
 #include "compasscal/io/csv.hpp"
 #include "compasscal/io/errors.hpp"
 
+#include "support/paths.hpp"
+
 #include <gtest/gtest.h>
 
 #include <cmath>

@@ -10,6 +10,8 @@
 #include <random>
 #include <string>
 
+#include "support/paths.hpp"
+
 namespace compasscal::test {
 
 struct CliResult {
@@ -56,7 +58,7 @@ class ScratchDir {
 inline CliResult run_cli(const std::string& args, const ScratchDir& dir, const std::string& stdin_file = "") {
   const std::string out = dir.file(".stdout"), err = dir.file(".stderr");
   std::string cmd =
-      "cd '" + dir.path().string() + "' && '" COMPASSCAL_CLI "' " + args + " >'" + out + "' 2>'" + err + "'";
+      "cd '" + dir.path().string() + "' && '" + std::string(COMPASSCAL_CLI) + "' " + args + " >'" + out + "' 2>'" + err + "'";
   if (!stdin_file.empty())
     cmd += " <'" + stdin_file + "'";
   else

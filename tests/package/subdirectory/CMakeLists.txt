@@ -4,7 +4,7 @@
 cmake_minimum_required(VERSION 3.25)
 project(compasscal_subdirectory_consumer LANGUAGES CXX)
 set(CMAKE_RUNTIME_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR}/my-bin)
-add_subdirectory(${COMPASSCAL_SOURCE_DIR} compasscal EXCLUDE_FROM_ALL)
+add_subdirectory(${COMPASSCAL_SOURCE_DIR} ${COMPASSCAL_BINARY_DIR} EXCLUDE_FROM_ALL)
 foreach(opt COMPASSCAL_BUILD_TESTS COMPASSCAL_BUILD_BENCH COMPASSCAL_INSTALL)
   if(${opt})
     message(FATAL_ERROR "${opt} is on in a subproject")
