@@ -51,6 +51,7 @@ set(COMPASSCAL_CLI_TEST_SOURCES
   cli/cli_mountings_test.cpp
   cli/cli_handheld_test.cpp
   cli/response_cli_test.cpp
+  docs/readme_test.cpp
   report/report_render_test.cpp)
 if(COMPASSCAL_BUILD_APPS)
   list(APPEND COMPASSCAL_TEST_SOURCES ${COMPASSCAL_CLI_TEST_SOURCES})
@@ -104,7 +105,7 @@ if(COMPASSCAL_BUILD_APPS)
     GROUP cli_a cli/cli_calibrate_test.cpp cli/cli_io_test.cpp cli/cli_session_input_test.cpp
           cli/cli_compare_test.cpp cli/cli_hostile_test.cpp
     GROUP cli_b cli/cli_apply_test.cpp cli/cli_mountings_test.cpp cli/cli_handheld_test.cpp
-          cli/response_cli_test.cpp report/report_render_test.cpp)
+          cli/response_cli_test.cpp docs/readme_test.cpp report/report_render_test.cpp)
 endif()
 compasscal_unity_groups(compasscal_tests BASE ${CMAKE_CURRENT_SOURCE_DIR} ${COMPASSCAL_TEST_GROUPS})
 # The statistical tests over many seeds carry the label `seeds`: they run the code paths of their single-seed
