@@ -1,7 +1,7 @@
 // The joint method against known truth over 50 seeds per built-in compass, beside error separation on the
 // same sessions: heading error against the noise floor, the calibration's own heading error, and whether the
 // covariance is honest (predicted spread of the estimates against their measured spread over the seeds).
-// Prints the figures the README quotes. The honesty check runs on 200 seeds: a spread from 50 seeds is
+// Prints the figures docs/validation.md quotes. The honesty check runs on 200 seeds: a spread from 50 seeds is
 // known only to +-10 % (1 sigma), and with 34 parameters a few ratios came out of 0.8-1.25 by chance (field_D
 // on high-dip 1.43 on seeds 1-50, 0.84-1.43 over six batches of 50 seeds, 1.03 on 400).
 #include "compasscal/calibration/error_separation.hpp"
@@ -10,6 +10,8 @@
 #include "compasscal/evaluation/evaluation.hpp"
 #include "compasscal/sim/plan.hpp"
 #include "compasscal/sim/simulator.hpp"
+
+#include "support/validation.hpp"
 
 #include <gtest/gtest.h>
 
@@ -21,7 +23,7 @@
 namespace compasscal {
 namespace {
 
-constexpr int kSeeds = 50;          ///< the heading and platform figures (the issue's 50 seeds)
+constexpr int kSeeds = 50;          ///< the heading and platform figures (50 seeds)
 constexpr int kHonestySeeds = 200;  ///< the standard errors against the spread over the seeds
 
 double quantile(std::vector<double> v, double q) {
@@ -130,6 +132,17 @@ TEST_P(JointAcceptance, FiftySeeds) {
       kSeeds, quantile(es_ratio, 0.95), quantile(j_ratio, 0.95), quantile(es_cal, 0.5),
       quantile(es_cal, 0.95), quantile(es_cal, 1.0), quantile(j_cal, 0.5), quantile(j_cal, 0.95),
       quantile(j_cal, 1.0), pooled_ratio, within_2sigma, platform_z.size());
+  const std::string key = "joint." + cs.compass + (cs.mountings ? ".default." : ".one_mounting.");
+  test::validation_figure(key + "ratio_es", quantile(es_ratio, 0.95), 3);
+  test::validation_figure(key + "ratio_joint", quantile(j_ratio, 0.95), 3);
+  test::validation_figure(key + "own_es.median", quantile(es_cal, 0.5), 3);
+  test::validation_figure(key + "own_es.p95", quantile(es_cal, 0.95), 3);
+  test::validation_figure(key + "own_es.worst", quantile(es_cal, 1.0), 3);
+  test::validation_figure(key + "own_joint.median", quantile(j_cal, 0.5), 3);
+  test::validation_figure(key + "own_joint.p95", quantile(j_cal, 0.95), 3);
+  test::validation_figure(key + "own_joint.worst", quantile(j_cal, 1.0), 3);
+  test::validation_figure(key + "predicted_over_measured", pooled_ratio, 3);
+  test::validation_figure(key + "within_2sigma", within_2sigma, 3);
   // Standard error (mean over the seeds) / spread over the seeds, per parameter; printed per group.
   std::vector<double> std_ratio(names.size(), 0.0);
   for (std::size_t k = 0; k < names.size(); ++k) {
@@ -159,11 +172,11 @@ TEST_P(JointAcceptance, FiftySeeds) {
   // The joint fit is no worse than error separation on the same sessions.
   EXPECT_LE(quantile(j_cal, 0.5), quantile(es_cal, 0.5) * 1.02);
   if (cs.mountings) {
-    // The default protocol: the targets.
+    // The default protocol: the targets.
     EXPECT_LE(quantile(j_ratio, 0.95), 1.1);
     if (cs.compass == "paper") {
       EXPECT_LE(quantile(j_cal, 1.0), 0.06);   // every seed
-      EXPECT_LE(quantile(j_cal, 0.95), 0.03);  // the aim, in 95 % of seeds
+      EXPECT_LE(quantile(j_cal, 0.95), 0.03);  // the aim, in 95 % of seeds
     }
     // Under an honest covariance 95.4 % of the z-scores lie within 2; over 50 seeds x 8 errors that fraction
     // is known to about +-1 % (1 sigma), so 0.95 would fail by chance about a third of the time: 0.93.
@@ -176,7 +189,7 @@ TEST_P(JointAcceptance, FiftySeeds) {
     // 0.01-0.02 deg; that bias is in no covariance, so the prediction falls short (0.52-0.82 measured), and
     // with the assumed --platform-std on it the budget over-predicts (ErrorBudgetJoint). Not asserted.
   }
-  // The 0.8-1.25 for every parameter (over 200 seeds a spread is known to about +-5 %, 1 sigma).
+  // 0.8-1.25 for every parameter (over 200 seeds a spread is known to about +-5 %, 1 sigma).
   for (std::size_t k = 0; k < names.size(); ++k) {
     if (std_ratio[k] == 0.0) continue;
     EXPECT_GT(std_ratio[k], 0.8) << names[k];

@@ -4,6 +4,7 @@
 #include "compasscal/io/files.hpp"
 
 #include "support/paths.hpp"
+#include "support/validation.hpp"
 
 #include <gtest/gtest.h>
 
@@ -36,6 +37,12 @@ TEST(ResponseFitPaper, Table2GivesTable3ToThePrintedDigits) {
   ASSERT_EQ(out.rows(), 12);
   const ResponseFitResult r = fit_response(out, truth);
   ASSERT_TRUE(r.ok) << r.message;
+  for (int i = 0; i < 3; ++i) {
+    const std::string axis = std::string(1, char('x' + i));
+    test::validation_figure("paper.table3.k_" + axis, r.axes[std::size_t(i)].slope, 4);
+    test::validation_figure("paper.table3.b_" + axis, r.axes[std::size_t(i)].intercept, 4);
+    test::validation_figure("paper.table3.residual_std_" + axis, r.axes[std::size_t(i)].residual_std, 2);
+  }
   // Table 3; tolerance: half a unit in the last printed digit.
   EXPECT_NEAR(r.axes[0].slope, 3269.025, 0.5e-3);
   EXPECT_NEAR(r.axes[1].slope, 3164.3724, 0.5e-4);
