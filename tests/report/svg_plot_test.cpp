@@ -207,9 +207,11 @@ TEST(Plot, SeriesGetDistinctColourAndMarkerPairs) {
   EXPECT_EQ(styles.size(), 12u);
   // Nine series (the paper's attitudes) are drawn with nine different looks.
   Plot p;
-  for (int i = 0; i < 9; ++i)
-    p.series.push_back(
-        {"s" + std::to_string(i), {{0, double(i)}, {1, double(i)}}, SeriesStyle::kMarkers, -1, false});
+  for (int i = 0; i < 9; ++i) {
+    std::string name = "s";  // appended, not "s" + to_string(i): GCC 12's -Wrestrict misfires on that inlined
+    name += std::to_string(i);
+    p.series.push_back({name, {{0, double(i)}, {1, double(i)}}, SeriesStyle::kMarkers, -1, false});
+  }
   const std::string svg = p.to_svg(800, 400);
   EXPECT_EQ(test::markup_problem(svg, test::Markup::kXml), "");
   for (int i = 0; i < kPaletteSize; ++i) EXPECT_TRUE(contains(svg, palette_colour(i)));
