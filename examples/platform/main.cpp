@@ -26,8 +26,8 @@ int main() {
   against_truth.truth = &truth;
   const Evaluation ev = evaluate(result.compass, session, against_truth);
   const double rms = ev.heading.back().rms, floor_rms = ev.noise_floor->rms;
-  std::printf("joint: heading error rms %.4f deg, noise floor %.4f deg (%.2f x), own error max %.4f deg\n", rms,
-              floor_rms, rms / floor_rms, ev.calibration_error->max);
+  std::printf("joint: heading error rms %.4f deg, noise floor %.4f deg (%.2f x), own error max %.4f deg\n",
+              rms, floor_rms, rms / floor_rms, ev.calibration_error->max);
   // The joint fit is within a few per cent of the floor on this protocol (docs/validation.md): 1.5 x would
   // be a broken calibration, not noise.
   constexpr double kMaxRatioToFloor = 1.5;

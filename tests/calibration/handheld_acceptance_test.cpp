@@ -3,8 +3,8 @@
 // evaluated against the truth on the platform protocol's evaluation positions (level and +-60 deg), its RMS
 // heading error against the noise floor (the true calibration on the same readings), as the joint acceptance
 // test does. Also: without poses, a surface 0.2 deg out of level with and without placing each pose twice, 3
-// % of samples disturbed by 20 % of the field, and partial coverage with auto. Prints the figures the README
-// quotes.
+// % of samples disturbed by 20 % of the field, and partial coverage with auto. Prints the figures
+// docs/validation.md quotes.
 
 #include "compasscal/calibration/methods.hpp"
 #include "compasscal/evaluation/evaluation.hpp"

@@ -1,9 +1,9 @@
 // The joint method against known truth over 50 seeds per built-in compass, beside error separation on the
 // same sessions: heading error against the noise floor, the calibration's own heading error, and whether the
 // covariance is honest (predicted spread of the estimates against their measured spread over the seeds).
-// Prints the figures docs/validation.md quotes. The honesty check runs on 200 seeds: a spread from 50 seeds is
-// known only to +-10 % (1 sigma), and with 34 parameters a few ratios came out of 0.8-1.25 by chance (field_D
-// on high-dip 1.43 on seeds 1-50, 0.84-1.43 over six batches of 50 seeds, 1.03 on 400).
+// Prints the figures docs/validation.md quotes. The honesty check runs on 200 seeds: a spread from 50 seeds
+// is known only to +-10 % (1 sigma), and with 34 parameters a few ratios came out of 0.8-1.25 by chance
+// (field_D on high-dip 1.43 on seeds 1-50, 0.84-1.43 over six batches of 50 seeds, 1.03 on 400).
 #include "compasscal/calibration/error_separation.hpp"
 #include "compasscal/calibration/joint.hpp"
 #include "compasscal/evaluation/error_budget.hpp"

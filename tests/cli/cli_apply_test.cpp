@@ -70,8 +70,8 @@ TEST(CliApply, APipeGivesWhatTheFileGives) {
   setup(dir);
   const CliResult file = run_cli("apply --cal truth.json s.csv --out h.csv", dir);
   ASSERT_EQ(file.code, 0) << file.err;
-  const std::string cmd = "cat '" + dir.file("s.csv") + "' | '" + std::string(COMPASSCAL_CLI) + "' apply --cal '" +
-                          dir.file("truth.json") + "' - > '" + dir.file("p.csv") + "'";
+  const std::string cmd = "cat '" + dir.file("s.csv") + "' | '" + std::string(COMPASSCAL_CLI) +
+                          "' apply --cal '" + dir.file("truth.json") + "' - > '" + dir.file("p.csv") + "'";
   ASSERT_EQ(std::system(cmd.c_str()), 0);
   EXPECT_EQ(slurp(dir.file("p.csv")), slurp(dir.file("h.csv")));
   EXPECT_FALSE(slurp(dir.file("h.csv")).empty());

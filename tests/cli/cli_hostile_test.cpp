@@ -1,6 +1,6 @@
-// The tool under hostile input and faults (issue 10), one test per defect class at least, with the issue's
-// reproducers: every case gives the promised exit code (2 bad input, 1 refused or output failed) and a
-// message naming the cause, and leaves no file behind or changed.
+// The tool under hostile input and faults, one test per defect class at least, with the reproducers of
+// docs/hostile-input.md: every case gives the promised exit code (2 bad input, 1 refused or output failed)
+// and a message naming the cause, and leaves no file behind or changed.
 
 #include "support/cli.hpp"
 #include "support/text.hpp"
@@ -60,7 +60,7 @@ std::size_t hidden_files(const fs::path& dir) {
 // ---- 1. output files -------------------------------------------------------------------------------------
 
 TEST(CliHostileOutput, ADeviceIsWrittenThroughNotReplaced) {
-  // The issue's reproducer is `plan --out /dev/null` as root. Root could replace the machine's /dev/null if
+  // The reproducer is `plan --out /dev/null` as root. Root could replace the machine's /dev/null if
   // the tool regressed, so as root the test writes to a null device of its own (mknod c 1 3) in its folder;
   // anyone else cannot replace /dev/null (no write permission on /dev) and writes to it.
   ScratchDir dir;

@@ -18,8 +18,10 @@ std::vector<std::string> source_lines(const std::string& relative) {
 }
 
 /// The lines of the fenced block that follows the line starting with `marker` (empty when there is none).
-std::vector<std::string> fenced_block_after(const std::vector<std::string>& lines, const std::string& marker) {
-  auto it = std::find_if(lines.begin(), lines.end(), [&](const std::string& l) { return l.starts_with(marker); });
+std::vector<std::string> fenced_block_after(const std::vector<std::string>& lines,
+                                            const std::string& marker) {
+  auto it =
+      std::find_if(lines.begin(), lines.end(), [&](const std::string& l) { return l.starts_with(marker); });
   if (it == lines.end() || ++it == lines.end() || !it->starts_with("```")) return {};
   std::vector<std::string> block;
   for (++it; it != lines.end() && !it->starts_with("```"); ++it) block.push_back(*it);

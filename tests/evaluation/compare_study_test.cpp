@@ -147,8 +147,8 @@ TEST(CompareStudy, PerturbedCompassesAreNewAndStillCalibrated) {
     EXPECT_EQ(m.trials_ok, 4) << m.first_failure;
     // Measured (seed 11, the default protocol: 20 readings per position, so a floor of averaged readings):
     // ellipsoid-ml:accel about 1.1-1.3 x the floor on compasses drawn around the paper's; error separation
-    // 1.85 x at +-60 deg, its own error (it trusts the platform) dominating the lower floor (README, the
-    // joint method's table: 1.66-2.30 x in 95 % of seeds).
+    // 1.85 x at +-60 deg, its own error (it trusts the platform) dominating the lower floor
+    // (docs/validation.md, the joint method's table: 1.66-2.30 x in 95 % of seeds).
     const double bound = m.method == "error-separation" ? 2.5 : 1.6;
     EXPECT_LT(m.level.rms, bound * m.floor_level.rms);
     EXPECT_LT(m.tilted60.rms, bound * m.floor_tilted60.rms);

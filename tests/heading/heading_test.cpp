@@ -100,7 +100,8 @@ TEST(Heading, PaperCompassRawLevelErrorIsAbout17Point7Degrees) {
       paper_level_max_error(MagStage::kBiasScale), paper_level_max_error(MagStage::kAll));
   test::validation_figure("paper.level_noise_free.raw", paper_level_max_error(MagStage::kRaw), 2);
   test::validation_figure("paper.level_noise_free.bias", paper_level_max_error(MagStage::kBias), 2);
-  test::validation_figure("paper.level_noise_free.bias_scale", paper_level_max_error(MagStage::kBiasScale), 2);
+  test::validation_figure("paper.level_noise_free.bias_scale", paper_level_max_error(MagStage::kBiasScale),
+                          2);
   std::printf("VALIDATION paper.level_noise_free.all %.0e\n", paper_level_max_error(MagStage::kAll));
   EXPECT_NEAR(paper_level_max_error(MagStage::kRaw), 17.7, 0.15);
   EXPECT_NEAR(paper_level_max_error(MagStage::kBias), 2.4, 0.1);

@@ -1,5 +1,5 @@
-// The readers under hostile input (docs/hostile-input.md): every problem is an InputError naming the place, never a crash,
-// a raw library exception or a whole value echoed.
+// The readers under hostile input (docs/hostile-input.md): every problem is an InputError naming the place,
+// never a crash, a raw library exception or a whole value echoed.
 
 #include "compasscal/io/calibration_json.hpp"
 #include "compasscal/io/compass_json.hpp"

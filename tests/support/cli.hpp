@@ -57,8 +57,8 @@ class ScratchDir {
 /// Runs `compasscal ARGS` in `dir` (a shell command line; quote arguments yourself).
 inline CliResult run_cli(const std::string& args, const ScratchDir& dir, const std::string& stdin_file = "") {
   const std::string out = dir.file(".stdout"), err = dir.file(".stderr");
-  std::string cmd =
-      "cd '" + dir.path().string() + "' && '" + std::string(COMPASSCAL_CLI) + "' " + args + " >'" + out + "' 2>'" + err + "'";
+  std::string cmd = "cd '" + dir.path().string() + "' && '" + std::string(COMPASSCAL_CLI) + "' " + args +
+                    " >'" + out + "' 2>'" + err + "'";
   if (!stdin_file.empty())
     cmd += " <'" + stdin_file + "'";
   else
