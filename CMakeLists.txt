@@ -44,7 +44,7 @@ set(COMPASSCAL_CLI_COMMAND_SOURCES
   apps/compasscal/cmd_plan.cpp apps/compasscal/cmd_simulate.cpp apps/compasscal/cmd_calibrate.cpp
   apps/compasscal/cmd_evaluate.cpp apps/compasscal/cmd_report.cpp apps/compasscal/cmd_apply.cpp
   apps/compasscal/cmd_response.cpp apps/compasscal/cmd_diff.cpp apps/compasscal/cmd_demo.cpp
-  apps/compasscal/cmd_export.cpp apps/compasscal/cmd_compare.cpp)
+  apps/compasscal/cmd_export.cpp apps/compasscal/cmd_compare.cpp apps/compasscal/cmd_station.cpp)
 if(COMPASSCAL_BUILD_APPS OR COMPASSCAL_BUILD_FUZZERS)
   find_package(CLI11 REQUIRED)
   add_library(compasscal_cli_commands OBJECT ${COMPASSCAL_CLI_COMMAND_SOURCES})

@@ -1,10 +1,12 @@
 #!/usr/bin/env bash
 # Installs the Debian 12 packages compasscal needs to build, test and run (as root, or through sudo).
 #   build:  cmake g++ make libeigen3-dev libceres-dev libcli11-dev nlohmann-json3-dev libfmt-dev
+#           libserialport-dev libcpp-httplib-dev (the station: serial ports, the live web view)
 #   tests:  libgtest-dev libbenchmark-dev chromium (headless rendering of the HTML report), clang-14 (the
 #           sanitizer build and the libFuzzer harnesses)
 set -euo pipefail
-packages=(cmake g++ make libeigen3-dev libceres-dev libcli11-dev nlohmann-json3-dev libfmt-dev)
+packages=(cmake g++ make libeigen3-dev libceres-dev libcli11-dev nlohmann-json3-dev libfmt-dev
+          libserialport-dev libcpp-httplib-dev)
 if [[ "${1:-}" == "--tests" ]]; then
   packages+=(libgtest-dev libbenchmark-dev chromium clang-14 libclang-rt-14-dev)
 fi

@@ -6,6 +6,8 @@
 #   evaluation   evaluation, error budget, comparison of calibrations       calibration
 #   io           CSV and JSON files, atomic writes, input errors            evaluation, sim
 #   report       the HTML report and its SVG figures                        io
+#   station      the calibration station: sources, the line protocol, the   report (libserialport,
+#                session writer, live views, verdicts, batches              cpp-httplib)
 # `compasscal` is all of them.
 
 function(compasscal_layer name)
@@ -26,7 +28,7 @@ compasscal_layer(core
   SOURCES core/rotation.cpp core/model.cpp core/session.cpp core/heading.cpp core/batch.cpp
   PUBLIC Eigen3::Eigen)
 compasscal_layer(sim
-  SOURCES sim/plan.cpp sim/simulator.cpp sim/handheld.cpp
+  SOURCES sim/plan.cpp sim/simulator.cpp sim/handheld.cpp sim/station_sim.cpp
   PUBLIC compasscal_core PRIVATE fmt::fmt)
 compasscal_layer(calibration
   SOURCES calibration/calibration.cpp calibration/accelerometer.cpp calibration/harmonic.cpp calibration/response.cpp
@@ -44,9 +46,23 @@ compasscal_layer(report
   SOURCES report/svg_plot.cpp report/html_report.cpp
   PUBLIC compasscal_io PRIVATE fmt::fmt nlohmann_json::nlohmann_json)
 
+# The station's I/O: libserialport and cpp-httplib (Debian: libserialport-dev, libcpp-httplib-dev, which
+# ships it compiled), linked by name so that the exported package names no build path.
+find_library(COMPASSCAL_SERIALPORT_LIBRARY serialport REQUIRED)
+find_library(COMPASSCAL_HTTPLIB_LIBRARY cpp-httplib REQUIRED)
+find_path(COMPASSCAL_SERIALPORT_INCLUDE libserialport.h REQUIRED)
+find_path(COMPASSCAL_HTTPLIB_INCLUDE httplib.h REQUIRED)
+compasscal_layer(station
+  SOURCES station/channel.cpp station/stream_format.cpp station/session_writer.cpp station/controller.cpp
+          station/station.cpp station/sim_device.cpp station/view.cpp station/verdict.cpp station/batch.cpp
+  PUBLIC compasscal_io PRIVATE serialport cpp-httplib fmt::fmt nlohmann_json::nlohmann_json Threads::Threads)
+target_include_directories(compasscal_station SYSTEM PRIVATE ${COMPASSCAL_SERIALPORT_INCLUDE}
+                                                             ${COMPASSCAL_HTTPLIB_INCLUDE})
+
 add_library(compasscal INTERFACE)
 add_library(compasscal::compasscal ALIAS compasscal)
 target_link_libraries(compasscal INTERFACE compasscal_core compasscal_sim compasscal_calibration
-                                           compasscal_evaluation compasscal_io compasscal_report)
+                                           compasscal_evaluation compasscal_io compasscal_report
+                                           compasscal_station)
 set(COMPASSCAL_LAYERS compasscal_core compasscal_sim compasscal_calibration compasscal_evaluation
-                      compasscal_io compasscal_report PARENT_SCOPE)
+                      compasscal_io compasscal_report compasscal_station PARENT_SCOPE)

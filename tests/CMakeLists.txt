@@ -39,7 +39,8 @@ set(COMPASSCAL_TEST_SOURCES
   sim/plan_test.cpp
   sim/simulator_golden_test.cpp
   sim/mountings_test.cpp
-  sim/handheld_test.cpp)
+  sim/handheld_test.cpp
+  station/station_test.cpp)
 # The tests that run the command-line tool, built only with it (COMPASSCAL_BUILD_APPS).
 set(COMPASSCAL_CLI_TEST_SOURCES
   cli/cli_calibrate_test.cpp
@@ -51,7 +52,9 @@ set(COMPASSCAL_CLI_TEST_SOURCES
   cli/cli_mountings_test.cpp
   cli/cli_handheld_test.cpp
   cli/response_cli_test.cpp
-  report/report_render_test.cpp)
+  report/report_render_test.cpp
+  station/station_cli_test.cpp
+  station/station_view_test.cpp)
 if(COMPASSCAL_BUILD_APPS)
   list(APPEND COMPASSCAL_TEST_SOURCES ${COMPASSCAL_CLI_TEST_SOURCES})
 endif()

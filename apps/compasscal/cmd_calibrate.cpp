@@ -14,6 +14,17 @@
 
 namespace compasscal::cli {
 
+std::map<std::string, std::string> calibration_source(const Session& s, const std::string& path,
+                                                      const SessionInput& input) {
+  std::map<std::string, std::string> source{{"session", path}};
+  for (const char* k : {"generator", "compass", "seed", "repeats"})
+    if (auto it = s.metadata.find(k); it != s.metadata.end())
+      source[std::string("session_") + k] = it->second;
+  input.describe(source);
+  if (auto it = s.metadata.find("mag_unit"); it != s.metadata.end()) source["session_mag_unit"] = it->second;
+  return source;
+}
+
 void add_calibrate(CLI::App& app) {
   struct Opts {
     std::string session;
@@ -75,14 +86,8 @@ void add_calibrate(CLI::App& app) {
     // Exit 2 for options the method cannot take (bad input), 1 for data that cannot determine it.
     if (r.status == CalibrationStatus::kBadOptions) throw io::InputError(r.message);
     if (!r.ok()) throw CommandFailure(r.message);
-    std::map<std::string, std::string> source{{"session", o->session}};
-    for (const char* k : {"generator", "compass", "seed", "repeats"})
-      if (auto it = s.metadata.find(k); it != s.metadata.end())
-        source[std::string("session_") + k] = it->second;
-    o->input.describe(source);
-    if (auto it = s.metadata.find("mag_unit"); it != s.metadata.end())
-      source["session_mag_unit"] = it->second;
-    io::write_text_atomically(o->out, io::calibration_to_json(r, source));
+    io::write_text_atomically(o->out,
+                              io::calibration_to_json(r, calibration_source(s, o->session, o->input)));
     if (o->out == "-")
       note("{}", io::calibration_summary(r));
     else

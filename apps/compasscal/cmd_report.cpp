@@ -20,6 +20,29 @@
 
 namespace compasscal::cli {
 
+std::size_t write_report(const EvaluatedSession& e, const std::string& cal_path,
+                         const std::string& session_path, const std::string& truth_path,
+                         const std::string& out_path) {
+  namespace fs = std::filesystem;
+  report::ReportInput in;
+  in.cal = &e.cal;
+  in.cal_json = e.cal_text;
+  in.cal_source = cal_path;
+  in.session_source = io::display_name(session_path);
+  in.truth_source = truth_path;
+  in.session = &e.session;
+  in.evaluation = &e.ev;
+  in.truth = e.truth ? &*e.truth : nullptr;
+  in.budget = e.budget ? &*e.budget : nullptr;
+  const fs::path out(out_path);
+  const report::ReportFiles files = report::make_report(in, out.stem().string());
+  // Every content is ready; all files are staged before any is renamed into place (write_files_atomically).
+  std::vector<std::pair<std::string, std::string>> all = files.csv;
+  all.emplace_back(out.filename().string(), files.html);
+  io::write_files_atomically(out.parent_path().empty() ? "." : out.parent_path().string(), all);
+  return files.csv.size();
+}
+
 void add_report(CLI::App& app) {
   struct Opts {
     std::string cal, session, truth, out;
@@ -53,24 +76,8 @@ void add_report(CLI::App& app) {
                       o->out));
     const EvaluatedSession e =
         load_and_evaluate(o->cal, o->session, o->truth, true, o->platform_std_deg, o->input);
-    report::ReportInput in;
-    in.cal = &e.cal;
-    in.cal_json = e.cal_text;
-    in.cal_source = o->cal;
-    in.session_source = io::display_name(o->session);
-    in.truth_source = o->truth;
-    in.session = &e.session;
-    in.evaluation = &e.ev;
-    in.truth = e.truth ? &*e.truth : nullptr;
-    in.budget = e.budget ? &*e.budget : nullptr;
-    const fs::path out(o->out);
-    const report::ReportFiles files = report::make_report(in, out.stem().string());
-
-    // Every content is ready; all files are staged before any is renamed into place (write_files_atomically).
-    std::vector<std::pair<std::string, std::string>> all = files.csv;
-    all.emplace_back(out.filename().string(), files.html);
-    io::write_files_atomically(out.parent_path().empty() ? "." : out.parent_path().string(), all);
-    note("wrote {} and {} CSV files beside it\n", o->out, files.csv.size());
+    const std::size_t n_csv = write_report(e, o->cal, o->session, o->truth, o->out);
+    note("wrote {} and {} CSV files beside it\n", o->out, n_csv);
   });
 }
 

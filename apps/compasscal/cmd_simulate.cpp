@@ -91,6 +91,7 @@ void add_simulate(CLI::App& app) {
     bool noise_free = false;
     bool handheld = false;
     HandheldOptions hand;
+    bool station = false;
   };
   auto o = std::make_shared<Opts>();
   CLI::App* sub =
@@ -113,7 +114,14 @@ void add_simulate(CLI::App& app) {
       "Simulate a hand-held session (free orientations and the six static poses) instead of the platform");
   const std::vector<CLI::Option*> hand_options = add_handheld_options(sub, o->hand);
   for (CLI::Option* h : hand_options) h->needs(handheld);
-  sub->callback([o, repeats] {
+  // The simulated station (docs/station.md): the device a station drives, not a session file.
+  CLI::Option* station =
+      sub->add_flag("--station", o->station,
+                    "Serve a simulated calibration station (line protocol) on a pty or a TCP port");
+  station->excludes(handheld);
+  const auto station_flags = add_simulated_station_options(sub, station);
+  sub->callback([o, repeats, station_flags] {
+    if (o->station) return run_simulated_station(*station_flags, load_compass(o->compass), o->sim.seed);
     if (o->handheld) {
       if (!o->plan.empty() || repeats->count() > 0)
         throw io::InputError("simulate: --handheld has no plan: --plan and --repeats do not apply");

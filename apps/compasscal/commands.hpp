@@ -22,6 +22,7 @@
 #include <cstdio>
 #include <functional>
 #include <map>
+#include <memory>
 #include <optional>
 #include <stdexcept>
 #include <string>
@@ -38,6 +39,17 @@ int run(int argc, char** argv);
 class CommandFailure : public std::runtime_error {
  public:
   using std::runtime_error::runtime_error;
+};
+
+/// A run that ends with an exit code of its own (docs/station.md: 3 for a unit that fails its specification,
+/// 130 for a station interrupted), its message on standard error.
+class ExitCode : public std::runtime_error {
+ public:
+  ExitCode(int code, const std::string& what) : std::runtime_error(what), code_(code) {}
+  int code() const { return code_; }
+
+ private:
+  int code_;
 };
 
 /// A CLI11 check: a finite number >= 0.
@@ -164,9 +176,25 @@ struct EvaluatedSession {
 EvaluatedSession load_and_evaluate(const std::string& cal_path, const std::string& session_path,
                                    const std::string& truth_path, bool eval_phase_only,
                                    double platform_std_deg, const SessionInput& input = {});
+/// The calibration file's "source" object for a session read from `path` (what `calibrate` writes).
+std::map<std::string, std::string> calibration_source(const Session& s, const std::string& path,
+                                                      const SessionInput& input);
+/// Writes the HTML report of an evaluated session to `out_path` with its figures' CSV files beside it (what
+/// `report` writes); returns the number of CSV files.
+std::size_t write_report(const EvaluatedSession& e, const std::string& cal_path,
+                         const std::string& session_path, const std::string& truth_path,
+                         const std::string& out_path);
 std::string diff_to_json(const CalibrationDiff& d);
 std::string diff_table(const CalibrationDiff& d);
 void add_response(CLI::App& app);
 void add_report(CLI::App& app);
+/// `station` and `batch` (cmd_station.cpp).
+void add_station(CLI::App& app);
+void add_batch(CLI::App& app);
+/// The options of `simulate --station` (cmd_station.cpp): added to `sub`, each needing `station`; run()
+/// serves the simulated station.
+struct SimulatedStationFlags;
+std::shared_ptr<SimulatedStationFlags> add_simulated_station_options(CLI::App* sub, CLI::Option* station);
+void run_simulated_station(const SimulatedStationFlags& flags, const Compass& truth, std::uint64_t seed);
 
 }  // namespace compasscal::cli

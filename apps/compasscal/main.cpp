@@ -80,6 +80,8 @@ void compasscal::cli::add_commands(CLI::App& app) {
   compasscal::cli::add_response(app);
   compasscal::cli::add_report(app);
   compasscal::cli::add_compare(app);
+  compasscal::cli::add_station(app);
+  compasscal::cli::add_batch(app);
 }
 
 int compasscal::cli::run(int argc, char** argv) {
@@ -99,6 +101,9 @@ int compasscal::cli::run(int argc, char** argv) {
   } catch (const compasscal::io::InputError& e) {
     note("compasscal: error: {}\n", e.what());
     return 2;
+  } catch (const compasscal::cli::ExitCode& e) {
+    note("compasscal: {}\n", e.what());
+    return e.code();
   } catch (const compasscal::cli::CommandFailure& e) {
     note("compasscal: {}\n", e.what());
     return 1;
