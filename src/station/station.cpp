@@ -1,7 +1,9 @@
 #include "compasscal/station/station.hpp"
 
 #include "compasscal/calibration/joint.hpp"
+#include "compasscal/core/phases.hpp"
 #include "compasscal/io/errors.hpp"
+#include "compasscal/sim/simulator.hpp"
 #include "compasscal/station/stream_format.hpp"
 
 #include <fmt/format.h>
@@ -29,6 +31,8 @@ bool StationOptions::validate(std::string* error) const {
     return fail("the settling and disturbance thresholds must be positive numbers");
   if (refit_every < 1) return fail("the refit interval must be at least 1 position");
   if (max_retakes < 0) return fail("the re-takes per position must be 0 or more");
+  if (!(std::isfinite(retake_pause_s) && retake_pause_s >= 0.0))
+    return fail("the pause before a re-take must be a number of seconds >= 0");
   if (!pos(move_timeout_s) || !pos(mount_timeout_s) || !pos(settle_timeout_s) || !pos(stream_timeout_s))
     return fail("the timeouts must be positive numbers of seconds");
   return true;
@@ -47,6 +51,8 @@ struct Interrupted {};
 
 /// Per-position statistics for the checks: the means and the spread of the repeats.
 struct PositionStats {
+  Vec3 enc_deg = Vec3::Zero();
+  std::string mounting = "0";
   Vec3 mag_mean = Vec3::Zero(), acc_mean = Vec3::Zero();
   double mag_var = 0.0, acc_var = 0.0;  ///< mean over the three axes of the sample variance
   int n = 0;
@@ -55,6 +61,8 @@ struct PositionStats {
 PositionStats stats_of(const std::vector<Reading>& rows) {
   PositionStats s;
   s.n = int(rows.size());
+  s.enc_deg = rows.front().enc_deg;
+  s.mounting = rows.front().mounting;
   for (const Reading& r : rows) {
     s.mag_mean += r.mag;
     s.acc_mean += r.acc;
@@ -86,6 +94,13 @@ std::pair<double, double> invariants(const Compass& cal, const PositionStats& s)
   return {h.norm(), rad2deg(std::acos(c))};
 }
 
+/// How far a position's calibrated field is from the one the fit predicts at its attitude (field units):
+/// a disturbance in any direction, also one that keeps the magnitude and the field-gravity angle.
+double misfit(const Compass& cal, const PositionStats& s) {
+  const Mat3 R_l_b = true_R_l_b(cal, s.enc_deg, s.mounting);  // the fit's platform, mount and turn
+  return (cal.mag.correct(s.mag_mean) - R_l_b.transpose() * cal.field.H_l()).norm();
+}
+
 class StationRun {
  public:
   StationRun(const Plan& plan, Channel& stream, Controller& controller, SessionWriter& writer,
@@ -100,6 +115,7 @@ class StationRun {
   void take_line(Channel& ch, std::size_t& line_no, const std::string& line, bool is_stream);
   // ---- the steps ----
   void turn_case(const std::string& mounting);
+  void wait_stream(double seconds);
   void reach(const PlanPosition& p, PositionTiming& t);
   std::vector<Reading> settle_and_read(const PlanPosition& p, PositionTiming& t);
   std::optional<std::string> check(int position, const PositionStats& s) const;
@@ -231,6 +247,18 @@ void StationRun::pump(Clock::time_point deadline, const char* waiting_for) {
     throw StationError(fmt::format("{}: no line for {} s while waiting for {} (the stream is lost)",
                                    stream_.name(), o_.stream_timeout_s, waiting_for));
   if (o_.stop && o_.stop->load()) throw Interrupted{};
+}
+
+void StationRun::wait_stream(double seconds) {
+  // A disturbance walked past lasts seconds: the stream's time (t_s) is let pass before the re-take.
+  const double until = last_t_ + seconds;
+  const auto deadline = Clock::now() + std::chrono::duration_cast<Clock::duration>(
+                                           std::chrono::duration<double>(seconds + o_.settle_timeout_s));
+  show("waiting", true);
+  while (last_t_ < until) {
+    pump(deadline, "the pause before a re-take");
+    pending_.clear();
+  }
 }
 
 auto deadline_in(double s) {
@@ -417,12 +445,13 @@ std::optional<std::string> StationRun::check(int position, const PositionStats& 
           std::sqrt(s.acc_var) / pa, pa, o_.spread_ratio);
   }
   if (!fit_ || stats_.size() < 6) return std::nullopt;
-  std::vector<double> mags, angs;
+  std::vector<double> mags, angs, fits;
   for (const auto& [pos, st] : stats_) {
     if (pos == position) continue;
     const auto [m, a] = invariants(*fit_, st);
     mags.push_back(m);
     angs.push_back(a);
+    fits.push_back(misfit(*fit_, st));
   }
   const double mm = median(mags), ma = median(angs);
   std::vector<double> dm, da;
@@ -439,6 +468,17 @@ std::optional<std::string> StationRun::check(int position, const PositionStats& 
         "its field magnitude {:.4f} departs from the other positions' {:.4f} by {:.2f} % (limit "
         "{:.2f} %): a disturbance of the field?",
         m, mm, 100.0 * std::abs(m - mm) / mm, 100.0 * lim_m);
+  {
+    const double mf = median(fits);
+    std::vector<double> df;
+    for (double x : fits) df.push_back(std::abs(x - mf));
+    const double lim_f = std::max(o_.magnitude_tol, mf + o_.robust_sigma * 1.4826 * median(df));
+    if (const double f = misfit(*fit_, s); f > lim_f)
+      return fmt::format(
+          "its field is {:.2f} % of the field away from the one the fit so far predicts at its "
+          "attitude (limit {:.2f} %): a disturbance of the field?",
+          100.0 * f, 100.0 * lim_f);
+  }
   if (std::abs(a - ma) > lim_a)
     return fmt::format(
         "its field-gravity angle {:.3f}° departs from the other positions' {:.3f}° by {:.3f}° "
@@ -510,25 +550,32 @@ StationResult StationRun::run() {
   status_.total = int(plan_.positions.size());
   status_.repeats = o_.repeats;
   status_.controller = ctl_.describe();
+  bool resumed = false;
   if (!writer_.complete().empty()) {
     const Session s = io::read_session(writer_.path());
     for (const Reading& r : s.readings) rows_[r.position].push_back(r);
     for (const auto& [pos, rows] : rows_) stats_[pos] = stats_of(rows);
     mounting_ = s.readings.back().mounting;
+    resumed = true;
     log(fmt::format("resumed {}: {} of {} positions complete", writer_.path(), rows_.size(),
                     plan_.positions.size()));
   }
   // The case is turned by hand: the positions of one mounting are taken together (the mountings in the order
-  // the plan first has them, the positions of each in the plan's order), the one it is in first.
-  std::vector<std::string> order{mounting_};
+  // the plan first has them, the positions of each in the plan's order), the calibration positions before
+  // the eval positions, so that the joint fit so far can check positions early.
+  std::vector<std::string> order;
   for (const PlanPosition& p : plan_.positions) {
     const std::string m = is_first_mounting(p.mounting) ? "0" : p.mounting;
     if (std::find(order.begin(), order.end(), m) == order.end()) order.push_back(m);
   }
-  for (const std::string& m : order)
-    for (const PlanPosition& p : plan_.positions)
-      if ((is_first_mounting(p.mounting) ? "0" : p.mounting) == m && !writer_.complete().contains(p.position))
-        queue_.push_back(&p);
+  for (const bool eval : {false, true})
+    for (const std::string& m : order)
+      for (const PlanPosition& p : plan_.positions)
+        if ((p.phase == kPhaseEval) == eval && (is_first_mounting(p.mounting) ? "0" : p.mounting) == m &&
+            !writer_.complete().contains(p.position))
+          queue_.push_back(&p);
+  // After an interruption the case may have been turned (or be half-way): its mounting is set again.
+  if (resumed) mounting_.clear();
   log(fmt::format("positions set by {}", ctl_.describe()));
   try {
     if (rows_.size() >= std::size_t(o_.refit_every)) refit(false);
@@ -554,7 +601,9 @@ StationResult StationRun::run() {
               ++result_.retakes;
               status_.retakes = result_.retakes;
               result_.retake_reasons.push_back(reason);
-              log("re-take " + reason);
+              const double pause = o_.retake_pause_s * std::pow(2.0, n - 1);
+              log(fmt::format("re-take {} (again after {:g} s)", reason, pause));
+              wait_stream(pause);
               continue;
             }
             log(fmt::format("kept after {} re-takes: {}", n, reason));

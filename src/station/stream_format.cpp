@@ -33,6 +33,7 @@ StreamFormat::StreamFormat(const std::string& text, const io::SessionReadOptions
   // The header's rules are a session file's (parse_csv), its names mapped as calibrate maps them.
   io::CsvTable t = io::parse_csv(text + "\n", source);
   t.header_line = line;
+  names_ = t.header;  // messages name the device's own columns
   options.columns.rename(t.header, source, line);
   if (t.column("mag_x") < 0)
     if (const std::string m = io::suggest_mapping(t.header); !m.empty())
@@ -68,7 +69,6 @@ StreamFormat::StreamFormat(const std::string& text, const io::SessionReadOptions
             source, line,
             fmt::format("missing column '{}' (the encoder columns come all three or none)", enc[i]));
   time_ = t.column("t_s");
-  names_ = t.header;
   columns_ = t.header.size();
   acc_factor_ = options.acc_scale * (options.acc_convention == io::AccConvention::kGravity ? -1.0 : 1.0);
   header_text_ = std::string(trim(text));

@@ -3,6 +3,7 @@
 // template, and with controllers that never answer or answer garbage. Small plans, the simulated table far
 // faster than real time (--speed): each run takes a second or two.
 
+#include "compasscal/io/compass_json.hpp"
 #include "compasscal/io/csv.hpp"
 #include "compasscal/sim/station_sim.hpp"
 #include "support/background.hpp"
@@ -58,10 +59,15 @@ bool wait_for_positions(const std::string& path, int repeats, int n) {
   return false;
 }
 
-/// A small plan: 12 designed positions in three mountings and an eval set of 36 (48 positions, 5 readings).
+/// A small plan: 12 designed positions in three mountings and an eval set of 36 (48 positions, 5 readings);
+/// and the compass, the paper's without quantisation (on so few readings, quantised repeats at an axis's
+/// largest value would look clipped to the calibration's check).
 void write_plan(const ScratchDir& dir) {
   const CliResult r = run_cli("plan --positions 12 --eval-step 90 --repeats 5 --out plan.csv", dir);
   ASSERT_EQ(r.code, 0) << r.err;
+  Compass c = paper_compass();
+  c.mag.resolution_lsb = c.acc.resolution_lsb = 0.0;
+  dir.write("unit.json", io::compass_to_json(c));
 }
 
 nlohmann::json calibration(const ScratchDir& dir, const std::string& path) {
@@ -73,8 +79,9 @@ constexpr const char* kFast = "--speed 400";
 TEST(StationCli, CommandsTheSimulatedStationOverTcpAndCalibratesAsCalibrateDoes) {
   ScratchDir dir;
   write_plan(dir);
-  Background sim(std::string("simulate --station --compass paper --seed 3 --listen tcp:127.0.0.1:0 ") + kFast,
-                 dir, "sim.err");
+  Background sim(
+      std::string("simulate --station --compass unit.json --seed 3 --listen tcp:127.0.0.1:0 ") + kFast, dir,
+      "sim.err");
   const std::string port = sim.line();
   ASSERT_TRUE(port.starts_with("tcp:127.0.0.1:")) << port << slurp(dir.file("sim.err"));
   const CliResult r = run_cli(
@@ -107,7 +114,7 @@ TEST(StationCli, ResumesAfterSigkillSigintAndAClosedPty) {
   write_plan(dir);
   // The simulated station on a pty; a first station run killed outright after a few positions.
   auto sim = std::make_unique<Background>(
-      std::string("simulate --station --compass paper --seed 5 --pty ") + kFast, dir, "sim.err");
+      std::string("simulate --station --compass unit.json --seed 5 --pty ") + kFast, dir, "sim.err");
   std::string dev = sim->line();
   ASSERT_TRUE(dev.starts_with("/dev/pts/")) << dev;
   const std::string session = dir.file("u/session.csv");
@@ -143,7 +150,7 @@ TEST(StationCli, ResumesAfterSigkillSigintAndAClosedPty) {
   EXPECT_NO_THROW(io::read_session(session));
   // A new simulated station (a new pty), and the last resume completes the plan.
   sim = std::make_unique<Background>(
-      std::string("simulate --station --compass paper --seed 6 --pty ") + kFast, dir, "sim2.err");
+      std::string("simulate --station --compass unit.json --seed 6 --pty ") + kFast, dir, "sim2.err");
   dev = sim->line();
   const CliResult r =
       run_cli("station --resume --plan plan.csv --from serial:" + dev + ":115200" + station, dir);
@@ -153,7 +160,7 @@ TEST(StationCli, ResumesAfterSigkillSigintAndAClosedPty) {
   EXPECT_EQ(s.readings.size(), 48u * 5u);
   // The final calibration agrees with an uninterrupted run within its standard errors.
   Background sim3(
-      std::string("simulate --station --compass paper --seed 7 --listen tcp:127.0.0.1:0 ") + kFast, dir,
+      std::string("simulate --station --compass unit.json --seed 7 --listen tcp:127.0.0.1:0 ") + kFast, dir,
       "sim3.err");
   const std::string port = sim3.line();
   ASSERT_EQ(run_cli("station --plan plan.csv --from " + port + " --platform line --out whole", dir).code, 0);
@@ -170,10 +177,11 @@ TEST(StationCli, ResumesAfterSigkillSigintAndAClosedPty) {
 TEST(StationCli, RetakesADisturbedPosition) {
   ScratchDir dir;
   write_plan(dir);
-  // A 5 % disturbance for 3 s at the 30th move (by then the joint fit so far exists).
-  Background sim(std::string("simulate --station --compass paper --seed 8 --listen tcp:127.0.0.1:0 "
-                             "--disturb-move 30 --disturb-size 0.05 --disturb-seconds 3 ") +
-                     kFast,
+  // A 5 % disturbance for 8 s at the 30th move (by then the joint fit so far exists), from 0.5 s after the
+  // table's arrival: over the readings (a shorter one is over before the table has settled). At --speed 100,
+  // so that 8 s of the station's time is 80 ms of a busy machine's.
+  Background sim(std::string("simulate --station --compass unit.json --seed 8 --listen tcp:127.0.0.1:0 "
+                             "--disturb-move 30 --disturb-size 0.05 --disturb-seconds 8 --speed 100"),
                  dir, "sim.err");
   const std::string port = sim.line();
   const CliResult r = run_cli("station --plan plan.csv --from " + port + " --platform line --out d", dir);
@@ -183,15 +191,15 @@ TEST(StationCli, RetakesADisturbedPosition) {
   EXPECT_NE(log.find("disturbance"), std::string::npos) << log;
   // Against the truth, the heading error is that of an undisturbed run (within 1.2 x).
   Background sim2(
-      std::string("simulate --station --compass paper --seed 8 --listen tcp:127.0.0.1:0 ") + kFast, dir,
+      std::string("simulate --station --compass unit.json --seed 8 --listen tcp:127.0.0.1:0 ") + kFast, dir,
       "sim2.err");
   const std::string port2 = sim2.line();
   ASSERT_EQ(run_cli("station --plan plan.csv --from " + port2 + " --platform line --out clean", dir).code, 0);
   auto rms = [&](const std::string& d) {
-    const CliResult e =
-        run_cli("evaluate --cal " + d + "/calibration.json " + d + "/session.csv --truth paper --json", dir);
+    const CliResult e = run_cli(
+        "evaluate --cal " + d + "/calibration.json " + d + "/session.csv --truth unit.json --json", dir);
     EXPECT_EQ(e.code, 0) << e.err;
-    return nlohmann::json::parse(e.out)["heading_error_deg"]["all"]["rms"].get<double>();
+    return nlohmann::json::parse(e.out)["overall"]["heading_error_deg"]["all"]["rms"].get<double>();
   };
   EXPECT_LT(rms("d"), 1.2 * rms("clean"));
 }
@@ -201,7 +209,8 @@ TEST(StationCli, ControllersThatNeverAnswerOrAnswerGarbageEndClearly) {
   write_plan(dir);
   {
     Background sim(
-        std::string("simulate --station --compass paper --listen tcp:127.0.0.1:0 --fault silent ") + kFast,
+        std::string("simulate --station --compass unit.json --listen tcp:127.0.0.1:0 --fault silent ") +
+            kFast,
         dir, "sim.err");
     const CliResult r = run_cli(
         "station --plan plan.csv --from " + sim.line() + " --platform line --out s --move-timeout 0.5", dir);
@@ -211,7 +220,8 @@ TEST(StationCli, ControllersThatNeverAnswerOrAnswerGarbageEndClearly) {
   }
   {
     Background sim(
-        std::string("simulate --station --compass paper --listen tcp:127.0.0.1:0 --fault garbage ") + kFast,
+        std::string("simulate --station --compass unit.json --listen tcp:127.0.0.1:0 --fault garbage ") +
+            kFast,
         dir, "sim.err");
     const CliResult r =
         run_cli("station --plan plan.csv --from " + sim.line() + " --platform line --out g", dir);
@@ -236,7 +246,9 @@ TEST(StationCli, CommandTemplateWithAFifoStream) {
       dir, "st.err");
   std::thread table([&] {
     std::ofstream out(fifo);  // opens when the station opens its end
-    StationSimulator sim(paper_compass(), StationSimOptions{});
+    Compass c = paper_compass();
+    c.mag.resolution_lsb = c.acc.resolution_lsb = 0.0;  // as write_plan's
+    StationSimulator sim(c, StationSimOptions{});
     out << "t_s,enc_x_deg,enc_y_deg,enc_z_deg,mag_x,mag_y,mag_z,acc_x,acc_y,acc_z\n";
     std::string last;
     for (int k = 0; k < 200000 && out; ++k) {

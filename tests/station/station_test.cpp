@@ -78,7 +78,7 @@ TEST(StreamFormat, ReadsAnotherToolsColumnsAndUnits) {
     f.parse("0.5,1,2,nan,0,0,1", 9);
     FAIL();
   } catch (const io::InputError& e) {
-    EXPECT_STREQ(e.what(), "dev:9: column 'mz': 'nan' is not a number");
+    EXPECT_STREQ(e.what(), "dev:9: column 'mz': 'nan' is not a finite number");
   }
   EXPECT_THROW(station::StreamFormat("mx,my,mz,ax,ay,az", {}, "dev", 1), io::InputError);  // unmapped
   EXPECT_THROW(station::StreamFormat("mag_x,mag_y,mag_z", {}, "dev", 1), io::InputError);  // no acc
@@ -156,8 +156,9 @@ station::Trend tilt_trend(double drift, double sigma, std::mt19937_64& rng, int 
 }
 
 TEST(Batch, SeesADriftingTableAndNoDriftOnASteadyOne) {
-  // The joint fit's standard error of the base tilt on the default protocol (docs/station.md, measured).
-  const double sigma = 0.0025;
+  // The joint fit's standard error of the base tilt on the default protocol: 0.0013 deg (docs/station.md,
+  // measured on a station run of the paper's compass).
+  const double sigma = 0.0013;
   std::mt19937_64 rng(7);
   int false_alarms = 0;
   for (int b = 0; b < 200; ++b) false_alarms += tilt_trend(0.0, sigma, rng).alarm;

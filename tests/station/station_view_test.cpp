@@ -34,7 +34,7 @@ TEST(StationView, ChromiumSeesTheStationsProgressByServerSentEvents) {
                           " --headless --no-sandbox --disable-gpu --disable-quic --no-first-run "
                           "--disable-background-networking --disable-component-update --disable-sync "
                           "--user-data-dir='" +
-                          dir.file("profile") + "' --virtual-time-budget=3000 --dump-dom '" + url + "' >'" +
+                          dir.file("profile") + "' --timeout=10000 --dump-dom '" + url + "' >'" +
                           dir.file("dom.html") + "' 2>'" + dir.file("dom.err") + "' </dev/null";
   ASSERT_EQ(std::system(cmd.c_str()), 0) << slurp(dir.file("dom.err"));
   const std::string dom = slurp(dir.file("dom.html"));

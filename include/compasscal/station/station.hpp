@@ -36,8 +36,9 @@ struct StationOptions {
   double magnitude_tol = 0.01;  ///< fraction of the field
   double dip_tol_deg = 0.3;
   double robust_sigma = 6.0;
-  int refit_every = 12;  ///< the joint fit so far is redone after this many new positions
-  int max_retakes = 2;   ///< a position still disturbed after this many re-takes is kept, with a note
+  int refit_every = 12;         ///< the joint fit so far is redone after this many new positions
+  int max_retakes = 3;          ///< a position still disturbed after this many re-takes is kept, with a note
+  double retake_pause_s = 2.0;  ///< the n-th re-take of a position waits 2^(n-1) times this (stream time)
   double move_timeout_s = 120.0;            ///< wall seconds for a commanded move to be reported done
   double mount_timeout_s = 600.0;           ///< wall seconds for a turn of the case
   double settle_timeout_s = 60.0;           ///< wall seconds for the case to come to rest at a position
