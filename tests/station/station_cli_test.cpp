@@ -144,8 +144,11 @@ TEST(StationCli, ResumesAfterSigkillSigintAndAClosedPty) {
     ASSERT_TRUE(wait_for_positions(session, 5, after_int + 2));
     sim.reset();  // SIGKILL: its side of the pty closes
     EXPECT_EQ(st.wait(), 1);
-    EXPECT_NE(slurp(dir.file("st3.err")).find("the stream ended"), std::string::npos)
-        << slurp(dir.file("st3.err"));
+    // Read (the stream ended) or written (the next command could not be sent), the device is named.
+    const std::string err = slurp(dir.file("st3.err"));
+    EXPECT_TRUE(err.find(dev + ": the stream ended") != std::string::npos ||
+                err.find(dev + ": cannot send") != std::string::npos)
+        << err;
   }
   EXPECT_NO_THROW(io::read_session(session));
   // A new simulated station (a new pty), and the last resume completes the plan.
