@@ -22,6 +22,17 @@ std::string mag_unit_of(const Session& s) {
 }
 }  // namespace
 
+std::map<std::string, std::string> calibration_source(const Session& s, const std::string& path,
+                                                      const SessionInput& input) {
+  std::map<std::string, std::string> source{{"session", path}};
+  for (const char* k : {"generator", "compass", "seed", "repeats"})
+    if (auto it = s.metadata.find(k); it != s.metadata.end())
+      source[std::string("session_") + k] = it->second;
+  input.describe(source);
+  if (auto it = s.metadata.find("mag_unit"); it != s.metadata.end()) source["session_mag_unit"] = it->second;
+  return source;
+}
+
 void add_calibrate(CLI::App& app) {
   struct Opts {
     std::string session;
@@ -89,13 +100,7 @@ void add_calibrate(CLI::App& app) {
     // Exit 2 for options the method cannot take (bad input), 1 for data that cannot determine it.
     if (r.status == CalibrationStatus::kBadOptions) throw io::InputError(r.message);
     if (!r.ok()) throw CommandFailure(r.message);
-    std::map<std::string, std::string> source{{"session", o->session}};
-    for (const char* k : {"generator", "compass", "seed", "repeats"})
-      if (auto it = s.metadata.find(k); it != s.metadata.end())
-        source[std::string("session_") + k] = it->second;
-    o->input.describe(source);
-    if (auto it = s.metadata.find("mag_unit"); it != s.metadata.end())
-      source["session_mag_unit"] = it->second;
+    std::map<std::string, std::string> source = calibration_source(s, o->session, o->input);
     if (r.handheld && r.handheld->accel_protocol == "given") source["session_acc_given"] = "true";
     io::write_text_atomically(o->out, io::calibration_to_json(r, source));
     if (o->out == "-")
