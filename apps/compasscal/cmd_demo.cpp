@@ -259,7 +259,7 @@ void add_demo(CLI::App& app) {
            {"evaluation_old_calibration_integrated.json", io::evaluation_to_json(old_on_mounted, nullptr)},
            {"diff.json", diff_to_json(diff)}});
     }
-    io::write_files_atomically(o->out, files);
+    io::write_files_atomically(o->out, files, io::NewFolder::kCreate);
     const double secs = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
     fmt::print(
         "\nwrote {} files into {}/ (report.html and its figure data, plan, truth, session, calibration, "

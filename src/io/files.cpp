@@ -18,6 +18,7 @@
 #include <fstream>
 #include <iostream>
 #include <iterator>
+#include <optional>
 #include <random>
 #include <sstream>
 #include <stdexcept>
@@ -47,7 +48,61 @@ std::string read_text(const std::string& path) {
   return text;
 }
 
-// ---- temporaries removed on SIGINT, SIGTERM and SIGHUP ----------------------------------------------------
+std::vector<int> temporary_signals() {
+  // signal(7): every signal whose default action is Term or Core, but those that report a fault of the
+  // program itself (SIGSEGV, SIGBUS, SIGFPE, SIGILL, SIGTRAP, SIGSYS, SIGABRT): a handler there would take
+  // the fault from the sanitizers and debuggers, and a faulting process has nothing left to trust.
+  std::vector<int> sigs = {SIGHUP,  SIGINT,    SIGQUIT, SIGTERM, SIGUSR1, SIGUSR2, SIGPIPE,
+                           SIGALRM, SIGVTALRM, SIGPROF, SIGXCPU, SIGXFSZ, SIGIO};
+#ifdef SIGPWR
+  sigs.push_back(SIGPWR);
+#endif
+#ifdef SIGSTKFLT
+  sigs.push_back(SIGSTKFLT);
+#endif
+  for (int sig = SIGRTMIN; sig <= SIGRTMAX; ++sig) sigs.push_back(sig);
+  return sigs;
+}
+
+// ---- outputs that are inputs ----------------------------------------------------------------------------
+
+namespace {
+
+struct InputFile {
+  dev_t dev;
+  ino_t ino;
+  std::string name;
+};
+std::vector<InputFile> g_inputs;  // the run's inputs, declared before anything is read
+
+/// The regular file `path` names ("-": the standard stream `fd`), after symbolic links; nullopt for no
+/// file, or for a device, FIFO or socket (written through, never replaced: nothing to lose).
+std::optional<struct stat> regular_file(const std::string& path, int fd) {
+  struct stat st {};
+  const int rc = path == "-" ? ::fstat(fd, &st) : ::stat(path.c_str(), &st);
+  if (rc != 0 || !S_ISREG(st.st_mode)) return std::nullopt;
+  return st;
+}
+
+}  // namespace
+
+void declare_inputs(const std::vector<std::string>& paths) {
+  g_inputs.clear();
+  for (const std::string& p : paths)
+    if (const auto st = regular_file(p, STDIN_FILENO)) g_inputs.push_back({st->st_dev, st->st_ino, p});
+}
+
+void refuse_output_that_is_an_input(const std::string& path) {
+  const auto st = regular_file(path, STDOUT_FILENO);
+  if (!st) return;
+  for (const InputFile& in : g_inputs)
+    if (in.dev == st->st_dev && in.ino == st->st_ino)
+      throw InputError(fmt::format(
+          "{}: is the same file as the input {}: an output may not replace an input; nothing was written",
+          path == "-" ? std::string("<stdout>") : printable(path), printable(display_name(in.name))));
+}
+
+// ---- temporaries removed on every signal that ends the process ------------------------------------------
 //
 // A fixed table of paths, written before a slot is marked used and cleared by marking it unused, so that the
 // handler (which only reads the table and calls unlink(2), both async-signal-safe) never sees a half-written
@@ -59,18 +114,21 @@ namespace {
 constexpr int kMaxTemporaries = 64;
 constexpr std::size_t kMaxTemporaryPath = 4096;
 char g_temporary[kMaxTemporaries][kMaxTemporaryPath];
+bool g_is_folder[kMaxTemporaries];  // a folder the run made (removed after the files in it)
 std::atomic<int> g_used[kMaxTemporaries];
 
 extern "C" void remove_temporaries_and_reraise(int sig) {
   for (int i = 0; i < kMaxTemporaries; ++i)
-    if (g_used[i].load() == 1) ::unlink(g_temporary[i]);
+    if (g_used[i].load() == 1 && !g_is_folder[i]) ::unlink(g_temporary[i]);
+  for (int i = 0; i < kMaxTemporaries; ++i)
+    if (g_used[i].load() == 1 && g_is_folder[i]) ::rmdir(g_temporary[i]);
   std::signal(sig, SIG_DFL);
   std::raise(sig);
 }
 
 void install_handlers_once() {
   static const bool installed = [] {
-    for (int sig : {SIGINT, SIGTERM, SIGHUP}) {
+    for (int sig : temporary_signals()) {
       struct sigaction old {};
       if (::sigaction(sig, nullptr, &old) == 0 && old.sa_handler == SIG_IGN) continue;  // e.g. under nohup
       struct sigaction sa {};
@@ -85,13 +143,14 @@ void install_handlers_once() {
 
 /// Registers `path` for removal on a signal; returns its slot, or -1 when the table is full or the path too
 /// long (the file is then still removed on every ordinary failure, only not on a signal).
-int register_temporary(const std::string& path) {
+int register_temporary(const std::string& path, bool folder = false) {
   install_handlers_once();
   if (path.size() >= kMaxTemporaryPath) return -1;
   for (int i = 0; i < kMaxTemporaries; ++i) {
     int expected = 0;
     if (g_used[i].compare_exchange_strong(expected, 2)) {  // 2: being written, the handler skips it
       std::memcpy(g_temporary[i], path.c_str(), path.size() + 1);
+      g_is_folder[i] = folder;
       g_used[i].store(1);
       return i;
     }
@@ -151,6 +210,7 @@ struct Target {
 /// (no write bit for anyone, which root could otherwise overwrite) are refused.
 Target inspect(const std::string& path) {
   if (path.empty()) throw InputError("an output file name is empty");
+  refuse_output_that_is_an_input(path);
   Target t;
   t.path = resolve_links(fs::path(path));
   struct stat st {};
@@ -272,7 +332,10 @@ void write_standard_output(const std::string& content) {
 }
 
 void write_text_atomically(const std::string& path, const std::string& content) {
-  if (path == "-") return write_standard_output(content);
+  if (path == "-") {
+    refuse_output_that_is_an_input(path);
+    return write_standard_output(content);
+  }
   const Target target = inspect(path);
   if (!target.regular) return write_through(target, content);
   Staged staged(target, content);
@@ -280,38 +343,57 @@ void write_text_atomically(const std::string& path, const std::string& content) 
 }
 
 void write_files_atomically(const std::string& dir,
-                            const std::vector<std::pair<std::string, std::string>>& files) {
+                            const std::vector<std::pair<std::string, std::string>>& files,
+                            NewFolder new_folder) {
   if (dir.empty()) throw InputError("an output folder name is empty");
   std::error_code ec;
   const fs::path folder = resolve_links(fs::path(dir));
   if (fs::exists(folder, ec) && !fs::is_directory(folder, ec))
     throw InputError(fmt::format("{}: exists and is not a directory", printable(dir)));
+  // A folder this run made is removed again when the run fails or a signal ends it (it is then empty:
+  // the temporaries in it are removed first), so that a failed run leaves nothing.
+  struct MadeFolder {
+    fs::path path;
+    int slot = -1;
+    bool keep = false;
+    ~MadeFolder() {
+      if (!path.empty() && !keep) ::rmdir(path.c_str());
+      unregister_temporary(slot);
+    }
+  } made;
   if (!fs::exists(folder, ec)) {
-    fs::create_directories(folder, ec);
-    if (ec && !fs::is_directory(folder)) fail(folder, "cannot create the folder", ec.value());
+    if (new_folder == NewFolder::kRefuse) fail(folder, "cannot write into the folder", ENOENT);
+    // Only the folder itself is made: a missing parent is refused, as for every other output.
+    made.slot = register_temporary(folder.string(), true);
+    if (::mkdir(folder.c_str(), 0777) != 0) fail(folder, "cannot create the folder", errno);
+    made.path = folder;
   }
-  FolderLock lock(folder);
-  // Every target is checked before anything is written (a directory or device where a file should go
-  // refuses the whole set), every file is then written under a temporary name, and only when all are
-  // written are they renamed into place: a failed write leaves none of them.
-  std::vector<Target> targets;
-  for (const auto& [name, content] : files) {
-    Target t = inspect((folder / name).string());
-    if (!t.regular)
-      throw InputError(
-          fmt::format("{}: is not a regular file; a set of files is only written into a folder "
-                      "of regular files",
-                      printable(t.path.string())));
-    targets.push_back(std::move(t));
+  {
+    FolderLock lock(folder);
+    // Every target is checked before anything is written (a directory or device where a file should go
+    // refuses the whole set), every file is then written under a temporary name, and only when all are
+    // written are they renamed into place: a failed write leaves none of them.
+    std::vector<Target> targets;
+    for (const auto& [name, content] : files) {
+      Target t = inspect((folder / name).string());
+      if (!t.regular)
+        throw InputError(
+            fmt::format("{}: is not a regular file; a set of files is only written into a folder "
+                        "of regular files",
+                        printable(t.path.string())));
+      targets.push_back(std::move(t));
+    }
+    std::vector<std::unique_ptr<Staged>> staged;
+    for (std::size_t k = 0; k < files.size(); ++k)
+      staged.push_back(std::make_unique<Staged>(targets[k], files[k].second));
+    for (auto& s : staged) s->commit();
   }
-  std::vector<std::unique_ptr<Staged>> staged;
-  for (std::size_t k = 0; k < files.size(); ++k)
-    staged.push_back(std::make_unique<Staged>(targets[k], files[k].second));
-  for (auto& s : staged) s->commit();
+  made.keep = true;
 }
 
 AtomicStreamWriter::AtomicStreamWriter(const std::string& path) : target_(path) {
   if (path == "-") {
+    refuse_output_that_is_an_input(path);
     file_ = stdout;
     return;
   }
@@ -365,17 +447,21 @@ AtomicStreamWriter::~AtomicStreamWriter() {
 }
 
 void AtomicStreamWriter::write(std::string_view data) {
-  if (std::fwrite(data.data(), 1, data.size(), file_) != data.size() || std::fflush(file_) != 0)
-    throw std::runtime_error(file_ == stdout
-                                 ? std::string("cannot write to standard output")
-                                 : fmt::format("{}: write failed: {}", target_, std::strerror(errno)));
+  if (std::fwrite(data.data(), 1, data.size(), file_) == data.size() && std::fflush(file_) == 0) return;
+  const int err = errno;
+  // Standard output that cannot be written is exit 1; a file the user named, like every other output, is
+  // bad input (exit 2: a full disk, /dev/full, a file-size limit).
+  if (file_ == stdout)
+    throw std::runtime_error(fmt::format("cannot write to standard output: {}", std::strerror(err)));
+  fail(fs::path(target_), "write failed", err);
 }
 
 void AtomicStreamWriter::commit() {
   if (file_ == stdout) return;
   const bool closed = std::fclose(file_) == 0;
+  const int err = errno;
   file_ = nullptr;
-  if (!closed) throw std::runtime_error(fmt::format("{}: write failed", target_));
+  if (!closed) fail(fs::path(target_), "write failed", err);
   if (tmp_.empty()) return;  // written through
   if (::rename(tmp_.c_str(), target_.c_str()) != 0) {
     const int err = errno;

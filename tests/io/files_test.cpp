@@ -7,7 +7,11 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
+#include <csignal>
 #include <filesystem>
+#include <string>
+#include <vector>
 
 namespace compasscal {
 namespace {
@@ -25,11 +29,59 @@ TEST(Files, ASetIsRefusedWholeWhenOneTargetIsADirectory) {
   EXPECT_EQ(dir.count(), 1u);
 }
 
-TEST(Files, ASetIsWrittenIntoANewFolder) {
+TEST(Files, ASetIsWrittenIntoANewFolderOnlyWhenAsked) {
   ScratchDir dir;
-  io::write_files_atomically(dir.file("new/sub"), {{"a.txt", "A"}, {"b.txt", "B"}});
-  EXPECT_EQ(slurp(dir.file("new/sub/a.txt")), "A");
-  EXPECT_EQ(slurp(dir.file("new/sub/b.txt")), "B");
+  io::write_files_atomically(dir.file("new"), {{"a.txt", "A"}, {"b.txt", "B"}}, io::NewFolder::kCreate);
+  EXPECT_EQ(slurp(dir.file("new/a.txt")), "A");
+  EXPECT_EQ(slurp(dir.file("new/b.txt")), "B");
+  // A missing parent is refused even so, and without kCreate a missing folder is refused.
+  EXPECT_THROW(io::write_files_atomically(dir.file("x/y"), {{"a.txt", "A"}}, io::NewFolder::kCreate),
+               io::InputError);
+  EXPECT_THROW(io::write_files_atomically(dir.file("z"), {{"a.txt", "A"}}), io::InputError);
+  EXPECT_FALSE(fs::exists(dir.path() / "x"));
+  EXPECT_FALSE(fs::exists(dir.path() / "z"));
+}
+
+TEST(Files, AFolderMadeForASetThatFailsIsRemoved) {
+  ScratchDir dir;
+  // The second file's name is a folder inside the new folder: not possible to make, so the set fails
+  // after the folder was made.
+  EXPECT_THROW(io::write_files_atomically(dir.file("new"), {{"a.txt", "A"}, {"sub/b.txt", "B"}},
+                                          io::NewFolder::kCreate),
+               io::InputError);
+  EXPECT_FALSE(fs::exists(dir.path() / "new"));
+}
+
+TEST(Files, AnOutputThatIsAnInputIsRefusedHoweverItIsNamed) {
+  ScratchDir dir;
+  dir.write("in.csv", "original");
+  fs::create_directory(dir.path() / "sub");
+  fs::create_hard_link(dir.path() / "in.csv", dir.path() / "hard.csv");
+  fs::create_symlink(dir.path() / "in.csv", dir.path() / "link.csv");
+  io::declare_inputs({dir.file("in.csv"), "not-a-file-anywhere", "paper"});
+  for (const std::string& name :
+       {dir.file("in.csv"), dir.file("sub/../in.csv"), dir.file("hard.csv"), dir.file("link.csv")}) {
+    EXPECT_THROW(io::write_text_atomically(name, "x"), io::InputError) << name;
+    EXPECT_THROW(io::AtomicStreamWriter w(name), io::InputError) << name;
+  }
+  EXPECT_THROW(io::write_files_atomically(dir.path().string(), {{"ok.txt", "A"}, {"in.csv", "B"}}),
+               io::InputError);
+  EXPECT_FALSE(fs::exists(dir.path() / "ok.txt"));
+  EXPECT_EQ(slurp(dir.file("in.csv")), "original");
+  io::write_text_atomically(dir.file("other.csv"), "y");  // another file is written
+  EXPECT_EQ(slurp(dir.file("other.csv")), "y");
+  io::declare_inputs({});
+  io::write_text_atomically(dir.file("in.csv"), "z");  // once no longer an input
+  EXPECT_EQ(slurp(dir.file("in.csv")), "z");
+}
+
+TEST(Files, EverySignalThatEndsTheProcessButAFaultRemovesTemporaries) {
+  const std::vector<int> s = io::temporary_signals();
+  for (int sig : {SIGHUP, SIGINT, SIGQUIT, SIGTERM, SIGUSR1, SIGUSR2, SIGPIPE, SIGALRM, SIGXFSZ, SIGXCPU,
+                  SIGVTALRM, SIGPROF, SIGRTMIN, SIGRTMAX})
+    EXPECT_NE(std::find(s.begin(), s.end(), sig), s.end()) << sig;
+  for (int sig : {SIGSEGV, SIGBUS, SIGFPE, SIGILL, SIGABRT, SIGCHLD, SIGWINCH, SIGSTOP, SIGKILL})
+    EXPECT_EQ(std::find(s.begin(), s.end(), sig), s.end()) << sig;
 }
 
 TEST(Files, AnEmptyNameIsBadInput) {
