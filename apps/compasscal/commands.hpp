@@ -49,9 +49,22 @@ inline const CLI::Validator kFiniteNonNegative(
         if (n == v.size() && std::isfinite(x) && x >= 0.0) return std::string();
       } catch (...) {
       }
-      return std::string("must be a finite number >= 0, not '") + v + "'";
+      return std::string("must be a finite number >= 0, not '") + v.substr(0, 64) + "'";
     },
     "FLOAT >= 0");
+
+/// A CLI11 check: a finite number > 0 (the value quoted short, never a range of 309 digits).
+inline const CLI::Validator kFinitePositive(
+    [](std::string& v) {
+      try {
+        std::size_t n = 0;
+        const double x = std::stod(v, &n);
+        if (n == v.size() && std::isfinite(x) && x > 0.0) return std::string();
+      } catch (...) {
+      }
+      return std::string("must be a finite number > 0, not '") + v.substr(0, 64) + "'";
+    },
+    "FLOAT > 0");
 
 /// A CLI11 check: a whole number >= 0 written in decimal digits ("-1" is not wrapped to 2^64 - 1).
 inline const CLI::Validator kNonNegativeInteger(

@@ -26,8 +26,82 @@ void diagnose(const std::string& text) noexcept {
 }
 
 namespace {
+/// The warnings of one file, the first kMaxWarnings of them, then how many more there were: a file with
+/// 200,000 unknown keys must not flood standard error.
+constexpr std::size_t kMaxWarnings = 20;
 void print_warnings(const std::vector<std::string>& warnings) {
-  for (const auto& w : warnings) note("compasscal: warning: {}\n", w);
+  for (std::size_t i = 0; i < warnings.size() && i < kMaxWarnings; ++i)
+    note("compasscal: warning: {}\n", warnings[i]);
+  if (warnings.size() > kMaxWarnings)
+    note("compasscal: warning: ... and {} more warnings like these, not shown\n",
+         warnings.size() - kMaxWarnings);
+}
+
+/// Before a command reads anything: every file named by one of its options or arguments but --out is
+/// declared an input, and --out (its default "-" too: standard output) must be none of them, however it is
+/// named (io::refuse_output_that_is_an_input; docs/formats.md "Output files"). Outputs a command adds
+/// beside --out (report's CSV files, demo's set) meet the same check when they are written.
+void refuse_outputs_that_are_inputs(const CLI::App& app) {
+  for (const CLI::App* sub : app.get_subcommands()) {
+    std::vector<std::string> inputs, outputs;
+    for (const CLI::Option* opt : sub->get_options()) {
+      if (opt->get_type_size() == 0) continue;  // a flag names no file
+      std::vector<std::string> values = opt->results();
+      if (values.empty() && !opt->get_default_str().empty()) values = {opt->get_default_str()};
+      auto& into = opt->get_name() == "--out" ? outputs : inputs;
+      into.insert(into.end(), values.begin(), values.end());
+    }
+    io::declare_inputs(inputs);
+    for (const std::string& out : outputs) io::refuse_output_that_is_an_input(out);
+  }
+}
+
+/// Number options take decimal text only, as --seed always did: "0x10" is not 16, for every integer and
+/// floating-point option (a check put first, so that its message is the one given).
+bool is_decimal(const std::string& v, bool integer, bool negative_allowed) {
+  std::size_t i = 0;
+  if (i < v.size() && (v[i] == '-' || v[i] == '+')) {
+    if (v[i] == '-' && !negative_allowed) return false;
+    ++i;
+  }
+  const auto digits = [&] {
+    const std::size_t start = i;
+    while (i < v.size() && v[i] >= '0' && v[i] <= '9') ++i;
+    return i - start;
+  };
+  std::size_t n = digits();
+  if (integer) return n > 0 && i == v.size();
+  if (i < v.size() && v[i] == '.') {
+    ++i;
+    n += digits();
+  }
+  if (n == 0) return false;
+  if (i < v.size() && (v[i] == 'e' || v[i] == 'E')) {
+    ++i;
+    if (i < v.size() && (v[i] == '-' || v[i] == '+')) ++i;
+    if (digits() == 0) return false;
+  }
+  return i == v.size();
+}
+
+void require_decimal_numbers(CLI::App& app) {
+  for (CLI::App* sub : app.get_subcommands({}))
+    for (CLI::Option* opt : sub->get_options()) {
+      const std::string type = opt->get_type_name();
+      const bool uint = type.starts_with("UINT"), sint = type.starts_with("INT"),
+                 real = type.starts_with("FLOAT");
+      if (!uint && !sint && !real) continue;
+      opt->transform(CLI::Validator(
+          [uint, sint](std::string& v) {
+            if (is_decimal(v, uint || sint, !uint)) return std::string();
+            return fmt::format("must be a {} written in decimal digits, not {}",
+                               uint   ? "whole number >= 0"
+                               : sint ? "whole number"
+                                      : "number",
+                               io::excerpt(v));
+          },
+          ""));
+    }
 }
 
 /// Standard output is buffered: a full device shows only when it is flushed. A run whose output did not all
@@ -80,11 +154,13 @@ void compasscal::cli::add_commands(CLI::App& app) {
   compasscal::cli::add_response(app);
   compasscal::cli::add_report(app);
   compasscal::cli::add_compare(app);
+  compasscal::cli::require_decimal_numbers(app);
 }
 
 int compasscal::cli::run(int argc, char** argv) {
   CLI::App app{"compasscal: calibrate a tilt-compensated magnetic compass and tell how good the result is"};
   add_commands(app);
+  app.parse_complete_callback([&app] { refuse_outputs_that_are_inputs(app); });
   try {
     app.parse(argc, argv);
   } catch (const CLI::CallForHelp& e) {
