@@ -9,7 +9,10 @@
 
 #include <fmt/format.h>
 
+#include <cmath>
 #include <memory>
+#include <string>
+#include <vector>
 
 namespace compasscal::cli {
 
@@ -20,6 +23,8 @@ void add_export(CLI::App& app) {
     std::string out = "-";
     double lsb_per_gauss = 0.0;
     double field_gauss = 0.0;
+    double max_heading_cost_deg = io::kDefaultMaxHeadingCostDeg;
+    double offs_max_mg = io::kArduPilotOffsMaxDefaultMg;
   };
   auto o = std::make_shared<Opts>();
   CLI::App* sub =
@@ -31,17 +36,29 @@ void add_export(CLI::App& app) {
   sub->add_option("--out", o->out, "Output file, or - for standard output")->capture_default_str();
   CLI::Option* lsb = sub->add_option("--lsb-per-gauss", o->lsb_per_gauss,
                                      "ardupilot, px4: the firmware driver's scale, raw LSB per gauss");
-  lsb->check(CLI::PositiveNumber);
+  lsb->check(kFinitePositive);
   CLI::Option* field = sub->add_option(
       "--field-gauss", o->field_gauss,
       "ardupilot, px4: the local field's magnitude in gauss (needed for a calibration in He)");
-  field->check(CLI::PositiveNumber);
+  field->check(kFinitePositive);
+  sub->add_option(
+         "--max-heading-cost", o->max_heading_cost_deg,
+         "ardupilot, px4: the most heading (deg, at level) the rotation these formats cannot hold may "
+         "cost; a calibration that costs more is refused")
+      ->capture_default_str()
+      ->check(kFiniteNonNegative);
+  sub->add_option("--offs-max", o->offs_max_mg,
+                  "ardupilot: the vehicle's COMPASS_OFFS_MAX (mG), for the warning on larger offsets")
+      ->capture_default_str()
+      ->check(kFinitePositive);
   sub->callback([o, lsb, field] {
     const Compass cal = load_compass(o->cal);
     io::ExportOptions options;
     if (lsb->count() > 0) options.lsb_per_gauss = o->lsb_per_gauss;
     if (field->count() > 0) options.field_gauss = o->field_gauss;
     options.source = o->cal;
+    options.max_heading_cost_deg = o->max_heading_cost_deg;
+    options.ardupilot_offs_max_mg = o->offs_max_mg;
     const io::ExportFormat format = *io::export_format_from_string(o->format);
     if (format == io::ExportFormat::kArduPilot || format == io::ExportFormat::kPx4) {
       if (!options.lsb_per_gauss)
@@ -56,7 +73,16 @@ void add_export(CLI::App& app) {
             fmt::format("--field-gauss is required for --format {}: {}", o->format, e.what()));
       }
     }
-    io::write_text_atomically(o->out, io::export_calibration(cal, format, options));
+    std::vector<std::string> notes;
+    std::string text;
+    try {
+      text = io::export_calibration(cal, format, options, &notes);
+    } catch (const io::HeadingCostError& e) {
+      throw io::InputError(
+          fmt::format("{} (--max-heading-cost {:.0f} would allow it)", e.what(), std::ceil(e.cost_deg)));
+    }
+    io::write_text_atomically(o->out, text);
+    for (const std::string& n : notes) note("compasscal: export: {}\n", n);
   });
 }
 
