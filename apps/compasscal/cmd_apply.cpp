@@ -39,20 +39,22 @@ int find_column(const std::vector<std::string>& header, std::string_view name) {
 /// Shortest round-trip text (as io::format_number), or `precision` digits after the point.
 class NumberWriter {
  public:
-  explicit NumberWriter(int precision) : precision_(precision) {}
+  explicit NumberWriter(int precision)
+      : precision_(precision), half_step_(precision >= 0 ? 0.5 * std::pow(10.0, -precision) : 0.0) {}
   void operator()(std::string& out, double x) const {
+    // Never "-0" (nor "-0.000"): a zero, or a value that rounds to one, is written without a sign.
+    if (x == 0.0 || std::fabs(x) < half_step_) x = 0.0;
     if (precision_ < 0)
       fmt::format_to(std::back_inserter(out), "{}", x);
     else
       fmt::format_to(std::back_inserter(out), "{:.{}f}", x, precision_);
   }
   /// A heading that would print as 360 once rounded is written as 0 (C4: [0, 360)).
-  double heading(double deg) const {
-    return precision_ >= 0 && deg >= 360.0 - 0.5 * std::pow(10.0, -precision_) ? 0.0 : deg;
-  }
+  double heading(double deg) const { return precision_ >= 0 && deg >= 360.0 - half_step_ ? 0.0 : deg; }
 
  private:
   int precision_;
+  double half_step_;  ///< half the last written digit's step: what rounds to zero (0 for the shortest text)
 };
 
 }  // namespace

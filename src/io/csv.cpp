@@ -106,7 +106,7 @@ CsvTable parse_csv(const std::string& text, const std::string& source) {
   t.source = source;
   std::size_t line_no = 0;
   std::size_t pos = 0;
-  if (text.starts_with("\xEF\xBB\xBF")) pos = 3;  // a UTF-8 byte-order mark, as spreadsheets write
+  if (text.starts_with(detail::kByteOrderMark)) pos = 3;  // a UTF-8 byte-order mark, as spreadsheets write
   // Text files are UTF-8: a stray byte (Latin-1, binary) is refused here, naming its line, rather than
   // carried into a calibration file's JSON, which must be UTF-8.
   if (const std::size_t bad = invalid_utf8_offset(text); bad != std::string::npos) {
@@ -123,8 +123,9 @@ CsvTable parse_csv(const std::string& text, const std::string& source) {
     std::size_t end = text.find('\n', pos);
     if (end == std::string::npos) end = text.size();
     std::string_view line = trim(std::string_view(text).substr(pos, end - pos));
-    pos = end + 1;
     ++line_no;
+    detail::refuse_byte_order_mark(std::string_view(text).substr(pos, end - pos), source, line_no);
+    pos = end + 1;
     if (line.empty()) continue;
     if (line.front() == '#') {
       std::string_view body = trim(line.substr(1));

@@ -37,8 +37,8 @@ CsvStreamReader::CsvStreamReader(const std::string& path, std::size_t block_byte
   table_.source = source;
   while (end_ - begin_ < 3 && fill()) {
   }
-  if (std::string_view(buf_.data() + begin_, end_ - begin_).starts_with("\xEF\xBB\xBF"))
-    begin_ += 3;  // a UTF-8 byte-order mark, which parse_csv would skip
+  if (std::string_view(buf_.data() + begin_, end_ - begin_).starts_with(detail::kByteOrderMark))
+    begin_ += 3;  // a UTF-8 byte-order mark, as parse_csv skips it
   std::string preamble;
   while (true) {
     const void* nl = std::memchr(buf_.data() + begin_, '\n', end_ - begin_);
@@ -48,6 +48,8 @@ CsvStreamReader::CsvStreamReader(const std::string& path, std::size_t block_byte
     const std::string_view line(buf_.data() + begin_, stop - begin_);
     begin_ = nl ? stop + 1 : end_;
     ++line_no_;
+    // Checked here, before parse_csv, which would skip a mark at the start of the preamble as the file's.
+    detail::refuse_byte_order_mark(line, source, line_no_);
     preamble.append(line).push_back('\n');
     const std::string_view t = detail::trim(line);
     if (!t.empty() && t.front() != '#') break;  // the header
@@ -84,6 +86,9 @@ bool CsvStreamReader::fill() {
 }
 
 bool CsvStreamReader::read_block() {
+  // Complete lines already in the buffer (those read with the header) are handed out before anything more
+  // is read, so that in a slow pipe each row goes out as soon as it has arrived.
+  if (std::memchr(buf_.data() + begin_, '\n', end_ - begin_) != nullptr) return true;
   // A line that fills the block up is an error (fill); otherwise read at least one byte or reach the end,
   // where a last line without its newline is still to be handed out.
   return fill() || begin_ < end_;
@@ -94,12 +99,14 @@ bool CsvStreamReader::next_row(std::vector<std::string_view>& fields, std::size_
     const void* nl_ptr = std::memchr(buf_.data() + begin_, '\n', end_ - begin_);
     if (nl_ptr == nullptr && !eof_) return false;  // the rest of this line is in the next block
     const std::size_t stop = nl_ptr ? std::size_t(static_cast<const char*>(nl_ptr) - buf_.data()) : end_;
-    const std::string_view text = detail::trim(std::string_view(buf_.data() + begin_, stop - begin_));
+    const std::string_view raw(buf_.data() + begin_, stop - begin_);
+    const std::string_view text = detail::trim(raw);
     begin_ = nl_ptr ? stop + 1 : end_;
     ++line_no_;
+    // The same rules as the whole-file reader: a row apply would pass through must be text compasscal reads.
+    detail::refuse_byte_order_mark(raw, table_.source, line_no_);
+    detail::refuse_non_text(raw, table_.source, line_no_);
     if (text.empty() || text.front() == '#') continue;
-    if (text.find('\0') != std::string_view::npos)
-      throw InputError::at_line(table_.source, line_no_, "binary data (a NUL byte) in a text file");
     fields.clear();
     std::size_t start = 0;
     while (true) {

@@ -64,6 +64,11 @@ std::string printable(std::string_view name) {
   return clean ? std::string(name) : excerpt(name, 256);
 }
 
+std::string escaped(std::string_view text) {
+  const std::string quoted = excerpt(text, text.size());
+  return quoted.substr(1, quoted.size() - 2);
+}
+
 std::string excerpt(std::string_view text, std::size_t max_bytes) {
   std::string out = "'";
   std::size_t i = 0;

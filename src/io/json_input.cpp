@@ -67,7 +67,8 @@ nlohmann::json parse_json_input(const std::string& text, const std::string& sour
     return json::parse(text, cb);
   } catch (const json::exception& e) {
     // parse_error for malformed text, out_of_range (406) for a number that overflows a double, e.g. 1e999.
-    throw InputError(fmt::format("{}: not valid JSON: {}", source, e.what()));
+    // The parser's message quotes the bytes it read last: escaped, as every message quotes input.
+    throw InputError(fmt::format("{}: not valid JSON: {}", source, escaped(e.what())));
   }
 }
 

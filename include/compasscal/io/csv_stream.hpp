@@ -31,11 +31,14 @@ class CsvStreamReader {
   std::vector<std::string>& header() { return table_.header; }
 
   /// Reads the next block of input (what one read() returns, up to the block size; in a pipe, what has
-  /// arrived). False at the end of input, when every row has been handed out.
+  /// arrived), unless complete rows are still waiting in the buffer (those read with the header): they are
+  /// handed out first, without waiting for more input. False at the end of input, when every row has been
+  /// handed out.
   bool read_block();
   /// The next data row complete in the current block: its fields (valid until the next read_block) and its
-  /// line number. False when the block has no more complete rows. A row with the wrong number of fields or
-  /// a NUL byte throws InputError naming its line; the reader has then moved past it, so reading can go on.
+  /// line number. False when the block has no more complete rows. A row with the wrong number of fields, a
+  /// NUL byte, a byte that is not UTF-8 or a second byte-order mark throws InputError naming its line; the
+  /// reader has then moved past it, so reading can go on.
   bool next_row(std::vector<std::string_view>& fields, std::size_t& line);
 
   /// Bytes read so far, and the input's size (0 when unknown, as for a pipe).

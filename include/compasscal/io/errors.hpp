@@ -26,6 +26,10 @@ inline constexpr std::size_t kMaxQuoted = 64;
 /// message.
 std::string excerpt(std::string_view text, std::size_t max_bytes = kMaxQuoted);
 
+/// `text` whole, with control characters and bytes that are not UTF-8 escaped as excerpt() does, not quoted
+/// and not cut: for a message from a library (a parser's) that quotes input.
+std::string escaped(std::string_view text);
+
 /// A file name as a message shows it: as it is when it is printable UTF-8 of at most 256 bytes, else
 /// excerpt() (a newline or a stray byte in a name must not break the message's line).
 std::string printable(std::string_view name);
