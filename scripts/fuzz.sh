@@ -11,7 +11,7 @@ cd "$(dirname "$0")/.."
 seconds=${1:-30}
 shift || true
 harnesses=("$@")
-((${#harnesses[@]})) || harnesses=(session_csv compass_json options)
+((${#harnesses[@]})) || harnesses=(session_csv compass_json options export)
 scripts/sanitize.sh --configure-only
 cmake --build build-asan -j"$(nproc)" --target "${harnesses[@]/#/fuzz_}"
 # First each harness over its seed corpus once (ctest, label fuzz: fuzz/CMakeLists.txt).

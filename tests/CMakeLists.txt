@@ -28,6 +28,7 @@ set(COMPASSCAL_TEST_SOURCES
   io/csv_mounting_test.cpp
   io/csv_stream_test.cpp
   io/export_test.cpp
+  io/export_roundtrip_test.cpp
   io/remount_json_test.cpp
   io/files_test.cpp
   io/hostile_input_test.cpp
@@ -47,6 +48,7 @@ set(COMPASSCAL_CLI_TEST_SOURCES
   cli/cli_session_input_test.cpp
   cli/cli_compare_test.cpp
   cli/cli_hostile_test.cpp
+  cli/cli_hostile_io_test.cpp
   cli/cli_apply_test.cpp
   cli/cli_mountings_test.cpp
   cli/cli_handheld_test.cpp

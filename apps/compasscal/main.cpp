@@ -38,9 +38,9 @@ void print_warnings(const std::vector<std::string>& warnings) {
 }
 
 /// Before a command reads anything: every file named by one of its options or arguments but --out is
-/// declared an input, and --out (its default "-" too: standard output) must be none of them, however it is
-/// named (io::refuse_output_that_is_an_input; docs/formats.md "Output files"). Outputs a command adds
-/// beside --out (report's CSV files, demo's set) meet the same check when they are written.
+/// declared an input, and neither --out nor standard output may be one of them, however it is named
+/// (io::refuse_output_that_is_an_input; docs/formats.md "Output files"). Outputs a command adds beside --out
+/// (report's CSV files, demo's set) meet the same check when they are written.
 void refuse_outputs_that_are_inputs(const CLI::App& app) {
   for (const CLI::App* sub : app.get_subcommands()) {
     std::vector<std::string> inputs, outputs;
@@ -51,6 +51,7 @@ void refuse_outputs_that_are_inputs(const CLI::App& app) {
       auto& into = opt->get_name() == "--out" ? outputs : inputs;
       into.insert(into.end(), values.begin(), values.end());
     }
+    outputs.push_back("-");  // every command may write to standard output: never onto an input either
     io::declare_inputs(inputs);
     for (const std::string& out : outputs) io::refuse_output_that_is_an_input(out);
   }

@@ -132,6 +132,8 @@ struct NumberLimits {
   bool is_float = true;
   std::string source;
   const char* type() const { return is_float ? "float" : "double"; }
+  /// A limit as the type writes it (1.1754944e-38, not the double 1.1754943508222875e-38).
+  std::string text(double x) const { return is_float ? fmt::format("{}", float(x)) : num(x); }
   double max() const { return is_float ? kFloatMax : std::numeric_limits<double>::max(); }
   double min_normal() const { return is_float ? kFloatMinNormal : kDoubleMinNormal; }
   double eps() const { return is_float ? kFloatEps : std::numeric_limits<double>::epsilon(); }
@@ -140,8 +142,8 @@ struct NumberLimits {
     throw InputError(fmt::format("{}: cannot export: {}", source, problem));
   }
   /// Every element finite and within the type's range, and the block's scale (its largest element, or
-  /// `scale` when that is larger: the field an offset is added to) a normal number, so that no element
-  /// that matters loses its digits.
+  /// `scale` when that is larger: the field an offset is added to) a normal number unless all are zero, so
+  /// that no element that matters loses its digits.
   template <typename V>
   void check(const std::string& name, const V& v, double scale = 0.0) const {
     double largest = 0.0;
@@ -149,14 +151,14 @@ struct NumberLimits {
       const double x = v(i);
       if (!(std::fabs(x) <= max()))
         refuse(fmt::format("{} would be {}, beyond the range of a {} (largest {})", name, num(x), type(),
-                           num(max())));
+                           text(max())));
       largest = std::max(largest, std::fabs(x));
     }
-    if (std::max(largest, scale) < min_normal())
+    if (largest > 0.0 && std::max(largest, scale) < min_normal())
       refuse(
           fmt::format("{} would be at most {} in magnitude, below the smallest normal {} ({}): its digits "
                       "would be lost",
-                      name, num(largest), type(), num(min_normal())));
+                      name, num(largest), type(), text(min_normal())));
   }
 };
 
@@ -170,14 +172,14 @@ void check_arithmetic(const NumberLimits& lim, const Compass& cal, const Mat3& C
   const Eigen::JacobiSVD<Mat3> svd(ldexp_all(C, -e));
   const double c_max = std::ldexp(svd.singularValues()(0), e);
   const double c_min = std::ldexp(svd.singularValues()(2), e);
-  const double b = cal.mag.bias_lsb.norm();
+  const double b = cal.mag.bias_lsb.stableNorm();
   const double raw = b + M / c_min;  // the largest raw output the field can give, LSB
   const double lo = lim.min_normal() / kMaxRelativeError, hi = lim.max() / 16.0;
   if (!(M >= lo && M <= hi))
     lim.refuse(
         fmt::format("the field's magnitude, {} {}, is outside [{}, {}], the range in which {} "
                     "arithmetic keeps the corrected field's digits",
-                    num(M), excerpt(cal.field.unit), num(lo), num(hi), lim.type()));
+                    num(M), excerpt(cal.field.unit), lim.text(lo), lim.text(hi), lim.type()));
   if (!(raw <= hi))
     lim.refuse(
         fmt::format("the raw output reaches {} LSB, beyond {}, the range in which {} arithmetic keeps "
@@ -325,7 +327,7 @@ std::string export_calibration(const Compass& cal, ExportFormat format, const Ex
         {"magnetometer.matrix", "magnetometer.offset_lsb", "accelerometer.matrix", "accelerometer.offset_g"}};
     const auto& n = names[format == ExportFormat::kJson ? 1 : 0];
     lim.check(n[0], C.reshaped());
-    lim.check(n[1], b, cal.field.magnitude / C.norm());  // beside the field's output, LSB
+    lim.check(n[1], b, cal.field.magnitude / C.stableNorm());  // beside the field's output, LSB
     lim.check(n[2], cal.acc.matrix.reshaped());
     lim.check(n[3], cal.acc.offset_g, 1.0);  // beside 1 g
     check_arithmetic(lim, cal, C);
@@ -442,6 +444,12 @@ std::string export_calibration(const Compass& cal, ExportFormat format, const Ex
     t += " * Define COMPASSCAL_REAL (default float) before including to compute in another type. */\n";
     t += "#ifndef COMPASSCAL_CORRECTION_H\n#define COMPASSCAL_CORRECTION_H\n\n";
     t += "#ifndef COMPASSCAL_REAL\n#define COMPASSCAL_REAL float\n#endif\n\n";
+    // C89 has no inline (and no aggregate initialiser that is not constant): C99's inline, GCC's __inline__
+    // in C89 mode, else plain static functions.
+    t += "#ifndef COMPASSCAL_INLINE\n"
+         "#if defined(__STDC_VERSION__) && __STDC_VERSION__ >= 199901L\n#define COMPASSCAL_INLINE inline\n"
+         "#elif defined(__GNUC__)\n#define COMPASSCAL_INLINE __inline__\n"
+         "#else\n#define COMPASSCAL_INLINE\n#endif\n#endif\n\n";
     t += fmt::format("static const COMPASSCAL_REAL COMPASSCAL_MAG_BIAS_LSB[3] = {};\n", vec_c(b));
     t += fmt::format("static const COMPASSCAL_REAL COMPASSCAL_MAG_MATRIX[3][3] = {};\n", mat_c(C));
     t += fmt::format("static const COMPASSCAL_REAL COMPASSCAL_ACC_MATRIX[3][3] = {};\n",
@@ -449,17 +457,18 @@ std::string export_calibration(const Compass& cal, ExportFormat format, const Ex
     t += fmt::format("static const COMPASSCAL_REAL COMPASSCAL_ACC_OFFSET_G[3] = {};\n\n",
                      vec_c(cal.acc.offset_g));
     t += "/* h_b from a raw magnetometer output. */\n"
-         "static inline void compasscal_correct_mag(const COMPASSCAL_REAL raw[3], COMPASSCAL_REAL h_b[3]) {\n"
-         "  const COMPASSCAL_REAL d[3] = {raw[0] - COMPASSCAL_MAG_BIAS_LSB[0], raw[1] - "
-         "COMPASSCAL_MAG_BIAS_LSB[1],\n"
-         "                                raw[2] - COMPASSCAL_MAG_BIAS_LSB[2]};\n"
+         "static COMPASSCAL_INLINE void compasscal_correct_mag(const COMPASSCAL_REAL raw[3], "
+         "COMPASSCAL_REAL h_b[3]) {\n"
+         "  COMPASSCAL_REAL d[3];\n"
          "  int i;\n"
+         "  for (i = 0; i < 3; ++i) d[i] = raw[i] - COMPASSCAL_MAG_BIAS_LSB[i];\n"
          "  for (i = 0; i < 3; ++i)\n"
          "    h_b[i] = COMPASSCAL_MAG_MATRIX[i][0] * d[0] + COMPASSCAL_MAG_MATRIX[i][1] * d[1] +\n"
          "             COMPASSCAL_MAG_MATRIX[i][2] * d[2];\n"
          "}\n\n"
          "/* f_b (g) from a raw accelerometer output. */\n"
-         "static inline void compasscal_correct_acc(const COMPASSCAL_REAL raw[3], COMPASSCAL_REAL f_b[3]) {\n"
+         "static COMPASSCAL_INLINE void compasscal_correct_acc(const COMPASSCAL_REAL raw[3], "
+         "COMPASSCAL_REAL f_b[3]) {\n"
          "  int i;\n"
          "  for (i = 0; i < 3; ++i)\n"
          "    f_b[i] = COMPASSCAL_ACC_MATRIX[i][0] * raw[0] + COMPASSCAL_ACC_MATRIX[i][1] * raw[1] +\n"

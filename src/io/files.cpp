@@ -365,8 +365,15 @@ void write_files_atomically(const std::string& dir,
     if (new_folder == NewFolder::kRefuse) fail(folder, "cannot write into the folder", ENOENT);
     // Only the folder itself is made: a missing parent is refused, as for every other output.
     made.slot = register_temporary(folder.string(), true);
-    if (::mkdir(folder.c_str(), 0777) != 0) fail(folder, "cannot create the folder", errno);
-    made.path = folder;
+    if (::mkdir(folder.c_str(), 0777) == 0) {
+      made.path = folder;
+    } else {
+      const int err = errno;
+      unregister_temporary(made.slot);  // not ours to remove
+      made.slot = -1;
+      if (err != EEXIST || !fs::is_directory(folder, ec))  // a concurrent run may have made it
+        fail(folder, "cannot create the folder", err);
+    }
   }
   {
     FolderLock lock(folder);

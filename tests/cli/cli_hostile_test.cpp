@@ -13,6 +13,7 @@
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
 
+#include <sys/resource.h>
 #include <sys/stat.h>
 #include <sys/sysmacros.h>
 #include <sys/wait.h>
@@ -33,16 +34,11 @@ using test::CliResult;
 using test::contains;
 using test::run_cli;
 using test::ScratchDir;
+using test::shell;
 using test::slurp;
 
 std::string session_csv(const Compass& c, std::uint64_t seed = 7, int repeats = 1) {
   return io::session_to_csv(simulate(c, default_plan(), {repeats, seed}));
-}
-
-/// Runs a shell command line in `dir` (for redirections run_cli does not make); its exit code.
-int shell(const std::string& cmd, const ScratchDir& dir) {
-  const int status = std::system(("cd '" + dir.path().string() + "' && " + cmd).c_str());
-  return WIFEXITED(status) ? WEXITSTATUS(status) : -1;
 }
 
 const std::string kCli = COMPASSCAL_CLI;
@@ -162,16 +158,19 @@ TEST(CliHostileOutput, ATemporaryIsRemovedOnSigterm) {
 
 TEST(CliHostileOutput, ATemporaryIsRemovedOnEachSignalWhileWriting) {
   // apply streams a large session into its temporary; the signal is sent only once the temporary is seen,
-  // so each case really interrupts a write (the run above may end before it writes anything).
+  // so each case really interrupts a write (the run above may end before it writes anything). Every signal
+  // that ends a process by default (issue 18: SIGQUIT, SIGUSR1, SIGALRM, SIGXFSZ left the temporary).
   ScratchDir dir;
   dir.write("c.json", io::compass_to_json(paper_compass()));
   dir.write("big.csv", session_csv(paper_compass(), 7, 1500));
-  for (int sig : {SIGINT, SIGTERM, SIGHUP}) {
+  for (int sig : {SIGINT, SIGTERM, SIGHUP, SIGQUIT, SIGUSR1, SIGUSR2, SIGALRM, SIGXFSZ, SIGPIPE, SIGRTMIN}) {
     const pid_t pid = ::fork();
     ASSERT_GE(pid, 0);
     if (pid == 0) {
       ::chdir(dir.path().c_str());
-      ::signal(sig, SIG_DFL);  // a shell's background job would have SIGINT ignored
+      const struct rlimit no_core { 0, 0 };
+      ::setrlimit(RLIMIT_CORE, &no_core);  // SIGQUIT and SIGXFSZ would dump one
+      ::signal(sig, SIG_DFL);              // a shell's background job would have SIGINT ignored
       ::execl(kCli.c_str(), kCli.c_str(), "apply", "--cal", "c.json", "big.csv", "--out", "out.csv",
               static_cast<char*>(nullptr));
       ::_exit(127);

@@ -114,7 +114,9 @@ TEST(Export, TheRotationLostCostsItsAngleOfHeading) {
   EXPECT_NEAR(s.heading_error_max_deg, 2.0, 1e-9);
   EXPECT_NEAR(s.heading_error_rms_deg, 2.0, 1e-9);
   EXPECT_TRUE(s.matrix.isApprox(0.5 * Mat3::Identity(), kTol)) << s.matrix;
-  const std::string text = io::export_calibration(cal, io::ExportFormat::kArduPilot, options());
+  io::ExportOptions o = options();
+  o.max_heading_cost_deg = 5.0;  // 2 deg is the default limit itself, which a rounding could cross
+  const std::string text = io::export_calibration(cal, io::ExportFormat::kArduPilot, o);
   EXPECT_TRUE(contains(text, "the rotation part of compasscal's correction, 2.0000 deg")) << text;
   EXPECT_TRUE(contains(text, "it costs 2.0000 deg of heading at most, 2.0000 deg rms")) << text;
 }

@@ -71,4 +71,11 @@ inline CliResult run_cli(const std::string& args, const ScratchDir& dir, const s
   return r;
 }
 
+/// Runs a shell command line in `dir` (for redirections and limits run_cli does not make): its exit code,
+/// or 128 + the signal that ended it, as a shell reports it.
+inline int shell(const std::string& cmd, const ScratchDir& dir) {
+  const int status = std::system(("cd '" + dir.path().string() + "' && " + cmd).c_str());
+  return WIFEXITED(status) ? WEXITSTATUS(status) : WIFSIGNALED(status) ? 128 + WTERMSIG(status) : -1;
+}
+
 }  // namespace compasscal::test

@@ -32,8 +32,9 @@ enum class ExportFormat { kArduPilot, kPx4, kCHeader, kJson };
 std::optional<ExportFormat> export_format_from_string(const std::string& name);
 
 /// The heading cost (deg, at most over headings at level) of what a firmware format cannot hold, the
-/// triad's rotation, above which an export is refused unless the user allows more.
-inline constexpr double kDefaultMaxHeadingCostDeg = 2.0;
+/// triad's rotation, above which an export is refused unless the user allows more: a triad misaligned by a
+/// few degrees (the built-in `rough` compass: 2.8 deg) costs that much, a sign error or a half turn ~180.
+inline constexpr double kDefaultMaxHeadingCostDeg = 5.0;
 /// ArduPilot's COMPASS_OFFS_MAX default (mG): its calibrator and its arming check refuse larger offsets.
 inline constexpr double kArduPilotOffsMaxDefaultMg = 1800.0;
 
