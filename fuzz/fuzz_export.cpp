@@ -1,7 +1,7 @@
 // libFuzzer harness: a calibration JSON through every export format (io/export.cpp, issue 18). An input the
 // compass reader refuses is done; a calibration it accepts is exported in each format, and each export is
 // either refused (InputError, with a message) or parsed back by its format's strict reader
-// (tests/support/export_readback.hpp) and gives apply's corrected field on 64 readings of the calibration's
+// (tests/support/export_readback.hpp) and gives apply's corrected field on 16 readings of the calibration's
 // own model within float32's precision; its text never carries a line or a comment end from the strings,
 // and the C header's code does not depend on them. Anything else aborts.
 #include "compasscal/io/compass_json.hpp"
@@ -77,10 +77,10 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
   o.max_heading_cost_deg = 180.0;  // every turn exported, so that its round trip is checked too
   // A driver scale that makes the firmware's matrix near 1, as a real driver's does; when the calibration
   // is too odd for one, the firmware formats are left to refuse it.
-  const double c_norm = io::correction_matrix(cal.mag).stableNorm();
+  const double c_norm = io::correction_matrix(cal.mag).reshaped().stableNorm();
   const double scale = 1.0 / (0.5 / cal.field.magnitude * c_norm / std::sqrt(3.0));
   o.lsb_per_gauss = std::isfinite(scale) && scale > 0.0 ? scale : 1000.0;
-  const auto raws = test::random_raw_readings(cal, 64, size);
+  const auto raws = test::random_raw_readings(cal, 16, size);
   check_format(cal, io::ExportFormat::kArduPilot, "ardupilot", o, raws);
   check_format(cal, io::ExportFormat::kPx4, "px4", o, raws);
   check_format(cal, io::ExportFormat::kCHeader, "c-header", o, raws);

@@ -327,7 +327,7 @@ std::string export_calibration(const Compass& cal, ExportFormat format, const Ex
         {"magnetometer.matrix", "magnetometer.offset_lsb", "accelerometer.matrix", "accelerometer.offset_g"}};
     const auto& n = names[format == ExportFormat::kJson ? 1 : 0];
     lim.check(n[0], C.reshaped());
-    lim.check(n[1], b, cal.field.magnitude / C.stableNorm());  // beside the field's output, LSB
+    lim.check(n[1], b, cal.field.magnitude / C.reshaped().stableNorm());  // beside the field's output, LSB
     lim.check(n[2], cal.acc.matrix.reshaped());
     lim.check(n[3], cal.acc.offset_g, 1.0);  // beside 1 g
     check_arithmetic(lim, cal, C);

@@ -60,7 +60,7 @@ io::ExportOptions options_for(const Compass& cal) {
   o.source = "case.json";
   const double g_unit = io::gauss_per_field_unit(cal, o);
   const Mat3 C = io::correction_matrix(cal.mag);
-  o.lsb_per_gauss = 1.0 / (g_unit * C.stableNorm() / std::sqrt(3.0));
+  o.lsb_per_gauss = 1.0 / (g_unit * C.reshaped().stableNorm() / std::sqrt(3.0));
   return o;
 }
 

@@ -51,6 +51,7 @@ void make_inputs(const ScratchDir& dir) {
 TEST(ReportCli, WritesThePageAndOneCsvPerFigureBesideIt) {
   ScratchDir dir;
   make_inputs(dir);
+  fs::create_directory(dir.path() / "out");  // report, like every command, makes no folder (issue 18)
   const CliResult r = run_cli("report --cal cal.json s.csv --truth paper --out out/run.html", dir);
   ASSERT_EQ(r.code, 0) << r.err;
   EXPECT_TRUE(contains(r.err, "out/run.html"));

@@ -324,15 +324,15 @@ inline RoundTrip round_trip(const Compass& cal, io::ExportFormat format, const i
     unit = g_unit * (ap ? 1000.0 : 1.0);
     raw_scale = (ap ? 1000.0 : 1.0) / *o.lsb_per_gauss;
     params = ap ? read_ardupilot(text) : read_px4(text);
-    matrix_norm = s.matrix.stableNorm();
+    matrix_norm = s.matrix.reshaped().stableNorm();
     offset_norm = s.offset_gauss.stableNorm() * (ap ? 1000.0 : 1.0);
   } else if (format == io::ExportFormat::kCHeader) {
     header = read_c_header(text);
-    matrix_norm = header.mag_matrix.cast<double>().stableNorm();
+    matrix_norm = header.mag_matrix.cast<double>().reshaped().stableNorm();
     offset_norm = header.mag_bias_lsb.cast<double>().stableNorm();
   } else {
     json = read_json(text);
-    matrix_norm = json.matrix.stableNorm();
+    matrix_norm = json.matrix.reshaped().stableNorm();
     offset_norm = json.offset_lsb.stableNorm();
   }
   for (const Vec3& raw : raws) {
