@@ -16,6 +16,7 @@ set(COMPASSCAL_TEST_SOURCES
   calibration/handheld_acceptance_test.cpp
   calibration/handheld_fit_test.cpp
   evaluation/evaluation_test.cpp
+  evaluation/reference_test.cpp
   evaluation/error_budget_joint_test.cpp
   evaluation/design_test.cpp
   evaluation/compare_test.cpp

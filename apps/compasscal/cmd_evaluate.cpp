@@ -2,6 +2,7 @@
 
 #include "compasscal/evaluation/error_budget.hpp"
 #include "compasscal/evaluation/evaluation.hpp"
+#include "compasscal/evaluation/reference.hpp"
 #include "compasscal/io/calibration_json.hpp"
 #include "compasscal/io/columns.hpp"
 #include "compasscal/io/compass_json.hpp"
@@ -82,7 +83,8 @@ void require_platform_session(const Session& s, const std::string& path) {
 
 EvaluatedSession load_and_evaluate(const std::string& cal_path, const std::string& session_path,
                                    const std::string& truth_path, bool eval_phase_only,
-                                   double platform_std_deg, const SessionInput& input) {
+                                   double platform_std_deg, const SessionInput& input,
+                                   const Session* session) {
   EvaluatedSession e;
   if (auto builtin = builtin_compass(cal_path)) {
     e.cal = *builtin;
@@ -91,7 +93,7 @@ EvaluatedSession load_and_evaluate(const std::string& cal_path, const std::strin
     e.cal = load_compass_text(e.cal_text, cal_path);
   }
   if (!truth_path.empty()) e.truth = load_compass(truth_path);
-  e.session = input.read(session_path);
+  e.session = session ? *session : input.read(session_path);
   require_platform_session(e.session, session_path);
   EvaluationOptions eo;
   eo.truth = e.truth ? &*e.truth : nullptr;
@@ -107,18 +109,41 @@ EvaluatedSession load_and_evaluate(const std::string& cal_path, const std::strin
   return e;
 }
 
+namespace {
+
+/// `evaluate` against the session's reference attitudes (docs/reference-attitudes.md).
+void evaluate_against_reference_attitudes(const std::string& cal_path, const Session& session,
+                                          const std::string& session_path,
+                                          const ReferenceEvaluationOptions& ro, bool json) {
+  Compass cal;
+  if (auto builtin = builtin_compass(cal_path))
+    cal = *builtin;
+  else
+    cal = load_compass_text(io::read_text(cal_path), cal_path);
+  const ReferenceEvaluation ev = evaluate_against_reference(cal, session, ro);
+  if (!ev.ok) throw CommandFailure(fmt::format("{}: {}", io::display_name(session_path), ev.message));
+  fmt::print("{}", json ? io::reference_evaluation_to_json(ev) : io::reference_evaluation_table(ev));
+}
+
+}  // namespace
+
 void add_evaluate(CLI::App& app) {
   struct Opts {
     std::string cal, session, truth;
     bool json = false, all_positions = false;
     double platform_std_deg = 0.03;
     SessionInput input;
+    std::string against = "auto", tilt = "accelerometer", phase;
+    double declination_deg = 0.0;
+    bool declination_given = false;
   };
   auto o = std::make_shared<Opts>();
   CLI::App* sub = app.add_subcommand(
       "evaluate", "Heading error at each stage of correction (raw, bias, bias_scale, all), by attitude");
   sub->add_option("--cal", o->cal, "Calibration (compass file, JSON)")->required();
-  sub->add_option("session", o->session, "Platform session (CSV), or - for standard input")->required();
+  sub->add_option("session", o->session,
+                  "Platform session, or a session with reference attitudes (CSV), or - for standard input")
+      ->required();
   sub->add_option("--truth", o->truth,
                   "The simulated truth (compass file) as the reference instead of the platform");
   sub->add_flag("--json", o->json, "Print JSON instead of the table");
@@ -129,10 +154,51 @@ void add_evaluate(CLI::App& app) {
          "paper's platform: about 0.03); a joint calibration's estimated errors come from its covariance")
       ->capture_default_str()
       ->check(kFiniteNonNegative);
+  sub->add_option("--against", o->against,
+                  "The reference: platform (the encoders), reference (the session's reference attitudes, "
+                  "ref_heading_deg,... or ref_qw,...), or auto (the reference attitudes when the session has "
+                  "them and no platform columns)")
+      ->capture_default_str()
+      ->check(CLI::IsMember({"auto", "platform", "reference"}));
+  sub->add_option("--tilt", o->tilt,
+                  "Against reference attitudes: the tilt from the calibrated accelerometer, or from the "
+                  "reference's pitch and roll (only the magnetometer's calibration is judged)")
+      ->capture_default_str()
+      ->check(CLI::IsMember({"accelerometer", "reference"}));
+  sub->add_option("--declination", o->declination_deg,
+                  "Against reference attitudes: the angle from the reference's north to magnetic north, "
+                  "clockwise, deg (default: estimated from the headings)")
+      ->check(CLI::Range(-360.0, 360.0));
+  sub->add_option("--phase", o->phase,
+                  "Against reference attitudes: only the rows of this phase (e.g. moving)");
   add_session_input_options(sub, o->input);
-  sub->callback([o] {
-    const EvaluatedSession e =
-        load_and_evaluate(o->cal, o->session, o->truth, !o->all_positions, o->platform_std_deg, o->input);
+  sub->callback([o, sub] {
+    o->declination_given = sub->count("--declination") > 0;
+    const bool reference_only = o->tilt != "accelerometer" || o->declination_given || !o->phase.empty();
+    std::optional<Session> read;
+    if (o->against != "platform") {
+      const Session& s = read.emplace(o->input.read(o->session));
+      const bool use_reference = o->against == "reference" || (s.has_reference() && !s.has_platform);
+      if (use_reference) {
+        if (!o->truth.empty()) throw io::InputError("evaluate: --truth is for a platform reference");
+        if (!s.has_reference())
+          throw io::InputError(fmt::format(
+              "{}: no reference attitude columns (ref_heading_deg, ref_pitch_deg, ref_roll_deg or ref_qw, "
+              "ref_qx, ref_qy, ref_qz)",
+              io::display_name(o->session)));
+        ReferenceEvaluationOptions ro;
+        ro.tilt = *reference_tilt_from_string(o->tilt);
+        if (o->declination_given) ro.declination_deg = o->declination_deg;
+        ro.phase = o->phase;
+        evaluate_against_reference_attitudes(o->cal, s, o->session, ro, o->json);
+        return;
+      }
+    }
+    if (reference_only)
+      throw io::InputError(
+          "evaluate: --tilt, --declination and --phase are for a reference-attitude evaluation");
+    const EvaluatedSession e = load_and_evaluate(o->cal, o->session, o->truth, !o->all_positions,
+                                                 o->platform_std_deg, o->input, read ? &*read : nullptr);
     const ErrorBudget* b = e.budget ? &*e.budget : nullptr;
     const Evaluation& ev = e.ev;
     fmt::print("{}", o->json ? io::evaluation_to_json(ev, b) : io::evaluation_table(ev, b));

@@ -161,9 +161,11 @@ struct EvaluatedSession {
   Evaluation ev;
   std::optional<ErrorBudget> budget;
 };
+/// `session`: the session already read from session_path (standard input can be read once), else read here.
 EvaluatedSession load_and_evaluate(const std::string& cal_path, const std::string& session_path,
                                    const std::string& truth_path, bool eval_phase_only,
-                                   double platform_std_deg, const SessionInput& input = {});
+                                   double platform_std_deg, const SessionInput& input = {},
+                                   const Session* session = nullptr);
 std::string diff_to_json(const CalibrationDiff& d);
 std::string diff_table(const CalibrationDiff& d);
 void add_response(CLI::App& app);

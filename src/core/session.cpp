@@ -1,5 +1,7 @@
 #include "compasscal/core/session.hpp"
 
+#include <Eigen/SVD>
+
 #include <unordered_map>
 
 namespace compasscal {
@@ -14,6 +16,26 @@ Vec3 PositionGroup::mean_acc() const {
   Vec3 m = Vec3::Zero();
   for (const Reading* r : readings) m += r->acc;
   return readings.empty() ? m : Vec3(m / double(readings.size()));
+}
+
+bool PositionGroup::has_reference() const {
+  for (const Reading* r : readings)
+    if (r->has_reference) return true;
+  return false;
+}
+
+Mat3 PositionGroup::mean_reference() const {
+  Mat3 sum = Mat3::Zero();
+  int n = 0;
+  for (const Reading* r : readings)
+    if (r->has_reference) sum += r->R_ref_b, ++n;
+  if (n == 0) return Mat3::Identity();
+  if (n == 1) return sum;
+  // The rotation nearest the sum (Frobenius): U diag(1, 1, det(U V^T)) V^T of its SVD.
+  const Eigen::JacobiSVD<Mat3> svd(sum, Eigen::ComputeFullU | Eigen::ComputeFullV);
+  Mat3 D = Mat3::Identity();
+  D(2, 2) = (svd.matrixU() * svd.matrixV().transpose()).determinant() < 0 ? -1.0 : 1.0;
+  return svd.matrixU() * D * svd.matrixV().transpose();
 }
 
 std::vector<PositionGroup> group_by_position(const Session& session) {

@@ -4,6 +4,7 @@
 #include "compasscal/core/phases.hpp"
 
 #include <Eigen/Dense>
+#include <Eigen/SVD>
 
 #include <cmath>
 #include <map>
@@ -23,23 +24,33 @@ void ErrorStats::finish() {
 
 std::optional<DeviationCard> fit_deviation_card(const std::vector<double>& heading_ref_deg,
                                                 const std::vector<double>& error_deg) {
-  std::set<long long> distinct;
-  for (double h : heading_ref_deg) distinct.insert(std::llround(wrap_deg_360(h) * 1000.0));
-  if (distinct.size() < 5) return std::nullopt;
   const Eigen::Index n = Eigen::Index(heading_ref_deg.size());
+  if (n == 0) return std::nullopt;
   Eigen::MatrixXd X(n, 5);
   Eigen::VectorXd y(n);
   for (Eigen::Index i = 0; i < n; ++i) {
-    const double p = deg2rad(heading_ref_deg[i]);
+    const double p = deg2rad(heading_ref_deg[std::size_t(i)]);
     X.row(i) << 1.0, std::sin(p), std::cos(p), std::sin(2 * p), std::cos(2 * p);
-    y[i] = error_deg[i];
+    y[i] = error_deg[std::size_t(i)];
   }
-  const Eigen::VectorXd c = X.colPivHouseholderQr().solve(y);
-  DeviationCard d;
-  d.A = c[0], d.B = c[1], d.C = c[2], d.D = c[3], d.E = c[4];
-  d.residual_rms_deg = std::sqrt((X * c - y).squaredNorm() / double(n));
-  d.n = int(n);
-  return d;
+  // The most terms whose column-scaled design is well conditioned: 5, else the one-cycle terms, else A.
+  for (const int m : {5, 3, 1}) {
+    if (m > n) continue;
+    Eigen::MatrixXd Xs = X.leftCols(m);
+    for (Eigen::Index c = 0; c < m; ++c) Xs.col(c) /= std::max(Xs.col(c).norm(), 1e-300);
+    const Eigen::JacobiSVD<Eigen::MatrixXd> svd(Xs);
+    const auto& sv = svd.singularValues();
+    if (sv[m - 1] < kDeviationCardMinConditioning * sv[0]) continue;
+    const Eigen::VectorXd c = X.leftCols(m).colPivHouseholderQr().solve(y);
+    DeviationCard d;
+    double* coef[5] = {&d.A, &d.B, &d.C, &d.D, &d.E};
+    for (int k = 0; k < m; ++k) *coef[k] = c[k];
+    d.residual_rms_deg = std::sqrt((X.leftCols(m) * c - y).squaredNorm() / double(n));
+    d.n = int(n);
+    d.terms = m;
+    return d;
+  }
+  return std::nullopt;
 }
 
 std::size_t attitude_group(Evaluation& ev, double pitch_deg, double roll_deg) {

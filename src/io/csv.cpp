@@ -35,7 +35,6 @@ std::vector<std::string> split(std::string_view line) {
 const char* kMag[] = {"mag_x", "mag_y", "mag_z"};
 const char* kAcc[] = {"acc_x", "acc_y", "acc_z"};
 const char* kEnc[] = {"enc_x_deg", "enc_y_deg", "enc_z_deg"};
-
 int require_column(const CsvTable& t, const std::string& name, const std::string& why) {
   const int c = t.column(name);
   if (c < 0)
@@ -74,6 +73,94 @@ std::string parse_pose(const CsvTable& t, std::size_t row, int col) {
   throw InputError::at_line(t.source, t.lines[row],
                             fmt::format("column 'pose': {} is not a pose (empty, or one of {})", excerpt(v),
                                         fmt::join(kPoseNames, ", ")));
+}
+
+const char* kRefEuler[] = {"ref_heading_deg", "ref_pitch_deg", "ref_roll_deg"};
+const char* kRefQuat[] = {"ref_qw", "ref_qx", "ref_qy", "ref_qz"};
+
+/// A quaternion's norm may differ from 1 by this much (text rounded to 4 decimals, or a float32 source,
+/// stays well inside it); it is normalised. Farther off it is not a rotation and refused.
+constexpr double kQuaternionNormTolerance = 1e-3;
+
+/// The reference columns of a session (docs/formats.md, "Reference attitudes"): the three Euler angles or
+/// the four quaternion components, each form all or nothing, never both.
+struct ReferenceColumns {
+  ReferenceForm form = ReferenceForm::kNone;
+  std::array<int, 4> col{-1, -1, -1, -1};
+  int count = 0;
+};
+
+ReferenceColumns find_reference_columns(const CsvTable& t) {
+  ReferenceColumns e, q;
+  for (int i = 0; i < 3; ++i) e.count += (e.col[std::size_t(i)] = t.column(kRefEuler[i])) >= 0;
+  for (int i = 0; i < 4; ++i) q.count += (q.col[std::size_t(i)] = t.column(kRefQuat[i])) >= 0;
+  if (e.count > 0 && q.count > 0)
+    throw InputError::at_line(t.source, t.header_line,
+                              "reference attitudes given both as angles (ref_heading_deg, ...) and as a "
+                              "quaternion (ref_qw, ...): give one form");
+  if (e.count > 0 && e.count < 3)
+    for (int i = 0; i < 3; ++i)
+      require_column(t, kRefEuler[i], "ref_heading_deg, ref_pitch_deg and ref_roll_deg come together");
+  if (q.count > 0 && q.count < 4)
+    for (int i = 0; i < 4; ++i)
+      require_column(t, kRefQuat[i], "ref_qw, ref_qx, ref_qy and ref_qz come together");
+  if (e.count == 3) e.form = ReferenceForm::kEuler;
+  if (q.count == 4) q.form = ReferenceForm::kQuaternion;
+  return e.count == 3 ? e : q;
+}
+
+/// The reference attitude of one row: every field empty (no reference for this row, e.g. the motion capture
+/// lost the markers), or all numbers in range.
+void parse_reference(const CsvTable& t, std::size_t row, const ReferenceColumns& rc, Reading* rd) {
+  const int n = rc.form == ReferenceForm::kEuler ? 3 : 4;
+  int empty = 0;
+  for (int i = 0; i < n; ++i) empty += t.rows[row][std::size_t(rc.col[std::size_t(i)])].empty();
+  if (empty == n) return;
+  const char* const* names = rc.form == ReferenceForm::kEuler ? kRefEuler : kRefQuat;
+  if (empty > 0)
+    for (int i = 0; i < n; ++i)
+      if (t.rows[row][std::size_t(rc.col[std::size_t(i)])].empty())
+        throw InputError::at_line(
+            t.source, t.lines[row],
+            fmt::format("column '{}' is empty but the row's other reference columns are "
+                        "not (leave all of them empty for a row without a reference)",
+                        names[i]));
+  std::array<double, 4> v{};
+  for (int i = 0; i < n; ++i) {
+    const std::string& f = t.rows[row][std::size_t(rc.col[std::size_t(i)])];
+    try {
+      v[std::size_t(i)] = parse_number(t, row, rc.col[std::size_t(i)]);
+    } catch (const InputError& e) {
+      throw InputError(std::string(e.what()) +
+                       (f.find_first_of("nN") != std::string::npos
+                            ? " (leave the row's reference fields empty where there is no reference)"
+                            : ""));
+    }
+  }
+  auto range = [&](int i, double lo, double hi, const char* what) {
+    if (v[std::size_t(i)] < lo || v[std::size_t(i)] > hi)
+      throw InputError::at_line(
+          t.source, t.lines[row],
+          fmt::format("column '{}': {} deg is outside {} ({} to {} deg, docs/conventions.md C3)", names[i],
+                      format_number(v[std::size_t(i)]), what, format_number(lo), format_number(hi)));
+  };
+  if (rc.form == ReferenceForm::kEuler) {
+    range(0, -360.0, 360.0, "a heading's range");
+    range(1, -90.0, 90.0, "a pitch's range");
+    range(2, -180.0, 180.0, "a roll's range");
+    rd->R_ref_b = R_l_b_from_euler(deg2rad(v[0]), deg2rad(v[1]), deg2rad(v[2]));
+  } else {
+    const double norm = std::sqrt(v[0] * v[0] + v[1] * v[1] + v[2] * v[2] + v[3] * v[3]);
+    if (!(std::abs(norm - 1.0) <= kQuaternionNormTolerance))
+      throw InputError::at_line(
+          t.source, t.lines[row],
+          fmt::format("the reference quaternion (ref_qw, ref_qx, ref_qy, ref_qz) has norm "
+                      "{:.6g}, not 1 (within {}): not a rotation",
+                      norm, kQuaternionNormTolerance));
+    rd->R_ref_b = Eigen::Quaterniond(v[0] / norm, v[1] / norm, v[2] / norm, v[3] / norm).toRotationMatrix();
+  }
+  rd->reference_values = v;
+  rd->has_reference = true;
 }
 
 /// The mounting column is written only when some row is not in mounting 0, so that files of one mounting
@@ -232,6 +319,8 @@ Session session_from_csv(CsvTable t, const SessionReadOptions& options) {
   s.has_acc = n_acc == 3;
   s.has_time = c_time >= 0;
   s.has_pose = c_pose >= 0;
+  const ReferenceColumns ref = find_reference_columns(t);
+  s.reference = ref.form;
   const double acc_factor =
       options.acc_scale * (options.acc_convention == AccConvention::kGravity ? -1.0 : 1.0);
   s.has_platform = n_enc > 0 || c_pos >= 0;
@@ -257,10 +346,11 @@ Session session_from_csv(CsvTable t, const SessionReadOptions& options) {
                         format_number(rd.t_s), format_number(s.readings.back().t_s), s.readings.back().line));
     }
     if (s.has_pose) rd.pose = parse_pose(t, r, c_pose);
+    if (s.has_reference()) parse_reference(t, r, ref, &rd);
+    if (c_phase >= 0) rd.phase = t.rows[r][std::size_t(c_phase)];
     if (s.has_platform) {
       for (int i = 0; i < 3; ++i) rd.enc_deg[i] = parse_number(t, r, enc[i]);
       rd.position = parse_int(t, r, c_pos);
-      if (c_phase >= 0) rd.phase = t.rows[r][c_phase];
     } else {
       rd.position = int(r) + 1;
     }
@@ -330,17 +420,26 @@ std::string session_to_csv(const Session& s) {
   std::string out;
   write_metadata(out, s.metadata);
   const bool mountings = any_other_mounting(s.readings);
+  // A platform-free session writes its phase column only when some row has a phase.
+  const bool phases = s.has_platform || std::any_of(s.readings.begin(), s.readings.end(),
+                                                    [](const Reading& r) { return !r.phase.empty(); });
   std::vector<std::string> cols;
   if (s.has_platform) cols = {"position", "phase"};
+  if (!s.has_platform && phases) cols = {"phase"};
   if (mountings) cols.push_back("mounting");
   if (s.has_platform) cols.insert(cols.end(), {"enc_x_deg", "enc_y_deg", "enc_z_deg"});
   cols.insert(cols.end(), {"mag_x", "mag_y", "mag_z"});
   if (s.has_acc) cols.insert(cols.end(), {"acc_x", "acc_y", "acc_z"});
   if (s.has_time) cols.push_back("t_s");
   if (s.has_pose) cols.push_back("pose");
+  const int n_ref = s.reference == ReferenceForm::kEuler        ? 3
+                    : s.reference == ReferenceForm::kQuaternion ? 4
+                                                                : 0;
+  for (int i = 0; i < n_ref; ++i) cols.push_back(n_ref == 3 ? kRefEuler[i] : kRefQuat[i]);
   out += fmt::format("{}\n", fmt::join(cols, ","));
   for (const Reading& r : s.readings) {
     if (s.has_platform) out += fmt::format("{},{},", r.position, r.phase);
+    if (!s.has_platform && phases) out += fmt::format("{},", r.phase);
     if (mountings) out += fmt::format("{},", is_first_mounting(r.mounting) ? "0" : r.mounting);
     if (s.has_platform)
       out += fmt::format("{},{},{},", format_number(r.enc_deg.x()), format_number(r.enc_deg.y()),
@@ -352,6 +451,8 @@ std::string session_to_csv(const Session& s) {
                          format_number(r.acc.z()));
     if (s.has_time) out += fmt::format(",{}", format_number(r.t_s));
     if (s.has_pose) out += fmt::format(",{}", r.pose);
+    for (int i = 0; i < n_ref; ++i)
+      out += r.has_reference ? fmt::format(",{}", format_number(r.reference_values[std::size_t(i)])) : ",";
     out += '\n';
   }
   return out;

@@ -4,6 +4,9 @@
 #include <fmt/ranges.h>
 #include <nlohmann/json.hpp>
 
+#include <algorithm>
+#include <cmath>
+
 namespace compasscal::io {
 
 using json = nlohmann::ordered_json;
@@ -18,6 +21,31 @@ json stage_stats(const std::array<ErrorStats, kStageCount>& a) {
   json j = json::object();
   for (MagStage s : kAllMagStages) j[to_string(s)] = stats(a[int(s)]);
   return j;
+}
+
+/// Only the terms the headings determined (DeviationCard::terms): the others were not estimated.
+json deviation_card_json(const DeviationCard& c) {
+  json j = json::object();
+  const std::pair<const char*, double> coef[5] = {{"A", c.A}, {"B", c.B}, {"C", c.C}, {"D", c.D}, {"E", c.E}};
+  for (int k = 0; k < c.terms; ++k) j[coef[k].first] = coef[k].second;
+  j["terms"] = c.terms;
+  j["residual_rms_deg"] = c.residual_rms_deg;
+  j["n"] = c.n;
+  return j;
+}
+
+std::string deviation_card_row(const std::string& label, const DeviationCard& c) {
+  std::string s = fmt::format("  {:<10}", label);
+  const double coef[5] = {c.A, c.B, c.C, c.D, c.E};
+  for (int k = 0; k < 5; ++k)
+    s += k < c.terms ? fmt::format(" {:8.3f}", coef[k]) : fmt::format(" {:>8}", "-");
+  return s + fmt::format("   {:8.3f}\n", c.residual_rms_deg);
+}
+
+std::string deviation_card_note(const DeviationCard& c) {
+  if (c.terms == 5) return "";
+  return fmt::format("  (the headings determine only {}: the other terms are not fitted)\n",
+                     c.terms == 3 ? "A, B and C" : "A");
 }
 
 std::string attitude_label(double pitch, double roll) {
@@ -55,10 +83,7 @@ std::string evaluation_to_json(const Evaluation& ev, const ErrorBudget* budget) 
   if (ev.deviation) {
     json d = json::object();
     for (MagStage s : kAllMagStages) {
-      const DeviationCard& c = (*ev.deviation)[int(s)];
-      d[to_string(s)] = {{"A", c.A}, {"B", c.B}, {"C", c.C},
-                         {"D", c.D}, {"E", c.E}, {"residual_rms_deg", c.residual_rms_deg},
-                         {"n", c.n}};
+      d[to_string(s)] = deviation_card_json((*ev.deviation)[int(s)]);
     }
     doc["deviation_card"] = d;
   }
@@ -119,11 +144,8 @@ std::string evaluation_table(const Evaluation& ev, const ErrorBudget* budget) {
   if (ev.deviation) {
     s += "\nDeviation card at level, d_psi = A + B sin psi + C cos psi + D sin 2psi + E cos 2psi (deg):\n";
     s += "  stage           A        B        C        D        E   resid rms\n";
-    for (MagStage st : kAllMagStages) {
-      const DeviationCard& c = (*ev.deviation)[int(st)];
-      s += fmt::format("  {:<10} {:8.3f} {:8.3f} {:8.3f} {:8.3f} {:8.3f}   {:8.3f}\n", to_string(st), c.A,
-                       c.B, c.C, c.D, c.E, c.residual_rms_deg);
-    }
+    for (MagStage st : kAllMagStages) s += deviation_card_row(to_string(st), (*ev.deviation)[int(st)]);
+    s += deviation_card_note((*ev.deviation)[int(MagStage::kAll)]);
   }
   if (budget) {
     if (!budget->platform_in_covariance)
@@ -149,6 +171,107 @@ std::string evaluation_table(const Evaluation& ev, const ErrorBudget* budget) {
         "        all   {:6.3f} rms            {:6.3f} rms        {} (ratio predicted/measured {:.2f})\n",
         budget->predicted_rms_deg, budget->measured_rms_deg, to_string(budget->dominant),
         budget->measured_rms_deg > 0 ? budget->predicted_rms_deg / budget->measured_rms_deg : 0.0);
+  }
+  return s;
+}
+
+std::string reference_evaluation_to_json(const ReferenceEvaluation& ev) {
+  json doc;
+  doc["reference"] = "attitudes";
+  doc["stages"] = json::array();
+  for (MagStage s : kAllMagStages) doc["stages"].push_back(to_string(s));
+  doc["tilt"] = to_string(ev.tilt);
+  json off = {{"estimated", ev.offset_estimated}, {"deg", ev.offset_deg}};
+  if (ev.offset_estimated) off["std_deg"] = ev.offset_std_deg;
+  json per = json::object();
+  for (MagStage s : kAllMagStages) per[to_string(s)] = ev.stage_offset_deg[int(s)];
+  off["per_stage_deg"] = per;
+  doc["offset"] = off;
+  doc["skipped"] = {{"no_reference", ev.skipped_no_reference},
+                    {"other_phase", ev.skipped_other_phase},
+                    {"near_vertical", ev.skipped_near_vertical}};
+  json att = json::array();
+  for (const TiltBand& a : ev.attitudes)
+    att.push_back({{"tilt_min_deg", a.tilt_min_deg},
+                   {"tilt_max_deg", std::min(a.tilt_max_deg, 180.0)},
+                   {"n", a.n},
+                   {"heading_error_deg", stage_stats(a.heading)}});
+  doc["attitudes"] = att;
+  json& o = doc["overall"];
+  o["n"] = ev.n;
+  o["heading_error_deg"] = stage_stats(ev.heading);
+  if (ev.tilt == ReferenceTilt::kAccelerometer) {
+    o["pitch_error_deg"] = stats(ev.pitch);
+    o["roll_error_deg"] = stats(ev.roll);
+  }
+  if (ev.deviation) {
+    json d = json::object();
+    for (MagStage s : kAllMagStages) d[to_string(s)] = deviation_card_json((*ev.deviation)[int(s)]);
+    doc["deviation_card"] = d;
+  }
+  json pts = json::array();
+  for (const ReferencePoint& p : ev.points) {
+    json e = json::object();
+    for (MagStage s : kAllMagStages) e[to_string(s)] = p.heading_error_deg[int(s)];
+    json j = {{"line", p.line},
+              {"ref_heading_deg", p.ref_heading_deg},
+              {"ref_pitch_deg", p.ref_pitch_deg},
+              {"ref_roll_deg", p.ref_roll_deg},
+              {"heading_deg", p.heading_deg[int(MagStage::kAll)]},
+              {"heading_error_deg", e}};
+    if (std::isfinite(p.t_s)) j["t_s"] = p.t_s;
+    pts.push_back(j);
+  }
+  doc["points"] = pts;
+  return doc.dump(2, ' ', false, nlohmann::json::error_handler_t::replace) + "\n";
+}
+
+std::string reference_evaluation_table(const ReferenceEvaluation& ev) {
+  std::string s;
+  s += fmt::format(
+      "Heading error by stage of magnetometer correction against the reference attitudes, max / rms in deg\n"
+      "(tilt from {}; {} points)\n",
+      ev.tilt == ReferenceTilt::kReference ? "the reference's pitch and roll"
+                                           : "the calibrated accelerometer",
+      ev.n);
+  if (ev.offset_estimated)
+    s += fmt::format(
+        "offset from the reference's north to magnetic north (estimated per stage, clockwise): raw {:+.3f}, "
+        "bias {:+.3f}, bias_scale {:+.3f}, all {:+.3f} +- {:.3f} deg\n\n",
+        ev.stage_offset_deg[0], ev.stage_offset_deg[1], ev.stage_offset_deg[2], ev.stage_offset_deg[3],
+        ev.offset_std_deg);
+  else
+    s += fmt::format("offset from the reference's north to magnetic north: {:+.3f} deg (given)\n\n",
+                     ev.offset_deg);
+  s += "  tilt (deg)    n        raw            bias         bias_scale         all\n";
+  auto row = [&](const std::string& label, int n, const std::array<ErrorStats, kStageCount>& h) {
+    s += fmt::format("{:>12} {:>4}", label, n);
+    for (const auto& e : h) s += fmt::format("   {:6.3f} / {:5.3f}", e.max, e.rms);
+    s += "\n";
+  };
+  for (const TiltBand& a : ev.attitudes)
+    row(fmt::format("{:.0f}-{:.0f}", a.tilt_min_deg, std::min(a.tilt_max_deg, 180.0)), a.n, a.heading);
+  row("all", ev.n, ev.heading);
+  if (ev.skipped_near_vertical > 0)
+    s += fmt::format("({} points within 1 deg of pitch +-90 left out: heading is undefined there)\n",
+                     ev.skipped_near_vertical);
+  if (ev.skipped_no_reference > 0)
+    s += fmt::format("({} positions without a reference attitude left out)\n", ev.skipped_no_reference);
+  if (ev.skipped_other_phase > 0)
+    s += fmt::format("({} positions of other phases left out)\n", ev.skipped_other_phase);
+  if (ev.tilt == ReferenceTilt::kAccelerometer)
+    s += fmt::format(
+        "\naccelerometer against the reference: pitch error max {:.3f} / rms {:.3f} deg; roll error max "
+        "{:.3f} / rms {:.3f} deg\n",
+        ev.pitch.max, ev.pitch.rms, ev.roll.max, ev.roll.rms);
+  if (ev.deviation) {
+    s += fmt::format(
+        "\nDeviation card near level (tilt <= {:g} deg), d_psi = A + B sin psi + C cos psi + D sin 2psi + E "
+        "cos 2psi (deg),\npsi the reference's magnetic heading:\n",
+        ev.level_tilt_deg);
+    s += "  stage           A        B        C        D        E   resid rms\n";
+    for (MagStage st : kAllMagStages) s += deviation_card_row(to_string(st), (*ev.deviation)[int(st)]);
+    s += deviation_card_note((*ev.deviation)[int(MagStage::kAll)]);
   }
   return s;
 }

@@ -3,6 +3,7 @@
 
 #include "compasscal/core/rotation.hpp"
 
+#include <array>
 #include <limits>
 #include <map>
 #include <string>
@@ -37,7 +38,22 @@ struct Reading {
   /// vertical).
   std::string pose;
   double t_s = std::numeric_limits<double>::quiet_NaN();  ///< time of the reading (s), NaN when not recorded
+  /// A reference attitude of the case for this reading (docs/formats.md, "Reference attitudes"): from motion
+  /// capture or a navigation-grade INS, when the session has reference columns and the row's fields are not
+  /// empty.
+  bool has_reference = false;
+  /// R_r_b: body b to the reference's level frame r (x the reference's north, y 90 deg clockwise from it seen
+  /// from above, z down), v_r = R_r_b v_b; R_r_b = Rz(heading) Ry(pitch) Rx(roll) (docs/conventions.md C3).
+  Mat3 R_ref_b = Mat3::Identity();
+  /// The reference as read, for writing it back unchanged: heading, pitch, roll (deg) and 0, or qw, qx, qy,
+  /// qz (Session::reference).
+  std::array<double, 4> reference_values{};
 };
+
+/// The form of a session's reference attitudes (docs/formats.md): none, the Euler angles of C3
+/// (`ref_heading_deg, ref_pitch_deg, ref_roll_deg`) or a unit quaternion (`ref_qw, ref_qx, ref_qy, ref_qz`:
+/// Hamilton, scalar first, rotating b into the reference's level frame r).
+enum class ReferenceForm { kNone, kEuler, kQuaternion };
 
 /// The six static poses of a hand-held session (body x forward, y right, z down): `level` rests on its
 /// bottom, `back` on its top (upside down), `left` on its left side, `right` on its right side, `nose_up`
@@ -48,8 +64,10 @@ struct Session {
   std::vector<Reading> readings;
   bool has_platform = false;  ///< position, phase and encoder columns present
   bool has_acc = false;
-  bool has_pose = false;  ///< a pose column present
-  bool has_time = false;  ///< a time column (t_s) present
+  bool has_pose = false;                           ///< a pose column present
+  bool has_time = false;                           ///< a time column (t_s) present
+  ReferenceForm reference = ReferenceForm::kNone;  ///< reference attitude columns present, and their form
+  bool has_reference() const { return reference != ReferenceForm::kNone; }
   std::map<std::string, std::string> metadata;  ///< "# key: value" lines
   std::string source;                           ///< file name, for messages
 };
@@ -63,6 +81,11 @@ struct PositionGroup {
   std::vector<const Reading*> readings;
   Vec3 mean_mag() const;
   Vec3 mean_acc() const;
+  /// True when some reading of the group has a reference attitude.
+  bool has_reference() const;
+  /// The chordal mean of the readings' reference attitudes R_r_b (the rotation nearest their sum); identity
+  /// when none has one.
+  Mat3 mean_reference() const;
 };
 std::vector<PositionGroup> group_by_position(const Session& session);
 

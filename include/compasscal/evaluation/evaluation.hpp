@@ -63,10 +63,13 @@ struct AttitudeGroup {
 
 /// The classical deviation card: delta_psi = A + B sin psi + C cos psi + D sin 2 psi + E cos 2 psi (degrees),
 /// fitted by least squares over the level positions, psi the reference heading. Its D is not the declination.
+/// Only the terms the headings determine are fitted (`terms`: 5, or 3 for A, B, C, or 1 for A alone); the
+/// others are 0 and not estimated.
 struct DeviationCard {
   double A = 0, B = 0, C = 0, D = 0, E = 0;
   double residual_rms_deg = 0.0;
   int n = 0;
+  int terms = 5;
 };
 
 struct Evaluation {
@@ -97,8 +100,14 @@ std::size_t attitude_group(Evaluation& ev, double pitch_deg, double roll_deg);
 /// Evaluates `cal` on a platform session. Precondition: session.has_platform and session.has_acc.
 Evaluation evaluate(const Compass& cal, const Session& session, const EvaluationOptions& options = {});
 
-/// Least-squares deviation card of (reference heading, error) pairs; nullopt when fewer than 5 distinct
-/// headings.
+/// The smallest singular value over the largest of a deviation card's design matrix (columns 1, sin psi,
+/// cos psi, ... scaled to unit norm) for its terms to count as determined by the headings: below it the fit
+/// would amplify the errors' noise beyond 1 / kDeviationCardMinConditioning (headings a few thousandths of a
+/// degree apart are one heading).
+inline constexpr double kDeviationCardMinConditioning = 0.05;
+
+/// Least-squares deviation card of (reference heading, error) pairs with the most terms (5, 3 or 1) the
+/// headings determine (kDeviationCardMinConditioning); nullopt when there is no pair.
 std::optional<DeviationCard> fit_deviation_card(const std::vector<double>& heading_ref_deg,
                                                 const std::vector<double>& error_deg);
 
