@@ -12,9 +12,12 @@ set(COMPASSCAL_TEST_SOURCES
   calibration/handheld_checks_test.cpp
   calibration/joint_test.cpp
   calibration/joint_acceptance_test.cpp
+  calibration/joint_reference_test.cpp
+  calibration/joint_sign_test.cpp
   calibration/handheld_test.cpp
   calibration/handheld_acceptance_test.cpp
   calibration/handheld_fit_test.cpp
+  calibration/handheld_refusal_message_test.cpp
   evaluation/evaluation_test.cpp
   evaluation/reference_test.cpp
   evaluation/error_budget_joint_test.cpp
@@ -51,6 +54,7 @@ set(COMPASSCAL_CLI_TEST_SOURCES
   cli/cli_apply_test.cpp
   cli/cli_mountings_test.cpp
   cli/cli_handheld_test.cpp
+  cli/cli_reference_test.cpp
   cli/response_cli_test.cpp
   report/report_render_test.cpp)
 if(COMPASSCAL_BUILD_APPS)

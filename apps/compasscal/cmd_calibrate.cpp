@@ -52,6 +52,11 @@ void add_calibrate(CLI::App& app) {
                   "joint: robust loss on each position (huber, cauchy, none)")
       ->capture_default_str()
       ->check(CLI::IsMember({"huber", "cauchy", "none"}));
+  sub->add_option("--reference-std", o->methods.joint.reference_std_deg,
+                  "joint on reference attitudes (a session with ref_heading_deg,... or ref_qw,... and no "
+                  "encoders): the reference's attitude noise, 1 sigma per axis, deg")
+      ->capture_default_str()
+      ->check(CLI::Range(0.0, 10.0));
   sub->add_option("--align", o->methods.handheld.align,
                   "sphere, ellipsoid, ellipsoid-ml, auto: rotate the magnetometer into the accelerometer's "
                   "frame from the constant field-gravity angle (accel), or not (none); default: accel when "

@@ -8,6 +8,7 @@
 #include "compasscal/version.hpp"
 
 #include <fmt/format.h>
+#include <glog/logging.h>
 
 #include <cerrno>
 #include <cstdio>
@@ -61,6 +62,12 @@ Compass load_compass_text(const std::string& text, const std::string& path) {
 
 #ifndef COMPASSCAL_NO_MAIN  // the option-parsing fuzzer (fuzz/fuzz_options.cpp) has a main of its own
 int main(int argc, char** argv) {
+  // Ceres logs through glog. What it would log (a rank-deficient covariance, say) the library reports in
+  // words of its own, so glog is initialised (no "Logging before InitGoogleLogging()" line) to write no log
+  // files and nothing below a fatal error.
+  FLAGS_logtostderr = true;
+  FLAGS_minloglevel = google::GLOG_FATAL;
+  google::InitGoogleLogging(argv[0]);
   return compasscal::cli::finish(compasscal::cli::run(argc, argv));
 }
 #endif

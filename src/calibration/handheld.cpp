@@ -611,16 +611,23 @@ CalibrationResult HandheldCalibrator::calibrate(const Session& session) const {
   pr.prior_radius = r0;
   pr.max_iterations = model == HandheldModel::kEllipsoidMl ? o.max_iterations : 0;
   sigmas(sol, &pr);
+  const std::string ml_start =
+      fmt::format("{}{}", shape != Shape::kScalar ? "the algebraic ellipsoid fit" : "the sphere fit",
+                  rep.aligned ? ", aligned to the accelerometer" : "");
+  auto not_converged = [&](const MlSolution& x) {
+    return fmt::format(
+        "the maximum-likelihood fit stopped without converging ({} after {} of at most {} iterations, "
+        "started from {}): try the ellipsoid or sphere method, the fit without the alignment, or a session "
+        "that covers more of the field's directions (this one: {:.0f} % of the cells)",
+        x.termination, x.iterations, o.max_iterations, ml_start, 100.0 * rep.coverage);
+  };
   if (model == HandheldModel::kEllipsoidMl) {
     // HH4: solved with the noise estimated at the start, then the noise re-estimated (robustly) at the
     // solution for the covariance.
     pr.covariance = false;  // the covariance follows, with the noise re-estimated
     sol = handheld_detail::solve_ml(pr, samples, sol);
     pr.covariance = true;
-    if (!sol.converged)
-      return refuse(
-          r, CalibrationStatus::kNotConverged,
-          fmt::format("the maximum-likelihood fit stopped without converging ({})", sol.termination));
+    if (!sol.converged) return refuse(r, CalibrationStatus::kNotConverged, not_converged(sol));
     sigmas(sol, &pr);
   }
   const MlSolution solved = sol;
@@ -629,9 +636,7 @@ CalibrationResult HandheldCalibrator::calibrate(const Session& session) const {
   sol.termination = solved.termination;
   sol.iterations = solved.iterations;
   sol.seconds += solved.seconds;
-  if (!sol.converged)
-    return refuse(r, CalibrationStatus::kNotConverged,
-                  fmt::format("the maximum-likelihood fit stopped without converging ({})", sol.termination));
+  if (!sol.converged) return refuse(r, CalibrationStatus::kNotConverged, not_converged(sol));
   if (!(sol.L.determinant() > 0.0))
     return refuse(r, CalibrationStatus::kNotIdentifiable, "the fitted magnetometer matrix is singular",
                   "mag_T");

@@ -3,6 +3,7 @@
 #include "compasscal/calibration/checks.hpp"
 #include "compasscal/core/forward_model.hpp"
 #include "compasscal/core/phases.hpp"
+#include "joint_internal.hpp"
 
 #include <ceres/ceres.h>
 #include <ceres/manifold.h>
@@ -235,22 +236,6 @@ Eigen::MatrixXd dense(const ceres::CRSMatrix& m) {
   return d;
 }
 
-/// Smallest / largest singular value of the columns `cols` of J, each scaled to unit norm.
-double identifiability(const Eigen::MatrixXd& J, const std::vector<int>& cols) {
-  Eigen::MatrixXd S(J.rows(), Eigen::Index(cols.size()));
-  for (std::size_t c = 0; c < cols.size(); ++c) {
-    const double n = J.col(cols[c]).norm();
-    S.col(Eigen::Index(c)) = n > 0 ? Eigen::VectorXd(J.col(cols[c]) / n) : Eigen::VectorXd(J.col(cols[c]));
-  }
-  // The singular values of S are those of R in S = Q R: a Householder QR, then the SVD of the small R.
-  if (S.rows() < S.cols()) return 0.0;
-  const Eigen::HouseholderQR<Eigen::MatrixXd> qr(S);
-  const Eigen::MatrixXd R = qr.matrixQR().topRows(S.cols()).triangularView<Eigen::Upper>();
-  const Eigen::JacobiSVD<Eigen::MatrixXd> svd(R);
-  const auto& s = svd.singularValues();
-  return s.size() == 0 || s[0] <= 0 ? 0.0 : s[s.size() - 1] / s[0];
-}
-
 std::vector<std::string> split_list(const std::string& s) {
   std::vector<std::string> out;
   std::stringstream ss(s);
@@ -270,7 +255,7 @@ int platform_error_index(const std::string& name) {
 /// cannot use (no sweeps): on the assumed platform, m_p,i = sum_jk T_ij H_k (R_p^T)_jk + b_i is linear in
 /// the nine products X_i = t_i H^T and b_i for each sensor axis i; the stacked [X_x; X_y; X_z] = tau H^T is
 /// rank one, and its leading singular pair gives H (|H| = 1) and T's rows. f_p = -R_p^T e_z = A a_p + A0 is
-/// linear in A and A0. The sign of (T, H) is fixed by trace(T) > 0 (each sensor axis near its namesake).
+/// linear in A and A0. The sign of (T, H) is fixed by det(T) > 0 (a right-handed triad).
 std::optional<std::string> linear_start(const std::vector<PositionGroup>& groups,
                                         const PlatformModel& platform, Compass* out) {
   const Eigen::Index n = Eigen::Index(groups.size());
@@ -310,12 +295,9 @@ std::optional<std::string> linear_start(const std::vector<PositionGroup>& groups
   for (int i = 0; i < 3; ++i)
     for (int j = 0; j < 3; ++j)
       for (int k = 0; k < 3; ++k) Y(3 * i + j, k) = Xm(3 * j + k, i);
-  const Eigen::JacobiSVD<Eigen::Matrix<double, 9, 3>> svd(Y, Eigen::ComputeFullU | Eigen::ComputeFullV);
-  Vec3 H = svd.matrixV().col(0);
-  Eigen::Matrix<double, 9, 1> tau = svd.singularValues()[0] * svd.matrixU().col(0);
   Mat3 T;
-  for (int i = 0; i < 3; ++i) T.row(i) = tau.segment<3>(3 * i).transpose();
-  if (T.trace() < 0.0) T = -T, H = -H;
+  Vec3 H;
+  detail::split_rank_one(Y, &T, &H);
   for (int i = 0; i < 3; ++i) {
     out->mag.sensitivity_lsb_per_unit[i] = T.row(i).norm();
     out->mag.axes.row(i) = T.row(i).normalized();
@@ -393,6 +375,8 @@ bool JointOptions::validate(std::string* error) const {
   if (!(outlier_sigma > 0.0) || !std::isfinite(outlier_sigma))
     return fail("the outlier threshold must be a positive number");
   if (max_iterations < 1) return fail("the iteration limit must be at least 1");
+  if (!(reference_std_deg >= 0.0 && reference_std_deg <= 10.0))
+    return fail("the reference attitudes' noise must be a number of degrees in [0, 10]");
   if (!(min_identifiability > 0.0 && min_identifiability < 1.0))
     return fail("the identifiability threshold must lie in (0, 1)");
   if (platform_errors != "auto" && platform_errors != "none")
@@ -416,7 +400,13 @@ CalibrationResult JointCalibrator::calibrate(const Session& session) const {
   };
   std::string error;
   if (!options_.validate(&error)) return refuse(St::kBadOptions, "bad options: " + error);
-  if (!session.has_platform) return refuse(St::kInsufficientData, kNeedsPlatformColumns);
+  if (!session.has_platform && session.has_reference())
+    return detail::calibrate_joint_with_reference(session, options_);
+  if (!session.has_platform)
+    return refuse(St::kInsufficientData,
+                  std::string(kNeedsPlatformColumns) +
+                      ", or reference attitudes (ref_heading_deg, ref_pitch_deg, ref_roll_deg or ref_qw, "
+                      "ref_qx, ref_qy, ref_qz) in their place");
   if (!session.has_acc)
     return refuse(St::kInsufficientData,
                   "the session has no accelerometer columns: the joint fit estimates both triads together");
@@ -578,7 +568,7 @@ CalibrationResult JointCalibrator::calibrate(const Session& session) const {
     const int n_core = int(J.cols()) - kPlatformErrorCount;
     std::vector<int> cols;
     for (int c = 0; c < n_core; ++c) cols.push_back(c);
-    if (identifiability(J, cols) < options_.min_identifiability)
+    if (detail::identifiability(J, cols) < options_.min_identifiability)
       return refuse(St::kNotIdentifiable,
                     "the sensors' parameters and the field are not all determined by these positions (the "
                     "Jacobian at the start is rank deficient); use the default protocol of `plan`");
@@ -591,7 +581,7 @@ CalibrationResult JointCalibrator::calibrate(const Session& session) const {
         wanted.push_back(platform_error_index(n));
     for (int i : wanted) {
       cols.push_back(n_core + i);
-      if (identifiability(J, cols) >= options_.min_identifiability) {
+      if (detail::identifiability(J, cols) >= options_.min_identifiability) {
         free_platform.push_back(i);
         continue;
       }
@@ -633,16 +623,72 @@ CalibrationResult JointCalibrator::calibrate(const Session& session) const {
   so.num_threads = 1;
   so.logging_type = ceres::SILENT;
   ceres::Solver::Summary summary;
-  ceres::Solve(so, &problem, &summary);
+  // J4: the weights follow the residuals' real scatter. The repeats see the sensor's noise, not the
+  // environment's (a field that changes with the pose, a platform error not modelled): where the normalised
+  // residuals' robust scatter s (1.4826 x their median absolute value, per sensor) exceeds
+  // kScatterRescale, that sensor's weights are divided by s and the fit solved again (at most three times),
+  // so that the robust loss's knee sits at loss_scale times the real scatter and does not down-weight every
+  // position.
+  constexpr double kScatterRescale = 1.2;
+  Eigen::Vector2d scatter_total(1.0, 1.0);
+  double initial_cost = -1.0;
+  for (int pass = 0; pass < 4; ++pass) {
+    ceres::Solve(so, &problem, &summary);
+    if (initial_cost < 0.0) initial_cost = summary.initial_cost;
+    jr.iterations += int(summary.iterations.size()) - 1;
+    if (summary.termination_type != ceres::CONVERGENCE && summary.termination_type != ceres::USER_SUCCESS)
+      break;
+    std::vector<double> rm, ra;
+    for (const ceres::ResidualBlockId id : ids) {
+      double r[6];
+      problem.EvaluateResidualBlock(id, false, nullptr, r, nullptr);
+      rm.insert(rm.end(), r, r + 3);
+      ra.insert(ra.end(), r + 3, r + 6);
+    }
+    const Eigen::Vector2d sc(detail::robust_scale(rm), detail::robust_scale(ra));
+    if (pass == 3 || (sc[0] <= kScatterRescale && sc[1] <= kScatterRescale)) break;
+    for (int k = 0; k < 2; ++k) scatter_total[k] *= std::max(1.0, sc[k]);
+    for (Position& p : pos) {
+      p.weight_mag /= std::max(1.0, sc[0]);
+      p.weight_acc /= std::max(1.0, sc[1]);
+    }
+  }
+  if (scatter_total[0] > 1.0 || scatter_total[1] > 1.0)
+    res.notes.push_back(fmt::format(
+        "the residuals scatter {:.3g} x (magnetometer) and {:.3g} x (accelerometer) the repeats' noise: the "
+        "weights follow that scatter (the environment, not the sensor's noise, limits this calibration)",
+        scatter_total[0], scatter_total[1]));
   jr.termination = ceres::TerminationTypeToString(summary.termination_type);
-  jr.iterations = int(summary.iterations.size()) - 1;
-  jr.initial_cost = summary.initial_cost;
+  jr.initial_cost = initial_cost;
   jr.final_cost = summary.final_cost;
   // NO_CONVERGENCE is "usable" to Ceres, not to us: the iterate is wherever the limit stopped it.
   if (summary.termination_type != ceres::CONVERGENCE && summary.termination_type != ceres::USER_SUCCESS)
     return refuse(St::kNotConverged,
                   fmt::format("the solver stopped without converging ({} after {} iterations: {})",
                               jr.termination, jr.iterations, summary.message));
+
+  // J2: a right-handed triad with positive sensitivities. (T, H) and (-T, -H) give the same readings (the
+  // accelerometer does not see H), so the sign belongs to the model, not to the start: k_i > 0 (a negative
+  // gain is the same T with the axis turned round), then det T > 0, else T and H are negated together --
+  // the same cost, the mirrored solution's twin.
+  if (!x.soft_iron)
+    for (int i = 0; i < 3; ++i)
+      if (x.k[i] < 0.0) {
+        x.k[i] = -x.k[i];
+        for (double& v : x.u[i]) v = -v;
+      }
+  if (x.T().determinant() < 0.0) {
+    if (x.soft_iron)
+      for (double& v : x.t) v = -v;
+    else
+      for (auto& ui : x.u)
+        for (double& v : ui) v = -v;
+    x.di[0] += kPi;
+    x.di[1] = -x.di[1];
+    res.notes.push_back(
+        "the solve ended at the mirrored solution (T, H) -> (-T, -H) (a left-handed triad); the right-handed "
+        "one, with the same fit, is returned");
+  }
 
   // Residuals without the loss: chi2, the outliers.
   double chi2 = 0.0, chi2_inliers = 0.0;
@@ -690,13 +736,73 @@ CalibrationResult JointCalibrator::calibrate(const Session& session) const {
   ceres::Covariance::Options co;
   co.algorithm_type = ceres::DENSE_SVD;
   co.num_threads = 1;
+  // What is determined is decided on the column-scaled Jacobian below (J3's test); Ceres's own test is on
+  // the unscaled J^T J, whose condition the parameters' units (LSB against radians) and the weights'
+  // scatter factors alone can take past its default of 1e-14.
+  co.min_reciprocal_condition_number = 1e-24;
   ceres::Covariance covariance(co);
   std::vector<std::pair<const double*, const double*>> pairs;
   for (std::size_t i = 0; i < cov_blocks.size(); ++i)
     for (std::size_t j = i; j < cov_blocks.size(); ++j) pairs.push_back({cov_blocks[i], cov_blocks[j]});
-  if (!covariance.Compute(pairs, &problem))
-    return refuse(St::kNotIdentifiable,
-                  "the covariance of the solution could not be computed: some parameter is not determined");
+  // Which parameter the solution does not determine, by name: the Jacobian at the solution in the blocks'
+  // tangent coordinates, tested before Ceres's covariance (whose own refusal names nothing).
+  {
+    std::vector<std::string> names;
+    ceres::Problem::EvaluateOptions eo;
+    static const char* ax = "xyz";
+    // The subset manifold's tangent coordinates are the free errors in index order.
+    std::vector<int> free_sorted = free_platform;
+    std::sort(free_sorted.begin(), free_sorted.end());
+    for (const double* p : cov_blocks) {
+      eo.parameter_blocks.push_back(const_cast<double*>(p));
+      const int n = problem.ParameterBlockTangentSize(p);
+      for (int k = 0; k < n; ++k) {
+        if (p == x.t)
+          names.push_back(fmt::format("mag_T_{}{}", ax[k / 3], ax[k % 3]));
+        else if (p == x.k)
+          names.push_back(fmt::format("the sensitivity of magnetometer axis {}", ax[k]));
+        else if (p == x.b)
+          names.push_back(fmt::format("mag_b_{}", ax[k]));
+        else if (p == x.A)
+          names.push_back(fmt::format("acc_A_{}{}", ax[k / 3], ax[k % 3]));
+        else if (p == x.A0)
+          names.push_back(fmt::format("acc_A0_{}", ax[k]));
+        else if (p == x.di)
+          names.push_back(k == 0 ? "field_D" : "field_I");
+        else if (p == x.e)
+          names.push_back(std::string("platform_") + kPlatformErrorNames[free_sorted[std::size_t(k)]]);
+        else
+          for (int i = 0; i < 3; ++i)
+            if (p == x.u[i]) names.push_back(fmt::format("the direction of magnetometer axis {}", ax[i]));
+      }
+    }
+    ceres::CRSMatrix crs;
+    eo.apply_loss_function = true;
+    problem.Evaluate(eo, nullptr, nullptr, nullptr, &crs);
+    const Eigen::MatrixXd J = dense(crs);
+    std::vector<int> cols(std::size_t(J.cols()));
+    for (std::size_t c = 0; c < cols.size(); ++c) cols[c] = int(c);
+    const bool determined = detail::identifiability(J, cols) >= options_.min_identifiability &&
+                            covariance.Compute(pairs, &problem);
+    if (!determined) {
+      std::vector<std::string> weak;
+      for (int c : detail::least_determined_columns(J, cols))
+        if (std::size_t(c) < names.size() &&
+            std::find(weak.begin(), weak.end(), names[std::size_t(c)]) == weak.end())
+          weak.push_back(names[std::size_t(c)]);
+      if (weak.empty()) weak.push_back("some parameter");
+      return refuse(St::kNotIdentifiable,
+                    fmt::format("the session does not determine {} at the solution (the Jacobian is rank "
+                                "deficient along {}){}",
+                                weak.front(), fmt::join(weak, " together with "),
+                                jr.platform_freed.empty()
+                                    ? ""
+                                    : fmt::format("; hold the platform errors it freed ({}) or add positions "
+                                                  "that turn the case about other axes",
+                                                  fmt::join(jr.platform_freed, ", "))),
+                    {"", 0, 0, weak.front()});
+    }
+  }
   Eigen::MatrixXd S = Eigen::MatrixXd::Zero(ambient, ambient);
   auto size_of = [&](const double* p) {
     for (auto [q2, n] : blocks)
@@ -784,17 +890,34 @@ CalibrationResult JointCalibrator::calibrate(const Session& session) const {
   pv.covariance = M * S * M.transpose();
   res.parameters = std::move(pv);
 
+  // J5: a declination the session does not determine is refused, as error separation refuses it.
+  {
+    const DataCheckLimits limits;
+    const double D_std = res.parameters.std_dev(kParamD);
+    if (auto why = undetermined_declination(c.field.declination_deg, D_std, c.field.inclination_deg, limits))
+      return refuse(
+          St::kNotIdentifiable,
+          90.0 - std::abs(c.field.inclination_deg) < limits.min_inclination_margin_deg
+              ? *why
+              : fmt::format("the declination is not determined: D = {:.1f} +- {:.1f} deg (at most {:g} "
+                            "deg accepted), with chi2 per dof {:.3g}: the positions and the fit's "
+                            "misfit leave north unknown",
+                            c.field.declination_deg, D_std, limits.max_declination_std_deg, jr.chi2_dof),
+          {"", 0, 0, "field_D"});
+  }
+
   // What was assumed and found.
-  res.assumptions = {
-      options_.soft_iron ? "T a general 3x3 matrix (soft iron fixed to the body absorbed): its split into "
+  res.assumptions = {options_.soft_iron
+                         ? "T a general 3x3 matrix (soft iron fixed to the body absorbed): its split into "
                            "sensitivities, axis "
                            "directions and soft iron is not separable from magnetometer data"
                          : "no soft iron: T = Mk Mo, the sensor axes unit vectors (paper eq. 4)",
-      "static positions; the field and the sensor errors constant over the session",
-      "the field unit is the field's own magnitude (|H| = 1)",
-      "the encoder angles exact; the platform's errors as estimated or held (below)",
-      "each sensor axis within 90 deg of the body axis of the same name (from the error-separation start)",
-      "the evaluation phase is never used for fitting"};
+                     "static positions; the field and the sensor errors constant over the session",
+                     "the field unit is the field's own magnitude (|H| = 1)",
+                     "the encoder angles exact; the platform's errors as estimated or held (below)",
+                     "a right-handed triad with positive sensitivities (det T > 0): (T, H) and (-T, -H) give "
+                     "the same readings",
+                     "the evaluation phase is never used for fitting"};
   if (!jr.platform_freed.empty())
     res.notes.push_back(fmt::format("platform errors estimated: {}", fmt::join(jr.platform_freed, ", ")));
   if (!jr.platform_held.empty())
@@ -826,5 +949,69 @@ CalibrationResult JointCalibrator::calibrate(const Session& session) const {
       mountings.size() > 1 ? fmt::format(", {} mountings", mountings.size()) : "", jr.chi2_dof);
   return res;
 }
+
+namespace detail {
+
+double robust_scale(std::vector<double> v) {
+  if (v.empty()) return 0.0;
+  for (double& x : v) x = std::abs(x);
+  const auto mid = v.begin() + std::ptrdiff_t(v.size() / 2);
+  std::nth_element(v.begin(), mid, v.end());
+  return 1.4826 * *mid;
+}
+
+/// Smallest / largest singular value of the columns `cols` of J, each scaled to unit norm.
+double identifiability(const Eigen::MatrixXd& J, const std::vector<int>& cols) {
+  Eigen::MatrixXd S(J.rows(), Eigen::Index(cols.size()));
+  for (std::size_t c = 0; c < cols.size(); ++c) {
+    const double n = J.col(cols[c]).norm();
+    S.col(Eigen::Index(c)) = n > 0 ? Eigen::VectorXd(J.col(cols[c]) / n) : Eigen::VectorXd(J.col(cols[c]));
+  }
+  // The singular values of S are those of R in S = Q R: a Householder QR, then the SVD of the small R.
+  if (S.rows() < S.cols()) return 0.0;
+  const Eigen::HouseholderQR<Eigen::MatrixXd> qr(S);
+  const Eigen::MatrixXd R = qr.matrixQR().topRows(S.cols()).triangularView<Eigen::Upper>();
+  const Eigen::JacobiSVD<Eigen::MatrixXd> svd(R);
+  const auto& s = svd.singularValues();
+  return s.size() == 0 || s[0] <= 0 ? 0.0 : s[s.size() - 1] / s[0];
+}
+
+std::vector<int> least_determined_columns(const Eigen::MatrixXd& J, const std::vector<int>& cols) {
+  Eigen::MatrixXd S(J.rows(), Eigen::Index(cols.size()));
+  for (std::size_t c = 0; c < cols.size(); ++c) {
+    const double n = J.col(cols[c]).norm();
+    S.col(Eigen::Index(c)) = n > 0 ? Eigen::VectorXd(J.col(cols[c]) / n) : Eigen::VectorXd(J.col(cols[c]));
+  }
+  if (S.cols() == 0) return {};
+  // The right singular vectors of S are those of R in S = Q R.
+  Eigen::MatrixXd R = Eigen::MatrixXd::Zero(S.cols(), S.cols());
+  if (S.rows() >= S.cols()) {
+    const Eigen::HouseholderQR<Eigen::MatrixXd> qr(S);
+    R = qr.matrixQR().topRows(S.cols()).triangularView<Eigen::Upper>();
+  } else {
+    R.topRows(S.rows()) = S;
+  }
+  const Eigen::JacobiSVD<Eigen::MatrixXd> svd(R, Eigen::ComputeFullV);
+  const Eigen::VectorXd v = svd.matrixV().col(S.cols() - 1).cwiseAbs();
+  std::vector<int> out;
+  for (Eigen::Index c = 0; c < v.size(); ++c)
+    if (v[c] >= v.maxCoeff() / 3.0) out.push_back(cols[std::size_t(c)]);
+  std::sort(out.begin(), out.end(), [&](int a, int b) {
+    const auto ia = std::find(cols.begin(), cols.end(), a) - cols.begin();
+    const auto ib = std::find(cols.begin(), cols.end(), b) - cols.begin();
+    return v[ia] > v[ib];
+  });
+  return out;
+}
+
+void split_rank_one(const Eigen::Matrix<double, 9, 3>& Y, Mat3* T, Vec3* H) {
+  const Eigen::JacobiSVD<Eigen::Matrix<double, 9, 3>> svd(Y, Eigen::ComputeFullU | Eigen::ComputeFullV);
+  *H = svd.matrixV().col(0);
+  const Eigen::Matrix<double, 9, 1> tau = svd.singularValues()[0] * svd.matrixU().col(0);
+  for (int i = 0; i < 3; ++i) T->row(i) = tau.segment<3>(3 * i).transpose();
+  if (T->determinant() < 0.0) *T = -*T, *H = -*H;
+}
+
+}  // namespace detail
 
 }  // namespace compasscal

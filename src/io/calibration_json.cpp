@@ -147,6 +147,7 @@ std::string calibration_to_json(const CalibrationResult& r,
                         {"free_parameters", jr.free_parameters},
                         {"loss", jr.loss},
                         {"soft_iron", jr.soft_iron},
+                        {"reference_attitudes", jr.reference_attitudes},
                         {"platform_freed", jr.platform_freed},
                         {"platform_held", jr.platform_held},
                         {"mountings", jr.mountings},
@@ -340,9 +341,10 @@ std::string calibration_summary(const CalibrationResult& r) {
         "T in LSB per local field magnitude\n",
         c.field.inclination_deg, pv.std_dev(kParamI));
   else
-    s += fmt::format(
-        "  field: D = {:.3f} +- {:.3f} deg, I = {:.3f} +- {:.3f} deg (relative to the platform)\n",
-        c.field.declination_deg, pv.std_dev(kParamD), c.field.inclination_deg, pv.std_dev(kParamI));
+    s += fmt::format("  field: D = {:.3f} +- {:.3f} deg, I = {:.3f} +- {:.3f} deg (relative to the {})\n",
+                     c.field.declination_deg, pv.std_dev(kParamD), c.field.inclination_deg,
+                     pv.std_dev(kParamI),
+                     r.joint && r.joint->reference_attitudes ? "reference's north" : "platform");
   const bool soft = r.joint && r.joint->soft_iron;
   s += soft ? "  axis   row norm of T         b (LSB)            residual  unit row of T against x_b y_b z_b "
               "(deg)\n"
@@ -412,6 +414,12 @@ std::string calibration_summary(const CalibrationResult& r) {
             : fmt::format(", {:.2f} LSB from the pose segments' repeats (accelerometer {:.2f} LSB)",
                           q.mag_noise_lsb, q.acc_noise_lsb),
         h.aligned ? fmt::format("; dip residual {:.3f} deg", h.dip_sigma_deg) : std::string());
+    for (const auto& n : r.notes) s += "  note: " + n + "\n";
+    return s;
+  }
+  if (r.joint && r.joint->reference_attitudes) {
+    s += fmt::format("  noise: magnetometer {:.3g} LSB per reading from the fit's robust scatter\n",
+                     q.mag_noise_lsb);
     for (const auto& n : r.notes) s += "  note: " + n + "\n";
     return s;
   }

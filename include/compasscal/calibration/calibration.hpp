@@ -135,8 +135,11 @@ struct JointReport {
   double initial_cost = 0.0, final_cost = 0.0;
   double chi2_dof = 0.0;  ///< sum of squared normalised residuals per degree of freedom (about 1)
   int residuals = 0, free_parameters = 0;
-  std::string loss;                         ///< huber, cauchy or none
-  bool soft_iron = false;                   ///< T fitted as a general matrix
+  std::string loss;        ///< huber, cauchy or none
+  bool soft_iron = false;  ///< T fitted as a general matrix
+  /// Fitted on reference attitudes in place of encoders (docs/method-joint.md J8): D is then the angle from
+  /// the reference's north to the field's horizontal component; the accelerometer is not estimated.
+  bool reference_attitudes = false;
   std::vector<std::string> platform_freed;  ///< platform errors estimated (kPlatformErrorNames)
   std::vector<std::string> platform_held;   ///< held at the assumed value, with the reason in notes
   std::vector<std::string> mountings;       ///< the mountings in the session

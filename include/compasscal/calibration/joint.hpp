@@ -14,10 +14,10 @@
 // D and I, and the platform's own errors (PlatformError) where the session makes them observable.
 //
 // Assumptions: static positions; the field and the sensors constant over the session; the field unit is
-// the field's own magnitude (|H| = 1); the encoder angles exact (their errors are the platform's); each
-// sensor axis within 90 deg of the body axis of its name (as the error-separation start, which fixes the
-// sign); a held platform error is as given (by default 0). It is started from the error-separation result on
-// the session's mounting-0 positions, never from a truth.
+// the field's own magnitude (|H| = 1); the encoder angles exact (their errors are the platform's); a
+// right-handed triad with positive sensitivities, det T > 0 (the readings cannot tell (T, H) from (-T, -H):
+// the model fixes the sign, not the start); a held platform error is as given (by default 0). It is started
+// from the error-separation result on the session's mounting-0 positions, never from a truth.
 //
 // What one mounting cannot tell: the case's mount on the roll stage (mount_x, mount_y, mount_z) is exactly
 // confounded with the rotation of both triads relative to the case. Turned 180 deg about z_b in its fixture
@@ -48,10 +48,18 @@ struct JointOptions {
   /// the reference the chain rule is tested against).
   bool autodiff = false;
   ErrorSeparationOptions start;  ///< the start's options; its platform is the assumed platform (held values)
+  /// A session with reference attitudes and no encoders (J8): the reference's attitude noise, 1 sigma per
+  /// axis, deg (optical motion capture: a few tenths).
+  double reference_std_deg = 0.3;
 
   bool validate(std::string* error) const;
 };
 
+/// On a session with reference attitudes and no platform columns (docs/method-joint.md J8) the method fits
+/// the magnetometer alone, m_p = T R_p^T H_r + b with R_p the reference attitude (R_r_b), T a general 3x3
+/// matrix (so the triad's rotation against the reference's body frame is estimated), b and the field's
+/// direction in the reference's level frame: its D is the angle from the reference's north to the field's
+/// horizontal component, one constant, not a declination unless the reference's north is true north.
 class JointCalibrator final : public Calibrator {
  public:
   explicit JointCalibrator(JointOptions options = {}) : options_(std::move(options)) {}

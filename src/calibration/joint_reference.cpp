@@ -1,0 +1,520 @@
+// The joint method on reference attitudes in place of encoders (docs/method-joint.md J8): a session whose
+// rows carry R_r_b (motion capture, a navigation-grade INS), the magnetometer fitted on the one forward model
+//   m_p = T R_p^T H_r(D, I) + b                                                          (M1, M3)
+// with T a general 3 x 3 matrix (sensitivities, the triad's axes and their rotation against the reference's
+// body frame, soft iron), b, and the field's direction H_r in the reference's level frame r. Each point's
+// residual is whitened by its covariance, the reading noise and the reference's attitude noise:
+//   C_p = sigma_m^2 I + sigma_ref^2 (T [h_p]x)(T [h_p]x)^T,   h_p = R_p^T H_r             (J8)
+// (a small turn n of the true attitude against the reference, R = R_p Exp(n), moves h_b by [h_b]x n), the
+// whole scaled by the residuals' own robust scatter (the weights follow the real misfit, not an assumed one).
+
+#include "compasscal/calibration/checks.hpp"
+#include "compasscal/core/forward_model.hpp"
+#include "compasscal/core/phases.hpp"
+#include "joint_internal.hpp"
+
+#include <ceres/ceres.h>
+#include <fmt/format.h>
+#include <fmt/ranges.h>
+
+#include <Eigen/Cholesky>
+#include <Eigen/Dense>
+#include <Eigen/SVD>
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+
+namespace compasscal::detail {
+
+namespace {
+
+/// One point of the fit: a position's mean reading and mean reference.
+struct RefPoint {
+  const PositionGroup* group = nullptr;
+  Mat3 R = Mat3::Identity();  ///< R_r_b
+  Vec3 mag = Vec3::Zero();    ///< mean output, LSB
+  Mat3 W = Mat3::Identity();  ///< whitening: W^T W = C_p^-1
+  double t_s = 0.0;
+};
+
+/// r = W (m - T R^T H(D, I) - b), T row-major.
+struct RefResidual {
+  const RefPoint* p;
+  template <typename S>
+  bool operator()(const S* t, const S* b, const S* di, S* r) const {
+    const Matrix3T<S> Tm = Eigen::Map<const Eigen::Matrix<S, 3, 3, Eigen::RowMajor>>(t);
+    const Vector3T<S> h = p->R.transpose().template cast<S>() * field_direction(di[0], di[1]);
+    const Vector3T<S> m = Tm * h + Eigen::Map<const Vector3T<S>>(b);
+    const Vector3T<S> d = p->mag.template cast<S>() - m;
+    const Vector3T<S> w = p->W.template cast<S>() * d;
+    for (int i = 0; i < 3; ++i) r[i] = w[i];
+    return true;
+  }
+};
+
+/// The names of the fit's 14 parameters, in the order of the blocks t (9), b (3), di (2).
+std::string parameter_name(int c) {
+  static const char* axes = "xyz";
+  if (c < 9) return fmt::format("mag_T_{}{}", axes[c / 3], axes[c % 3]);
+  if (c < 12) return fmt::format("mag_b_{}", axes[c - 9]);
+  return c == 12 ? "field_D" : "field_I";
+}
+
+Mat3 skew(const Vec3& v) {
+  Mat3 K;
+  K << 0.0, -v.z(), v.y(), v.z(), 0.0, -v.x(), -v.y(), v.x(), 0.0;
+  return K;
+}
+
+/// The closed-form start (J4 on reference attitudes): m_p = X vec(R_p^T) + b is linear in the nine products
+/// T_ij H_k and b; the rank-one split gives T and H. Returns the reason when the attitudes do not determine
+/// it.
+std::optional<std::string> linear_start(const std::vector<RefPoint>& pts, Mat3* T, Vec3* b, Vec3* H) {
+  const Eigen::Index n = Eigen::Index(pts.size());
+  Eigen::MatrixXd D(n, 10), M(n, 3);
+  for (Eigen::Index p = 0; p < n; ++p) {
+    const Mat3 Rt = pts[std::size_t(p)].R.transpose();
+    for (int j = 0; j < 3; ++j)
+      for (int k = 0; k < 3; ++k) D(p, 3 * j + k) = Rt(j, k);
+    D(p, 9) = 1.0;
+    M.row(p) = pts[std::size_t(p)].mag.transpose();
+  }
+  Eigen::VectorXd sc = D.colwise().norm().transpose();
+  for (Eigen::Index c = 0; c < sc.size(); ++c)
+    if (sc[c] == 0.0) sc[c] = 1.0;
+  const Eigen::MatrixXd Ds = D * sc.cwiseInverse().asDiagonal();
+  const Eigen::JacobiSVD<Eigen::MatrixXd> svd(Ds, Eigen::ComputeThinU | Eigen::ComputeThinV);
+  const auto& sv = svd.singularValues();
+  if (sv[sv.size() - 1] < 1e-6 * sv[0])
+    return "the reference attitudes do not turn the compass through enough orientations for the closed-form "
+           "start (the nine entries of R^T and the offset are not separable: turn it about every axis)";
+  const Eigen::MatrixXd X = sc.cwiseInverse().asDiagonal() * svd.solve(M);
+  Eigen::Matrix<double, 9, 3> Y;
+  for (int i = 0; i < 3; ++i)
+    for (int j = 0; j < 3; ++j)
+      for (int k = 0; k < 3; ++k) Y(3 * i + j, k) = X(3 * j + k, i);
+  split_rank_one(Y, T, H);
+  *b = X.row(9).transpose();
+  return std::nullopt;
+}
+
+}  // namespace
+
+CalibrationResult calibrate_joint_with_reference(const Session& session, const JointOptions& options) {
+  using St = CalibrationStatus;
+  const auto t0 = std::chrono::steady_clock::now();
+  CalibrationResult res;
+  res.method = "joint";
+  auto refuse = [&](St status, std::string m, StatusHint hint = {}) {
+    res.status = status;
+    res.hint = std::move(hint);
+    res.message = "joint: " + m;
+    res.parameters = {};
+    return res;
+  };
+
+  // The points: every position outside the eval phase whose readings carry a reference.
+  const std::vector<PositionGroup> all = group_by_position(session);
+  std::vector<PositionGroup> groups;
+  int without = 0;
+  for (const PositionGroup& g : all) {
+    if (g.phase == kPhaseEval) continue;
+    PositionGroup used = g;
+    used.readings.clear();
+    for (const Reading* r : g.readings)
+      if (r->has_reference) used.readings.push_back(r);
+    if (used.readings.empty()) {
+      ++without;
+      continue;
+    }
+    groups.push_back(std::move(used));
+  }
+  constexpr int kMinPoints = 20;  // 14 parameters, with room to judge the misfit
+  if (int(groups.size()) < kMinPoints)
+    return refuse(St::kInsufficientData,
+                  fmt::format("only {} readings with a reference attitude: at least {} are needed for the 14 "
+                              "parameters of the magnetometer and the field",
+                              groups.size(), kMinPoints));
+  const double mag_saturation = options.start.mag_saturation_lsb > 0
+                                    ? options.start.mag_saturation_lsb
+                                    : metadata_number(session, "mag_saturation_lsb");
+  if (auto clipped = find_clipped_readings(session, mag_saturation, 0.0))
+    return refuse(St::kSaturated, *clipped);
+
+  std::vector<RefPoint> pts(groups.size());
+  for (std::size_t i = 0; i < groups.size(); ++i) {
+    pts[i].group = &groups[i];
+    pts[i].R = groups[i].mean_reference();
+    pts[i].mag = groups[i].mean_mag();
+    pts[i].t_s = groups[i].readings.front()->t_s;
+  }
+
+  // The start.
+  Mat3 T0;
+  Vec3 b0, H0;
+  if (auto why = linear_start(pts, &T0, &b0, &H0)) return refuse(St::kNotIdentifiable, *why);
+  double t[9], b[3], di[2];
+  for (int i = 0; i < 3; ++i) {
+    b[i] = b0[i];
+    for (int j = 0; j < 3; ++j) t[3 * i + j] = T0(i, j);
+  }
+  di[0] = std::atan2(H0.y(), H0.x());
+  di[1] = std::asin(std::clamp(H0.z(), -1.0, 1.0));
+
+  // Noise of one reading: the pooled spread of repeats when positions have them, else the start's residuals.
+  int dof = 0;
+  double ss = 0.0;
+  for (const PositionGroup& g : groups) {
+    if (g.readings.size() < 2) continue;
+    const Vec3 mean = g.mean_mag();
+    for (const Reading* r : g.readings) ss += (r->mag - mean).squaredNorm();
+    dof += 3 * int(g.readings.size() - 1);
+  }
+  const Mat3 T_start = T0;
+  auto residual_of = [&](const RefPoint& p, const Mat3& T, const Vec3& bb, const Vec3& H) {
+    return Vec3(p.mag - T * (p.R.transpose() * H) - bb);
+  };
+  std::vector<double> comp;
+  comp.reserve(3 * pts.size());
+  for (const RefPoint& p : pts)
+    for (double v : residual_of(p, T0, b0, H0)) comp.push_back(v);
+  const double sigma_repeats = dof > 0 ? std::sqrt(ss / dof) : 0.0;
+  const double scale_T = T_start.norm() / std::sqrt(3.0);
+  const double sigma_floor = 1e-9 * scale_T;  // noise-free data stays finite
+  double sigma_mag = std::max(dof > 0 ? sigma_repeats : robust_scale(comp), sigma_floor);
+  double sigma_ref = deg2rad(options.reference_std_deg);
+
+  // The two noises from the residuals at the current estimate (J8): along the predicted field T h only the
+  // reading noise acts (a turn moves m across it), across it the reading noise and the attitude noise
+  // |T h| sigma_ref. sigma_m is the robust scatter along (or the repeats' noise), the attitude's noise the
+  // excess across, and never less than the reference's stated noise.
+  auto estimate_noise = [&]() {
+    const Mat3 T = Eigen::Map<const Eigen::Matrix<double, 3, 3, Eigen::RowMajor>>(t);
+    const Vec3 H = field_direction(di[0], di[1]);
+    std::vector<double> along, across;
+    double m2 = 0.0;
+    for (const RefPoint& p : pts) {
+      const Vec3 mh = T * (p.R.transpose() * H);
+      const Vec3 n = mh.normalized();
+      const Vec3 r = p.mag - mh - Vec3(b[0], b[1], b[2]);
+      const double w = std::sqrt(double(p.group->readings.size()));
+      along.push_back(w * n.dot(r));
+      const Vec3 perp = r - n * n.dot(r);
+      const Vec3 e1 = n.unitOrthogonal(), e2 = n.cross(e1);
+      across.push_back(w * e1.dot(perp));
+      across.push_back(w * e2.dot(perp));
+      m2 += mh.squaredNorm();
+    }
+    const double s_along = robust_scale(along), s_across = robust_scale(across);
+    sigma_mag = std::max(dof > 0 ? sigma_repeats : s_along, sigma_floor);
+    const double excess = std::max(0.0, s_across * s_across - sigma_mag * sigma_mag);
+    sigma_ref = std::max(deg2rad(options.reference_std_deg), std::sqrt(excess / (m2 / double(pts.size()))));
+  };
+  estimate_noise();
+  if (dof == 0)
+    res.notes.push_back(
+        "no repeated readings: the reading noise that weights the fit is the residuals' robust scatter along "
+        "the predicted field; the weights then follow the fit's own robust scatter");
+
+  // Weights from the current estimate (J8), times 1 / s (the residuals' robust scatter in their units).
+  auto set_weights = [&](double s) {
+    const Mat3 T = Eigen::Map<const Eigen::Matrix<double, 3, 3, Eigen::RowMajor>>(t);
+    const Vec3 H = field_direction(di[0], di[1]);
+    for (RefPoint& p : pts) {
+      const Mat3 G = T * skew(p.R.transpose() * H);
+      const double n = double(p.group->readings.size());
+      const Mat3 C =
+          (sigma_mag * sigma_mag / n) * Mat3::Identity() + sigma_ref * sigma_ref * G * G.transpose();
+      const Eigen::LLT<Mat3> llt(C * s * s);
+      p.W = llt.matrixL().solve(Mat3::Identity());  // L^-1: (L^-1)^T L^-1 = C^-1
+    }
+  };
+
+  ceres::Problem::Options popt;
+  popt.loss_function_ownership = ceres::TAKE_OWNERSHIP;
+  ceres::Problem problem(popt);
+  problem.AddParameterBlock(t, 9);
+  problem.AddParameterBlock(b, 3);
+  problem.AddParameterBlock(di, 2);
+  const double loss_a = options.loss_scale * std::sqrt(3.0);
+  auto make_loss = [&]() -> ceres::LossFunction* {
+    if (options.loss == "huber") return new ceres::HuberLoss(loss_a);
+    if (options.loss == "cauchy") return new ceres::CauchyLoss(loss_a);
+    return nullptr;
+  };
+  std::vector<ceres::ResidualBlockId> ids;
+  ids.reserve(pts.size());
+  for (const RefPoint& p : pts)
+    ids.push_back(problem.AddResidualBlock(
+        new ceres::AutoDiffCostFunction<RefResidual, 3, 9, 3, 2>(new RefResidual{&p}), make_loss(), t, b,
+        di));
+
+  // What the attitudes determine: the rank of the Jacobian at the start, every parameter named.
+  set_weights(1.0);
+  {
+    ceres::Problem::EvaluateOptions eo;
+    eo.parameter_blocks = {t, b, di};
+    eo.apply_loss_function = false;
+    ceres::CRSMatrix crs;
+    problem.Evaluate(eo, nullptr, nullptr, nullptr, &crs);
+    Eigen::MatrixXd J = Eigen::MatrixXd::Zero(crs.num_rows, crs.num_cols);
+    for (int r = 0; r < crs.num_rows; ++r)
+      for (int i = crs.rows[std::size_t(r)]; i < crs.rows[std::size_t(r) + 1]; ++i)
+        J(r, crs.cols[std::size_t(i)]) = crs.values[std::size_t(i)];
+    std::vector<int> cols(14);
+    for (int c = 0; c < 14; ++c) cols[std::size_t(c)] = c;
+    if (identifiability(J, cols) < options.min_identifiability) {
+      const std::vector<int> weak = least_determined_columns(J, cols);
+      std::vector<std::string> names;
+      for (int c : weak) names.push_back(parameter_name(c));
+      return refuse(
+          St::kNotIdentifiable,
+          fmt::format("the reference attitudes do not determine {} (the Jacobian at the start is rank "
+                      "deficient along it): turn the compass about every axis",
+                      fmt::join(names, " together with ")),
+          {"", 0, 0, names.empty() ? "" : names.front()});
+    }
+  }
+
+  ceres::Solver::Options so;
+  so.linear_solver_type = ceres::DENSE_QR;
+  so.max_num_iterations = options.max_iterations;
+  so.function_tolerance = 1e-12;
+  so.gradient_tolerance = 1e-12;
+  so.parameter_tolerance = 1e-10;
+  so.num_threads = 1;
+  so.logging_type = ceres::SILENT;
+  ceres::Solver::Summary summary;
+  JointReport& jr = res.joint.emplace();
+  jr.loss = options.loss;
+  jr.soft_iron = true;
+  jr.reference_attitudes = true;
+
+  // Solve; then the two noises again from the residuals at the solution, and solved again until they change
+  // by less than 5 % (at most four solves), so that the weights and the loss's knee (loss_scale times the
+  // scatter) follow the real misfit. s_total: the whitened residuals' remaining robust scatter.
+  double s_total = 1.0;
+  int passes = 0, solves = 0;
+  for (; passes < 4; ++passes) {
+    const double m_before = sigma_mag, r_before = sigma_ref;
+    if (passes > 0) estimate_noise();
+    if (passes > 0 && std::abs(sigma_mag / m_before - 1.0) < 0.05 &&
+        std::abs(sigma_ref / std::max(r_before, 1e-12) - 1.0) < 0.05)
+      break;
+    set_weights(1.0);
+    ceres::Solve(so, &problem, &summary);
+    ++solves;
+    jr.iterations += int(summary.iterations.size()) - 1;
+    if (summary.termination_type != ceres::CONVERGENCE) break;
+  }
+  if (summary.termination_type == ceres::CONVERGENCE) {
+    comp.clear();
+    for (const ceres::ResidualBlockId id : ids) {
+      double r[3];
+      problem.EvaluateResidualBlock(id, false, nullptr, r, nullptr);
+      comp.insert(comp.end(), r, r + 3);
+    }
+    const double sc = robust_scale(comp);
+    if (sc > 0.0) s_total = sc;
+  }
+  jr.termination = ceres::TerminationTypeToString(summary.termination_type);
+  jr.initial_cost = summary.initial_cost;
+  jr.final_cost = summary.final_cost;
+  if (summary.termination_type != ceres::CONVERGENCE)
+    return refuse(
+        St::kNotConverged,
+        fmt::format(
+            "the solver stopped without converging ({} after {} iterations, from the "
+            "closed-form start: {}); try the fit without a robust loss, or leave out the disturbed readings",
+            jr.termination, jr.iterations, summary.message));
+  set_weights(s_total);  // the final weights at the solution
+
+  // The right-handed triad (J8): (T, H) and (-T, -H) fit alike; the model takes det T > 0.
+  Mat3 T = Eigen::Map<const Eigen::Matrix<double, 3, 3, Eigen::RowMajor>>(t);
+  if (T.determinant() < 0.0) {
+    for (double& v : t) v = -v;
+    di[0] += kPi;
+    di[1] = -di[1];
+    T = -T;
+  }
+
+  // Misfit and down-weighted points.
+  double chi2 = 0.0, chi2_inliers = 0.0;
+  int n_inliers = 0, downweighted = 0;
+  std::unique_ptr<ceres::LossFunction> loss(make_loss());
+  std::vector<Vec3> white(pts.size());
+  std::vector<Outlier> outliers;
+  for (std::size_t k = 0; k < pts.size(); ++k) {
+    double r[3];
+    problem.EvaluateResidualBlock(ids[k], false, nullptr, r, nullptr);
+    white[k] = Vec3(r[0], r[1], r[2]);
+    const double sq = white[k].squaredNorm();
+    chi2 += sq;
+    const double rms = std::sqrt(sq / 3.0);
+    if (rms > options.outlier_sigma) {
+      double rho[3] = {sq, 1.0, 0.0};
+      if (loss) loss->Evaluate(sq, rho);
+      downweighted += rho[1] < 0.5;
+      const PositionGroup& g = *pts[k].group;
+      outliers.push_back({g.position, g.phase, g.mounting, g.readings.front()->line, rms, rho[1]});
+    } else {
+      chi2_inliers += sq;
+      ++n_inliers;
+    }
+  }
+  std::sort(outliers.begin(), outliers.end(),
+            [](const Outlier& a, const Outlier& c) { return a.normalised_residual > c.normalised_residual; });
+  jr.residuals = 3 * int(pts.size());
+  jr.free_parameters = 14;
+  jr.chi2_dof = chi2 / std::max(1, jr.residuals - jr.free_parameters);
+  const double chi2_dof_inliers = chi2_inliers / std::max(1, 3 * n_inliers - jr.free_parameters);
+
+  // Residuals correlated in time (readings close together share the motion's errors): the AR(1) factor
+  // (1 + rho) / (1 - rho) of the lag-one autocorrelation of the whitened residuals in time order inflates the
+  // covariance, as the effective number of independent points n (1 - rho) / (1 + rho) would.
+  double rho1 = 0.0;
+  {
+    double num = 0.0, den = 0.0;
+    for (std::size_t k = 0; k < white.size(); ++k) {
+      den += white[k].squaredNorm();
+      if (k > 0) num += white[k].dot(white[k - 1]);
+    }
+    rho1 = den > 0 ? std::clamp(num / den, 0.0, 0.99) : 0.0;
+  }
+  const double correlation_factor = (1.0 + rho1) / (1.0 - rho1);
+
+  // The covariance of (t, b, di).
+  ceres::Covariance::Options co;
+  co.algorithm_type = ceres::DENSE_SVD;
+  co.num_threads = 1;
+  ceres::Covariance covariance(co);
+  const std::vector<const double*> blocks = {t, b, di};
+  const int sizes[3] = {9, 3, 2}, offs[3] = {0, 9, 12};
+  std::vector<std::pair<const double*, const double*>> pairs;
+  for (int i = 0; i < 3; ++i)
+    for (int j = i; j < 3; ++j) pairs.push_back({blocks[std::size_t(i)], blocks[std::size_t(j)]});
+  if (!covariance.Compute(pairs, &problem))
+    return refuse(
+        St::kNotIdentifiable,
+        "the covariance of the solution could not be computed: the attitudes do not determine every "
+        "parameter of T, b and the field's direction");
+  Eigen::MatrixXd S = Eigen::MatrixXd::Zero(14, 14);
+  for (int i = 0; i < 3; ++i)
+    for (int j = i; j < 3; ++j) {
+      Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor> c(sizes[i], sizes[j]);
+      covariance.GetCovarianceBlock(blocks[std::size_t(i)], blocks[std::size_t(j)], c.data());
+      S.block(offs[i], offs[j], sizes[i], sizes[j]) = c;
+      if (i != j) S.block(offs[j], offs[i], sizes[j], sizes[i]) = c.transpose();
+    }
+  const double misfit = std::max(1.0, chi2_dof_inliers);
+  S *= misfit * correlation_factor;
+  if (rho1 > 0.05)
+    res.notes.push_back(fmt::format(
+        "the residuals are correlated in time (lag-one autocorrelation {:.2f}): the standard errors are "
+        "scaled by {:.2f}, as for {:.0f} independent points of {}",
+        rho1, std::sqrt(correlation_factor), double(pts.size()) / correlation_factor, pts.size()));
+
+  // The estimate and its parameter vector (P1): T whole, b, D and I; the accelerometer not estimated.
+  Compass& c = res.compass;
+  c.name = "joint calibration (reference attitudes)";
+  for (int i = 0; i < 3; ++i) {
+    c.mag.sensitivity_lsb_per_unit[i] = T.row(i).norm();
+    c.mag.axes.row(i) = T.row(i).normalized();
+    c.mag.bias_lsb[i] = b[i];
+  }
+  c.mag.soft_iron = Mat3::Identity();
+  c.mag.noise_lsb = sigma_mag * s_total;
+  res.notes.push_back(
+      fmt::format("noise from the residuals: {:.3g} LSB per reading along the field, and the reference's "
+                  "attitudes {:.3g} "
+                  "deg per axis ({:g} deg stated)",
+                  sigma_mag * s_total, rad2deg(sigma_ref) * s_total, options.reference_std_deg));
+  const Vec3 H = field_direction(di[0], di[1]);
+  c.field.declination_deg = rad2deg(std::atan2(H.y(), H.x()));
+  c.field.inclination_deg = rad2deg(std::asin(std::clamp(H.z(), -1.0, 1.0)));
+  c.field.magnitude = 1.0;
+  c.field.unit = "He";
+  ParameterVector pv = core_parameters(c.mag, c.acc, c.field);
+  Eigen::MatrixXd M = Eigen::MatrixXd::Zero(kCoreParameterCount, 14);
+  for (int k = 0; k < 12; ++k) M(kParamMagT + k, k) = 1.0;  // T row by row, then b: the same order
+  M(kParamD, 12) = 180.0 / kPi;
+  M(kParamI, 13) = 180.0 / kPi;
+  pv.covariance = M * S * M.transpose();
+  res.parameters = std::move(pv);
+
+  // Undetermined: the heading offset (D here) with a standard error beyond what heading can use.
+  const double D_std = res.parameters.std_dev(kParamD);
+  const DataCheckLimits limits;
+  if (!(D_std <= limits.max_declination_std_deg))
+    return refuse(St::kNotIdentifiable,
+                  fmt::format("the angle from the reference's north to the field's horizontal component (D = "
+                              "{:.1f} +- {:.1f} deg) is not determined to {} deg: the attitudes or the field "
+                              "do not give north",
+                              c.field.declination_deg, D_std, limits.max_declination_std_deg),
+                  {"", 0, 0, "field_D"});
+  if (std::abs(c.field.inclination_deg) > 90.0 - limits.min_inclination_margin_deg)
+    return refuse(St::kNotIdentifiable,
+                  fmt::format("the field's inclination {:.2f} deg is within 1 deg of vertical: no horizontal "
+                              "field to find north by",
+                              c.field.inclination_deg),
+                  {"", 0, 0, "field_I"});
+
+  CalibrationQuality& q = res.quality;
+  q.positions_used = int(pts.size());
+  for (const PositionGroup& g : groups) q.readings_used += int(g.readings.size());
+  q.repeats_min = q.repeats_max = 1;
+  for (const PositionGroup& g : groups) {
+    q.repeats_min = std::min(q.repeats_min, int(g.readings.size()));
+    q.repeats_max = std::max(q.repeats_max, int(g.readings.size()));
+  }
+  q.mag_noise_lsb = c.mag.noise_lsb;
+  jr.outliers.assign(outliers.begin(),
+                     outliers.begin() + std::ptrdiff_t(std::min<std::size_t>(5, outliers.size())));
+
+  res.assumptions = {
+      "the reference attitudes R_r_b are the case's attitude in a level frame r (x the reference's north, z "
+      "down), with a noise of " +
+          fmt::format("{:g}", options.reference_std_deg) + " deg per axis",
+      "T a general 3x3 matrix: sensitivities, the triad's axes and their rotation against the reference's "
+      "body frame, soft iron fixed to the body; its split into these is not separable from magnetometer data",
+      "a right-handed triad (det T > 0): (T, H) and (-T, -H) give the same readings",
+      "the field and the sensor errors constant over the session; the field unit is the field's own "
+      "magnitude "
+      "(|H| = 1)",
+      "the magnetometer synchronous with the reference (compensate a lag before)",
+      "the evaluation phase is never used for fitting"};
+  res.notes.push_back(fmt::format(
+      "D is the angle from the reference's north to the field's horizontal component (clockwise): the "
+      "magnetic declination only when the reference's north is true north; heading against the reference "
+      "needs it, heading against magnetic north does not"));
+  res.notes.push_back(
+      "the accelerometer is not calibrated by reference attitudes: A = I, A0 = 0 (the session's "
+      "accelerometer "
+      "as read, in g), held; its figures are not estimated");
+  if (without > 0)
+    res.notes.push_back(fmt::format("{} positions without a reference attitude left out", without));
+  if (!outliers.empty())
+    res.notes.push_back(fmt::format(
+        "{} of {} points misfit by more than {:g} x the scatter ({} down-weighted below 0.5 by the {} loss); "
+        "the worst on line {} ({:.1f} x)",
+        outliers.size(), pts.size(), options.outlier_sigma, downweighted, options.loss, outliers.front().line,
+        outliers.front().normalised_residual));
+  res.notes.push_back(fmt::format(
+      "started from the closed-form linear solution; the weights follow the noises estimated from the "
+      "residuals ({} solves, remaining robust scatter {:.3g}); {} after {} iterations",
+      solves, s_total, jr.termination, jr.iterations));
+  if (misfit > 1.5)
+    res.notes.push_back(
+        fmt::format("the fit's misfit is {:.2f} x the scatter (chi2 per degree of freedom): the standard "
+                    "errors are scaled "
+                    "by its root",
+                    misfit));
+  jr.solve_seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  res.status = St::kOk;
+  res.message = fmt::format("calibrated from {} reference attitudes ({} readings), chi2 per dof {:.3f}",
+                            q.positions_used, q.readings_used, jr.chi2_dof);
+  return res;
+}
+
+}  // namespace compasscal::detail
