@@ -4,6 +4,7 @@
 
 #include "compasscal/io/csv.hpp"
 #include "compasscal/sim/handheld.hpp"
+#include "compasscal/sim/plan.hpp"
 #include "compasscal/sim/simulator.hpp"
 #include "support/cli.hpp"
 #include "support/reference.hpp"
@@ -71,7 +72,7 @@ TEST(CliReference, TheIssuesSixteenPositionsGiveNoRawCeresLogLine) {
           "11,calibration,-0.0013,-0.0002,179.9987\n12,calibration,-0.0004,0.0003,0.0013\n"
           "13,calibration,134.9994,0.0006,0.0025\n14,calibration,-135.0009,0.0008,359.9997\n"
           "15,calibration,-0.0007,0.0019,359.9979\n16,calibration,-0.0025,-0.0000,269.9994\n");
-  ASSERT_EQ(run_cli("simulate --plan plan.csv --seed 3 --out s.csv", d).code, 0);
+  ASSERT_EQ(run_cli("simulate --compass paper --plan plan.csv --seed 3 --out s.csv", d).code, 0);
   const auto a = run_cli("calibrate s.csv --method joint --out a.json", d);
   EXPECT_EQ(a.err.find("WARNING"), std::string::npos) << a.err;
   EXPECT_EQ(a.err.find("InitGoogleLogging"), std::string::npos) << a.err;
