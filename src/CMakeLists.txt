@@ -32,12 +32,12 @@ compasscal_layer(sim
   PUBLIC compasscal_core PRIVATE fmt::fmt)
 compasscal_layer(calibration
   SOURCES calibration/calibration.cpp calibration/accelerometer.cpp calibration/harmonic.cpp calibration/response.cpp
-          calibration/error_separation.cpp calibration/joint.cpp calibration/methods.cpp calibration/checks.cpp
+          calibration/error_separation.cpp calibration/joint.cpp calibration/joint_reference.cpp calibration/methods.cpp calibration/checks.cpp
           calibration/handheld_checks.cpp calibration/handheld.cpp calibration/handheld_fit.cpp
           calibration/handheld_run.cpp calibration/handheld_select.cpp
   PUBLIC compasscal_core PRIVATE Ceres::ceres fmt::fmt)
 compasscal_layer(evaluation
-  SOURCES evaluation/evaluation.cpp evaluation/error_budget.cpp evaluation/compare.cpp evaluation/design.cpp
+  SOURCES evaluation/evaluation.cpp evaluation/reference.cpp evaluation/error_budget.cpp evaluation/compare.cpp evaluation/design.cpp
   PUBLIC compasscal_calibration compasscal_sim PRIVATE Ceres::ceres fmt::fmt Threads::Threads)
 compasscal_layer(io
   SOURCES io/errors.cpp io/files.cpp io/csv.cpp io/json_input.cpp io/compass_json.cpp

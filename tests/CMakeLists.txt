@@ -12,11 +12,15 @@ set(COMPASSCAL_TEST_SOURCES
   calibration/handheld_checks_test.cpp
   calibration/joint_test.cpp
   calibration/joint_acceptance_test.cpp
+  calibration/joint_reference_test.cpp
+  calibration/joint_sign_test.cpp
   calibration/handheld_test.cpp
   calibration/handheld_acceptance_test.cpp
   calibration/handheld_fit_test.cpp
   calibration/handheld_real_test.cpp
+  calibration/handheld_refusal_message_test.cpp
   evaluation/evaluation_test.cpp
+  evaluation/reference_test.cpp
   evaluation/error_budget_joint_test.cpp
   evaluation/design_test.cpp
   evaluation/compare_test.cpp
@@ -54,6 +58,7 @@ set(COMPASSCAL_CLI_TEST_SOURCES
   cli/cli_apply_test.cpp
   cli/cli_mountings_test.cpp
   cli/cli_handheld_test.cpp
+  cli/cli_reference_test.cpp
   cli/response_cli_test.cpp
   docs/readme_test.cpp
   report/report_render_test.cpp

@@ -610,7 +610,8 @@ class HandheldRun {
     pr_ = problem(shape, rep().aligned, model_ == HandheldModel::kEllipsoidMl ? o_.max_iterations : 0);
     rep().regularised = pr_.shape_prior > 0.0;
     set_sigmas(sol_, fit_, &pr_);
-    const std::string start = model_ == HandheldModel::kEllipsoidMl ? "the algebraic ellipsoid" : "";
+    const std::string start = rep().aligned ? "the algebraic ellipsoid fit, aligned to the accelerometer"
+                                            : "the algebraic ellipsoid fit";
     if (model_ == HandheldModel::kEllipsoidMl) {
       // HH4: solved with the noise estimated at the start, then the noise re-estimated (robustly) at the
       // solution for the covariance.
@@ -645,14 +646,16 @@ class HandheldRun {
   }
 
   CalibrationResult not_converged(const std::string& start) const {
-    return refuse(CalibrationStatus::kNotConverged,
-                  fmt::format("the maximum-likelihood fit stopped without converging ({} after {} iterations "
-                              "of at most {}, started from {}): the readings fit no ellipsoid well; look for "
-                              "a disturbance in the summary's field-magnitude check, or try --method sphere "
-                              "or ellipsoid",
-                              sol_.termination, sol_.iterations, o_.max_iterations, start),
-                  "mag_T");
+    return refuse(
+        CalibrationStatus::kNotConverged,
+        fmt::format("the maximum-likelihood fit stopped without converging ({} after {} of at most {} "
+                    "iterations, started from {}): try the ellipsoid or sphere method, the fit "
+                    "without the alignment, or a session that covers more of the field's directions "
+                    "(this one: {:.0f} % of the cells)",
+                    sol_.termination, sol_.iterations, o_.max_iterations, start, 100.0 * rep_c()),
+        "mag_T");
   }
+  double rep_c() const { return r_.handheld->coverage; }
 
   /// HH13: the covariance of [vec L, b, I] for readings correlated in time and a field that varies beyond the
   /// noise: the fit's own, inflated for the residuals' correlation, plus the systematic part.

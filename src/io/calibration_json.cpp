@@ -147,6 +147,7 @@ std::string calibration_to_json(const CalibrationResult& r,
                         {"free_parameters", jr.free_parameters},
                         {"loss", jr.loss},
                         {"soft_iron", jr.soft_iron},
+                        {"reference_attitudes", jr.reference_attitudes},
                         {"platform_freed", jr.platform_freed},
                         {"platform_held", jr.platform_held},
                         {"mountings", jr.mountings},
@@ -365,9 +366,10 @@ std::string calibration_summary(const CalibrationResult& r, const std::string& m
                    "observable by hand; T in {} per local field magnitude\n",
                    unit);
   else
-    s += fmt::format(
-        "  field: D = {:.3f} +- {:.3f} deg, I = {:.3f} +- {:.3f} deg (relative to the platform)\n",
-        c.field.declination_deg, pv.std_dev(kParamD), c.field.inclination_deg, pv.std_dev(kParamI));
+    s += fmt::format("  field: D = {:.3f} +- {:.3f} deg, I = {:.3f} +- {:.3f} deg (relative to the {})\n",
+                     c.field.declination_deg, pv.std_dev(kParamD), c.field.inclination_deg,
+                     pv.std_dev(kParamI),
+                     r.joint && r.joint->reference_attitudes ? "reference's north" : "platform");
   const bool soft = r.joint && r.joint->soft_iron;
   s += soft ? "  axis   row norm of T         b (LSB)            residual  unit row of T against x_b y_b z_b "
               "(deg)\n"
@@ -458,6 +460,12 @@ std::string calibration_summary(const CalibrationResult& r, const std::string& m
           "  the field varies by {:.3f} % (relative RMS) beyond the noise over the session: that part of the "
           "misfit enters the uncertainty (and the residuals' correlation in time x {:.3g} its variance)\n",
           100 * h.systematic_sigma, h.correlation_inflation);
+    for (const auto& n : r.notes) s += "  note: " + n + "\n";
+    return s;
+  }
+  if (r.joint && r.joint->reference_attitudes) {
+    s += fmt::format("  noise: magnetometer {:.3g} LSB per reading from the fit's robust scatter\n",
+                     q.mag_noise_lsb);
     for (const auto& n : r.notes) s += "  note: " + n + "\n";
     return s;
   }
