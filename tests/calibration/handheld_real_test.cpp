@@ -11,6 +11,7 @@
 #include "compasscal/core/heading.hpp"
 #include "compasscal/io/csv.hpp"
 #include "support/paths.hpp"
+#include "support/validation.hpp"
 
 #include <gtest/gtest.h>
 
@@ -186,8 +187,9 @@ void print_table(const char* name, const std::map<std::string, MethodFigures>& t
   for (const auto& [method, f] : t) {
     std::string per;
     for (const double x : f.rms) per += fmt_number(x) + " ";
-    std::printf("VALIDATION broad.%s.%s median %.2f worst %.2f deg (per trial: %s)\n", name, method.c_str(),
-                f.median(), f.worst(), per.c_str());
+    std::printf("[broad %s %s] per calibration trial: %s\n", name, method.c_str(), per.c_str());
+    test::validation_figure(std::string("broad.") + name + "." + method + ".median", f.median(), 2);
+    test::validation_figure(std::string("broad.") + name + "." + method + ".worst", f.worst(), 2);
   }
 }
 
@@ -204,7 +206,7 @@ TEST(HandheldRealRecordings, AsRecordedAutoIsNoWorseThanNoCalibration) {
   std::map<std::string, int> chosen;
   const auto t = heading_table(none(), &z, &chosen);
   print_table("as_recorded", t);
-  std::printf("VALIDATION broad.as_recorded.auto_returned_none %d of 5\n", chosen["none"]);
+  test::validation_figure("broad.as_recorded.auto_returned_none", chosen["none"], 0);
   const MethodFigures& u = t.at("uncalibrated");
   const MethodFigures& a = t.at("auto");
   constexpr double kTolerance = 1.03;  // of the measured ratio (1.026 median)
@@ -217,9 +219,9 @@ TEST(HandheldRealRecordings, AsRecordedAutoIsNoWorseThanNoCalibration) {
 // A known distortion (hard iron (25, -18, 12) uT, symmetric soft iron within +-6 %): auto must remove it as
 // well as the fits users pick instead. Measured: uncalibrated 33.8 / 34.8 deg; auto 1.93 / 2.33, i.e. 1.019 /
 // 1.173 x the undistorted uncalibrated figure (trial 03's own offset again is the worst); sphere 3.78 / 4.66.
-// The offset's (estimate - truth) / standard error: RMS 14.9 over the 15 axis estimates, nearly all of it trial
-// 03's 1.6-1.9 uT of its own state, which its session fits with no excess variation and so a small standard
-// error; 1.23 without trial 03 (issue target 0.5-2: met without it, not with it).
+// The offset's (estimate - truth) / standard error: RMS 14.9 over the 15 axis estimates, nearly all of it
+// trial 03's 1.6-1.9 uT of its own state, which its session fits with no excess variation and so a small
+// standard error; 1.23 without trial 03 (issue target 0.5-2: met without it, not with it).
 TEST(HandheldRealRecordings, KnownDistortionIsRemoved) {
   if (!have_data()) GTEST_SKIP() << kDir << " not found";
   std::vector<std::array<double, 2>> z;
@@ -232,8 +234,8 @@ TEST(HandheldRealRecordings, KnownDistortionIsRemoved) {
   const MethodFigures& a = t.at("auto");
   const double ratio_median = a.median() / undistorted.at("uncalibrated").median();
   const double ratio_worst = a.worst() / undistorted.at("uncalibrated").worst();
-  std::printf("VALIDATION broad.distorted.auto_over_undistorted_uncalibrated median %.3f worst %.3f\n",
-              ratio_median, ratio_worst);
+  test::validation_figure("broad.distorted.auto_ratio_median", ratio_median, 3);
+  test::validation_figure("broad.distorted.auto_ratio_worst", ratio_worst, 3);
   EXPECT_EQ(chosen["none"], 0) << "the distortion is far beyond the session's own variation";
   constexpr double kTolerance = 1.03;  // of the measured ratios
   EXPECT_LE(ratio_median, 1.019 * kTolerance);
@@ -248,9 +250,8 @@ TEST(HandheldRealRecordings, KnownDistortionIsRemoved) {
   }
   const double z_rms = std::sqrt(ss / double(z.size()));
   const double z_others = std::sqrt(ss_others / double(z.size() - 3));
-  std::printf(
-      "VALIDATION broad.distorted.offset_z_rms %.2f (over %zu axis estimates; %.2f without trial 03)\n",
-      z_rms, z.size(), z_others);
+  test::validation_figure("broad.distorted.offset_z_rms", z_rms, 2);
+  test::validation_figure("broad.distorted.offset_z_rms_without_03", z_others, 2);
   EXPECT_LE(z_rms, 14.9 * 1.3);
   EXPECT_GE(z_others, 0.5);
   EXPECT_LE(z_others, 2.0);
@@ -305,14 +306,13 @@ TEST(HandheldRealRecordings, PartialCoverageOffsetNoWorseThanTheSphere) {
     const CalibrationResult a = calibrate("auto", s), sp = calibrate("sphere", s);
     ASSERT_TRUE(a.ok() && sp.ok()) << a.message << " / " << sp.message;
     const double ea = (a.compass.mag.bias_lsb - d.b).norm(), es = (sp.compass.mag.bias_lsb - d.b).norm();
-    std::printf(
-        "VALIDATION broad.partial.trial%02d coverage %.2f auto %s offset error %.2f uT, sphere %.2f uT\n", k,
-        a.handheld->coverage, a.handheld->model.c_str(), ea, es);
+    std::printf("[broad partial trial %02d] coverage %.2f, auto %s: offset error %.2f uT, sphere %.2f uT\n",
+                k, a.handheld->coverage, a.handheld->model.c_str(), ea, es);
     ss_auto += ea * ea, ss_sphere += es * es, ++n;
   }
   const double rms_auto = std::sqrt(ss_auto / n), rms_sphere = std::sqrt(ss_sphere / n);
-  std::printf("VALIDATION broad.partial.offset_error_rms auto %.2f uT sphere %.2f uT\n", rms_auto,
-              rms_sphere);
+  test::validation_figure("broad.partial.offset_error_rms.auto", rms_auto, 2);
+  test::validation_figure("broad.partial.offset_error_rms.sphere", rms_sphere, 2);
   constexpr double kTolerance = 1.03;  // of the measured ratio (1.012)
   EXPECT_LE(rms_auto, 1.012 * kTolerance * rms_sphere);
 }

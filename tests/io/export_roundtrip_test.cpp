@@ -99,7 +99,7 @@ TEST(ExportRoundTrip, EveryBuiltInCompassInEveryFormat) {
   for (const std::string& name : builtin_compass_names()) {
     const Compass cal = *builtin_compass(name);
     // Their heading costs are below the default limit (rough: 2.8 deg), so all four formats export.
-  const double worst = expect_round_trips(name, cal, options_for(cal), {true, true, true, true});
+    const double worst = expect_round_trips(name, cal, options_for(cal), {true, true, true, true});
     EXPECT_LT(worst, 1e-5) << name;  // float's precision: a few times 6e-8 of the terms' sizes
     std::printf("[ round trip ] %s: worst relative error %.2g over %zu readings and 4 formats\n",
                 name.c_str(), worst, kReadings);
@@ -343,7 +343,8 @@ const char* const kHostile[] = {
     "x\xE2\x80\xA8"
     "COMPASS_USE,0",  // U+2028
     "ends in a backslash \\",
-    "trigraph ?" "?/\n",
+    "trigraph ?"
+    "?/\n",
     "/* nested",
     "\xFF\xFE not UTF-8 \xE9",
     "\"quoted\" \\ \x01\x1b[31m",
@@ -361,7 +362,9 @@ TEST(ExportText, EachFormatsFunctionKeepsTextInsideItsCommentOrString) {
     const std::string c = io::export_text(t, io::ExportFormat::kCHeader);
     EXPECT_EQ(c.find("*/"), std::string::npos);
     EXPECT_EQ(c.find("/*"), std::string::npos);
-    EXPECT_EQ(c.find("?" "?"), std::string::npos);
+    EXPECT_EQ(c.find("?"
+                     "?"),
+              std::string::npos);
     EXPECT_TRUE(c.empty() || c.back() != '\\');  // no backslash that could splice two lines
     EXPECT_EQ(test::c_code_without_comments("/* " + c + " */x"), " x");
     const std::string j = io::export_text(t, io::ExportFormat::kJson);

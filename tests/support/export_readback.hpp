@@ -152,10 +152,12 @@ inline Vec3f px4_correct(const std::map<std::string, float>& p, const Vec3f& raw
 }
 
 /// C source without its comments, by the C preprocessor's first phases: trigraphs would be replaced (none
-/// may occur: two question marks in a row are refused), line splices removed, a block comment from "/*" to the first "*/", a line
-/// comment to the end of the line; a comment that never ends throws.
+/// may occur: two question marks in a row are refused), line splices removed, a block comment from "/*" to
+/// the first "*/", a line comment to the end of the line; a comment that never ends throws.
 inline std::string c_code_without_comments(const std::string& text) {
-  if (text.find("?" "?") != std::string::npos) throw ReadbackError("a trigraph prefix in the C header");
+  if (text.find("?"
+                "?") != std::string::npos)
+    throw ReadbackError("a trigraph prefix in the C header");
   std::string spliced;
   for (std::size_t i = 0; i < text.size(); ++i) {
     if (text[i] == '\\' && i + 1 < text.size() && text[i + 1] == '\n') {

@@ -28,8 +28,8 @@ std::optional<CalibrationUncertainty> uncertainty_from_calibration_json(const st
 bool fitted_general_T(const std::string& text, const std::string& source);
 
 /// The short human summary printed by `compasscal calibrate`.
-/// `mag_unit`: the unit of the session's magnetometer columns ("LSB" when not given); numbers are printed with
-/// as many decimals as their standard errors carry.
+/// `mag_unit`: the unit of the session's magnetometer columns ("LSB" when not given); numbers are printed
+/// with as many decimals as their standard errors carry.
 std::string calibration_summary(const CalibrationResult& result, const std::string& mag_unit = "LSB");
 
 }  // namespace compasscal::io
