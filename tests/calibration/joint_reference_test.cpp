@@ -7,6 +7,7 @@
 #include "compasscal/io/csv.hpp"
 #include "compasscal/io/files.hpp"
 #include "support/handheld.hpp"
+#include "support/paths.hpp"
 #include "support/reference.hpp"
 
 #include <gtest/gtest.h>

@@ -26,8 +26,8 @@ class Background {
     int p[2];
     EXPECT_EQ(::pipe(p), 0);
     out_ = p[0];
-    const std::string cmd = "cd '" + dir.path().string() + "' && exec '" COMPASSCAL_CLI "' " + args + " 2>'" +
-                            dir.file(err_name) + "' </dev/null";
+    const std::string cmd = "cd '" + dir.path().string() + "' && exec '" + std::string(COMPASSCAL_CLI) +
+                            "' " + args + " 2>'" + dir.file(err_name) + "' </dev/null";
     posix_spawn_file_actions_t fa;
     posix_spawn_file_actions_init(&fa);
     posix_spawn_file_actions_adddup2(&fa, p[1], STDOUT_FILENO);
