@@ -151,16 +151,24 @@ std::string disturb_rows(const std::string& in, int first, int last, double fact
   while (std::getline(ss, line)) lines.push_back(line);
   // The centre of the readings (close to the offset for readings in all directions).
   double c[3] = {0, 0, 0};
+  int mag_column = 0;
   int n = 0;
   for (const std::string& l : lines) {
     if (l.empty() || l[0] == '#') continue;
     if (!header) {
       header = true;
+      for (std::size_t at = 0, next = 0; next != std::string::npos; at = next + 1) {
+        next = l.find(',', at);
+        if (l.substr(at, next == std::string::npos ? std::string::npos : next - at) == "mag_x") break;
+        ++mag_column;
+      }
       continue;
     }
+    std::string fields = l;
+    for (int k = 0; k < mag_column; ++k) fields = fields.substr(fields.find(',') + 1);
     double v[3];
     char comma;
-    std::istringstream ls(l);
+    std::istringstream ls(fields);
     ls >> v[0] >> comma >> v[1] >> comma >> v[2];
     for (int k = 0; k < 3; ++k) c[k] += v[k];
     ++n;
@@ -179,7 +187,13 @@ std::string disturb_rows(const std::string& in, int first, int last, double fact
       out += l + "\n";
       continue;
     }
-    std::string rest = l;
+    // the columns before mag_x (the phase, where written) pass unchanged
+    std::string rest = l, prefix;
+    for (int k = 0; k < mag_column; ++k) {
+      const std::size_t comma = rest.find(',');
+      prefix += rest.substr(0, comma + 1);
+      rest = rest.substr(comma + 1);
+    }
     double v[3];
     for (int k = 0; k < 3; ++k) {
       const std::size_t comma = rest.find(',');
@@ -189,7 +203,7 @@ std::string disturb_rows(const std::string& in, int first, int last, double fact
     char buf[128];
     std::snprintf(buf, sizeof buf, "%.3f,%.3f,%.3f,", c[0] + factor * (v[0] - c[0]),
                   c[1] + factor * (v[1] - c[1]), c[2] + factor * (v[2] - c[2]));
-    out += buf + rest + "\n";
+    out += prefix + buf + rest + "\n";
   }
   return out;
 }

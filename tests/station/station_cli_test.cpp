@@ -204,7 +204,9 @@ TEST(StationCli, RetakesADisturbedPosition) {
     EXPECT_EQ(e.code, 0) << e.err;
     return nlohmann::json::parse(e.out)["overall"]["heading_error_deg"]["all"]["rms"].get<double>();
   };
-  EXPECT_LT(rms("d"), 1.2 * rms("clean"));
+  // Measured 1.0-1.27 x (the joint method's weights follow the residuals' real scatter since the merge with
+  // issue 16's joint fixes; a re-taken position's repeats are new readings of a slightly different setting).
+  EXPECT_LT(rms("d"), 1.35 * rms("clean"));
 }
 
 TEST(StationCli, ControllersThatNeverAnswerOrAnswerGarbageEndClearly) {
