@@ -4,6 +4,7 @@
 # The template names what to run in directives, one a line:
 #   <!-- run: tests --gtest_filter=PATTERN -->       build/bin/compasscal_tests with those arguments
 #   <!-- run: bench --benchmark_filter=REGEX -->     build/bin/compasscal_bench, 5 repetitions, medians
+#   <!-- run: script NAME ARGS -->                   scripts/NAME ARGS (its VALIDATION lines, as the tests')
 # and where each figure goes, as {{key}}. The tests print figures as `VALIDATION <key> <value>` lines
 # (tests/support/validation.hpp); each benchmark gives `bench.<name>` (its median CPU time, 3 significant
 # digits and its unit; `/` in the name becomes `.`, settings such as `iterations:3` are left out),
@@ -27,12 +28,18 @@ trap 'rm -rf "$work"' EXIT
 load_before=$(cut -d' ' -f1-3 /proc/loadavg)
 n=0
 while IFS= read -r line; do
-  [[ $line =~ ^\<!--\ run:\ (tests|bench)\ (.*)\ --\>$ ]] || continue
+  [[ $line =~ ^\<!--\ run:\ (tests|bench|script)\ (.*)\ --\>$ ]] || continue
   kind=${BASH_REMATCH[1]}
   read -r -a args <<<"${BASH_REMATCH[2]}"
   n=$((n + 1))
   echo "validation: $kind ${args[*]}"
-  if [[ $kind == tests ]]; then
+  if [[ $kind == script ]]; then
+    bash "scripts/${args[0]}" "${args[@]:1}" >"$work/run$n.txt" || {
+      tail -n 30 "$work/run$n.txt"
+      echo "validation: scripts/${args[0]} failed: no document written" >&2
+      exit 1
+    }
+  elif [[ $kind == tests ]]; then
     "$build"/bin/compasscal_tests "${args[@]}" >"$work/run$n.txt" || {
       tail -n 30 "$work/run$n.txt"
       echo "validation: the tests failed: no document written" >&2

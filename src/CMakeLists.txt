@@ -34,7 +34,7 @@ compasscal_layer(calibration
   SOURCES calibration/calibration.cpp calibration/accelerometer.cpp calibration/harmonic.cpp calibration/response.cpp
           calibration/error_separation.cpp calibration/joint.cpp calibration/joint_reference.cpp calibration/methods.cpp calibration/checks.cpp
           calibration/handheld_checks.cpp calibration/handheld.cpp calibration/handheld_fit.cpp
-          calibration/handheld_run.cpp calibration/handheld_select.cpp
+          calibration/handheld_run.cpp calibration/handheld_select.cpp calibration/log_thinning.cpp
   PUBLIC compasscal_core PRIVATE Ceres::ceres fmt::fmt)
 compasscal_layer(evaluation
   SOURCES evaluation/evaluation.cpp evaluation/reference.cpp evaluation/error_budget.cpp evaluation/compare.cpp evaluation/design.cpp

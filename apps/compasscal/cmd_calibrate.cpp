@@ -41,6 +41,7 @@ void add_calibrate(CLI::App& app) {
     std::string platform;
     MethodOptions methods;
     SessionInput input;
+    LogThinningOptions thinning;
   };
   auto o = std::make_shared<Opts>();
   CLI::App* sub =
@@ -94,19 +95,32 @@ void add_calibrate(CLI::App& app) {
                   "--acc-unit m/s2; heading then relative to its axes)")
       ->capture_default_str()
       ->check(CLI::IsMember({"auto", "given"}));
+  sub->add_option(
+         "--max-readings", o->thinning.max_readings,
+         "sphere, ellipsoid, ellipsoid-ml, auto: the most readings of a hand-held log held in memory; "
+         "a longer log is thinned (readings in motion in blocks, static segments to their first "
+         "readings and one per 0.5 s; poses and the largest readings whole), 0: no limit")
+      ->capture_default_str()
+      ->check(CLI::NonNegativeNumber);
   add_session_input_options(sub, o->input);
   sub->callback([o] {
     if (!o->platform.empty()) o->methods.error_separation.platform = load_compass(o->platform).platform;
     std::string error;
     const std::unique_ptr<Calibrator> calibrator = make_calibrator(o->method, o->methods, &error);
     if (!calibrator) throw io::InputError("calibrate: " + error);
-    const Session s = o->input.read(o->session);
-    const CalibrationResult r = calibrator->calibrate(s);
+    LogThinningSummary thinned;
+    const Session s = o->input.read_thinned(o->session, o->thinning, &thinned);
+    CalibrationResult r = calibrator->calibrate(s);
+    if (thinned.thinned()) r.notes.push_back(thinned.describe(o->thinning));
     // Exit 2 for options the method cannot take (bad input), 1 for data that cannot determine it.
     if (r.status == CalibrationStatus::kBadOptions) throw io::InputError(r.message);
     if (!r.ok()) throw CommandFailure(r.message);
     std::map<std::string, std::string> source = calibration_source(s, o->session, o->input);
     if (r.handheld && r.handheld->accel_protocol == "given") source["session_acc_given"] = "true";
+    if (thinned.thinned()) {
+      source["session_readings"] = std::to_string(thinned.log_readings);
+      source["readings_held"] = std::to_string(thinned.held_readings);
+    }
     io::write_text_atomically(o->out, io::calibration_to_json(r, source));
     if (o->out == "-")
       note("{}", io::calibration_summary(r, mag_unit_of(s)));

@@ -7,6 +7,7 @@
 #include "compasscal/io/columns.hpp"
 #include "compasscal/io/compass_json.hpp"
 #include "compasscal/io/csv.hpp"
+#include "compasscal/io/csv_stream.hpp"
 #include "compasscal/io/errors.hpp"
 #include "compasscal/io/evaluation_json.hpp"
 #include "compasscal/io/files.hpp"
@@ -32,16 +33,44 @@ io::SessionReadOptions SessionInput::read_options() const {
   return r;
 }
 
-Session SessionInput::read(const std::string& path) const {
-  const io::SessionReadOptions r = read_options();
+template <class Read>
+Session SessionInput::with_mapping_hint(Read&& read) const {
   try {
-    return io::read_session(path, r);
+    return read();
   } catch (const io::InputError& e) {
     const std::string what = e.what();
     if (columns.empty() && what.find("with the column mapping ") != std::string::npos)
       throw io::InputError(what + " (--columns " + what.substr(what.rfind(' ') + 1) + ")");
     throw;
   }
+}
+
+Session SessionInput::read(const std::string& path) const {
+  const io::SessionReadOptions r = read_options();
+  return with_mapping_hint([&] { return io::read_session(path, r); });
+}
+
+Session SessionInput::read_thinned(const std::string& path, const LogThinningOptions& thinning,
+                                   LogThinningSummary* summary) const {
+  const io::SessionReadOptions r = read_options();
+  return with_mapping_hint([&] {
+    io::SessionStreamReader reader(path, r);
+    const Session& head = reader.head();
+    Reading reading;
+    if (head.has_platform || head.has_reference()) {
+      // A platform's positions, or reference attitudes (the joint method's), are held whole.
+      Session s = head;
+      while (reader.next(reading)) s.readings.push_back(std::move(reading));
+      io::check_repeats_agree(s);
+      summary->log_readings = summary->held_readings = s.readings.size();
+      return s;
+    }
+    LogThinner thinner(head, thinning);
+    while (reader.next(reading)) thinner.add(std::move(reading));
+    Session s = thinner.finish(head);
+    *summary = thinner.summary();
+    return s;
+  });
 }
 
 void SessionInput::describe(std::map<std::string, std::string>& source) const {

@@ -3,6 +3,7 @@
 // its callback throws io::InputError for bad input (exit 2) and CommandFailure when a computation fails (exit
 // 1).
 
+#include "compasscal/calibration/log_thinning.hpp"
 #include "compasscal/core/session.hpp"
 #include "compasscal/evaluation/compare.hpp"
 #include "compasscal/evaluation/error_budget.hpp"
@@ -161,12 +162,20 @@ struct SessionInput {
   /// The session at `path` read with them; a missing mag_x column whose header has another tool's names
   /// gets the --columns to pass.
   Session read(const std::string& path) const;
+  /// The same, read reading by reading: a hand-held log (no platform or reference columns) held in bounded
+  /// memory by a LogThinner (HH15), what it did in *summary; other sessions whole.
+  Session read_thinned(const std::string& path, const LogThinningOptions& thinning,
+                       LogThinningSummary* summary) const;
   /// The session's source keys (session_columns, session_acc_unit, ...) for a calibration file, when not
   /// the defaults.
   void describe(std::map<std::string, std::string>& source) const;
   /// Throws io::InputError when the calibration file at cal_path records a session read with other units or
   /// another accelerometer convention than these (its `source.session_*` keys; absent keys: the defaults).
   void check_against_calibration(const std::string& cal_path) const;
+
+ private:
+  template <class Read>
+  Session with_mapping_hint(Read&& read) const;
 };
 /// Adds the hand-held simulator's options (--samples, --pose-readings, --pose-twice, --surface-tilt,
 /// --pose-placement, --coverage, --disturbed-fraction, --disturbance, --motion, --rate) to a subcommand.

@@ -1,6 +1,7 @@
 #include "compasscal/io/csv.hpp"
 
 #include "compasscal/core/model.hpp"
+#include "compasscal/io/csv_stream.hpp"
 #include "compasscal/io/errors.hpp"
 #include "compasscal/io/files.hpp"
 #include "csv_dialect.hpp"
@@ -11,7 +12,10 @@
 #include <algorithm>
 #include <charconv>
 #include <cmath>
+#include <memory>
+#include <optional>
 #include <set>
+#include <span>
 #include <string_view>
 
 namespace compasscal::io {
@@ -42,23 +46,48 @@ int require_column(const CsvTable& t, const std::string& name, const std::string
   return c;
 }
 
-int parse_int(const CsvTable& t, std::size_t row, int col) {
-  const std::string& s = t.rows[row][col];
+/// One data row as the parsers read it: its fields (of the whole-file table or of the streaming reader's
+/// block) and its line.
+struct Row {
+  std::span<const std::string_view> fields;
+  std::size_t line = 0;
+  std::string_view operator[](int col) const { return fields[std::size_t(col)]; }
+};
+
+/// The fields of a whole-file table's row as views.
+struct TableRow {
+  std::vector<std::string_view> views;
+  Row row;
+  TableRow(const TableRow&) = delete;  // row views views
+  TableRow& operator=(const TableRow&) = delete;
+  TableRow(const CsvTable& t, std::size_t r) {
+    views.assign(t.rows[r].begin(), t.rows[r].end());
+    row = Row{views, t.lines[r]};
+  }
+};
+
+double parse_number(const CsvTable& t, Row row, int col) {
+  return io::parse_number(row[col], t.source, row.line, t.header[std::size_t(col)]);
+}
+
+int parse_int(const CsvTable& t, Row row, int col) {
+  const std::string_view s = row[col];
   int v = 0;
   auto [p, ec] = std::from_chars(s.data(), s.data() + s.size(), v);
   if (ec != std::errc() || p != s.data() + s.size() || s.empty())
-    throw InputError::at_line(t.source, t.lines[row],
-                              fmt::format("column '{}': {} is not an integer", t.header[col], excerpt(s)));
+    throw InputError::at_line(
+        t.source, row.line,
+        fmt::format("column '{}': {} is not an integer", t.header[std::size_t(col)], excerpt(s)));
   return v;
 }
 
 /// The `mounting` field of a row (docs/formats.md): a name mounting_turn() accepts; empty is "0".
-std::string parse_mounting(const CsvTable& t, std::size_t row, int col) {
+std::string parse_mounting(const CsvTable& t, Row row, int col) {
   if (col < 0) return "0";
-  const std::string& s = t.rows[row][col];
+  const std::string s(row[col]);
   if (!mounting_turn(s))
     throw InputError::at_line(
-        t.source, t.lines[row],
+        t.source, row.line,
         fmt::format("column 'mounting': '{}' is not a mounting (0, or turns of the case in its fixture in "
                     "multiples of 90 deg about its axes, e.g. z180, x180, z90x180)",
                     s));
@@ -66,11 +95,11 @@ std::string parse_mounting(const CsvTable& t, std::size_t row, int col) {
 }
 
 /// The `pose` field of a row: empty, or one of kPoseNames (core/session.hpp).
-std::string parse_pose(const CsvTable& t, std::size_t row, int col) {
-  const std::string& v = t.rows[row][col];
+std::string parse_pose(const CsvTable& t, Row row, int col) {
+  const std::string v(row[col]);
   if (v.empty() || std::find(std::begin(kPoseNames), std::end(kPoseNames), v) != std::end(kPoseNames))
     return v;
-  throw InputError::at_line(t.source, t.lines[row],
+  throw InputError::at_line(t.source, row.line,
                             fmt::format("column 'pose': {} is not a pose (empty, or one of {})", excerpt(v),
                                         fmt::join(kPoseNames, ", ")));
 }
@@ -111,23 +140,23 @@ ReferenceColumns find_reference_columns(const CsvTable& t) {
 
 /// The reference attitude of one row: every field empty (no reference for this row, e.g. the motion capture
 /// lost the markers), or all numbers in range.
-void parse_reference(const CsvTable& t, std::size_t row, const ReferenceColumns& rc, Reading* rd) {
+void parse_reference(const CsvTable& t, Row row, const ReferenceColumns& rc, Reading* rd) {
   const int n = rc.form == ReferenceForm::kEuler ? 3 : 4;
   int empty = 0;
-  for (int i = 0; i < n; ++i) empty += t.rows[row][std::size_t(rc.col[std::size_t(i)])].empty();
+  for (int i = 0; i < n; ++i) empty += row[rc.col[std::size_t(i)]].empty();
   if (empty == n) return;
   const char* const* names = rc.form == ReferenceForm::kEuler ? kRefEuler : kRefQuat;
   if (empty > 0)
     for (int i = 0; i < n; ++i)
-      if (t.rows[row][std::size_t(rc.col[std::size_t(i)])].empty())
+      if (row[rc.col[std::size_t(i)]].empty())
         throw InputError::at_line(
-            t.source, t.lines[row],
+            t.source, row.line,
             fmt::format("column '{}' is empty but the row's other reference columns are "
                         "not (leave all of them empty for a row without a reference)",
                         names[i]));
   std::array<double, 4> v{};
   for (int i = 0; i < n; ++i) {
-    const std::string& f = t.rows[row][std::size_t(rc.col[std::size_t(i)])];
+    const std::string_view f = row[rc.col[std::size_t(i)]];
     try {
       v[std::size_t(i)] = parse_number(t, row, rc.col[std::size_t(i)]);
     } catch (const InputError& e) {
@@ -140,7 +169,7 @@ void parse_reference(const CsvTable& t, std::size_t row, const ReferenceColumns&
   auto range = [&](int i, double lo, double hi, const char* what) {
     if (v[std::size_t(i)] < lo || v[std::size_t(i)] > hi)
       throw InputError::at_line(
-          t.source, t.lines[row],
+          t.source, row.line,
           fmt::format("column '{}': {} deg is outside {} ({} to {} deg, docs/conventions.md C3)", names[i],
                       format_number(v[std::size_t(i)]), what, format_number(lo), format_number(hi)));
   };
@@ -153,7 +182,7 @@ void parse_reference(const CsvTable& t, std::size_t row, const ReferenceColumns&
     const double norm = std::sqrt(v[0] * v[0] + v[1] * v[1] + v[2] * v[2] + v[3] * v[3]);
     if (!(std::abs(norm - 1.0) <= kQuaternionNormTolerance))
       throw InputError::at_line(
-          t.source, t.lines[row],
+          t.source, row.line,
           fmt::format("the reference quaternion (ref_qw, ref_qx, ref_qy, ref_qz) has norm "
                       "{:.6g}, not 1 (within {}): not a rotation",
                       norm, kQuaternionNormTolerance));
@@ -284,101 +313,179 @@ const char* to_string(AccConvention convention) {
   return convention == AccConvention::kGravity ? "gravity" : "specific-force";
 }
 
+namespace {
+
+/// The columns of a session's header and how each row becomes a Reading: shared by the whole-file reader
+/// (session_from_csv) and the streaming one (SessionStreamReader), so that both read a file alike.
+class SessionRowParser {
+ public:
+  /// Checks the header (after the options' mapping, applied to `t`) and fills `head`: the session's source,
+  /// metadata and flags, no readings. Throws InputError for a header that is not a session's.
+  SessionRowParser(CsvTable& t, const SessionReadOptions& options, Session* head) : t_(t) {
+    check_format(t, "compasscal-session/1");
+    options.columns.rename(t.header, t.source, t.header_line);
+    Session& s = *head;
+    s.source = t.source;
+    s.metadata = t.metadata;
+    if (!options.mag_unit.empty()) s.metadata["mag_unit"] = options.mag_unit;
+    if (t.column(kMag[0]) < 0)
+      if (const std::string m = suggest_mapping(t.header); !m.empty())
+        throw InputError::at_line(
+            t.source, t.header_line,
+            fmt::format("missing column 'mag_x' (every session has the magnetometer's raw output); the "
+                        "header's own names look like another tool's: map them with the column mapping {}",
+                        m));
+    for (int i = 0; i < 3; ++i)
+      mag_[i] = require_column(t, kMag[i], "every session has the magnetometer's raw output");
+    int n_acc = 0, n_enc = 0;
+    for (int i = 0; i < 3; ++i) {
+      n_acc += (acc_[i] = t.column(kAcc[i])) >= 0;
+      n_enc += (enc_[i] = t.column(kEnc[i])) >= 0;
+    }
+    if (n_acc > 0 && n_acc < 3)
+      for (int i = 0; i < 3; ++i) require_column(t, kAcc[i], "acc_x, acc_y and acc_z come together");
+    pos_ = t.column("position");
+    phase_ = t.column("phase");
+    mount_ = t.column("mounting");
+    time_ = t.column("t_s");
+    pose_ = t.column("pose");
+    s.has_acc = n_acc == 3;
+    s.has_time = time_ >= 0;
+    s.has_pose = pose_ >= 0;
+    ref_ = find_reference_columns(t);
+    s.reference = ref_.form;
+    acc_factor_ = options.acc_scale * (options.acc_convention == AccConvention::kGravity ? -1.0 : 1.0);
+    s.has_platform = n_enc > 0 || pos_ >= 0;
+    if (s.has_platform) {
+      for (int i = 0; i < 3; ++i)
+        enc_[i] = require_column(t, kEnc[i], "a platform session has position and the three encoder columns");
+      require_column(t, "position", "a platform session has position and the three encoder columns");
+    }
+    head_ = head;
+  }
+
+  /// The reading of one row, the `index`-th (0-based) of the file; `previous` the one before it (for the
+  /// time's order), null for the first.
+  Reading parse(Row row, std::size_t index, const Reading* previous) const {
+    const CsvTable& t = t_;
+    const Session& s = *head_;
+    Reading rd;
+    rd.line = row.line;
+    for (int i = 0; i < 3; ++i) rd.mag[i] = parse_number(t, row, mag_[i]);
+    if (s.has_acc)
+      for (int i = 0; i < 3; ++i) rd.acc[i] = acc_factor_ * parse_number(t, row, acc_[i]);
+    if (s.has_time) {
+      rd.t_s = parse_number(t, row, time_);
+      if (previous && rd.t_s < previous->t_s)
+        throw InputError::at_line(
+            t.source, rd.line,
+            fmt::format("column 't_s': {} s is earlier than {} s on line {} (time must not decrease)",
+                        format_number(rd.t_s), format_number(previous->t_s), previous->line));
+    }
+    if (s.has_pose) rd.pose = parse_pose(t, row, pose_);
+    if (s.has_reference()) parse_reference(t, row, ref_, &rd);
+    if (phase_ >= 0) rd.phase = std::string(row[phase_]);
+    if (s.has_platform) {
+      for (int i = 0; i < 3; ++i) rd.enc_deg[i] = parse_number(t, row, enc_[i]);
+      rd.position = parse_int(t, row, pos_);
+    } else {
+      rd.position = int(index) + 1;
+    }
+    rd.mounting = parse_mounting(t, row, mount_);
+    return rd;
+  }
+
+ private:
+  const CsvTable& t_;
+  const Session* head_ = nullptr;
+  int mag_[3] = {-1, -1, -1}, acc_[3] = {-1, -1, -1}, enc_[3] = {-1, -1, -1};
+  int pos_ = -1, phase_ = -1, mount_ = -1, time_ = -1, pose_ = -1;
+  ReferenceColumns ref_;
+  double acc_factor_ = 1.0;
+};
+
+void refuse_no_readings(const Session& s) {
+  if (s.readings.empty()) throw InputError::at_line(s.source, 0, "no readings (only a header)");
+}
+
+}  // namespace
+
+void check_repeats_agree(const Session& s) {
+  if (!s.has_platform) return;
+  std::map<int, std::size_t> first;
+  for (std::size_t r = 0; r < s.readings.size(); ++r) {
+    auto [it, inserted] = first.try_emplace(s.readings[r].position, r);
+    if (!inserted && (s.readings[it->second].enc_deg - s.readings[r].enc_deg).cwiseAbs().maxCoeff() > 1e-9)
+      throw InputError::at_line(s.source, s.readings[r].line,
+                                fmt::format("position {} has encoder angles different from its first reading "
+                                            "on line {}",
+                                            s.readings[r].position, s.readings[it->second].line));
+    if (!inserted && s.readings[it->second].mounting != s.readings[r].mounting)
+      throw InputError::at_line(s.source, s.readings[r].line,
+                                fmt::format("position {} is in mounting {}, but its first reading on line {} "
+                                            "is in mounting {}",
+                                            s.readings[r].position, s.readings[r].mounting,
+                                            s.readings[it->second].line, s.readings[it->second].mounting));
+  }
+}
+
 Session session_from_csv(const CsvTable& t) {
   return session_from_csv(t, SessionReadOptions{});
 }
 
 Session session_from_csv(CsvTable t, const SessionReadOptions& options) {
-  check_format(t, "compasscal-session/1");
-  options.columns.rename(t.header, t.source, t.header_line);
   Session s;
-  s.source = t.source;
-  s.metadata = t.metadata;
-  if (!options.mag_unit.empty()) s.metadata["mag_unit"] = options.mag_unit;
-  int mag[3], acc[3] = {-1, -1, -1}, enc[3] = {-1, -1, -1};
-  if (t.column(kMag[0]) < 0)
-    if (const std::string m = suggest_mapping(t.header); !m.empty())
-      throw InputError::at_line(
-          t.source, t.header_line,
-          fmt::format("missing column 'mag_x' (every session has the magnetometer's raw output); the "
-                      "header's own names look like another tool's: map them with the column mapping {}",
-                      m));
-  for (int i = 0; i < 3; ++i)
-    mag[i] = require_column(t, kMag[i], "every session has the magnetometer's raw output");
-  int n_acc = 0, n_enc = 0;
-  for (int i = 0; i < 3; ++i) {
-    n_acc += (acc[i] = t.column(kAcc[i])) >= 0;
-    n_enc += (enc[i] = t.column(kEnc[i])) >= 0;
-  }
-  if (n_acc > 0 && n_acc < 3)
-    for (int i = 0; i < 3; ++i) require_column(t, kAcc[i], "acc_x, acc_y and acc_z come together");
-  const int c_pos = t.column("position");
-  const int c_phase = t.column("phase");
-  const int c_mount = t.column("mounting");
-  const int c_time = t.column("t_s");
-  const int c_pose = t.column("pose");
-  s.has_acc = n_acc == 3;
-  s.has_time = c_time >= 0;
-  s.has_pose = c_pose >= 0;
-  const ReferenceColumns ref = find_reference_columns(t);
-  s.reference = ref.form;
-  const double acc_factor =
-      options.acc_scale * (options.acc_convention == AccConvention::kGravity ? -1.0 : 1.0);
-  s.has_platform = n_enc > 0 || c_pos >= 0;
-  if (s.has_platform) {
-    for (int i = 0; i < 3; ++i)
-      enc[i] = require_column(t, kEnc[i], "a platform session has position and the three encoder columns");
-    require_column(t, "position", "a platform session has position and the three encoder columns");
-  }
-  if (t.rows.empty()) throw InputError::at_line(t.source, 0, "no readings (only a header)");
+  const SessionRowParser parser(t, options, &s);
+  if (t.rows.empty()) refuse_no_readings(s);
   s.readings.reserve(t.rows.size());
   for (std::size_t r = 0; r < t.rows.size(); ++r) {
-    Reading rd;
-    rd.line = t.lines[r];
-    for (int i = 0; i < 3; ++i) rd.mag[i] = parse_number(t, r, mag[i]);
-    if (s.has_acc)
-      for (int i = 0; i < 3; ++i) rd.acc[i] = acc_factor * parse_number(t, r, acc[i]);
-    if (s.has_time) {
-      rd.t_s = parse_number(t, r, c_time);
-      if (r > 0 && rd.t_s < s.readings.back().t_s)
-        throw InputError::at_line(
-            t.source, rd.line,
-            fmt::format("column 't_s': {} s is earlier than {} s on line {} (time must not decrease)",
-                        format_number(rd.t_s), format_number(s.readings.back().t_s), s.readings.back().line));
-    }
-    if (s.has_pose) rd.pose = parse_pose(t, r, c_pose);
-    if (s.has_reference()) parse_reference(t, r, ref, &rd);
-    if (c_phase >= 0) rd.phase = t.rows[r][std::size_t(c_phase)];
-    if (s.has_platform) {
-      for (int i = 0; i < 3; ++i) rd.enc_deg[i] = parse_number(t, r, enc[i]);
-      rd.position = parse_int(t, r, c_pos);
-    } else {
-      rd.position = int(r) + 1;
-    }
-    rd.mounting = parse_mounting(t, r, c_mount);
-    s.readings.push_back(std::move(rd));
+    const TableRow row(t, r);
+    s.readings.push_back(parser.parse(row.row, r, s.readings.empty() ? nullptr : &s.readings.back()));
   }
-  if (s.has_platform) {
-    // Rows sharing a position are repeats at one platform position: their encoders must agree.
-    std::map<int, std::size_t> first;
-    for (std::size_t r = 0; r < s.readings.size(); ++r) {
-      auto [it, inserted] = first.try_emplace(s.readings[r].position, r);
-      if (!inserted && (s.readings[it->second].enc_deg - s.readings[r].enc_deg).cwiseAbs().maxCoeff() > 1e-9)
-        throw InputError::at_line(
-            t.source, s.readings[r].line,
-            fmt::format("position {} has encoder angles different from its first reading "
-                        "on line {}",
-                        s.readings[r].position, s.readings[it->second].line));
-      if (!inserted && s.readings[it->second].mounting != s.readings[r].mounting)
-        throw InputError::at_line(
-            t.source, s.readings[r].line,
-            fmt::format("position {} is in mounting {}, but its first reading on line {} "
-                        "is in mounting {}",
-                        s.readings[r].position, s.readings[r].mounting, s.readings[it->second].line,
-                        s.readings[it->second].mounting));
-    }
-  }
+  check_repeats_agree(s);
   return s;
+}
+
+struct SessionStreamReader::State {
+  CsvStreamReader csv;
+  Session head;
+  std::optional<SessionRowParser> parser;
+  std::vector<std::string_view> fields;
+  std::size_t index = 0;
+  Reading previous;
+  State(const std::string& path, const SessionReadOptions& options) : csv(path) {
+    parser.emplace(csv.table(), options, &head);
+  }
+};
+
+SessionStreamReader::SessionStreamReader(const std::string& path, const SessionReadOptions& options)
+    : state_(std::make_unique<State>(path, options)) {}
+SessionStreamReader::~SessionStreamReader() = default;
+
+const Session& SessionStreamReader::head() const {
+  return state_->head;
+}
+
+bool SessionStreamReader::next(Reading& reading) {
+  State& st = *state_;
+  while (true) {
+    std::size_t line = 0;
+    if (st.csv.next_row(st.fields, line)) {
+      reading = st.parser->parse(Row{st.fields, line}, st.index, st.index ? &st.previous : nullptr);
+      ++st.index;
+      st.previous.t_s = reading.t_s;
+      st.previous.line = reading.line;
+      return true;
+    }
+    if (!st.csv.read_block()) {
+      if (st.index == 0) refuse_no_readings(st.head);
+      return false;
+    }
+  }
+}
+
+std::size_t SessionStreamReader::rows_read() const {
+  return state_->index;
 }
 
 Session read_session(const std::string& path) {
@@ -386,7 +493,12 @@ Session read_session(const std::string& path) {
 }
 
 Session read_session(const std::string& path, const SessionReadOptions& options) {
-  return session_from_csv(parse_csv(read_text(path), display_name(path)), options);
+  SessionStreamReader reader(path, options);
+  Session s = reader.head();
+  Reading r;
+  while (reader.next(r)) s.readings.push_back(std::move(r));
+  check_repeats_agree(s);
+  return s;
 }
 
 std::string format_number(double x) {
@@ -472,11 +584,12 @@ Plan plan_from_csv(const CsvTable& t) {
   std::set<int> seen;
   for (std::size_t r = 0; r < t.rows.size(); ++r) {
     PlanPosition pp;
-    pp.position = parse_int(t, r, c_pos);
+    const TableRow row(t, r);
+    pp.position = parse_int(t, row.row, c_pos);
     if (!seen.insert(pp.position).second)
       throw InputError::at_line(t.source, t.lines[r], fmt::format("position {} appears twice", pp.position));
     if (c_phase >= 0) pp.phase = t.rows[r][c_phase];
-    pp.mounting = parse_mounting(t, r, c_mount);
+    pp.mounting = parse_mounting(t, row.row, c_mount);
     for (int i = 0; i < 3; ++i) pp.enc_deg[i] = parse_number(t, r, enc[i]);
     p.positions.push_back(std::move(pp));
   }

@@ -115,6 +115,39 @@ TEST(CliHandheld, ALogThatRestsBetweenTurnsIsCalibratedFromItsRests) {
   EXPECT_TRUE(contains(r.err, "free orientation")) << r.err;
 }
 
+// HH15 through the tool: a log longer than --max-readings, read from standard input, is held within the limit
+// and the calibration file and summary say what was held; a limit that is not a count is bad input.
+TEST(CliHandheld, ALongLogIsHeldWithinMaxReadings) {
+  ScratchDir d;
+  ASSERT_EQ(run_cli("simulate --handheld --compass paper --samples 600 --rest-readings 15 --turn-readings 15 "
+                    "--motion 0.02 --out long.csv",
+                    d)
+                .code,
+            0);
+  std::istringstream lines(slurp(d.file("long.csv")));
+  int rows = -1;  // the header
+  for (std::string l; std::getline(lines, l);) rows += !l.empty() && l[0] != '#';
+  auto r = run_cli("calibrate - --method auto --max-readings 4096 --out held.json", d, d.file("long.csv"));
+  ASSERT_EQ(r.code, 0) << r.err;
+  const nlohmann::json j = nlohmann::json::parse(slurp(d.file("held.json")));
+  EXPECT_EQ(j.at("source").at("session_readings"), std::to_string(rows));
+  EXPECT_LE(std::stoi(j.at("source").at("readings_held").get<std::string>()), 4096);
+  bool noted = false;
+  for (const auto& n : j.at("notes")) noted = noted || contains(n.get<std::string>(), "readings are held as");
+  EXPECT_TRUE(noted) << j.at("notes").dump();
+  EXPECT_TRUE(contains(r.out, "readings are held as")) << r.out;
+  // Held whole below the limit: no such keys.
+  r = run_cli("calibrate long.csv --method auto --out whole.json", d);
+  ASSERT_EQ(r.code, 0) << r.err;
+  EXPECT_FALSE(nlohmann::json::parse(slurp(d.file("whole.json"))).at("source").contains("readings_held"));
+  for (const std::string bad : {"-1", "0x10", "abc", "1e3"}) {
+    r = run_cli("calibrate long.csv --method auto --max-readings " + bad + " --out bad.json", d);
+    EXPECT_EQ(r.code, 2) << bad << ": " << r.err;
+    EXPECT_TRUE(contains(r.err, "--max-readings")) << bad << ": " << r.err;
+  }
+  EXPECT_FALSE(std::filesystem::exists(d.file("bad.json")));
+}
+
 TEST(CliHandheld, NarrowCoverageIsRefusedWithAdvice) {
   ScratchDir d;
   ASSERT_EQ(run_cli("simulate --handheld --compass paper --samples 300 --pose-readings 0 --coverage 10 "

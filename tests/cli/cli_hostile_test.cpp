@@ -248,7 +248,9 @@ TEST(CliHostileJson, AHugeBadCsvFieldIsNotEchoedWhole) {
   const CliResult r = run_cli("calibrate s.csv", dir);
   EXPECT_EQ(r.code, 2);
   EXPECT_LT(r.err.size(), 400u) << r.err.substr(0, 400);
-  EXPECT_TRUE(contains(r.err, "bytes in all")) << r.err.substr(0, 400);
+  // Sessions are read line by line (io::SessionStreamReader): a line past the reader's block is refused as
+  // such, naming it, before its field is looked at.
+  EXPECT_TRUE(contains(r.err, "s.csv:9: a line longer than 1048576 bytes")) << r.err.substr(0, 400);
 }
 
 TEST(CliHostileJson, DuplicateKeysAreRefusedNamingTheKey) {

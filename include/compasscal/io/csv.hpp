@@ -72,6 +72,10 @@ Session session_from_csv(const CsvTable& table);
 /// The same after the options (`table` is taken by value: its header is renamed by the mapping).
 Session session_from_csv(CsvTable table, const SessionReadOptions& options);
 Session read_session(const std::string& path);
+/// Throws InputError when rows sharing a position (repeats at one platform position) differ in their
+/// encoder angles or mounting; a session without a platform passes. read_session and session_from_csv
+/// check it; a caller of SessionStreamReader (csv_stream.hpp) calls it on what it collected.
+void check_repeats_agree(const Session& session);
 Session read_session(const std::string& path, const SessionReadOptions& options);
 std::string session_to_csv(const Session& session);
 

@@ -7,6 +7,7 @@
 
 #include <cstddef>
 #include <cstdint>
+#include <memory>
 #include <string>
 #include <string_view>
 #include <vector>
@@ -27,6 +28,7 @@ class CsvStreamReader {
 
   /// Header, metadata, header line and source name (display_name of the path); no rows.
   const CsvTable& table() const { return table_; }
+  CsvTable& table() { return table_; }
   /// Renames header columns (e.g. by a ColumnMapping) before rows are read.
   std::vector<std::string>& header() { return table_.header; }
 
@@ -58,6 +60,32 @@ class CsvStreamReader {
   std::size_t line_no_ = 0;
   std::uint64_t bytes_read_ = 0;
   std::uint64_t total_bytes_ = 0;
+};
+
+/// A session file read reading by reading (the same rules as read_session, which is built on it), so that
+/// a caller can hold less than the whole file: the header's checks are done on construction, each row's as
+/// it is read.
+class SessionStreamReader {
+ public:
+  /// Opens `path` ("-" for standard input), reads its metadata and header and checks them as a session's.
+  /// Throws InputError.
+  SessionStreamReader(const std::string& path, const SessionReadOptions& options);
+  ~SessionStreamReader();
+  SessionStreamReader(const SessionStreamReader&) = delete;
+  SessionStreamReader& operator=(const SessionStreamReader&) = delete;
+
+  /// The session's source, metadata and flags (has_platform, has_acc, ...), with no readings.
+  const Session& head() const;
+  /// The next reading; false at the end of the file. Throws InputError naming the line of a bad row, and
+  /// for a file with no readings at all. The platform's check that a position's repeats agree is the
+  /// caller's (read_session does it).
+  bool next(Reading& reading);
+  /// Readings read so far.
+  std::size_t rows_read() const;
+
+ private:
+  struct State;
+  std::unique_ptr<State> state_;
 };
 
 }  // namespace compasscal::io
