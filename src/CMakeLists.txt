@@ -5,7 +5,7 @@
 #   calibration  the calibration methods                                    core, Ceres
 #   evaluation   evaluation, error budget, comparison of calibrations       calibration
 #   io           CSV and JSON files, atomic writes, input errors            evaluation, sim
-#   report       the HTML report and its SVG figures                        io
+#   report       the HTML report: its figures, tables and view of the file  io
 #   station      the calibration station: sources, the line protocol, the   report (libserialport,
 #                session writer, live views, verdicts, batches              cpp-httplib)
 # `compasscal` is all of them.
@@ -44,7 +44,8 @@ compasscal_layer(io
           io/calibration_json.cpp io/evaluation_json.cpp io/csv_stream.cpp io/columns.cpp io/export.cpp
   PUBLIC compasscal_evaluation compasscal_sim PRIVATE fmt::fmt nlohmann_json::nlohmann_json)
 compasscal_layer(report
-  SOURCES report/svg_plot.cpp report/html_report.cpp
+  SOURCES report/svg_plot.cpp report/calibration_view.cpp report/report_context.cpp report/figures.cpp
+          report/tables.cpp report/html_report.cpp
   PUBLIC compasscal_io PRIVATE fmt::fmt nlohmann_json::nlohmann_json)
 
 # The station's I/O: libserialport and cpp-httplib (Debian: libserialport-dev, libcpp-httplib-dev, which
