@@ -37,7 +37,8 @@ compasscal_layer(calibration
           calibration/handheld_run.cpp calibration/handheld_select.cpp
   PUBLIC compasscal_core PRIVATE Ceres::ceres fmt::fmt)
 compasscal_layer(evaluation
-  SOURCES evaluation/evaluation.cpp evaluation/reference.cpp evaluation/error_budget.cpp evaluation/compare.cpp evaluation/design.cpp
+  SOURCES evaluation/evaluation.cpp evaluation/reference.cpp evaluation/error_budget.cpp evaluation/calibration_diff.cpp
+          evaluation/method_study.cpp evaluation/design.cpp
   PUBLIC compasscal_calibration compasscal_sim PRIVATE Ceres::ceres fmt::fmt Threads::Threads)
 compasscal_layer(io
   SOURCES io/errors.cpp io/files.cpp io/csv.cpp io/json_input.cpp io/compass_json.cpp

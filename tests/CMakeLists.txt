@@ -23,8 +23,8 @@ set(COMPASSCAL_TEST_SOURCES
   evaluation/reference_test.cpp
   evaluation/error_budget_joint_test.cpp
   evaluation/design_test.cpp
-  evaluation/compare_test.cpp
-  evaluation/compare_study_test.cpp
+  evaluation/calibration_diff_test.cpp
+  evaluation/method_study_test.cpp
   heading/heading_test.cpp
   heading/batch_test.cpp
   io/compass_json_test.cpp
@@ -103,7 +103,7 @@ set(COMPASSCAL_TEST_GROUPS
         calibration/handheld_test.cpp calibration/handheld_fit_test.cpp
   GROUP calibration_c calibration/joint_test.cpp calibration/handheld_acceptance_test.cpp
         evaluation/evaluation_test.cpp evaluation/error_budget_joint_test.cpp
-  GROUP evaluation_model evaluation/design_test.cpp evaluation/compare_test.cpp evaluation/compare_study_test.cpp
+  GROUP evaluation_model evaluation/design_test.cpp evaluation/calibration_diff_test.cpp evaluation/method_study_test.cpp
         model/forward_model_test.cpp model/model_test.cpp model/rotation_test.cpp
   GROUP io_a io/compass_json_test.cpp io/csv_test.cpp io/csv_mounting_test.cpp io/csv_stream_test.cpp
         io/remount_json_test.cpp

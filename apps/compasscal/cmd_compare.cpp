@@ -1,10 +1,10 @@
 // compasscal compare: a Monte Carlo study of the calibration methods on the same simulated sessions
-// (evaluation/compare.hpp, run_study), as a table or JSON (docs/formats.md, "Compare output").
+// (evaluation/method_study.hpp, run_study), as a table or JSON (docs/formats.md, "Compare output").
 
 #include "commands.hpp"
 
 #include "compasscal/calibration/methods.hpp"
-#include "compasscal/evaluation/compare.hpp"
+#include "compasscal/evaluation/method_study.hpp"
 #include "compasscal/io/errors.hpp"
 #include "compasscal/io/files.hpp"
 #include "compasscal/sim/handheld.hpp"

@@ -6,7 +6,7 @@
 
 #include "compasscal/calibration/error_separation.hpp"
 #include "compasscal/calibration/joint.hpp"
-#include "compasscal/evaluation/compare.hpp"
+#include "compasscal/evaluation/calibration_diff.hpp"
 #include "compasscal/evaluation/error_budget.hpp"
 #include "compasscal/evaluation/evaluation.hpp"
 #include "compasscal/io/calibration_json.hpp"

@@ -1,6 +1,6 @@
 #include "commands.hpp"
 
-#include "compasscal/evaluation/compare.hpp"
+#include "compasscal/evaluation/calibration_diff.hpp"
 #include "compasscal/io/calibration_json.hpp"
 #include "compasscal/io/compass_json.hpp"
 #include "compasscal/io/files.hpp"

@@ -8,6 +8,7 @@
 #include "compasscal/io/errors.hpp"
 #include "compasscal/io/evaluation_json.hpp"
 #include "compasscal/io/files.hpp"
+#include "compasscal/sim/plan.hpp"
 #include "compasscal/sim/station_sim.hpp"
 #include "compasscal/station/batch.hpp"
 #include "compasscal/station/channel.hpp"

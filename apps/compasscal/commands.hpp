@@ -4,7 +4,7 @@
 // 1).
 
 #include "compasscal/core/session.hpp"
-#include "compasscal/evaluation/compare.hpp"
+#include "compasscal/evaluation/calibration_diff.hpp"
 #include "compasscal/evaluation/error_budget.hpp"
 #include "compasscal/evaluation/evaluation.hpp"
 #include "compasscal/io/csv.hpp"

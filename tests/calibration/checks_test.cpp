@@ -1,7 +1,7 @@
 // calibration/checks: the silent-garbage checks on their own.
 
 #include "compasscal/calibration/checks.hpp"
-#include "compasscal/evaluation/compare.hpp"
+#include "compasscal/evaluation/method_study.hpp"
 #include "compasscal/sim/handheld.hpp"
 #include "compasscal/sim/plan.hpp"
 #include "compasscal/sim/simulator.hpp"

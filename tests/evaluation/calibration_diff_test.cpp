@@ -1,6 +1,6 @@
 // `diff` with calibrations whose T was fitted as a general matrix (the joint method with soft iron): T's
 // split into sensitivities and axes is not the sensor's own, so T is compared whole, as heading sees it.
-#include "compasscal/evaluation/compare.hpp"
+#include "compasscal/evaluation/calibration_diff.hpp"
 #include "compasscal/calibration/joint.hpp"
 #include "compasscal/core/rotation.hpp"
 #include "compasscal/io/calibration_json.hpp"

@@ -1,6 +1,6 @@
 #include "compasscal/evaluation/evaluation.hpp"
 #include "compasscal/calibration/error_separation.hpp"
-#include "compasscal/evaluation/compare.hpp"
+#include "compasscal/evaluation/calibration_diff.hpp"
 #include "compasscal/evaluation/error_budget.hpp"
 #include "compasscal/sim/plan.hpp"
 #include "compasscal/sim/simulator.hpp"

@@ -1,8 +1,8 @@
-// The Monte Carlo study (evaluation/compare.hpp, run_study): the same figures whatever the thread count,
+// The Monte Carlo study (evaluation/method_study.hpp, run_study): the same figures whatever the thread count,
 // the platform methods near the noise floor on the paper's compass, the floor the same for every method, and
 // options that cannot run refused with the reason.
 
-#include "compasscal/evaluation/compare.hpp"
+#include "compasscal/evaluation/method_study.hpp"
 #include "compasscal/sim/handheld.hpp"
 
 #include <gtest/gtest.h>
