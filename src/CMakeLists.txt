@@ -32,7 +32,9 @@ compasscal_layer(sim
   PUBLIC compasscal_core PRIVATE fmt::fmt)
 compasscal_layer(calibration
   SOURCES calibration/calibration.cpp calibration/accelerometer.cpp calibration/harmonic.cpp calibration/response.cpp
-          calibration/error_separation.cpp calibration/joint.cpp calibration/joint_reference.cpp calibration/methods.cpp calibration/checks.cpp
+          calibration/error_separation.cpp calibration/joint.cpp calibration/joint_covariance.cpp
+          calibration/joint_linear_start.cpp calibration/joint_internal.cpp calibration/joint_reference.cpp
+          calibration/methods.cpp calibration/checks.cpp
           calibration/handheld_checks.cpp calibration/handheld.cpp calibration/handheld_fit.cpp
           calibration/handheld_run.cpp calibration/handheld_select.cpp
   PUBLIC compasscal_core PRIVATE Ceres::ceres fmt::fmt)

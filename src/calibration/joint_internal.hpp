@@ -3,6 +3,10 @@
 // and on reference attitudes (joint_reference.cpp). Internal to the calibration layer.
 
 #include "compasscal/calibration/joint.hpp"
+#include "compasscal/core/session.hpp"
+
+#include <ceres/crs_matrix.h>
+#include <ceres/solver.h>
 
 #include <Eigen/Core>
 
@@ -10,6 +14,23 @@
 #include <vector>
 
 namespace compasscal::detail {
+
+/// The convergence tolerances of a joint fit's solve (ceres::Solver::Options).
+struct SolverTolerances {
+  double function = 0.0, gradient = 0.0, parameter = 0.0;
+};
+
+/// The solver options both forms of the joint fit use: dense QR, one thread, silent, at most
+/// `max_iterations`, stopping at `tolerances`.
+ceres::Solver::Options joint_solver_options(int max_iterations, const SolverTolerances& tolerances);
+
+/// The standard deviation of one reading's component, pooled over the repeats of every position (the
+/// magnetometer's when `mag`, else the accelerometer's); `dof_out` (when given) receives the degrees of
+/// freedom, 0 when no position has repeats (then the result is 0).
+double pooled_std(const std::vector<PositionGroup>& groups, bool mag, int* dof_out);
+
+/// A Ceres sparse matrix as a dense one.
+Eigen::MatrixXd dense(const ceres::CRSMatrix& m);
 
 /// 1.4826 times the median absolute value: the standard deviation of normal residuals, robust to outliers.
 double robust_scale(std::vector<double> v);

@@ -29,6 +29,9 @@ namespace compasscal::detail {
 
 namespace {
 
+/// The convergence tolerances of the fit on reference attitudes.
+constexpr SolverTolerances kReferenceTolerances{1e-12, 1e-12, 1e-10};
+
 /// One point of the fit: a position's mean reading and mean reference.
 struct RefPoint {
   const PositionGroup* group = nullptr;
@@ -277,14 +280,7 @@ CalibrationResult calibrate_joint_with_reference(const Session& session, const J
     }
   }
 
-  ceres::Solver::Options so;
-  so.linear_solver_type = ceres::DENSE_QR;
-  so.max_num_iterations = options.max_iterations;
-  so.function_tolerance = 1e-12;
-  so.gradient_tolerance = 1e-12;
-  so.parameter_tolerance = 1e-10;
-  so.num_threads = 1;
-  so.logging_type = ceres::SILENT;
+  const ceres::Solver::Options so = joint_solver_options(options.max_iterations, kReferenceTolerances);
   ceres::Solver::Summary summary;
   JointReport& jr = res.joint.emplace();
   jr.loss = options.loss;
