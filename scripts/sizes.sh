@@ -51,7 +51,10 @@ mapfile -t sources < <(find "${dirs[@]}" -type f \( -name '*.cpp' -o -name '*.hp
 
 python3 - "$functions" "$files" "$check" "${sources[@]}" <<'PY'
 import re
+import signal
 import sys
+
+signal.signal(signal.SIGPIPE, signal.SIG_DFL)  # quiet when the reader stops early (| head)
 
 MAX_FUNCTION_LINES = 100
 MAX_FILE_LINES = 800
