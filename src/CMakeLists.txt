@@ -5,7 +5,7 @@
 #   calibration  the calibration methods                                    core, Ceres
 #   evaluation   evaluation, error budget, comparison of calibrations       calibration
 #   io           CSV and JSON files, atomic writes, input errors            evaluation, sim
-#   report       the HTML report and its SVG figures                        io
+#   report       the HTML report: its figures, tables and view of the file  io
 #   station      the calibration station: sources, the line protocol, the   report (libserialport,
 #                session writer, live views, verdicts, batches              cpp-httplib)
 # `compasscal` is all of them.
@@ -32,19 +32,23 @@ compasscal_layer(sim
   PUBLIC compasscal_core PRIVATE fmt::fmt)
 compasscal_layer(calibration
   SOURCES calibration/calibration.cpp calibration/accelerometer.cpp calibration/harmonic.cpp calibration/response.cpp
-          calibration/error_separation.cpp calibration/joint.cpp calibration/joint_reference.cpp calibration/methods.cpp calibration/checks.cpp
+          calibration/error_separation.cpp calibration/joint.cpp calibration/joint_covariance.cpp
+          calibration/joint_linear_start.cpp calibration/joint_internal.cpp calibration/joint_reference.cpp
+          calibration/methods.cpp calibration/checks.cpp
           calibration/handheld_checks.cpp calibration/handheld.cpp calibration/handheld_fit.cpp
           calibration/handheld_run.cpp calibration/handheld_select.cpp calibration/log_thinning.cpp
   PUBLIC compasscal_core PRIVATE Ceres::ceres fmt::fmt)
 compasscal_layer(evaluation
-  SOURCES evaluation/evaluation.cpp evaluation/reference.cpp evaluation/error_budget.cpp evaluation/compare.cpp evaluation/design.cpp
+  SOURCES evaluation/evaluation.cpp evaluation/reference.cpp evaluation/error_budget.cpp evaluation/calibration_diff.cpp
+          evaluation/method_study.cpp evaluation/design.cpp
   PUBLIC compasscal_calibration compasscal_sim PRIVATE Ceres::ceres fmt::fmt Threads::Threads)
 compasscal_layer(io
   SOURCES io/errors.cpp io/files.cpp io/csv.cpp io/json_input.cpp io/compass_json.cpp
           io/calibration_json.cpp io/evaluation_json.cpp io/csv_stream.cpp io/columns.cpp io/export.cpp
   PUBLIC compasscal_evaluation compasscal_sim PRIVATE fmt::fmt nlohmann_json::nlohmann_json)
 compasscal_layer(report
-  SOURCES report/svg_plot.cpp report/html_report.cpp
+  SOURCES report/svg_plot.cpp report/calibration_view.cpp report/report_context.cpp report/figures.cpp
+          report/tables.cpp report/html_report.cpp
   PUBLIC compasscal_io PRIVATE fmt::fmt nlohmann_json::nlohmann_json)
 
 # The station's I/O: libserialport and cpp-httplib (Debian: libserialport-dev, libcpp-httplib-dev, which
