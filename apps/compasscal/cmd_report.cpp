@@ -22,9 +22,10 @@ namespace compasscal::cli {
 
 std::size_t write_report(const EvaluatedSession& e, const std::string& cal_path,
                          const std::string& session_path, const std::string& truth_path,
-                         const std::string& out_path) {
+                         const std::string& out_path, const report::ReportVerdict* verdict) {
   namespace fs = std::filesystem;
   report::ReportInput in;
+  in.verdict = verdict;
   in.cal = &e.cal;
   in.cal_json = e.cal_text;
   in.cal_source = cal_path;

@@ -111,7 +111,7 @@ struct Timing {
 
 void add_station(CLI::App& app) {
   struct Opts {
-    std::string plan, from, platform, out = "station", unit, spec, batch;
+    std::string plan, from, platform, out = "station", unit, spec, batch, confirm_from = station::kTerminal;
     bool resume = false, view = false;
     int repeats = 0;
     station::StationOptions st;
@@ -133,6 +133,10 @@ void add_station(CLI::App& app) {
                   "serial:DEVICE:BAUD or tcp:HOST:PORT (the line protocol on a controller of its own), "
                   "'cmd:PROGRAM {x} {y} {z}' (a command per position, its exit status awaited; {mounting} "
                   "if it turns the case too); default: announced to the operator");
+  sub->add_option("--confirm-from", o->confirm_from,
+                  "Where the operator confirms a position or a turn of the case with a line (Enter): a "
+                  "terminal device or a FIFO")
+      ->capture_default_str();
   sub->add_option("--out", o->out, "Folder of the session and its results (created when missing)")
       ->capture_default_str();
   sub->add_flag("--resume", o->resume, "Continue the session in --out from the positions it lacks");
@@ -200,11 +204,11 @@ void add_station(CLI::App& app) {
     std::unique_ptr<station::Channel> stream = station::Channel::open(o->from);
     std::unique_ptr<station::Controller> controller;
     if (o->platform.empty()) {
-      controller = station::make_operator_controller(true);
+      controller = station::make_operator_controller(o->confirm_from);
     } else if (o->platform == "line") {
       controller = station::make_line_controller(stream.get());
     } else if (o->platform.starts_with("cmd:")) {
-      controller = station::make_command_controller(o->platform.substr(4));
+      controller = station::make_command_controller(o->platform.substr(4), o->confirm_from);
     } else if (o->platform.starts_with("tcp:") || o->platform.starts_with("serial:")) {
       controller = station::make_line_controller(nullptr, station::Channel::open(o->platform));
     } else {
@@ -266,9 +270,12 @@ void add_station(CLI::App& app) {
     const EvaluatedSession e = load_and_evaluate(cal_path, session_path, "", true, 0.03, own);
     const std::string table = io::evaluation_table(e.ev, e.budget ? &*e.budget : nullptr);
     io::write_text_atomically((fs::path(o->out) / "evaluation.txt").string(), table);
-    write_report(e, cal_path, session_path, "", (fs::path(o->out) / "report.html").string());
-    io::write_standard_output(io::calibration_summary(r) + table);
-    if (o->unit.empty()) return;
+    const std::string report_path = (fs::path(o->out) / "report.html").string();
+    if (o->unit.empty()) {
+      write_report(e, cal_path, session_path, "", report_path);
+      io::write_standard_output(io::calibration_summary(r) + table);
+      return;
+    }
     const auto u = io::uncertainty_from_calibration_json(e.cal_text, cal_path);
     if (!u || !e.budget)
       throw CommandFailure("station: the calibration file has no uncertainties to judge by");
@@ -276,6 +283,11 @@ void add_station(CLI::App& app) {
         e.cal, *u, e.ev, *e.budget, int(s.readings.size()), int(writer.complete().size()));
     const station::Certificate cert =
         station::judge(o->unit, utc_now(), spec.value_or(station::Specification{}), figs);
+    report::ReportVerdict verdict{cert.unit, cert.time, cert.pass, cert.failures, {}};
+    for (const station::Figure& f : cert.figures.figures)
+      verdict.rows.push_back({f.name, f.value, f.uncertainty, f.limit, f.pass});
+    write_report(e, cal_path, session_path, "", report_path, &verdict);
+    io::write_standard_output(io::calibration_summary(r) + table);
     io::write_text_atomically((fs::path(o->out) / "certificate.json").string(),
                               station::certificate_json(cert));
     station::append_batch_line(o->batch, cert);

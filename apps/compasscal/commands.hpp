@@ -8,6 +8,7 @@
 #include "compasscal/evaluation/error_budget.hpp"
 #include "compasscal/evaluation/evaluation.hpp"
 #include "compasscal/io/csv.hpp"
+#include "compasscal/report/html_report.hpp"
 #include "compasscal/sim/handheld.hpp"
 
 #include <fmt/format.h>
@@ -198,10 +199,11 @@ EvaluatedSession load_and_evaluate(const std::string& cal_path, const std::strin
 std::map<std::string, std::string> calibration_source(const Session& s, const std::string& path,
                                                       const SessionInput& input);
 /// Writes the HTML report of an evaluated session to `out_path` with its figures' CSV files beside it (what
-/// `report` writes); returns the number of CSV files.
+/// `report` writes; with a unit's verdict, the station's certificate first); returns the number of CSV
+/// files.
 std::size_t write_report(const EvaluatedSession& e, const std::string& cal_path,
                          const std::string& session_path, const std::string& truth_path,
-                         const std::string& out_path);
+                         const std::string& out_path, const report::ReportVerdict* verdict = nullptr);
 std::string diff_to_json(const CalibrationDiff& d);
 std::string diff_table(const CalibrationDiff& d);
 void add_response(CLI::App& app);

@@ -686,7 +686,8 @@ std::string page_head(const Context& c) {
         "<p class=\"note\">{} positions in mountings other than 0 (the case turned in its fixture) are left "
         "out of the evaluation: the case is judged as first fixed.</p>\n",
         c.ev.skipped_other_mountings);
-  h << "<nav><ol><li><a href=\"#summary\">Summary</a></li><li><a href=\"#figures\">Figures</a></li>"
+  h << "<nav><ol>" << (c.in.verdict ? "<li><a href=\"#certificate\">Certificate</a></li>" : "")
+    << "<li><a href=\"#summary\">Summary</a></li><li><a href=\"#figures\">Figures</a></li>"
        "<li><a href=\"#separation\">Error separation</a></li><li><a href=\"#deviation\">Deviation "
        "card</a></li>"
        "<li><a href=\"#parameters\">Parameters</a></li>"
@@ -748,6 +749,29 @@ std::string summary_section(const Context& c) {
         fx(c.in.budget->predicted_rms_deg, kDeg), fx(c.in.budget->measured_rms_deg, kDeg),
         esc(to_string(c.in.budget->dominant)));
   h << "</section>\n";
+  return std::move(h.s);
+}
+
+/// The unit's verdict against its specification, when the report has one.
+std::string certificate_section(const ReportVerdict* v) {
+  if (!v) return {};
+  Html h;
+  h << "<section id=\"certificate\"><h2>Certificate</h2>\n";
+  h << fmt::format("<p class=\"verdict {}\">Unit <code>{}</code>: <strong>{}</strong> ({})</p>\n",
+                   v->pass ? "pass" : "fail", esc(v->unit), v->pass ? "PASS" : "FAIL", esc(v->time));
+  if (!v->failures.empty()) {
+    h << "<ul class=\"failures\">";
+    for (const std::string& f : v->failures) h << "<li>" << esc(f) << "</li>";
+    h << "</ul>\n";
+  }
+  h << "<div class=\"wide\"><table><caption>The unit's figures with their 1\u03c3 uncertainty and the "
+       "specification's limits</caption><thead><tr><th>figure</th><th class=\"num\">value</th>"
+       "<th class=\"num\">uncertainty</th><th class=\"num\">limit</th><th>verdict</th></tr></thead><tbody>";
+  for (const ReportVerdict::Row& r : v->rows)
+    h << "<tr>" << td("<code>" + esc(r.name) + "</code>") << num_td(gx(r.value, 4))
+      << num_td(gx(r.uncertainty, 2)) << num_td(r.limit ? gx(*r.limit, 4) : kDash)
+      << td(r.limit ? (r.pass ? "pass" : "<strong>fail</strong>") : kDash) << "</tr>";
+  h << "</tbody></table></div>\n</section>\n";
   return std::move(h.s);
 }
 
@@ -1438,9 +1462,10 @@ ReportFiles make_report(const ReportInput& in, const std::string& stem) {
                                             deviation_figure(c)};
   ReportFiles files;
   for (const FigureFiles& f : figures) files.csv.emplace_back(f.csv_name, f.csv);
-  files.html = page_head(c) + summary_section(c) + figures_section(figures) + separation_section(c) +
-               deviation_section(c.ev) + parameters_section(c) + joint_section(c) +
-               budget_section(in.budget) + provenance_section(c, figures) + kFooter;
+  files.html = page_head(c) + certificate_section(in.verdict) + summary_section(c) +
+               figures_section(figures) + separation_section(c) + deviation_section(c.ev) +
+               parameters_section(c) + joint_section(c) + budget_section(in.budget) +
+               provenance_section(c, figures) + kFooter;
   return files;
 }
 

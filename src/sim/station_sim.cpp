@@ -28,10 +28,30 @@ bool StationSimOptions::validate(std::string* error) const {
   return true;
 }
 
+namespace {
+
+/// SplitMix64's finaliser: a bijective mix of 64 bits (Steele, Lea and Flood 2014).
+std::uint64_t mix64(std::uint64_t z) {
+  z += 0x9E3779B97F4A7C15ull;
+  z = (z ^ (z >> 30)) * 0xBF58476D1CE4E5B9ull;
+  z = (z ^ (z >> 27)) * 0x94D049BB133111EBull;
+  return z ^ (z >> 31);
+}
+
+/// The random stream of the `k`-th draw set after command `command` (0 before the first): a function of the
+/// seed and the two counts only, so that the same commands give the same readings whatever the time between
+/// them. k = ~0 is the command's own (the setting error, the disturbance's direction).
+sim_detail::StandardNormal stream_of(std::uint64_t seed, std::uint64_t command, std::uint64_t k) {
+  return sim_detail::StandardNormal(mix64(mix64(mix64(seed) ^ command) ^ k));
+}
+
+}  // namespace
+
 struct StationSimulator::State {
   Compass truth;
   StationSimOptions o;
-  sim_detail::StandardNormal n;
+  std::uint64_t commands = 0;                   // moves and turns of the case so far
+  std::uint64_t since_command = 0;              // readings since the last of them
   Vec3 from = Vec3::Zero(), to = Vec3::Zero();  // true angles of the current move
   double t_start = 0.0, travel = 0.0;
   Vec3 over = Vec3::Zero();  // signed overshoot per stage
@@ -41,7 +61,13 @@ struct StationSimulator::State {
   double disturb_from = -1.0, disturb_to = -1.0;
   Vec3 disturb_dir = Vec3::UnitX();
 
-  State(const Compass& c, const StationSimOptions& opt) : truth(c), o(opt), n(opt.seed) {}
+  State(const Compass& c, const StationSimOptions& opt) : truth(c), o(opt) {}
+  /// A command's own random stream, and the reading counter reset.
+  sim_detail::StandardNormal next_command() {
+    ++commands;
+    since_command = 0;
+    return stream_of(o.seed, commands, ~std::uint64_t(0));
+  }
 
   Vec3 angles(double t) const {
     const double dt = t - t_start;
@@ -69,11 +95,12 @@ StationSimulator::~StationSimulator() = default;
 double StationSimulator::move_to(double t_s, const Vec3& target_deg) {
   State& s = *s_;
   const Vec3 now = s.angles(t_s);
+  sim_detail::StandardNormal n = s.next_command();
   // A servo holds the commanded encoder count: the true angle is the command within the platform's
   // setting error (0 for a table closed on its encoders).
   Vec3 to = target_deg;
   if (s.truth.platform.setting_error_deg > 0.0)
-    for (int i = 0; i < 3; ++i) to[i] += s.truth.platform.setting_error_deg * s.n();
+    for (int i = 0; i < 3; ++i) to[i] += s.truth.platform.setting_error_deg * n();
   const double largest = (to - now).cwiseAbs().maxCoeff();
   s.from = now;
   s.to = to;
@@ -87,7 +114,7 @@ double StationSimulator::move_to(double t_s, const Vec3& target_deg) {
   if (s.moves == s.o.disturb_move && s.o.disturb_seconds > 0.0 && s.o.disturb_size > 0.0) {
     s.disturb_from = t_s + s.travel + s.o.disturb_delay_s;
     s.disturb_to = s.disturb_from + s.o.disturb_seconds;
-    Vec3 d(s.n(), s.n(), s.n());
+    Vec3 d(n(), n(), n());
     s.disturb_dir = d.norm() > 0.0 ? Vec3(d.normalized()) : Vec3::UnitX();
   }
   return t_s + s.travel;
@@ -95,6 +122,7 @@ double StationSimulator::move_to(double t_s, const Vec3& target_deg) {
 
 double StationSimulator::mount(double t_s, const std::string& mounting) {
   if (!mounting_turn(mounting)) throw std::invalid_argument("'" + mounting + "' is not a mounting");
+  s_->next_command();
   s_->next_mounting = is_first_mounting(mounting) ? "0" : mounting;
   s_->mount_done = t_s + s_->o.mount_seconds;
   return s_->mount_done;
@@ -111,6 +139,7 @@ int StationSimulator::moves() const {
 StationSample StationSimulator::sample(double t_s) {
   State& s = *s_;
   if (s.mounting != s.next_mounting && t_s >= s.mount_done) s.mounting = s.next_mounting;
+  sim_detail::StandardNormal n = stream_of(s.o.seed, s.commands, s.since_command++);
   StationSample out;
   out.t_s = t_s;
   const Vec3 a = s.angles(t_s);
@@ -123,12 +152,13 @@ StationSample StationSimulator::sample(double t_s) {
   const double m = s.motion(t_s);
   const bool handling = s.mounting != s.next_mounting;  // the operator's hands on the case
   const double vib = s.o.vibration_g * (handling ? 20.0 : m);
-  if (vib > 0.0) f_b += vib * Vec3(s.n(), s.n(), s.n());
+  const Vec3 shake(n(), n(), n());  // drawn always: each reading takes the same draws from its stream
+  if (vib > 0.0) f_b += vib * shake;
   const Compass& c = s.truth;
   out.mag = sim_detail::read_sensor(c.mag.distort(R_l_b.transpose() * H_l), c.mag.noise_lsb,
-                                    c.mag.resolution_lsb, c.mag.saturation_lsb, s.n);
+                                    c.mag.resolution_lsb, c.mag.saturation_lsb, n);
   out.acc = sim_detail::read_sensor(c.acc.raw_from_specific_force(f_b), c.acc.noise_lsb, c.acc.resolution_lsb,
-                                    c.acc.saturation_lsb, s.n);
+                                    c.acc.saturation_lsb, n);
   return out;
 }
 

@@ -37,6 +37,9 @@ BatchLog read_batch_log(const std::string& path) {
         io::parse_number(t, r, int(c));  // a number, else the error names the line and column
       row[name] = t.rows[r][c];
     }
+    if (const std::string& v = row.at("verdict"); v != "pass" && v != "fail")
+      throw io::InputError::at_line(t.source, t.lines[r],
+                                    fmt::format("verdict {}: expected pass or fail", io::excerpt(v)));
     log.rows.push_back(std::move(row));
   }
   return log;

@@ -112,16 +112,20 @@ class LineController final : public Controller {
   std::string mounting_;
 };
 
-/// The operator's Enter on the terminal.
+/// The operator's confirmation: a line (Enter) on the terminal, /dev/tty, or on the source given instead
+/// (--confirm-from: a FIFO, another terminal, a button box that sends a line).
 class OperatorConsole {
  public:
+  explicit OperatorConsole(std::string path) : path_(std::move(path)) {}
+  OperatorConsole(const OperatorConsole&) = delete;
+  OperatorConsole& operator=(const OperatorConsole&) = delete;
   void ask() {
     if (fd_ < 0) {
-      fd_ = ::open("/dev/tty", O_RDONLY | O_NONBLOCK | O_CLOEXEC | O_NOCTTY);
+      fd_ = ::open(path_.c_str(), O_RDONLY | O_NONBLOCK | O_CLOEXEC | O_NOCTTY);
       if (fd_ < 0)
-        throw StationError(
-            fmt::format("an operator must confirm on a terminal, but there is none (/dev/tty: {})",
-                        std::strerror(errno)));
+        throw StationError(fmt::format(
+            "an operator must confirm{}, but {} cannot be opened: {} (--confirm-from names another source)",
+            path_ == kTerminal ? " on a terminal" : "", path_, std::strerror(errno)));
     }
     char buf[256];
     while (::read(fd_, buf, sizeof buf) > 0) {  // what was typed before the question
@@ -136,11 +140,13 @@ class OperatorConsole {
       if (std::memchr(buf, '\n', std::size_t(n))) waiting_ = false;
     return !waiting_;
   }
+  const std::string& path() const { return path_; }
   ~OperatorConsole() {
     if (fd_ >= 0) ::close(fd_);
   }
 
  private:
+  std::string path_;
   int fd_ = -1;
   bool waiting_ = false;
 };
@@ -153,7 +159,8 @@ std::string replace_all(std::string s, const std::string& from, const std::strin
 
 class CommandController final : public Controller {
  public:
-  explicit CommandController(std::string t) : template_(std::move(t)) {
+  CommandController(std::string t, const std::string& confirm_from)
+      : template_(std::move(t)), console_(confirm_from) {
     for (const char* k : {"{x}", "{y}", "{z}"})
       if (template_.find(k) == std::string::npos)
         throw InputError(
@@ -238,7 +245,8 @@ class CommandController final : public Controller {
 
 class OperatorController final : public Controller {
  public:
-  explicit OperatorController(bool enc) : enc_(enc) {}
+  explicit OperatorController(const std::string& confirm_from) : console_(confirm_from) {}
+  void stream_has_encoders(bool enc) override { enc_ = enc; }
   void move(const Vec3&) override {
     if (!enc_) console_.ask();
   }
@@ -247,12 +255,16 @@ class OperatorController final : public Controller {
   bool done() override { return console_.confirmed(); }
   bool commanded() const override { return false; }
   std::string describe() const override {
-    return enc_ ? "the operator (positions announced; the stream's encoders confirm them)"
-                : "the operator (positions announced and confirmed with Enter on the terminal)";
+    const std::string where = console_.path() == kTerminal ? "the terminal" : console_.path();
+    return enc_ ? fmt::format(
+                      "the operator (positions announced; the stream's encoders confirm them, the "
+                      "turns of the case a line on {})",
+                      where)
+                : fmt::format("the operator (positions announced and confirmed by a line on {})", where);
   }
 
  private:
-  bool enc_;
+  bool enc_ = false;
   OperatorConsole console_;
 };
 
@@ -263,12 +275,13 @@ std::unique_ptr<Controller> make_line_controller(Channel* channel, std::unique_p
   return std::make_unique<LineController>(ch, std::move(own));
 }
 
-std::unique_ptr<Controller> make_command_controller(const std::string& command_template) {
-  return std::make_unique<CommandController>(command_template);
+std::unique_ptr<Controller> make_command_controller(const std::string& command_template,
+                                                    const std::string& confirm_from) {
+  return std::make_unique<CommandController>(command_template, confirm_from);
 }
 
-std::unique_ptr<Controller> make_operator_controller(bool stream_has_encoders) {
-  return std::make_unique<OperatorController>(stream_has_encoders);
+std::unique_ptr<Controller> make_operator_controller(const std::string& confirm_from) {
+  return std::make_unique<OperatorController>(confirm_from);
 }
 
 }  // namespace compasscal::station

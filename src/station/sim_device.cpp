@@ -58,19 +58,20 @@ class Device {
     open_endpoint(ready);
     start_ = Clock::now();
     auto last_header = Clock::now() - std::chrono::seconds(10);
-    std::int64_t next_k = 0;
     while (!(o_.stop && o_.stop->load())) {
       if (fd_ < 0) accept_client();
       const double now = sim_time();
-      // Every reading due by now (at most a second's worth at once: a stalled device does not flood).
+      // Every reading due by now (at most a wall second's worth at once: a device stalled for longer, e.g.
+      // stopped, does not flood its station when it goes on).
       std::int64_t due = std::int64_t(std::floor(now * rate_));
-      if (due - next_k > std::int64_t(rate_) + 1) next_k = due - std::int64_t(rate_);
+      const auto burst = std::int64_t(std::ceil(rate_ * std::max(1.0, o_.speed)));
+      if (due - next_k_ > burst + 1) next_k_ = due - burst;
       if (fd_ >= 0 && Clock::now() - last_header > std::chrono::seconds(1)) {
         queue(kHeader, false);
         last_header = Clock::now();
       }
-      for (; next_k <= due; ++next_k) {
-        const double t = double(next_k) / rate_;
+      for (; next_k_ <= due; ++next_k_) {
+        const double t = double(next_k_) / rate_;
         answer_due(t);
         const StationSample s = sim_.sample(t);
         if (fd_ >= 0)
@@ -83,7 +84,7 @@ class Device {
       }
       flush();
       // Wait for a command, or until the next reading is due.
-      const double wait_s = (double(next_k) / rate_ - sim_time()) / o_.speed;
+      const double wait_s = (double(next_k_) / rate_ - sim_time()) / o_.speed;
       const int ms = std::clamp(int(std::ceil(wait_s * 1000.0)), 0, 100);
       if (fd_ < 0) {  // no station: wait for one (or for the next reading)
         pollfd l{listen_fd_, POLLIN, 0};
@@ -210,7 +211,9 @@ class Device {
   }
 
   void command(const std::string& line) {
-    const double now = sim_time();
+    // A command takes effect at the device's next reading (its cycle), so that the table's motion is the
+    // same, reading by reading, however late in the cycle the command arrived.
+    const double now = double(next_k_) / rate_;
     std::istringstream in(line);
     std::string word;
     in >> word;
@@ -266,6 +269,7 @@ class Device {
   int master_ = -1, listen_fd_ = -1, fd_ = -1;
   std::string out_, inbuf_;
   std::optional<Reply> due_;
+  std::int64_t next_k_ = 0;  // the next reading to send (its time next_k_ / rate)
 };
 
 }  // namespace

@@ -49,6 +49,12 @@ double seconds_since(Clock::time_point t) {
 /// The run stopped on purpose (options.stop).
 struct Interrupted {};
 
+/// Why a position is taken again, and by how much it exceeds its limit (its departure over the limit, > 1).
+struct Flag {
+  std::string why;
+  double excess = 1.0;
+};
+
 /// Per-position statistics for the checks: the means and the spread of the repeats.
 struct PositionStats {
   Vec3 enc_deg = Vec3::Zero();
@@ -115,15 +121,17 @@ class StationRun {
   void take_line(Channel& ch, std::size_t& line_no, const std::string& line, bool is_stream);
   // ---- the steps ----
   void turn_case(const std::string& mounting);
-  void wait_stream(double seconds);
+  void wait_stream(double from_t, double seconds);
   void reach(const PlanPosition& p, PositionTiming& t);
   std::vector<Reading> settle_and_read(const PlanPosition& p, PositionTiming& t);
-  std::optional<std::string> check(int position, const PositionStats& s) const;
+  std::optional<Flag> check(int position, const PositionStats& s) const;
   void refit(bool final);
-  void recheck_all();
+  bool recheck_all();
   void accept(const PlanPosition& p, std::vector<Reading> rows);
   void log(const std::string& line);
   void show(const char* state, bool force = false);
+  /// The stream's time of the next reading to be used (the last one received when none is waiting).
+  double stream_now() const { return pending_.empty() ? last_t_ : pending_.front().t_s; }
 
   const Plan& plan_;
   Channel& stream_;
@@ -137,6 +145,7 @@ class StationRun {
   Clock::time_point start_ = Clock::now(), last_line_ = Clock::now(), last_show_{};
   std::deque<StreamReading> pending_;  // readings since the last call of the step that uses them
   double last_t_ = 0.0;                // t_s of the last reading (wall seconds since the start without t_s)
+  double last_taken_t_ = 0.0;          // t_s of the last reading taken for a position
   std::map<int, std::vector<Reading>> rows_;  // accepted positions' readings
   bool reply_done_ = false;
   std::string mounting_ = "0";
@@ -176,7 +185,10 @@ void StationRun::take_line(Channel& ch, std::size_t& line_no, const std::string&
     case LineKind::kComment:
       return;
     case LineKind::kReply:
-      if (ctl_.on_reply(line, where)) reply_done_ = true;
+      if (ctl_.on_reply(line, where)) {
+        reply_done_ = true;
+        pending_.clear();  // the readings of the move; those after the reply are the position's
+      }
       return;
     case LineKind::kOther:
       if (!is_stream)
@@ -186,6 +198,7 @@ void StationRun::take_line(Channel& ch, std::size_t& line_no, const std::string&
                         where, io::excerpt(line)));
       if (!format_.valid()) {
         format_ = StreamFormat(line, o_.read, ch.name(), line_no);
+        ctl_.stream_has_encoders(format_.has_enc());
         log(fmt::format("{}: the stream's columns: {}", where, format_.header_text()));
         return;
       }
@@ -249,15 +262,17 @@ void StationRun::pump(Clock::time_point deadline, const char* waiting_for) {
   if (o_.stop && o_.stop->load()) throw Interrupted{};
 }
 
-void StationRun::wait_stream(double seconds) {
-  // A disturbance walked past lasts seconds: the stream's time (t_s) is let pass before the re-take.
-  const double until = last_t_ + seconds;
+void StationRun::wait_stream(double from_t, double seconds) {
+  // A disturbance walked past lasts seconds: the stream's time (t_s) is let pass before the re-take, from
+  // the last reading taken; the readings from then on are the re-take's (however many came in one block).
+  const double until = from_t + seconds;
   const auto deadline = Clock::now() + std::chrono::duration_cast<Clock::duration>(
                                            std::chrono::duration<double>(seconds + o_.settle_timeout_s));
   show("waiting", true);
-  while (last_t_ < until) {
+  while (true) {
+    while (!pending_.empty() && pending_.front().t_s < until) pending_.pop_front();
+    if (!pending_.empty()) return;
     pump(deadline, "the pause before a re-take");
-    pending_.clear();
   }
 }
 
@@ -268,14 +283,14 @@ auto deadline_in(double s) {
 void StationRun::turn_case(const std::string& mounting) {
   status_.instruction = mount_instruction(mounting);
   status_.mounting = mounting;
-  log(fmt::format("mounting {}: {}", mounting, status_.instruction));
   reply_done_ = false;
-  ctl_.mount(mounting);
+  ctl_.mount(mounting);  // first: an operator's console drops what was typed before the question, then asked
+  log(fmt::format("mounting {}: {}", mounting, status_.instruction));
   const auto deadline = deadline_in(o_.mount_timeout_s);
   show("mounting", true);
   while (!(ctl_.done())) {
+    pending_.clear();  // the readings while the case is turned
     pump(deadline, fmt::format("the turn of the case into mounting {}", mounting).c_str());
-    pending_.clear();
     show("mounting");
   }
   mounting_ = mounting;
@@ -294,17 +309,17 @@ void StationRun::reach(const PlanPosition& p, PositionTiming& t) {
   show("moving", true);
   const double ts0 = last_t_;
   while (!ctl_.done()) {
+    pending_.clear();  // the readings while the table moves (a reply that ends the move clears them too)
     pump(deadline, fmt::format("the move to position {} ({})", p.position, goto_command(p.enc_deg)).c_str());
-    pending_.clear();
     show("moving");
   }
   t.travel_s = seconds_since(t0);
-  if (format_.valid() && format_.has_time()) t.stream_travel_s = last_t_ - ts0;
+  if (format_.valid() && format_.has_time()) t.stream_travel_s = stream_now() - ts0;
 }
 
 std::vector<Reading> StationRun::settle_and_read(const PlanPosition& p, PositionTiming& t) {
   const auto t0 = Clock::now();
-  const double ts0 = last_t_;
+  const double ts0 = stream_now();
   // Commanded: the encoders at the command within their tolerance. Announced: an operator sets the table
   // by hand to a fraction of a degree; the encoders read are what the session records.
   const double at_tol = ctl_.commanded() ? o_.encoder_tol_deg : std::max(o_.encoder_tol_deg, 0.5);
@@ -402,6 +417,7 @@ std::vector<Reading> StationRun::settle_and_read(const PlanPosition& p, Position
     show(reading ? "reading" : "settling");
   }
   t.reading_s = seconds_since(t0) - t.settle_s;
+  last_taken_t_ = taken.back().t_s;
   Vec3 enc = p.enc_deg;
   if (taken.front().has_enc) {
     enc.setZero();
@@ -422,7 +438,7 @@ std::vector<Reading> StationRun::settle_and_read(const PlanPosition& p, Position
   return rows;
 }
 
-std::optional<std::string> StationRun::check(int position, const PositionStats& s) const {
+std::optional<Flag> StationRun::check(int position, const PositionStats& s) const {
   if (stats_.size() >= 3) {
     double mag_var = 0.0, acc_var = 0.0;
     int n = 0;
@@ -434,15 +450,15 @@ std::optional<std::string> StationRun::check(int position, const PositionStats& 
     }
     const double pm = std::sqrt(mag_var / n), pa = std::sqrt(acc_var / n);
     if (std::sqrt(s.mag_var) > o_.spread_ratio * pm && std::sqrt(s.mag_var) > 0.0)
-      return fmt::format(
-          "the magnetometer's spread over the readings is {:.1f} times the noise of the positions "
-          "so far ({:.3g} LSB; limit {} times)",
-          std::sqrt(s.mag_var) / pm, pm, o_.spread_ratio);
+      return Flag{fmt::format("the magnetometer's spread over the readings is {:.1f} times the noise of the "
+                              "positions so far ({:.3g} LSB; limit {} times)",
+                              std::sqrt(s.mag_var) / pm, pm, o_.spread_ratio),
+                  std::sqrt(s.mag_var) / pm / o_.spread_ratio};
     if (std::sqrt(s.acc_var) > o_.spread_ratio * pa && std::sqrt(s.acc_var) > 0.0)
-      return fmt::format(
-          "the accelerometer's spread over the readings is {:.1f} times the noise of the positions "
-          "so far ({:.3g} LSB; limit {} times)",
-          std::sqrt(s.acc_var) / pa, pa, o_.spread_ratio);
+      return Flag{fmt::format("the accelerometer's spread over the readings is {:.1f} times the noise of "
+                              "the positions so far ({:.3g} LSB; limit {} times)",
+                              std::sqrt(s.acc_var) / pa, pa, o_.spread_ratio),
+                  std::sqrt(s.acc_var) / pa / o_.spread_ratio};
   }
   if (!fit_ || stats_.size() < 6) return std::nullopt;
   std::vector<double> mags, angs, fits;
@@ -464,78 +480,95 @@ std::optional<std::string> StationRun::check(int position, const PositionStats& 
   const double lim_m = std::max(o_.magnitude_tol, o_.robust_sigma * sm / mm);
   const double lim_a = std::max(o_.dip_tol_deg, o_.robust_sigma * sa);
   if (std::abs(m - mm) / mm > lim_m)
-    return fmt::format(
-        "its field magnitude {:.4f} departs from the other positions' {:.4f} by {:.2f} % (limit "
-        "{:.2f} %): a disturbance of the field?",
-        m, mm, 100.0 * std::abs(m - mm) / mm, 100.0 * lim_m);
+    return Flag{fmt::format("its field magnitude {:.4f} departs from the other positions' {:.4f} by {:.2f} % "
+                            "(limit {:.2f} %): a disturbance of the field?",
+                            m, mm, 100.0 * std::abs(m - mm) / mm, 100.0 * lim_m),
+                std::abs(m - mm) / mm / lim_m};
   {
     const double mf = median(fits);
     std::vector<double> df;
     for (double x : fits) df.push_back(std::abs(x - mf));
     const double lim_f = std::max(o_.magnitude_tol, mf + o_.robust_sigma * 1.4826 * median(df));
     if (const double f = misfit(*fit_, s); f > lim_f)
-      return fmt::format(
-          "its field is {:.2f} % of the field away from the one the fit so far predicts at its "
-          "attitude (limit {:.2f} %): a disturbance of the field?",
-          100.0 * f, 100.0 * lim_f);
+      return Flag{fmt::format("its field is {:.2f} % of the field away from the one the fit so far predicts "
+                              "at its attitude (limit {:.2f} %): a disturbance of the field?",
+                              100.0 * f, 100.0 * lim_f),
+                  f / lim_f};
   }
   if (std::abs(a - ma) > lim_a)
-    return fmt::format(
-        "its field-gravity angle {:.3f}° departs from the other positions' {:.3f}° by {:.3f}° "
-        "(limit {:.3f}°): a disturbance of the field?",
-        a, ma, std::abs(a - ma), lim_a);
+    return Flag{fmt::format("its field-gravity angle {:.3f}° departs from the other positions' {:.3f}° by "
+                            "{:.3f}° (limit {:.3f}°): a disturbance of the field?",
+                            a, ma, std::abs(a - ma), lim_a),
+                std::abs(a - ma) / lim_a};
   return std::nullopt;
 }
 
 void StationRun::refit(bool final) {
   since_fit_ = 0;
-  Session s;
-  s.has_platform = s.has_acc = true;
-  s.metadata["repeats"] = std::to_string(o_.repeats);
-  for (const PlanPosition& p : plan_.positions)
-    if (auto it = rows_.find(p.position); it != rows_.end())
-      s.readings.insert(s.readings.end(), it->second.begin(), it->second.end());
-  if (s.readings.empty()) return;
-  show("fitting", true);
-  const auto t0 = Clock::now();
-  const CalibrationResult r = JointCalibrator().calibrate(s);
-  if (!r.ok()) {
-    if (final) log(fmt::format("the joint fit of the whole session is refused: {}", r.message));
-    return;
+  // A disturbed position pulls the fit towards itself, and so makes others look off: the worst position
+  // flagged is taken out, the fit redone without it, and the positions checked again, at most
+  // kMaxRemovals times (a disturbance walked past spoils one position or two).
+  constexpr int kMaxRemovals = 5;
+  for (int removed = 0;; ++removed) {
+    Session s;
+    s.has_platform = s.has_acc = true;
+    s.metadata["repeats"] = std::to_string(o_.repeats);
+    for (const PlanPosition& p : plan_.positions)
+      if (auto it = rows_.find(p.position); it != rows_.end())
+        s.readings.insert(s.readings.end(), it->second.begin(), it->second.end());
+    if (s.readings.empty()) return;
+    show("fitting", true);
+    const auto t0 = Clock::now();
+    const CalibrationResult r = JointCalibrator().calibrate(s);
+    if (!r.ok()) {
+      if (removed > 0) {
+        // A fit that included a position now taken out is not one to check the others by.
+        fit_.reset();
+        log(
+            fmt::format("the joint fit without the positions taken out is refused ({}): the next fit "
+                        "checks the positions",
+                        r.message));
+      } else if (final) {
+        log(fmt::format("the joint fit of the whole session is refused: {}", r.message));
+      }
+      return;
+    }
+    fit_ = r.compass;
+    log(fmt::format("joint fit on {} positions ({:.2f} s){}", rows_.size(), seconds_since(t0),
+                    final ? ", the whole session" : ""));
+    if (removed == kMaxRemovals || !recheck_all()) return;
   }
-  fit_ = r.compass;
-  log(fmt::format("joint fit on {} positions ({:.2f} s){}", rows_.size(), seconds_since(t0),
-                  final ? ", the whole session" : ""));
-  recheck_all();
 }
 
-void StationRun::recheck_all() {
-  std::set<int> again;
+bool StationRun::recheck_all() {
+  int worst = 0;
+  std::optional<Flag> flag;
   for (const auto& [pos, st] : stats_) {
     if (retakes_[pos] >= o_.max_retakes) continue;
-    if (auto why = check(pos, st)) {
-      const PlanPosition* p = nullptr;
-      for (const PlanPosition& q : plan_.positions)
-        if (q.position == pos) p = &q;
-      ++retakes_[pos];
-      ++result_.retakes;
-      const std::string reason = fmt::format("position {} ({}): {}", pos, p->phase, *why);
-      result_.retake_reasons.push_back(reason);
-      log("re-take " + reason);
-      again.insert(pos);
-      // Taken again with the positions of its mounting still to come, else at the end.
-      auto at = queue_.end();
-      for (auto it = queue_.begin(); it != queue_.end(); ++it)
-        if ((*it)->mounting == p->mounting) at = std::next(it);
-      queue_.insert(at, p);
+    if (auto f = check(pos, st); f && (!flag || f->excess > flag->excess)) {
+      worst = pos;
+      flag = std::move(f);
     }
   }
-  if (again.empty()) return;
-  writer_.remove_positions(again);
-  for (int pos : again) {
-    stats_.erase(pos);
-    rows_.erase(pos);
-  }
+  if (!flag) return false;
+  const PlanPosition* p = nullptr;
+  for (const PlanPosition& q : plan_.positions)
+    if (q.position == worst) p = &q;
+  ++retakes_[worst];
+  ++result_.retakes;
+  status_.retakes = result_.retakes;
+  const std::string reason = fmt::format("position {} ({}): {}", worst, p->phase, flag->why);
+  result_.retake_reasons.push_back(reason);
+  log("re-take " + reason);
+  // Taken again with the positions of its mounting still to come, else at the end.
+  auto at = queue_.end();
+  for (auto it = queue_.begin(); it != queue_.end(); ++it)
+    if ((*it)->mounting == p->mounting) at = std::next(it);
+  queue_.insert(at, p);
+  writer_.remove_positions({worst});
+  stats_.erase(worst);
+  rows_.erase(worst);
+  return true;
 }
 
 void StationRun::accept(const PlanPosition& p, std::vector<Reading> rows) {
@@ -576,8 +609,16 @@ StationResult StationRun::run() {
           queue_.push_back(&p);
   // After an interruption the case may have been turned (or be half-way): its mounting is set again.
   if (resumed) mounting_.clear();
-  log(fmt::format("positions set by {}", ctl_.describe()));
   try {
+    // An operator's positions are confirmed by the stream's encoders when it has them: its header first.
+    if (!ctl_.commanded()) {
+      const auto deadline = deadline_in(o_.settle_timeout_s);
+      show("waiting", true);
+      while (!format_.valid()) pump(deadline, "the stream's header (its column names)");
+      pending_.clear();
+      status_.controller = ctl_.describe();
+    }
+    log(fmt::format("positions set by {}", ctl_.describe()));
     if (rows_.size() >= std::size_t(o_.refit_every)) refit(false);
     while (true) {
       while (!queue_.empty()) {
@@ -593,9 +634,9 @@ StationResult StationRun::run() {
         while (true) {
           std::vector<Reading> rows = settle_and_read(p, t);
           const PositionStats st = stats_of(rows);
-          if (auto why = check(p.position, st)) {
+          if (auto flag = check(p.position, st)) {
             int& n = retakes_[p.position];
-            const std::string reason = fmt::format("position {} ({}): {}", p.position, p.phase, *why);
+            const std::string reason = fmt::format("position {} ({}): {}", p.position, p.phase, flag->why);
             if (n < o_.max_retakes) {
               ++n;
               ++result_.retakes;
@@ -603,7 +644,7 @@ StationResult StationRun::run() {
               result_.retake_reasons.push_back(reason);
               const double pause = o_.retake_pause_s * std::pow(2.0, n - 1);
               log(fmt::format("re-take {} (again after {:g} s)", reason, pause));
-              wait_stream(pause);
+              wait_stream(last_taken_t_, pause);
               continue;
             }
             log(fmt::format("kept after {} re-takes: {}", n, reason));

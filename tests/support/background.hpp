@@ -12,6 +12,7 @@
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <chrono>
 #include <string>
 
@@ -46,21 +47,34 @@ class Background {
   }
   /// The next line of its standard output (empty after 20 s or at its end).
   std::string line() {
-    const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(20);
+    std::string l;
+    poll_line(l, 20000);
+    return l;
+  }
+  /// The next line of its standard output into `l`, waiting at most `timeout_ms` (0: only what has come);
+  /// false when none came in that time or the output has ended.
+  bool poll_line(std::string& l, int timeout_ms) {
+    const auto deadline = std::chrono::steady_clock::now() + std::chrono::milliseconds(timeout_ms);
     while (true) {
       if (const std::size_t nl = buf_.find('\n'); nl != std::string::npos) {
-        std::string l = buf_.substr(0, nl);
+        l = buf_.substr(0, nl);
         buf_.erase(0, nl + 1);
-        return l;
+        return true;
       }
-      const int ms = int(
-          std::chrono::duration_cast<std::chrono::milliseconds>(deadline - std::chrono::steady_clock::now())
-              .count());
+      const int ms = std::max(0, int(std::chrono::duration_cast<std::chrono::milliseconds>(
+                                         deadline - std::chrono::steady_clock::now())
+                                         .count()));
       pollfd pf{out_, POLLIN, 0};
-      if (ms <= 0 || ::poll(&pf, 1, ms) <= 0) return "";
+      if (::poll(&pf, 1, ms) <= 0) {
+        l.clear();
+        return false;
+      }
       char b[4096];
       const ssize_t n = ::read(out_, b, sizeof b);
-      if (n <= 0) return "";
+      if (n <= 0) {
+        l.clear();
+        return false;
+      }
       buf_.append(b, std::size_t(n));
     }
   }

@@ -22,11 +22,27 @@
 #include "compasscal/evaluation/error_budget.hpp"
 #include "compasscal/evaluation/evaluation.hpp"
 
+#include <optional>
 #include <string>
 #include <utility>
 #include <vector>
 
 namespace compasscal::report {
+
+/// A unit's verdict against its specification (the calibration station's certificate,
+/// station/verdict.hpp), shown first when given: each figure with its 1-sigma uncertainty and its limit.
+struct ReportVerdict {
+  struct Row {
+    std::string name;
+    double value = 0.0, uncertainty = 0.0;
+    std::optional<double> limit;
+    bool pass = true;
+  };
+  std::string unit, time;
+  bool pass = true;
+  std::vector<std::string> failures;  ///< "heading_max_level_deg 0.03344 > 0.01 (+-0.038)"
+  std::vector<Row> rows;
+};
 
 struct ReportInput {
   const Compass* cal = nullptr;  ///< the calibration (compass schema); required
@@ -39,6 +55,7 @@ struct ReportInput {
   const Evaluation* evaluation = nullptr;  ///< required: evaluate(*cal, *session, {truth, true})
   const Compass* truth = nullptr;          ///< optional: the simulated truth
   const ErrorBudget* budget = nullptr;     ///< optional
+  const ReportVerdict* verdict = nullptr;  ///< optional: a "Certificate" section first
 };
 
 struct ReportFiles {

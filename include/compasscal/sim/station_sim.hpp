@@ -14,6 +14,12 @@
 //           overshoot_max_deg) in the direction of the move
 // The controller reports the table in position ("AT") at t = d, while it still rings: settling is the
 // station's to detect. The encoders read a(t) quantised to the platform's encoder resolution.
+//
+// The random draws are a function of the seed and of counts, not of times: the k-th reading after the n-th
+// command (move or turn of the case) draws from a stream of its own, keyed by (seed, n, k), and a command's
+// own draws (the setting error, the disturbance's direction) from one keyed by (seed, n). So the same
+// commands give the same readings however long the station takes between them (a busy machine, another
+// --speed), and two runs of one seed differ only where their commands differ.
 
 #include "compasscal/core/model.hpp"
 #include "compasscal/core/session.hpp"
@@ -35,7 +41,7 @@ struct StationSimOptions {
   double ring_period_s = 0.5;      ///< period of the ringing
   double mount_seconds = 5.0;      ///< an operator turning the case in its fixture
   double vibration_g = 0.002;      ///< accelerometer disturbance while moving, g at full overshoot
-  std::uint64_t seed = 1;          ///< the random stream (noise, re-seating, disturbance direction)
+  std::uint64_t seed = 1;          ///< the random draws (noise, re-seating, disturbance direction)
   /// A field disturbance (a steel object walked past the table): at the n-th move command (1 is the first;
   /// 0 none), `disturb_delay_s` after the table arrives, the field changes by `disturb_size` of its
   /// magnitude in a random direction for `disturb_seconds`.
@@ -69,7 +75,8 @@ class StationSimulator {
   /// The case turned in its fixture to `mounting` (a mounting_turn() name) by the operator from time t_s;
   /// returns the time it is done. Throws std::invalid_argument for a name that is not a mounting.
   double mount(double t_s, const std::string& mounting);
-  /// The reading at time t_s (non-decreasing from call to call: the noise stream advances).
+  /// The reading at time t_s (non-decreasing from call to call); its noise is that of the reading's count
+  /// since the last command.
   StationSample sample(double t_s);
   /// The mounting the case is in (or is being turned to).
   const std::string& mounting() const;

@@ -20,6 +20,9 @@ std::string mount_instruction(const std::string& mounting);
 /// The line protocol's command for a move: "GOTO 90 -45 135" (shortest exact numbers).
 std::string goto_command(const Vec3& enc_deg);
 
+/// Where an operator confirms by default: the controlling terminal.
+inline constexpr const char* kTerminal = "/dev/tty";
+
 class Controller {
  public:
   virtual ~Controller() = default;
@@ -35,6 +38,9 @@ class Controller {
   virtual bool done() = 0;
   /// False when positions are announced to an operator, not commanded.
   virtual bool commanded() const = 0;
+  /// Told once the stream's header is read: whether its readings carry the encoders (an operator's
+  /// positions are then confirmed by them, not by hand).
+  virtual void stream_has_encoders(bool) {}
   /// For the log: "line protocol on tcp:...", "command 'turntable goto {x} {y} {z}'", "operator".
   virtual std::string describe() const = 0;
   /// The channel replies come on, when it is not the stream's own (a separate controller port); null
@@ -46,12 +52,15 @@ class Controller {
 /// own channel).
 std::unique_ptr<Controller> make_line_controller(Channel* channel, std::unique_ptr<Channel> own = nullptr);
 /// A command template ("turntable goto {x} {y} {z}"), run by /bin/sh -c with the angles put in.
-/// Without {mounting} in it, turns of the case are asked of the operator on the terminal. Throws
-/// io::InputError for a template without {x}, {y} and {z}.
-std::unique_ptr<Controller> make_command_controller(const std::string& command_template);
-/// The operator sets each position by hand. With encoders in the stream, a move is done when it is
-/// announced (the station then waits for the encoders to show the angles at rest); without them, and for
-/// every turn of the case, the operator confirms on the terminal (/dev/tty) with Enter.
-std::unique_ptr<Controller> make_operator_controller(bool stream_has_encoders);
+/// Without {mounting} in it, turns of the case are asked of the operator, who confirms with a line on
+/// `confirm_from`. Throws io::InputError for a template without {x}, {y} and {z}.
+std::unique_ptr<Controller> make_command_controller(const std::string& command_template,
+                                                    const std::string& confirm_from = kTerminal);
+/// The operator sets each position by hand. With encoders in the stream (stream_has_encoders), a move is
+/// done when it is announced (the station then waits for the encoders to show the angles at rest); without
+/// them, and for every turn of the case, the operator confirms with a line (Enter) read from
+/// `confirm_from`: the terminal (/dev/tty), or a FIFO or another terminal device. What was written there
+/// before the question is discarded.
+std::unique_ptr<Controller> make_operator_controller(const std::string& confirm_from = kTerminal);
 
 }  // namespace compasscal::station
