@@ -94,8 +94,8 @@ void LogThinner::classify(std::size_t end) {
         at_rest[k] = 1;
         segment[k] = number;
         const double t = chunk.readings[k].t_s;
-        const bool keep = in_segment < o_.rest_head ||
-                          (has_time_ ? t - last_kept_t >= o_.rest_spacing_s : in_segment % o_.rest_stride == 0);
+        const bool keep = in_segment < o_.rest_head || (has_time_ ? t - last_kept_t >= o_.rest_spacing_s
+                                                                  : in_segment % o_.rest_stride == 0);
         if (keep) rest_kept[k] = 1, last_kept_t = t;
       }
     }
@@ -114,11 +114,15 @@ void LogThinner::compact() {
   classify(held_.size() > kUnclassifiedTail ? held_.size() - kUnclassifiedTail : 0);
   auto keep = [&](const Held& h) {
     switch (h.kind) {
-      case Kind::kDropped: return false;
-      case Kind::kMotion: return (h.index / o_.motion_block) % summary_.motion_stride == 0;
-      case Kind::kRest: return h.segment % summary_.rest_stride == 0;
+      case Kind::kDropped:
+        return false;
+      case Kind::kMotion:
+        return (h.index / o_.motion_block) % summary_.motion_stride == 0;
+      case Kind::kRest:
+        return h.segment % summary_.rest_stride == 0;
       case Kind::kUnclassified:
-      case Kind::kKeep: return true;
+      case Kind::kKeep:
+        return true;
     }
     return true;
   };

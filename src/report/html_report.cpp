@@ -156,8 +156,8 @@ std::string certificate_section(const ReportVerdict* v) {
        "specification's limits</caption><thead><tr><th>figure</th><th class=\"num\">value</th>"
        "<th class=\"num\">uncertainty</th><th class=\"num\">limit</th><th>verdict</th></tr></thead><tbody>";
   for (const ReportVerdict::Row& r : v->rows)
-    h << "<tr>" << td("<code>" + esc(r.name) + "</code>") << num_td(gx(r.value, 4))
-      << num_td(gx(r.uncertainty, 2)) << num_td(r.limit ? gx(*r.limit, 4) : kDash)
+    h << "<tr>" << td("<code>" + esc(r.name) + "</code>") << num_td(general(r.value, 4))
+      << num_td(general(r.uncertainty, 2)) << num_td(r.limit ? general(*r.limit, 4) : kDash)
       << td(r.limit ? (r.pass ? "pass" : "<strong>fail</strong>") : kDash) << "</tr>";
   h << "</tbody></table></div>\n</section>\n";
   return std::move(h.s);

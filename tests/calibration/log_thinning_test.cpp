@@ -2,8 +2,8 @@
 // a short log is held whole; a long one is held within its limit, keeps its poses, its static segments and
 // its clipped readings, and calibrates as the whole log does within the standard errors.
 
-#include "compasscal/calibration/handheld_checks.hpp"
 #include "compasscal/calibration/log_thinning.hpp"
+#include "compasscal/calibration/handheld_checks.hpp"
 #include "compasscal/sim/handheld.hpp"
 
 #include "support/methods.hpp"

@@ -75,7 +75,7 @@ class LogThinner {
   double acc_band_ = -1.0;      ///< the static rule's band, raw units; < 0 until estimated
   std::uint64_t segments_ = 0;  ///< static segments found so far
   struct Extreme {
-    double value = -1.0;  ///< the largest |raw| so far
+    double value = -1.0;   ///< the largest |raw| so far
     std::size_t ties = 0;  ///< readings held at it
   };
   Extreme mag_max_[3], acc_max_[3];
