@@ -16,7 +16,9 @@
 #     set it, and -fdebug-prefix-map makes the debug information's paths relative, so that a fresh clone in
 #     another folder finds what an earlier build of the same code compiled (docs/development.md);
 # and ctest leaves out what would only repeat the Release run (labels, tests/CMakeLists.txt): the statistical
-# tests over many seeds (label `seeds`: the same code paths as their single-seed tests, 50 times), the package
+# tests over many seeds (label `seeds`: the same code paths as their single-seed tests, 50 times), the
+# end-to-end runs at acceptance scale (label `heavy`: code paths smaller tests run here, 50-200 times slower
+# under the sanitizers than in Release; tests/CMakeLists.txt lists them), the package
 # consumers (label `package`: separate projects built without the sanitizers) and the Python derivation of
 # the published figures (label `docs`: no compiled code); the fuzz harnesses' runs over their seeds (label
 # `fuzz`) belong to scripts/fuzz.sh, which builds the harnesses; the examples (label `examples`: small
@@ -37,4 +39,4 @@ cmake -S . -B build-asan -DCMAKE_BUILD_TYPE=Debug -DCMAKE_CXX_COMPILER="$CXX_SAN
 cmake --build build-asan -j"$(nproc)" --target compasscal_tests compasscal_cli
 cd build-asan
 ASAN_OPTIONS=detect_leaks=1:abort_on_error=0 UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1 \
-  ctest --output-on-failure --no-tests=error -j"$(nproc)" -LE "^(seeds|package|docs|fuzz|examples)$"
+  ctest --output-on-failure --no-tests=error -j"$(nproc)" -LE "^(seeds|heavy|package|docs|fuzz|examples)$"

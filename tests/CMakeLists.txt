@@ -126,10 +126,20 @@ compasscal_unity_groups(compasscal_tests BASE ${CMAKE_CURRENT_SOURCE_DIR} ${COMP
 # 30,000 readings).
 set(COMPASSCAL_SEEDS_TESTS
     "*.FiftySeeds*:ErrorBudget.*Over50Seeds:AccelCalibration.*OverManySeeds:HandheldCovariance.*:HandheldAuto.*:HandheldRealRecordings.*")
-gtest_discover_tests(compasscal_tests TEST_FILTER "-${COMPASSCAL_SEEDS_TESTS}" DISCOVERY_TIMEOUT 60
-                     PROPERTIES TIMEOUT 600)
+# The label `heavy`: end-to-end runs at acceptance scale whose code paths smaller tests run under the
+# sanitizers too, and which take 50-200 times their Release time there (the joint fit's and the hand-held
+# fit's Eigen and Jet code at -O1 with Eigen's assertions and the coverage instrumentation): the designed and
+# issue plans over seeds, the joint on the BROAD recordings, a 45,000-reading log held thinned and whole, and
+# the station runs that end in a full calibration, evaluation and report (the station's own code stays under
+# the sanitizers in StationCli's other tests and in StationSimulator, StreamFormat, SessionWriter and Batch).
+set(COMPASSCAL_HEAVY_TESTS
+    "JointSign.*Over*:JointSign.TheIssuesSixteenPositions*:JointReferenceBroad.*:LogThinning.ALongLogIsHeld*:StationCli.CommandsTheSimulatedStationOverTcp*:StationCli.ResumesAfterSigkill*:StationCli.RetakesADisturbedPosition:StationCli.AUnitThatMissesItsSpecification*")
+gtest_discover_tests(compasscal_tests TEST_FILTER "-${COMPASSCAL_SEEDS_TESTS}:${COMPASSCAL_HEAVY_TESTS}"
+                     DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 600)
 gtest_discover_tests(compasscal_tests TEST_FILTER "${COMPASSCAL_SEEDS_TESTS}" DISCOVERY_TIMEOUT 60
                      PROPERTIES TIMEOUT 600 LABELS seeds)
+gtest_discover_tests(compasscal_tests TEST_FILTER "${COMPASSCAL_HEAVY_TESTS}" DISCOVERY_TIMEOUT 60
+                     PROPERTIES TIMEOUT 600 LABELS heavy)
 
 # The package, consumed by a separate project in the two ways fmt tests: installed, through find_package
 # (needs COMPASSCAL_INSTALL), and as a subproject, through add_subdirectory.

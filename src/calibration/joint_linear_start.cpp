@@ -9,10 +9,76 @@
 #include <Eigen/SVD>
 
 #include <cmath>
+#include <limits>
+#include <vector>
 
 namespace compasscal::detail::joint {
 
 namespace {
+
+/// The searched field direction replaces the closed-form one when its residual sum of squares is below this
+/// fraction of the closed form's (J4b): a clear gain, so that a well-determined protocol keeps its exact
+/// closed-form start.
+constexpr double kSearchedStartGain = 0.5;
+
+/// The magnetometer's residual sum of squares over the positions for a field direction H (|H| = 1) on the
+/// assumed platform, with T and b solved linearly: m_p = T v_p + b, v_p = R_p^T H, four unknowns per sensor
+/// axis (its row of T and its bias). Fills *T and *b when not null; infinity when the v_p do not determine
+/// them (fewer than four positions not in one plane).
+double field_direction_cost(const std::vector<Mat3>& Rt, const Eigen::MatrixXd& M, const Vec3& H, Mat3* T,
+                            Vec3* b) {
+  Eigen::Matrix4d AtA = Eigen::Matrix4d::Zero();
+  Eigen::Matrix<double, 4, 3> AtM = Eigen::Matrix<double, 4, 3>::Zero();
+  for (std::size_t p = 0; p < Rt.size(); ++p) {
+    Eigen::Vector4d a;
+    a << Rt[p] * H, 1.0;
+    AtA += a * a.transpose();
+    AtM += a * M.row(Eigen::Index(p));
+  }
+  const Eigen::LDLT<Eigen::Matrix4d> ldlt(AtA);
+  const Eigen::Vector4d d = ldlt.vectorD().cwiseAbs();
+  if (ldlt.info() != Eigen::Success || !(d.minCoeff() > 1e-9 * d.maxCoeff()))
+    return std::numeric_limits<double>::infinity();
+  const Eigen::Matrix<double, 4, 3> X = ldlt.solve(AtM);
+  double cost = 0.0;
+  for (std::size_t p = 0; p < Rt.size(); ++p) {
+    Eigen::Vector4d a;
+    a << Rt[p] * H, 1.0;
+    cost += (M.row(Eigen::Index(p)) - a.transpose() * X).squaredNorm();
+  }
+  if (T) *T = X.topRows<3>().transpose();
+  if (b) *b = X.row(3).transpose();
+  return cost;
+}
+
+/// J4b: the field direction that fits the positions best, by a search over the sphere (a Fibonacci lattice
+/// of 4000 directions, about 3.2 deg apart, then a local search halving its step down to 0.001 deg) with T
+/// and b linear for each; H and -H fit alike, the one that makes det T > 0 is returned.
+Vec3 best_field_direction(const std::vector<Mat3>& Rt, const Eigen::MatrixXd& M, double* cost) {
+  constexpr int kLattice = 4000;
+  const double golden = kPi * (3.0 - std::sqrt(5.0));
+  Vec3 best = Vec3::UnitX();
+  double best_cost = std::numeric_limits<double>::infinity();
+  for (int i = 0; i < kLattice; ++i) {
+    const double z = 1.0 - (2.0 * i + 1.0) / kLattice, r = std::sqrt(1.0 - z * z);
+    const Vec3 H(r * std::cos(golden * i), r * std::sin(golden * i), z);
+    const double c = field_direction_cost(Rt, M, H, nullptr, nullptr);
+    if (c < best_cost) best_cost = c, best = H;
+  }
+  for (double step = deg2rad(2.0); step > deg2rad(1e-3); step /= 2.0) {
+    for (bool moved = true; moved;) {
+      moved = false;
+      const Vec3 e1 = best.unitOrthogonal(), e2 = best.cross(e1);
+      for (const Vec3& dir : {e1, Vec3(-e1), e2, Vec3(-e2)}) {
+        const Vec3 H = (best + std::tan(step) * dir).normalized();
+        const double c = field_direction_cost(Rt, M, H, nullptr, nullptr);
+        if (c < best_cost) best_cost = c, best = H, moved = true;
+      }
+    }
+  }
+  *cost = best_cost;
+  return best;
+}
 
 /// The closed-form linear start (docs/method-joint.md J4), for a protocol whose positions error separation
 /// cannot use (no sweeps): on the assumed platform, m_p,i = sum_jk T_ij H_k (R_p^T)_jk + b_i is linear in
@@ -61,10 +127,26 @@ std::optional<std::string> linear_start(const std::vector<PositionGroup>& groups
   Mat3 T;
   Vec3 H;
   detail::split_rank_one(Y, &T, &H);
+  Vec3 b = Xm.row(9).transpose();
+  // J4b: with few distinct attitudes the linear system is barely determined and its rank-one split may sit
+  // far from the solution (a start from which the joint fit ends in a wrong minimum): the field direction
+  // searched over the sphere, T and b linear for each, replaces it where it fits the readings better.
+  std::vector<Mat3> Rt(groups.size());
+  for (std::size_t p = 0; p < groups.size(); ++p)
+    Rt[p] = platform.R_l_b(groups[p].enc_deg, mounting_turn(groups[p].mounting).value_or(Mat3::Identity()))
+                .transpose();
+  const double closed_form_cost = field_direction_cost(Rt, M, H, nullptr, nullptr);
+  double searched_cost = 0.0;
+  const Vec3 searched = best_field_direction(Rt, M, &searched_cost);
+  if (searched_cost < kSearchedStartGain * closed_form_cost) {
+    H = searched;
+    field_direction_cost(Rt, M, H, &T, &b);
+    if (T.determinant() < 0.0) T = -T, H = -H;
+  }
   for (int i = 0; i < 3; ++i) {
     out->mag.sensitivity_lsb_per_unit[i] = T.row(i).norm();
     out->mag.axes.row(i) = T.row(i).normalized();
-    out->mag.bias_lsb[i] = Xm(9, i);
+    out->mag.bias_lsb[i] = b[i];
     for (int j = 0; j < 3; ++j) out->acc.matrix(i, j) = Xa(j, i);
     out->acc.offset_g[i] = Xa(3, i);
   }

@@ -58,10 +58,10 @@ TEST(JointSign, TheIssuesSixteenPositionsWithSeedThreeAreNotMirrored) {
   const Compass truth = paper_compass();
   JointOptions o;
   o.platform_errors = "none";
-  // Seeds 4 and 6 are left out, and open: not mirrored (det T > 0 holds) but a wrong local solution (I 16 deg
-  // instead of 44.1) with exit 0 -- three distinct attitudes barely determine the joint fit, and the rank
-  // test at the solution passes them. Issue 16's seed 3 is in.
-  for (std::uint64_t seed : {1, 2, 3, 5}) {
+  // Six distinct attitudes barely determine the closed-form start: on seeds 4 and 6 its rank-one split sat
+  // far from the solution and the fit ended in a wrong minimum (I 16 deg instead of 44.1, chi2 per dof 217)
+  // with exit 0, until the start searched the field direction over the sphere (J4b). Issue 16's seed is 3.
+  for (std::uint64_t seed = 1; seed <= 8; ++seed) {
     const Session s = simulate(truth, issue_16_positions(), {20, seed});
     expect_not_mirrored(JointCalibrator(o).calibrate(s), truth, 1.0, "seed " + std::to_string(seed));
   }
