@@ -133,7 +133,7 @@ set(COMPASSCAL_SEEDS_TESTS
 # the station runs that end in a full calibration, evaluation and report (the station's own code stays under
 # the sanitizers in StationCli's other tests and in StationSimulator, StreamFormat, SessionWriter and Batch).
 set(COMPASSCAL_HEAVY_TESTS
-    "JointSign.*Over*:JointSign.TheIssuesSixteenPositions*:JointReferenceBroad.*:LogThinning.ALongLogIsHeld*:StationCli.CommandsTheSimulatedStationOverTcp*:StationCli.ResumesAfterSigkill*:StationCli.RetakesADisturbedPosition:StationCli.AUnitThatMissesItsSpecification*")
+    "JointSign.*Over*:JointSign.TheIssuesSixteenPositions*:JointReferenceBroad.*:LogThinning.ALongLogIsHeld*:StationCli.CommandsTheSimulatedStationOverTcp*:StationCli.ResumesAfterSigkill*:StationCli.RetakesADisturbedPosition:StationCli.AUnitThatMissesItsSpecification*:StationCli.AStreamLostMidRun*")
 gtest_discover_tests(compasscal_tests TEST_FILTER "-${COMPASSCAL_SEEDS_TESTS}:${COMPASSCAL_HEAVY_TESTS}"
                      DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 600)
 gtest_discover_tests(compasscal_tests TEST_FILTER "${COMPASSCAL_SEEDS_TESTS}" DISCOVERY_TIMEOUT 60
