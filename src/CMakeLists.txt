@@ -36,7 +36,8 @@ compasscal_layer(calibration
           calibration/joint_linear_start.cpp calibration/joint_internal.cpp calibration/joint_reference.cpp
           calibration/methods.cpp calibration/checks.cpp
           calibration/handheld_checks.cpp calibration/handheld.cpp calibration/handheld_fit.cpp
-          calibration/handheld_run.cpp calibration/handheld_select.cpp calibration/log_thinning.cpp
+          calibration/handheld_run.cpp calibration/handheld_run_fit.cpp calibration/handheld_run_result.cpp
+          calibration/handheld_select.cpp calibration/log_thinning.cpp
   PUBLIC compasscal_core PRIVATE Ceres::ceres fmt::fmt)
 compasscal_layer(evaluation
   SOURCES evaluation/evaluation.cpp evaluation/reference.cpp evaluation/error_budget.cpp evaluation/calibration_diff.cpp
