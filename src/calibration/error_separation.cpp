@@ -12,7 +12,9 @@
 #include <algorithm>
 #include <cmath>
 #include <map>
+#include <optional>
 #include <set>
+#include <string>
 
 namespace compasscal {
 
@@ -213,15 +215,11 @@ std::string missing_sweep_hint(const std::vector<SweepReport>& sweeps) {
 
 }  // namespace
 
-AxesAndField separate_axes_and_field(const std::vector<SweepReport>& sweeps,
-                                     const ErrorSeparationOptions& options) {
-  AxesAndField r;
-  if (sweeps.empty()) {
-    r.message = "no sweep: the method needs turns about the platform axes (phases sweep_z, sweep_y, sweep_x)";
-    return r;
-  }
-  const std::vector<Observation> obs = observations(sweeps);
+namespace {
 
+/// Why the sweeps cannot separate the axes and the field whatever the field: every sweep about one body axis,
+/// or a sensor axis that follows no sweep; nullopt when they can.
+std::optional<std::string> excitation_problem(const std::vector<SweepReport>& sweeps) {
   // Every sensor axis must be seen in more than one plane: a sweep about body axis b_s shows only the part of
   // g_i perpendicular to b_s. Field-independent check on the sweeps' body-frame axes.
   std::vector<Vec3> body_axes;
@@ -236,7 +234,7 @@ AxesAndField separate_axes_and_field(const std::vector<SweepReport>& sweeps,
     b.cwiseAbs().maxCoeff(&k);
     const Vec3 b_l = sweeps.front().sweep.P() * sweeps.front().sweep.a();
     const bool vertical = std::abs(b_l.z()) > std::cos(deg2rad(20.0));
-    r.message = fmt::format(
+    return fmt::format(
         "every sweep turns the compass about its {}_b axis{}: sensor axis {} is not excited (it sees an "
         "almost "
         "constant field, so only the parts of the sensor axes across {}_b are seen), and {} cannot be "
@@ -244,30 +242,90 @@ AxesAndField separate_axes_and_field(const std::vector<SweepReport>& sweeps,
         "from a common turn of the sensor triad about that axis; {}",
         "xyz"[k], vertical ? " (a turn about the vertical)" : "", kAxisName[k], "xyz"[k],
         vertical ? "the declination D" : "the field direction", kHorizontalSweepHint);
-    return r;
   }
   // A sensor axis whose output follows no sweep is dead (or disconnected), whatever the protocol.
   double largest = 0.0;
   for (const auto& s : sweeps)
     for (const auto& h : s.axes) largest = std::max(largest, h.amplitude());
-  if (!(largest > 0.0)) {
-    r.message =
-        "the magnetometer's output does not change in any sweep (all three axes constant, e.g. all zero): "
-        "it sees no field; is the sensor connected and the session's mag columns the right ones?";
-    return r;
-  }
+  if (!(largest > 0.0))
+    return "the magnetometer's output does not change in any sweep (all three axes constant, e.g. all zero): "
+           "it sees no field; is the sensor connected and the session's mag columns the right ones?";
   for (int i = 0; i < 3; ++i) {
     double amp = 0.0, noise = 0.0;
     for (const auto& s : sweeps)
       amp = std::max(amp, s.axes[i].amplitude()), noise = std::max(noise, s.axes[i].residual_std);
     if (amp < 20.0 * noise || amp < 1e-3 * largest) {
-      r.message = fmt::format(
+      return fmt::format(
           "sensor axis {} does not respond to the field: its output swings by at most {:.2f} LSB "
           "in every sweep against {:.2f} LSB of noise and {:.0f} LSB on the other axes; a dead or "
           "disconnected sensor?",
           kAxisName[i], amp, noise, largest);
-      return r;
     }
+  }
+  return std::nullopt;
+}
+
+/// What the sweeps leave undetermined, from the null direction of the scaled Jacobian of (g_x, g_y, g_z, D,
+/// I).
+std::string undetermined_message(const Eigen::VectorXd& null, const std::vector<SweepReport>& sweeps) {
+  if (std::abs(null[9]) > 0.1)
+    return fmt::format(
+        "the declination D cannot be separated from a common turn of the sensor triad about the vertical "
+        "by these sweeps (about {}); {}",
+        sweep_axes_text(sweeps), missing_sweep_hint(sweeps));
+  int worst = 0;
+  for (int i = 1; i < 3; ++i)
+    if (null.segment<3>(3 * i).norm() > null.segment<3>(3 * worst).norm()) worst = i;
+  return fmt::format(
+      "sensor axis {} is not determined by the sweeps (it is not excited in every "
+      "direction); {}",
+      kAxisName[worst], kHorizontalSweepHint);
+}
+
+/// The axes and the field from the solution (g, di) and its covariance over (g_x, g_y, g_z, D, I).
+void set_axes_and_field(const double (&g)[3][3], const double (&di)[2], const Eigen::MatrixXd& cov,
+                        AxesAndField* out) {
+  AxesAndField& r = *out;
+  for (int i = 0; i < 3; ++i) r.gains.row(i) = Vec3(g[i][0], g[i][1], g[i][2]).transpose();
+  double D = di[0], I = di[1];
+  // The harmonics cannot tell (g, H) from (-g, -H): take the sensor axes near the body axes of the same name.
+  if (r.gains.diagonal().sum() < 0.0) {
+    r.gains = -r.gains;
+    D += kPi;
+    I = -I;
+  }
+  // Bring I into [-90, 90] (D + 180, 180 - I describes the same direction).
+  const Vec3 H = field_direction(D, I);
+  D = std::atan2(H.y(), H.x());
+  I = std::asin(std::clamp(H.z(), -1.0, 1.0));
+  r.declination_deg = rad2deg(D);
+  r.inclination_deg = rad2deg(I);
+  r.declination_std_deg = rad2deg(std::sqrt(std::max(0.0, cov(9, 9))));
+  r.inclination_std_deg = rad2deg(std::sqrt(std::max(0.0, cov(10, 10))));
+  for (int i = 0; i < 3; ++i) {
+    const Vec3 gi = r.gains.row(i).transpose();
+    const Vec3 u = gi.normalized();
+    r.axes.row(i) = u.transpose();
+    const Mat3 Pu = (Mat3::Identity() - u * u.transpose()) / gi.norm();
+    const Mat3 cu = Pu * cov.block<3, 3>(3 * i, 3 * i) * Pu.transpose();
+    r.axis_std_deg[i] = rad2deg(std::sqrt(std::max(0.0, cu.trace())));
+  }
+}
+
+}  // namespace
+
+AxesAndField separate_axes_and_field(const std::vector<SweepReport>& sweeps,
+                                     const ErrorSeparationOptions& options) {
+  AxesAndField r;
+  if (sweeps.empty()) {
+    r.message = "no sweep: the method needs turns about the platform axes (phases sweep_z, sweep_y, sweep_x)";
+    return r;
+  }
+  const std::vector<Observation> obs = observations(sweeps);
+
+  if (auto problem = excitation_problem(sweeps)) {
+    r.message = *problem;
+    return r;
   }
 
   // Global search over the field direction by variable projection, then a joint refinement.
@@ -321,21 +379,7 @@ AxesAndField separate_axes_and_field(const std::vector<SweepReport>& sweeps,
   const Eigen::JacobiSVD<Eigen::MatrixXd> svd(Js, Eigen::ComputeThinV);
   const Eigen::VectorXd sv = svd.singularValues();
   if (sv[sv.size() - 1] < options.min_identifiability * sv[0]) {
-    const Eigen::VectorXd null = svd.matrixV().col(sv.size() - 1);
-    if (std::abs(null[9]) > 0.1) {
-      r.message = fmt::format(
-          "the declination D cannot be separated from a common turn of the sensor triad about the vertical "
-          "by these sweeps (about {}); {}",
-          sweep_axes_text(sweeps), missing_sweep_hint(sweeps));
-    } else {
-      int worst = 0;
-      for (int i = 1; i < 3; ++i)
-        if (null.segment<3>(3 * i).norm() > null.segment<3>(3 * worst).norm()) worst = i;
-      r.message = fmt::format(
-          "sensor axis {} is not determined by the sweeps (it is not excited in every "
-          "direction); {}",
-          kAxisName[worst], kHorizontalSweepHint);
-    }
+    r.message = undetermined_message(svd.matrixV().col(sv.size() - 1), sweeps);
     return r;
   }
 
@@ -347,30 +391,7 @@ AxesAndField separate_axes_and_field(const std::vector<SweepReport>& sweeps,
   cov = scale.cwiseInverse().asDiagonal() * cov * scale.cwiseInverse().asDiagonal();
   cov *= std::max(1.0, r.chi2_dof);
 
-  for (int i = 0; i < 3; ++i) r.gains.row(i) = Vec3(g[i][0], g[i][1], g[i][2]).transpose();
-  double D = di[0], I = di[1];
-  // The harmonics cannot tell (g, H) from (-g, -H): take the sensor axes near the body axes of the same name.
-  if (r.gains.diagonal().sum() < 0.0) {
-    r.gains = -r.gains;
-    D += kPi;
-    I = -I;
-  }
-  // Bring I into [-90, 90] (D + 180, 180 - I describes the same direction).
-  const Vec3 H = field_direction(D, I);
-  D = std::atan2(H.y(), H.x());
-  I = std::asin(std::clamp(H.z(), -1.0, 1.0));
-  r.declination_deg = rad2deg(D);
-  r.inclination_deg = rad2deg(I);
-  r.declination_std_deg = rad2deg(std::sqrt(std::max(0.0, cov(9, 9))));
-  r.inclination_std_deg = rad2deg(std::sqrt(std::max(0.0, cov(10, 10))));
-  for (int i = 0; i < 3; ++i) {
-    const Vec3 gi = r.gains.row(i).transpose();
-    const Vec3 u = gi.normalized();
-    r.axes.row(i) = u.transpose();
-    const Mat3 Pu = (Mat3::Identity() - u * u.transpose()) / gi.norm();
-    const Mat3 cu = Pu * cov.block<3, 3>(3 * i, 3 * i) * Pu.transpose();
-    r.axis_std_deg[i] = rad2deg(std::sqrt(std::max(0.0, cu.trace())));
-  }
+  set_axes_and_field(g, di, cov, &r);
   r.ok = true;
   return r;
 }

@@ -343,6 +343,53 @@ RobustScale robust_scale(double r, const double rho[3]) {
   return corrector(r, rho);
 }
 
+namespace {
+
+/// J^T J of the loss-weighted Jacobian at the estimate (l, b, I) over the parameters of `blocks`, and the
+/// cost there (`cost_out`): from the problem's per-sample blocks, else from the analytic rows with the
+/// prior's.
+Eigen::MatrixXd normal_matrix(const MlProblem& pr, const std::vector<FitSample>& samples,
+                              const RobustLoss& loss, ceres::Problem* problem,
+                              const std::vector<double*>& blocks, ceres::CostFunction* prior, const double* l,
+                              const Vec3& b, double I, double* cost_out) {
+  Eigen::MatrixXd JtJ;
+  double& cost = *cost_out;
+  const int n = shape_size(pr.shape);
+  if (pr.per_sample_blocks) {
+    ceres::Problem::EvaluateOptions eo;
+    eo.parameter_blocks = blocks;
+    std::vector<double> residuals;
+    ceres::CRSMatrix crs;
+    problem->Evaluate(eo, &cost, &residuals, nullptr, &crs);
+    // J^T J accumulated row by row from the sparse Jacobian (no dense copy of thousands of rows).
+    JtJ = Eigen::MatrixXd::Zero(crs.num_cols, crs.num_cols);
+    for (int r = 0; r < crs.num_rows; ++r)
+      for (int k = crs.rows[std::size_t(r)]; k < crs.rows[std::size_t(r) + 1]; ++k)
+        for (int k2 = crs.rows[std::size_t(r)]; k2 < crs.rows[std::size_t(r) + 1]; ++k2)
+          JtJ(crs.cols[std::size_t(k)], crs.cols[std::size_t(k2)]) +=
+              crs.values[std::size_t(k)] * crs.values[std::size_t(k2)];
+  } else {
+    // The same sums from the analytic rows, and the prior's rows (automatic differentiation) added.
+    NormalSums<13> sums;
+    ml_rows(pr, samples, loss, l, b.data(), I, &sums, true, true);
+    const Eigen::Matrix<double, 13, Eigen::Dynamic> P = ml_parameter_map(pr);
+    JtJ = P.transpose() * sums.H() * P;
+    cost = 0.5 * sums.rho();
+    if (prior) {
+      double res[6], jac[6 * 9];
+      double* jacs[1] = {jac};
+      const double* params[1] = {l};
+      prior->Evaluate(params, res, jacs);
+      const Eigen::Map<const Eigen::Matrix<double, 6, Eigen::Dynamic, Eigen::RowMajor>> Jp(jac, 6, n);
+      JtJ.topLeftCorner(n, n) += Jp.transpose() * Jp;
+      cost += 0.5 * Eigen::Map<const Eigen::Matrix<double, 6, 1>>(res).squaredNorm();
+    }
+  }
+  return JtJ;
+}
+
+}  // namespace
+
 MlSolution solve_ml(const MlProblem& pr, const std::vector<FitSample>& samples, const MlSolution& start) {
   const auto t0 = std::chrono::steady_clock::now();
   const Shape s = pr.shape;
@@ -412,38 +459,9 @@ MlSolution solve_ml(const MlProblem& pr, const std::vector<FitSample>& samples, 
     return out;
   }
   // The covariance: (J^T J)^-1 of the loss-weighted Jacobian at the estimate, mapped to [vec(L), b, I].
-  Eigen::MatrixXd JtJ;
   double cost = 0.0;
-  if (pr.per_sample_blocks) {
-    ceres::Problem::EvaluateOptions eo;
-    eo.parameter_blocks = blocks;
-    std::vector<double> residuals;
-    ceres::CRSMatrix crs;
-    problem.Evaluate(eo, &cost, &residuals, nullptr, &crs);
-    // J^T J accumulated row by row from the sparse Jacobian (no dense copy of thousands of rows).
-    JtJ = Eigen::MatrixXd::Zero(crs.num_cols, crs.num_cols);
-    for (int r = 0; r < crs.num_rows; ++r)
-      for (int k = crs.rows[std::size_t(r)]; k < crs.rows[std::size_t(r) + 1]; ++k)
-        for (int k2 = crs.rows[std::size_t(r)]; k2 < crs.rows[std::size_t(r) + 1]; ++k2)
-          JtJ(crs.cols[std::size_t(k)], crs.cols[std::size_t(k2)]) +=
-              crs.values[std::size_t(k)] * crs.values[std::size_t(k2)];
-  } else {
-    // The same sums from the analytic rows, and the prior's rows (automatic differentiation) added.
-    NormalSums<13> sums;
-    ml_rows(pr, samples, loss, l.data(), b.data(), I, &sums, true, true);
-    const Eigen::Matrix<double, 13, Eigen::Dynamic> P = ml_parameter_map(pr);
-    JtJ = P.transpose() * sums.H() * P;
-    cost = 0.5 * sums.rho();
-    if (prior) {
-      double res[6], jac[6 * 9];
-      double* jacs[1] = {jac};
-      const double* params[1] = {l.data()};
-      prior->Evaluate(params, res, jacs);
-      const Eigen::Map<const Eigen::Matrix<double, 6, Eigen::Dynamic, Eigen::RowMajor>> Jp(jac, 6, n);
-      JtJ.topLeftCorner(n, n) += Jp.transpose() * Jp;
-      cost += 0.5 * Eigen::Map<const Eigen::Matrix<double, 6, 1>>(res).squaredNorm();
-    }
-  }
+  const Eigen::MatrixXd JtJ =
+      normal_matrix(pr, samples, loss, &problem, blocks, prior, l.data(), b, I, &cost);
   // Its columns scaled to unit norm: L (about 1 / gain) and b (LSB) differ by many orders of magnitude.
   const Eigen::VectorXd scale = JtJ.diagonal().cwiseSqrt().cwiseMax(1e-300).cwiseInverse();
   const Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> eig(scale.asDiagonal() * JtJ * scale.asDiagonal());
