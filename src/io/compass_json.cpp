@@ -137,6 +137,30 @@ void unknown_keys(const json& doc, const std::string& source, std::vector<std::s
   }
 }
 
+/// The platform's errors from its object `p`.
+void read_platform(const Reader& rd, const json& p, PlatformModel* platform) {
+  if (p.contains("base_tilt_deg")) {
+    const Eigen::Vector2d t = rd.vec<2>(p["base_tilt_deg"], "platform.base_tilt_deg");
+    platform->base_tilt_x_deg = t.x();
+    platform->base_tilt_y_deg = t.y();
+  }
+  const json& np =
+      rd.object(p, "axis_nonperpendicularity_deg", "platform.axis_nonperpendicularity_deg", false);
+  if (!np.is_null()) {
+    platform->nonperp_yz_deg = rd.number_or(np, "yz", "platform.axis_nonperpendicularity_deg.yz", 0.0);
+    platform->nonperp_xz_deg = rd.number_or(np, "xz", "platform.axis_nonperpendicularity_deg.xz", 0.0);
+    platform->nonperp_xy_deg = rd.number_or(np, "xy", "platform.axis_nonperpendicularity_deg.xy", 0.0);
+  }
+  if (p.contains("mount_deg")) platform->mount_deg = rd.vec<3>(p["mount_deg"], "platform.mount_deg");
+  platform->encoder_resolution_deg =
+      rd.number_or(p, "encoder_resolution_deg", "platform.encoder_resolution_deg", 0.0);
+  platform->setting_error_deg = rd.number_or(p, "setting_error_deg", "platform.setting_error_deg", 0.0);
+  platform->remount_std_deg = rd.number_or(p, "remount_std_deg", "platform.remount_std_deg", 0.0);
+  if (platform->encoder_resolution_deg < 0 || platform->setting_error_deg < 0)
+    rd.fail("platform", "encoder_resolution_deg and setting_error_deg must not be negative");
+  if (platform->remount_std_deg < 0) rd.fail("platform.remount_std_deg", "must not be negative");
+}
+
 }  // namespace
 
 Compass compass_from_json(const std::string& text, const std::string& source,
@@ -216,28 +240,7 @@ Compass compass_from_json(const std::string& text, const std::string& source,
   }
 
   const json& p = rd.object(doc, "platform", "platform", false);
-  if (!p.is_null()) {
-    if (p.contains("base_tilt_deg")) {
-      const Eigen::Vector2d t = rd.vec<2>(p["base_tilt_deg"], "platform.base_tilt_deg");
-      c.platform.base_tilt_x_deg = t.x();
-      c.platform.base_tilt_y_deg = t.y();
-    }
-    const json& np =
-        rd.object(p, "axis_nonperpendicularity_deg", "platform.axis_nonperpendicularity_deg", false);
-    if (!np.is_null()) {
-      c.platform.nonperp_yz_deg = rd.number_or(np, "yz", "platform.axis_nonperpendicularity_deg.yz", 0.0);
-      c.platform.nonperp_xz_deg = rd.number_or(np, "xz", "platform.axis_nonperpendicularity_deg.xz", 0.0);
-      c.platform.nonperp_xy_deg = rd.number_or(np, "xy", "platform.axis_nonperpendicularity_deg.xy", 0.0);
-    }
-    if (p.contains("mount_deg")) c.platform.mount_deg = rd.vec<3>(p["mount_deg"], "platform.mount_deg");
-    c.platform.encoder_resolution_deg =
-        rd.number_or(p, "encoder_resolution_deg", "platform.encoder_resolution_deg", 0.0);
-    c.platform.setting_error_deg = rd.number_or(p, "setting_error_deg", "platform.setting_error_deg", 0.0);
-    c.platform.remount_std_deg = rd.number_or(p, "remount_std_deg", "platform.remount_std_deg", 0.0);
-    if (c.platform.encoder_resolution_deg < 0 || c.platform.setting_error_deg < 0)
-      rd.fail("platform", "encoder_resolution_deg and setting_error_deg must not be negative");
-    if (c.platform.remount_std_deg < 0) rd.fail("platform.remount_std_deg", "must not be negative");
-  }
+  if (!p.is_null()) read_platform(rd, p, &c.platform);
   return c;
 }
 

@@ -311,172 +311,196 @@ double gauss_per_field_unit(const Compass& cal, const ExportOptions& o) {
       excerpt(cal.field.unit)));
 }
 
-std::string export_calibration(const Compass& cal, ExportFormat format, const ExportOptions& o,
-                               std::vector<std::string>* notes) {
-  const std::string header_note =
-      fmt::format("from the calibration {} by compasscal {}", export_text(o.source, format), kVersion);
-  const Mat3 C = correction_matrix(cal.mag);
+namespace {
+
+/// The C header's and the JSON correction's matrices and offsets checked against the format's numbers, and
+/// the correction computed in its arithmetic.
+void check_correction_numbers(const NumberLimits& lim, const Compass& cal, ExportFormat format,
+                              const Mat3& C) {
   const Vec3& b = cal.mag.bias_lsb;
-  NumberLimits lim;
-  lim.is_float = format != ExportFormat::kJson;
-  lim.source = printable(display_name(o.source));
-  if (format == ExportFormat::kJson || format == ExportFormat::kCHeader) {
-    const char* const names[2][4] = {
-        {"COMPASSCAL_MAG_MATRIX", "COMPASSCAL_MAG_BIAS_LSB", "COMPASSCAL_ACC_MATRIX",
-         "COMPASSCAL_ACC_OFFSET_G"},
-        {"magnetometer.matrix", "magnetometer.offset_lsb", "accelerometer.matrix", "accelerometer.offset_g"}};
-    const auto& n = names[format == ExportFormat::kJson ? 1 : 0];
-    lim.check(n[0], C.reshaped());
-    lim.check(n[1], b, cal.field.magnitude / C.reshaped().stableNorm());  // beside the field's output, LSB
-    lim.check(n[2], cal.acc.matrix.reshaped());
-    lim.check(n[3], cal.acc.offset_g, 1.0);  // beside 1 g
-    check_arithmetic(lim, cal, C);
+  const char* const names[2][4] = {
+      {"COMPASSCAL_MAG_MATRIX", "COMPASSCAL_MAG_BIAS_LSB", "COMPASSCAL_ACC_MATRIX",
+       "COMPASSCAL_ACC_OFFSET_G"},
+      {"magnetometer.matrix", "magnetometer.offset_lsb", "accelerometer.matrix", "accelerometer.offset_g"}};
+  const auto& n = names[format == ExportFormat::kJson ? 1 : 0];
+  lim.check(n[0], C.reshaped());
+  lim.check(n[1], b, cal.field.magnitude / C.reshaped().stableNorm());  // beside the field's output, LSB
+  lim.check(n[2], cal.acc.matrix.reshaped());
+  lim.check(n[3], cal.acc.offset_g, 1.0);  // beside 1 g
+  check_arithmetic(lim, cal, C);
+}
+
+/// ArduPilot's COMPASS_ parameters from the symmetric correction s.
+std::string ardupilot_parameters(const Compass& cal, const SymmetricCorrection& s, const ExportOptions& o,
+                                 const NumberLimits& lim, const Mat3& C, const std::string& header_note,
+                                 std::vector<std::string>* notes) {
+  const ExportFormat format = ExportFormat::kArduPilot;
+  const Mat3& M = s.matrix;
+  const double field_gauss = s.gauss_per_unit * cal.field.magnitude;
+  std::string t;
+  const Vec3 ofs = -1000.0 * s.offset_gauss;  // mG, added by ArduPilot
+  const Vec3 dia = M.diagonal(), odi(M(0, 1), M(0, 2), M(1, 2));
+  lim.check("COMPASS_OFS_X..Z", ofs, 1000.0 * field_gauss);
+  lim.check("COMPASS_DIA_X..Z and COMPASS_ODI_X..Z", M.reshaped());
+  check_arithmetic(lim, cal, C);
+  // AP_Compass_Backend::correct_field takes diagonals that are all zero (below FLT_EPSILON each,
+  // AP_Math's is_zero) as 1: the correction would silently be none.
+  if (dia.cwiseAbs().maxCoeff() < kFloatEps)
+    lim.refuse(
+        fmt::format("COMPASS_DIA_X..Z would be at most {}, below FLT_EPSILON ({}), which ArduPilot "
+                    "reads as no diagonals and replaces by 1",
+                    num(dia.cwiseAbs().maxCoeff()), num(kFloatEps)));
+  range_note(notes, "the field's magnitude (mG)", 1000.0 * field_gauss, 150.0, 950.0,
+             "the field strengths ArduPilot's calibrator accepts (FIELD_RADIUS_MIN..MAX)");
+  const char* const xyz[3] = {"X", "Y", "Z"};
+  const std::string calibrator = "the range ArduPilot's own calibrator accepts (CompassCalibrator)";
+  for (int i = 0; i < 3; ++i) {
+    range_note(notes, fmt::format("COMPASS_DIA_{}", xyz[i]), dia[i], 0.2, 5.0, calibrator);
+    range_note(notes, fmt::format("COMPASS_ODI_{}", xyz[i]), odi[i], -1.0, 1.0, calibrator);
+    range_note(
+        notes, fmt::format("COMPASS_OFS_{}", xyz[i]), ofs[i], -o.ardupilot_offs_max_mg,
+        o.ardupilot_offs_max_mg,
+        "COMPASS_OFFS_MAX, beyond which ArduPilot's calibrator and its arming check refuse the offsets");
   }
-  if (format == ExportFormat::kArduPilot || format == ExportFormat::kPx4) {
-    const double lsb_per_gauss =
-        require_positive(o.lsb_per_gauss, "the driver's scale in LSB per gauss",
-                         "the autopilots correct a field their driver has already scaled to gauss");
-    lim.check("compasscal's correction matrix", C.reshaped());
-    if (ldexp_all(C, -scale_exponent(C)).determinant() <= 0.0)
-      throw InputError(fmt::format(
-          "{}: the calibration's sensor axes are left-handed (det C < 0): no symmetric matrix can correct "
-          "them",
-          lim.source));
-    const SymmetricCorrection s = symmetric_correction(cal, lsb_per_gauss, gauss_per_field_unit(cal, o));
-    const std::string cost = fmt::format(
-        "{} cannot hold the rotation part of the correction ({:.2f} deg): it costs {:.2f} deg of heading at "
-        "most, {:.2f} deg rms, at level{}",
-        format == ExportFormat::kArduPilot ? "ArduPilot's parameters" : "PX4's parameters",
-        s.rotation_lost_deg, s.heading_error_max_deg, s.heading_error_rms_deg,
-        s.heading_cost_in_horizontal_field
-            ? fmt::format(" in a horizontal field (the calibration's, I = {} deg, gives no heading)",
-                          num(cal.field.inclination_deg))
-            : std::string());
-    if (!(s.heading_error_max_deg <= o.max_heading_cost_deg))
-      throw HeadingCostError(fmt::format("{}: cannot export: {}, more than the {} deg allowed", lim.source,
-                                         cost, num(o.max_heading_cost_deg)),
-                             s.heading_error_max_deg);
-    if (notes != nullptr) notes->push_back(cost);
-    const Mat3& M = s.matrix;
-    const double field_gauss = s.gauss_per_unit * cal.field.magnitude;
-    std::string t;
-    if (format == ExportFormat::kArduPilot) {
-      const Vec3 ofs = -1000.0 * s.offset_gauss;  // mG, added by ArduPilot
-      const Vec3 dia = M.diagonal(), odi(M(0, 1), M(0, 2), M(1, 2));
-      lim.check("COMPASS_OFS_X..Z", ofs, 1000.0 * field_gauss);
-      lim.check("COMPASS_DIA_X..Z and COMPASS_ODI_X..Z", M.reshaped());
-      check_arithmetic(lim, cal, C);
-      // AP_Compass_Backend::correct_field takes diagonals that are all zero (below FLT_EPSILON each,
-      // AP_Math's is_zero) as 1: the correction would silently be none.
-      if (dia.cwiseAbs().maxCoeff() < kFloatEps)
-        lim.refuse(
-            fmt::format("COMPASS_DIA_X..Z would be at most {}, below FLT_EPSILON ({}), which ArduPilot "
-                        "reads as no diagonals and replaces by 1",
-                        num(dia.cwiseAbs().maxCoeff()), num(kFloatEps)));
-      range_note(notes, "the field's magnitude (mG)", 1000.0 * field_gauss, 150.0, 950.0,
-                 "the field strengths ArduPilot's calibrator accepts (FIELD_RADIUS_MIN..MAX)");
-      const char* const xyz[3] = {"X", "Y", "Z"};
-      const std::string calibrator = "the range ArduPilot's own calibrator accepts (CompassCalibrator)";
-      for (int i = 0; i < 3; ++i) {
-        range_note(notes, fmt::format("COMPASS_DIA_{}", xyz[i]), dia[i], 0.2, 5.0, calibrator);
-        range_note(notes, fmt::format("COMPASS_ODI_{}", xyz[i]), odi[i], -1.0, 1.0, calibrator);
-        range_note(
-            notes, fmt::format("COMPASS_OFS_{}", xyz[i]), ofs[i], -o.ardupilot_offs_max_mg,
-            o.ardupilot_offs_max_mg,
-            "COMPASS_OFFS_MAX, beyond which ArduPilot's calibrator and its arming check refuse the offsets");
-      }
-      t += fmt::format("# ArduPilot compass parameters {}.\n", header_note);
-      t += "# ArduPilot corrects the field in milligauss, in the board frame, as (AP_Compass_Backend)\n";
-      t += "#   corrected = [[DIA_X, ODI_X, ODI_Y], [ODI_X, DIA_Y, ODI_Z], [ODI_Y, ODI_Z, DIA_Z]] * "
-           "(COMPASS_SCALE * (field + OFS))\n";
-      t +=
-          "# OFS = -b * 1000 / lsb_per_gauss: ArduPilot adds its offsets, compasscal subtracts its bias b.\n";
-      t +=
-          firmware_notes(cal, s, o, format,
-                         "the session's mag_x..z are the field as ArduPilot sees it after COMPASS_ORIENT = 0 "
-                         "and AHRS_ORIENTATION = 0 (body x forward, y right, z down).");
-      t += fmt::format("COMPASS_OFS_X,{}\nCOMPASS_OFS_Y,{}\nCOMPASS_OFS_Z,{}\n", num(ofs.x()), num(ofs.y()),
-                       num(ofs.z()));
-      t += fmt::format("COMPASS_DIA_X,{}\nCOMPASS_DIA_Y,{}\nCOMPASS_DIA_Z,{}\n", num(M(0, 0)), num(M(1, 1)),
-                       num(M(2, 2)));
-      t += fmt::format("COMPASS_ODI_X,{}\nCOMPASS_ODI_Y,{}\nCOMPASS_ODI_Z,{}\n", num(M(0, 1)), num(M(0, 2)),
-                       num(M(1, 2)));
-      t += "COMPASS_SCALE,1\n";
-      return t;
-    }
-    const Vec3& off = s.offset_gauss;  // gauss, subtracted by PX4
-    lim.check("CAL_MAG0_XOFF..ZOFF", off, field_gauss);
-    lim.check("CAL_MAG0_xSCALE and CAL_MAG0_xODIAG", M.reshaped());
-    check_arithmetic(lim, cal, C);
-    for (int i = 0; i < 3; ++i)
-      range_note(notes, fmt::format("CAL_MAG0_{}SCALE", "XYZ"[i]), M(i, i), 0.1, 3.0,
-                 "the range of PX4's parameter definition (CAL_MAGn_xSCALE)");
-    t += fmt::format("# PX4 magnetometer parameters {}, for the nsh or MAVLink console.\n", header_note);
-    t += "# PX4 corrects the field in gauss, in the sensor frame, as (calibration::Magnetometer::Correct)\n";
-    t += "#   corrected = R(CAL_MAG0_ROT) * [[XSCALE, XODIAG, YODIAG], [XODIAG, YSCALE, ZODIAG], "
-         "[YODIAG, ZODIAG, ZSCALE]] * (field - OFF)\n";
-    t += "# OFF = b / lsb_per_gauss: PX4 subtracts its offsets, as compasscal subtracts its bias b.\n";
-    t +=
-        firmware_notes(cal, s, o, format,
-                       "the session's mag_x..z are the sensor's axes as the PX4 driver reports them, aligned "
-                       "with the body (CAL_MAG0_ROT 0 for an external magnetometer; an internal one follows "
-                       "SENS_BOARD_ROT, which must then be 0).");
-    t += fmt::format("param set CAL_MAG0_XOFF {}\nparam set CAL_MAG0_YOFF {}\nparam set CAL_MAG0_ZOFF {}\n",
-                     num(off.x()), num(off.y()), num(off.z()));
-    t += fmt::format(
-        "param set CAL_MAG0_XSCALE {}\nparam set CAL_MAG0_YSCALE {}\nparam set CAL_MAG0_ZSCALE {}\n",
-        num(M(0, 0)), num(M(1, 1)), num(M(2, 2)));
-    t += fmt::format(
-        "param set CAL_MAG0_XODIAG {}\nparam set CAL_MAG0_YODIAG {}\nparam set CAL_MAG0_ZODIAG {}\n",
-        num(M(0, 1)), num(M(0, 2)), num(M(1, 2)));
-    t += "param set CAL_MAG0_ROT 0\n";
-    return t;
-  }
-  if (format == ExportFormat::kCHeader) {
-    std::string t;
-    t += fmt::format("/* compasscal correction {}.\n", header_note);
-    t += " * Magnetometer (docs/model.md M3, paper eq. 11): h_b = COMPASSCAL_MAG_MATRIX * (raw - "
-         "COMPASSCAL_MAG_BIAS_LSB),\n";
-    t += fmt::format(" *   raw in LSB, h_b in {} in the body frame (x forward, y right, z down).\n",
-                     export_text(cal.field.unit, format));
-    t += " * Accelerometer (M4, paper eq. 12): f_b = COMPASSCAL_ACC_MATRIX * raw + COMPASSCAL_ACC_OFFSET_G, "
-         "in g.\n";
-    t += " * Define COMPASSCAL_REAL (default float) before including to compute in another type. */\n";
-    t += "#ifndef COMPASSCAL_CORRECTION_H\n#define COMPASSCAL_CORRECTION_H\n\n";
-    t += "#ifndef COMPASSCAL_REAL\n#define COMPASSCAL_REAL float\n#endif\n\n";
-    // C89 has no inline (and no aggregate initialiser that is not constant): C99's inline, GCC's __inline__
-    // in C89 mode, else plain static functions.
-    t += "#ifndef COMPASSCAL_INLINE\n"
-         "#if defined(__STDC_VERSION__) && __STDC_VERSION__ >= 199901L\n#define COMPASSCAL_INLINE inline\n"
-         "#elif defined(__GNUC__)\n#define COMPASSCAL_INLINE __inline__\n"
-         "#else\n#define COMPASSCAL_INLINE\n#endif\n#endif\n\n";
-    t += fmt::format("static const COMPASSCAL_REAL COMPASSCAL_MAG_BIAS_LSB[3] = {};\n", vec_c(b));
-    t += fmt::format("static const COMPASSCAL_REAL COMPASSCAL_MAG_MATRIX[3][3] = {};\n", mat_c(C));
-    t += fmt::format("static const COMPASSCAL_REAL COMPASSCAL_ACC_MATRIX[3][3] = {};\n",
-                     mat_c(cal.acc.matrix));
-    t += fmt::format("static const COMPASSCAL_REAL COMPASSCAL_ACC_OFFSET_G[3] = {};\n\n",
-                     vec_c(cal.acc.offset_g));
-    t += "/* h_b from a raw magnetometer output. */\n"
-         "static COMPASSCAL_INLINE void compasscal_correct_mag(const COMPASSCAL_REAL raw[3], "
-         "COMPASSCAL_REAL h_b[3]) {\n"
-         "  COMPASSCAL_REAL d[3];\n"
-         "  int i;\n"
-         "  for (i = 0; i < 3; ++i) d[i] = raw[i] - COMPASSCAL_MAG_BIAS_LSB[i];\n"
-         "  for (i = 0; i < 3; ++i)\n"
-         "    h_b[i] = COMPASSCAL_MAG_MATRIX[i][0] * d[0] + COMPASSCAL_MAG_MATRIX[i][1] * d[1] +\n"
-         "             COMPASSCAL_MAG_MATRIX[i][2] * d[2];\n"
-         "}\n\n"
-         "/* f_b (g) from a raw accelerometer output. */\n"
-         "static COMPASSCAL_INLINE void compasscal_correct_acc(const COMPASSCAL_REAL raw[3], "
-         "COMPASSCAL_REAL f_b[3]) {\n"
-         "  int i;\n"
-         "  for (i = 0; i < 3; ++i)\n"
-         "    f_b[i] = COMPASSCAL_ACC_MATRIX[i][0] * raw[0] + COMPASSCAL_ACC_MATRIX[i][1] * raw[1] +\n"
-         "             COMPASSCAL_ACC_MATRIX[i][2] * raw[2] + COMPASSCAL_ACC_OFFSET_G[i];\n"
-         "}\n\n"
-         "#endif /* COMPASSCAL_CORRECTION_H */\n";
-    return t;
-  }
+  t += fmt::format("# ArduPilot compass parameters {}.\n", header_note);
+  t += "# ArduPilot corrects the field in milligauss, in the board frame, as (AP_Compass_Backend)\n";
+  t += "#   corrected = [[DIA_X, ODI_X, ODI_Y], [ODI_X, DIA_Y, ODI_Z], [ODI_Y, ODI_Z, DIA_Z]] * "
+       "(COMPASS_SCALE * (field + OFS))\n";
+  t += "# OFS = -b * 1000 / lsb_per_gauss: ArduPilot adds its offsets, compasscal subtracts its bias b.\n";
+  t += firmware_notes(cal, s, o, format,
+                      "the session's mag_x..z are the field as ArduPilot sees it after COMPASS_ORIENT = 0 "
+                      "and AHRS_ORIENTATION = 0 (body x forward, y right, z down).");
+  t += fmt::format("COMPASS_OFS_X,{}\nCOMPASS_OFS_Y,{}\nCOMPASS_OFS_Z,{}\n", num(ofs.x()), num(ofs.y()),
+                   num(ofs.z()));
+  t += fmt::format("COMPASS_DIA_X,{}\nCOMPASS_DIA_Y,{}\nCOMPASS_DIA_Z,{}\n", num(M(0, 0)), num(M(1, 1)),
+                   num(M(2, 2)));
+  t += fmt::format("COMPASS_ODI_X,{}\nCOMPASS_ODI_Y,{}\nCOMPASS_ODI_Z,{}\n", num(M(0, 1)), num(M(0, 2)),
+                   num(M(1, 2)));
+  t += "COMPASS_SCALE,1\n";
+  return t;
+}
+
+/// PX4's CAL_MAG0_ parameters from the symmetric correction s.
+std::string px4_parameters(const Compass& cal, const SymmetricCorrection& s, const ExportOptions& o,
+                           const NumberLimits& lim, const Mat3& C, const std::string& header_note,
+                           std::vector<std::string>* notes) {
+  const ExportFormat format = ExportFormat::kPx4;
+  const Mat3& M = s.matrix;
+  const double field_gauss = s.gauss_per_unit * cal.field.magnitude;
+  std::string t;
+  const Vec3& off = s.offset_gauss;  // gauss, subtracted by PX4
+  lim.check("CAL_MAG0_XOFF..ZOFF", off, field_gauss);
+  lim.check("CAL_MAG0_xSCALE and CAL_MAG0_xODIAG", M.reshaped());
+  check_arithmetic(lim, cal, C);
+  for (int i = 0; i < 3; ++i)
+    range_note(notes, fmt::format("CAL_MAG0_{}SCALE", "XYZ"[i]), M(i, i), 0.1, 3.0,
+               "the range of PX4's parameter definition (CAL_MAGn_xSCALE)");
+  t += fmt::format("# PX4 magnetometer parameters {}, for the nsh or MAVLink console.\n", header_note);
+  t += "# PX4 corrects the field in gauss, in the sensor frame, as (calibration::Magnetometer::Correct)\n";
+  t += "#   corrected = R(CAL_MAG0_ROT) * [[XSCALE, XODIAG, YODIAG], [XODIAG, YSCALE, ZODIAG], "
+       "[YODIAG, ZODIAG, ZSCALE]] * (field - OFF)\n";
+  t += "# OFF = b / lsb_per_gauss: PX4 subtracts its offsets, as compasscal subtracts its bias b.\n";
+  t += firmware_notes(cal, s, o, format,
+                      "the session's mag_x..z are the sensor's axes as the PX4 driver reports them, aligned "
+                      "with the body (CAL_MAG0_ROT 0 for an external magnetometer; an internal one follows "
+                      "SENS_BOARD_ROT, which must then be 0).");
+  t += fmt::format("param set CAL_MAG0_XOFF {}\nparam set CAL_MAG0_YOFF {}\nparam set CAL_MAG0_ZOFF {}\n",
+                   num(off.x()), num(off.y()), num(off.z()));
+  t += fmt::format(
+      "param set CAL_MAG0_XSCALE {}\nparam set CAL_MAG0_YSCALE {}\nparam set CAL_MAG0_ZSCALE {}\n",
+      num(M(0, 0)), num(M(1, 1)), num(M(2, 2)));
+  t += fmt::format(
+      "param set CAL_MAG0_XODIAG {}\nparam set CAL_MAG0_YODIAG {}\nparam set CAL_MAG0_ZODIAG {}\n",
+      num(M(0, 1)), num(M(0, 2)), num(M(1, 2)));
+  t += "param set CAL_MAG0_ROT 0\n";
+  return t;
+}
+
+/// An autopilot's parameters: the symmetric correction its firmware can hold, refused where the rotation it
+/// cannot hold costs more heading than allowed.
+std::string autopilot_parameters(const Compass& cal, ExportFormat format, const ExportOptions& o,
+                                 const NumberLimits& lim, const Mat3& C, const std::string& header_note,
+                                 std::vector<std::string>* notes) {
+  const double lsb_per_gauss =
+      require_positive(o.lsb_per_gauss, "the driver's scale in LSB per gauss",
+                       "the autopilots correct a field their driver has already scaled to gauss");
+  lim.check("compasscal's correction matrix", C.reshaped());
+  if (ldexp_all(C, -scale_exponent(C)).determinant() <= 0.0)
+    throw InputError(fmt::format(
+        "{}: the calibration's sensor axes are left-handed (det C < 0): no symmetric matrix can correct "
+        "them",
+        lim.source));
+  const SymmetricCorrection s = symmetric_correction(cal, lsb_per_gauss, gauss_per_field_unit(cal, o));
+  const std::string cost = fmt::format(
+      "{} cannot hold the rotation part of the correction ({:.2f} deg): it costs {:.2f} deg of heading at "
+      "most, {:.2f} deg rms, at level{}",
+      format == ExportFormat::kArduPilot ? "ArduPilot's parameters" : "PX4's parameters", s.rotation_lost_deg,
+      s.heading_error_max_deg, s.heading_error_rms_deg,
+      s.heading_cost_in_horizontal_field
+          ? fmt::format(" in a horizontal field (the calibration's, I = {} deg, gives no heading)",
+                        num(cal.field.inclination_deg))
+          : std::string());
+  if (!(s.heading_error_max_deg <= o.max_heading_cost_deg))
+    throw HeadingCostError(fmt::format("{}: cannot export: {}, more than the {} deg allowed", lim.source,
+                                       cost, num(o.max_heading_cost_deg)),
+                           s.heading_error_max_deg);
+  if (notes != nullptr) notes->push_back(cost);
+  return format == ExportFormat::kArduPilot ? ardupilot_parameters(cal, s, o, lim, C, header_note, notes)
+                                            : px4_parameters(cal, s, o, lim, C, header_note, notes);
+}
+
+/// The C header: the correction's constants and two functions that apply it.
+std::string c_header(const Compass& cal, const Mat3& C, const std::string& header_note) {
+  const ExportFormat format = ExportFormat::kCHeader;
+  const Vec3& b = cal.mag.bias_lsb;
+  std::string t;
+  t += fmt::format("/* compasscal correction {}.\n", header_note);
+  t += " * Magnetometer (docs/model.md M3, paper eq. 11): h_b = COMPASSCAL_MAG_MATRIX * (raw - "
+       "COMPASSCAL_MAG_BIAS_LSB),\n";
+  t += fmt::format(" *   raw in LSB, h_b in {} in the body frame (x forward, y right, z down).\n",
+                   export_text(cal.field.unit, format));
+  t += " * Accelerometer (M4, paper eq. 12): f_b = COMPASSCAL_ACC_MATRIX * raw + COMPASSCAL_ACC_OFFSET_G, "
+       "in g.\n";
+  t += " * Define COMPASSCAL_REAL (default float) before including to compute in another type. */\n";
+  t += "#ifndef COMPASSCAL_CORRECTION_H\n#define COMPASSCAL_CORRECTION_H\n\n";
+  t += "#ifndef COMPASSCAL_REAL\n#define COMPASSCAL_REAL float\n#endif\n\n";
+  // C89 has no inline (and no aggregate initialiser that is not constant): C99's inline, GCC's __inline__
+  // in C89 mode, else plain static functions.
+  t += "#ifndef COMPASSCAL_INLINE\n"
+       "#if defined(__STDC_VERSION__) && __STDC_VERSION__ >= 199901L\n#define COMPASSCAL_INLINE inline\n"
+       "#elif defined(__GNUC__)\n#define COMPASSCAL_INLINE __inline__\n"
+       "#else\n#define COMPASSCAL_INLINE\n#endif\n#endif\n\n";
+  t += fmt::format("static const COMPASSCAL_REAL COMPASSCAL_MAG_BIAS_LSB[3] = {};\n", vec_c(b));
+  t += fmt::format("static const COMPASSCAL_REAL COMPASSCAL_MAG_MATRIX[3][3] = {};\n", mat_c(C));
+  t += fmt::format("static const COMPASSCAL_REAL COMPASSCAL_ACC_MATRIX[3][3] = {};\n", mat_c(cal.acc.matrix));
+  t += fmt::format("static const COMPASSCAL_REAL COMPASSCAL_ACC_OFFSET_G[3] = {};\n\n",
+                   vec_c(cal.acc.offset_g));
+  t += "/* h_b from a raw magnetometer output. */\n"
+       "static COMPASSCAL_INLINE void compasscal_correct_mag(const COMPASSCAL_REAL raw[3], "
+       "COMPASSCAL_REAL h_b[3]) {\n"
+       "  COMPASSCAL_REAL d[3];\n"
+       "  int i;\n"
+       "  for (i = 0; i < 3; ++i) d[i] = raw[i] - COMPASSCAL_MAG_BIAS_LSB[i];\n"
+       "  for (i = 0; i < 3; ++i)\n"
+       "    h_b[i] = COMPASSCAL_MAG_MATRIX[i][0] * d[0] + COMPASSCAL_MAG_MATRIX[i][1] * d[1] +\n"
+       "             COMPASSCAL_MAG_MATRIX[i][2] * d[2];\n"
+       "}\n\n"
+       "/* f_b (g) from a raw accelerometer output. */\n"
+       "static COMPASSCAL_INLINE void compasscal_correct_acc(const COMPASSCAL_REAL raw[3], "
+       "COMPASSCAL_REAL f_b[3]) {\n"
+       "  int i;\n"
+       "  for (i = 0; i < 3; ++i)\n"
+       "    f_b[i] = COMPASSCAL_ACC_MATRIX[i][0] * raw[0] + COMPASSCAL_ACC_MATRIX[i][1] * raw[1] +\n"
+       "             COMPASSCAL_ACC_MATRIX[i][2] * raw[2] + COMPASSCAL_ACC_OFFSET_G[i];\n"
+       "}\n\n"
+       "#endif /* COMPASSCAL_CORRECTION_H */\n";
+  return t;
+}
+
+/// The JSON correction (compasscal-correction/1).
+std::string json_correction(const Compass& cal, const Mat3& C, const ExportOptions& o) {
+  const ExportFormat format = ExportFormat::kJson;
+  const Vec3& b = cal.mag.bias_lsb;
   std::string t = "{\n";
   t += "  \"format\": \"compasscal-correction/1\",\n";
   t += fmt::format("  \"source\": {},\n", export_text(o.source, format));
@@ -490,6 +514,24 @@ std::string export_calibration(const Compass& cal, ExportFormat format, const Ex
   t += fmt::format("    \"matrix\": {},\n", mat_json(cal.acc.matrix));
   t += fmt::format("    \"offset_g\": {}\n  }}\n}}\n", vec_json(cal.acc.offset_g));
   return t;
+}
+
+}  // namespace
+
+std::string export_calibration(const Compass& cal, ExportFormat format, const ExportOptions& o,
+                               std::vector<std::string>* notes) {
+  const std::string header_note =
+      fmt::format("from the calibration {} by compasscal {}", export_text(o.source, format), kVersion);
+  const Mat3 C = correction_matrix(cal.mag);
+  NumberLimits lim;
+  lim.is_float = format != ExportFormat::kJson;
+  lim.source = printable(display_name(o.source));
+  if (format == ExportFormat::kJson || format == ExportFormat::kCHeader)
+    check_correction_numbers(lim, cal, format, C);
+  if (format == ExportFormat::kArduPilot || format == ExportFormat::kPx4)
+    return autopilot_parameters(cal, format, o, lim, C, header_note, notes);
+  if (format == ExportFormat::kCHeader) return c_header(cal, C, header_note);
+  return json_correction(cal, C, o);
 }
 
 }  // namespace compasscal::io
