@@ -68,6 +68,45 @@ std::size_t attitude_group(Evaluation& ev, double pitch_deg, double roll_deg) {
   return ev.attitudes.size() - 1;
 }
 
+namespace {
+
+/// The heading of every stage at a position's mean outputs, its error against the reference, and the pitch
+/// and roll of the whole calibration with their errors.
+void solve_headings(const Compass& cal, const Vec3& mag, const Vec3& acc, EvaluatedPosition* e) {
+  for (MagStage s : kAllMagStages) {
+    const HeadingSolution h = solve_heading(cal, mag, acc, s);
+    e->heading_deg[int(s)] = h.heading_deg;
+    e->heading_error_deg[int(s)] = wrap_deg_180(h.heading_deg - e->heading_ref_deg);
+    if (s == MagStage::kAll) {
+      e->pitch_deg = h.pitch_deg;
+      e->roll_deg = h.roll_deg;
+      e->pitch_error_deg = h.pitch_deg - e->pitch_ref_deg;
+      e->roll_error_deg = wrap_deg_180(h.roll_deg - e->roll_ref_deg);
+    }
+  }
+}
+
+/// The deviation card on the level positions.
+void fit_level_deviation(Evaluation* ev) {
+  std::array<std::vector<double>, kStageCount> err;
+  std::vector<double> ref;
+  for (const auto& e : ev->positions) {
+    if (!ev->attitudes[e.attitude].is_level()) continue;
+    ref.push_back(e.heading_ref_deg);
+    for (int s = 0; s < kStageCount; ++s) err[s].push_back(e.heading_error_deg[s]);
+  }
+  std::array<DeviationCard, kStageCount> cards;
+  bool ok = true;
+  for (int s = 0; s < kStageCount && ok; ++s) {
+    const auto c = fit_deviation_card(ref, err[s]);
+    ok = c.has_value();
+    if (ok) cards[s] = *c;
+  }
+  if (ok) ev->deviation = cards;
+}
+
+}  // namespace
+
 Evaluation evaluate(const Compass& cal, const Session& session, const EvaluationOptions& options) {
   Evaluation ev;
   ev.against_truth = options.truth != nullptr;
@@ -112,17 +151,7 @@ Evaluation evaluate(const Compass& cal, const Session& session, const Evaluation
     e.pitch_ref_deg = rad2deg(t.pitch_rad);
     e.roll_ref_deg = rad2deg(t.roll_rad);
     const Vec3 mag = g.mean_mag(), acc = g.mean_acc();
-    for (MagStage s : kAllMagStages) {
-      const HeadingSolution h = solve_heading(cal, mag, acc, s);
-      e.heading_deg[int(s)] = h.heading_deg;
-      e.heading_error_deg[int(s)] = wrap_deg_180(h.heading_deg - e.heading_ref_deg);
-      if (s == MagStage::kAll) {
-        e.pitch_deg = h.pitch_deg;
-        e.roll_deg = h.roll_deg;
-        e.pitch_error_deg = h.pitch_deg - e.pitch_ref_deg;
-        e.roll_error_deg = wrap_deg_180(h.roll_deg - e.roll_ref_deg);
-      }
-    }
+    solve_headings(cal, mag, acc, &e);
     if (options.truth) {
       const HeadingSolution t = solve_heading(*options.truth, mag, acc, MagStage::kAll);
       e.true_cal_heading_error_deg = wrap_deg_180(t.heading_deg - e.heading_ref_deg);
@@ -157,22 +186,7 @@ Evaluation evaluate(const Compass& cal, const Session& session, const Evaluation
        {&ev.noise_floor, &ev.calibration_error, &ev.calibration_pitch_error, &ev.calibration_roll_error})
     if (st->has_value()) (*st)->finish();
 
-  // Deviation card on the level positions.
-  std::array<std::vector<double>, kStageCount> err;
-  std::vector<double> ref;
-  for (const auto& e : ev.positions) {
-    if (!ev.attitudes[e.attitude].is_level()) continue;
-    ref.push_back(e.heading_ref_deg);
-    for (int s = 0; s < kStageCount; ++s) err[s].push_back(e.heading_error_deg[s]);
-  }
-  std::array<DeviationCard, kStageCount> cards;
-  bool ok = true;
-  for (int s = 0; s < kStageCount && ok; ++s) {
-    const auto c = fit_deviation_card(ref, err[s]);
-    ok = c.has_value();
-    if (ok) cards[s] = *c;
-  }
-  if (ok) ev.deviation = cards;
+  fit_level_deviation(&ev);
   return ev;
 }
 

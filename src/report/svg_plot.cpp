@@ -354,16 +354,63 @@ void align_panels(std::vector<Plot*> panels, int width, int height) {
   }
 }
 
+namespace {
+
+/// The axes' labels: x's below the plot area (px0..px1, py0..py1), y's turned at its left.
+void axis_labels_svg(std::string& out, const Plot& plot, double px0, double px1, double py0, double py1) {
+  if (!plot.x.label.empty())
+    out += fmt::format(
+        "<text x=\"{}\" y=\"{}\" font-size=\"{}\" text-anchor=\"middle\" fill=\"#222222\">{}</text>",
+        num((px0 + px1) / 2), num(py1 + 8 + kTickFont + 10 + kLabelFont), kLabelFont,
+        xml_escape(plot.x.label));
+  if (!plot.y.label.empty()) {
+    const double lx = 14.0 + kLabelFont * 0.8, ly = (py0 + py1) / 2;
+    out += fmt::format(
+        "<text x=\"{0}\" y=\"{1}\" font-size=\"{2}\" text-anchor=\"middle\" fill=\"#222222\" "
+        "transform=\"rotate(-90 {0} {1})\">{3}</text>",
+        num(lx), num(ly), kLabelFont, xml_escape(plot.y.label));
+  }
+}
+
+/// The legend, outside the plot area (px0..px1, from py0 down): at its right or below it, as the layout
+/// places it.
+void legend_svg(std::string& out, const Plot& plot, const Layout& L, double H, double px0, double px1,
+                double py0) {
+  const std::vector<int>& entries = L.entries;
+  const LegendPlacement place = L.place;
+  const double bottom = L.bottom, bottom_axes = L.bottom_axes, entry_w = L.entry_w;
+  const int legend_cols = L.legend_cols;
+  if (place == LegendPlacement::kRight || place == LegendPlacement::kBelow) {
+    out += fmt::format("<g class=\"legend\" font-size=\"{}\" fill=\"#222222\">", kLegendFont);
+    for (std::size_t k = 0; k < entries.size(); ++k) {
+      const int i = entries[k];
+      const Series& s = plot.series[std::size_t(i)];
+      double ex, ey;
+      if (place == LegendPlacement::kRight) {
+        ex = px1 + 14;
+        ey = py0 + 8 + double(k) * kLegendRow;
+      } else {
+        const std::size_t row = k / std::size_t(legend_cols), col = k % std::size_t(legend_cols);
+        ex = px0 + double(col) * entry_w;
+        ey = H - bottom + bottom_axes + 6 + double(row) * kLegendRow + kLegendRow / 2;
+      }
+      swatch_svg(out, s, s.style_index >= 0 ? s.style_index : i, ex, ey);
+      out += fmt::format("<text x=\"{}\" y=\"{}\">{}</text>", num(ex + kSwatch + 8),
+                         num(ey + kLegendFont * 0.35), xml_escape(s.name));
+    }
+    out += "</g>";
+  }
+}
+
+}  // namespace
+
 std::string Plot::to_svg(int width, int height) const {
   const double W = std::max(width, 120), H = std::max(height, 100);
   const Layout L = layout(*this, W, H);
   const Ticks& xt = L.xt;
   const Ticks& yt = L.yt;
-  const std::vector<int>& entries = L.entries;
-  const double top = L.top, left = L.left, right = L.right, bottom = L.bottom, bottom_axes = L.bottom_axes;
-  const double entry_w = L.entry_w;
-  const int n_points = L.n_points, legend_cols = L.legend_cols;
-  const LegendPlacement place = L.place;
+  const double top = L.top, left = L.left, right = L.right, bottom = L.bottom;
+  const int n_points = L.n_points;
   const double px0 = left, px1 = std::max(left + 40.0, W - right);
   const double py0 = top, py1 = std::max(top + 40.0, H - bottom);
 
@@ -422,18 +469,7 @@ std::string Plot::to_svg(int width, int height) const {
       "<rect x=\"{}\" y=\"{}\" width=\"{}\" height=\"{}\" fill=\"none\" stroke=\"#555555\" "
       "stroke-width=\"1\"/>",
       num(px0), num(py0), num(px1 - px0), num(py1 - py0));
-  // Axis labels.
-  if (!x.label.empty())
-    out += fmt::format(
-        "<text x=\"{}\" y=\"{}\" font-size=\"{}\" text-anchor=\"middle\" fill=\"#222222\">{}</text>",
-        num((px0 + px1) / 2), num(py1 + 8 + kTickFont + 10 + kLabelFont), kLabelFont, xml_escape(x.label));
-  if (!y.label.empty()) {
-    const double lx = 14.0 + kLabelFont * 0.8, ly = (py0 + py1) / 2;
-    out += fmt::format(
-        "<text x=\"{0}\" y=\"{1}\" font-size=\"{2}\" text-anchor=\"middle\" fill=\"#222222\" "
-        "transform=\"rotate(-90 {0} {1})\">{3}</text>",
-        num(lx), num(ly), kLabelFont, xml_escape(y.label));
-  }
+  axis_labels_svg(out, *this, px0, px1, py0, py1);
 
   // Data.
   out += fmt::format("<g class=\"data\" clip-path=\"url(#{}-clip)\">", xml_escape(id));
@@ -447,27 +483,7 @@ std::string Plot::to_svg(int width, int height) const {
         "<text x=\"{}\" y=\"{}\" font-size=\"{}\" text-anchor=\"middle\" fill=\"#666666\">{}</text>",
         num((px0 + px1) / 2), num((py0 + py1) / 2), kLabelFont, xml_escape(empty_message));
 
-  // Legend, outside the plot area.
-  if (place == LegendPlacement::kRight || place == LegendPlacement::kBelow) {
-    out += fmt::format("<g class=\"legend\" font-size=\"{}\" fill=\"#222222\">", kLegendFont);
-    for (std::size_t k = 0; k < entries.size(); ++k) {
-      const int i = entries[k];
-      const Series& s = series[std::size_t(i)];
-      double ex, ey;
-      if (place == LegendPlacement::kRight) {
-        ex = px1 + 14;
-        ey = py0 + 8 + double(k) * kLegendRow;
-      } else {
-        const std::size_t row = k / std::size_t(legend_cols), col = k % std::size_t(legend_cols);
-        ex = px0 + double(col) * entry_w;
-        ey = H - bottom + bottom_axes + 6 + double(row) * kLegendRow + kLegendRow / 2;
-      }
-      swatch_svg(out, s, s.style_index >= 0 ? s.style_index : i, ex, ey);
-      out += fmt::format("<text x=\"{}\" y=\"{}\">{}</text>", num(ex + kSwatch + 8),
-                         num(ey + kLegendFont * 0.35), xml_escape(s.name));
-    }
-    out += "</g>";
-  }
+  legend_svg(out, *this, L, H, px0, px1, py0);
   out += "</svg>";
   return out;
 }

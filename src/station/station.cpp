@@ -317,6 +317,62 @@ void StationRun::reach(const PlanPosition& p, PositionTiming& t) {
   if (format_.valid() && format_.has_time()) t.stream_travel_s = stream_now() - ts0;
 }
 
+/// Whether the readings of `window` are at rest: they span settle_s, and per axis of either sensor the means
+/// of the window's halves agree within trend_sigma standard errors and, with the noise known (`mag_var`,
+/// `acc_var`: the positions' mean variance per axis), neither half spreads beyond spread_ratio times it.
+bool window_at_rest(const std::deque<StreamReading>& window, const StationOptions& o, double mag_var,
+                    double acc_var, bool noise_known) {
+  if (window.size() < 4 || window.back().t_s - window.front().t_s < o.settle_s * (1.0 - 1e-9)) return false;
+  const std::size_t n1 = window.size() / 2, n2 = window.size() - n1;
+  for (int sensor = 0; sensor < 2; ++sensor) {
+    for (int i = 0; i < 3; ++i) {
+      double m1 = 0, m2 = 0, v1 = 0, v2 = 0;
+      for (std::size_t k = 0; k < window.size(); ++k) {
+        const double x = sensor == 0 ? window[k].mag[i] : window[k].acc[i];
+        (k < n1 ? m1 : m2) += x;
+      }
+      m1 /= double(n1);
+      m2 /= double(n2);
+      for (std::size_t k = 0; k < window.size(); ++k) {
+        const double x = sensor == 0 ? window[k].mag[i] : window[k].acc[i];
+        (k < n1 ? v1 : v2) += (k < n1 ? (x - m1) * (x - m1) : (x - m2) * (x - m2));
+      }
+      v1 /= double(std::max<std::size_t>(1, n1 - 1));
+      v2 /= double(std::max<std::size_t>(1, n2 - 1));
+      const double known = sensor == 0 ? mag_var : acc_var;
+      const double var = std::max({v1, v2, known});
+      const double se = std::sqrt(var / double(n1) + var / double(n2));
+      if (std::abs(m1 - m2) > o.trend_sigma * se + 1e-9 * (1.0 + std::abs(m1))) return false;
+      if (noise_known && std::max(v1, v2) > o.spread_ratio * o.spread_ratio * known * 1.0000001 + 1e-300)
+        return false;
+    }
+  }
+  return true;
+}
+
+/// The session's rows of a position from its readings taken: the encoders their mean (the command's where
+/// the stream has none).
+std::vector<Reading> position_rows(const PlanPosition& p, const std::vector<StreamReading>& taken) {
+  Vec3 enc = p.enc_deg;
+  if (taken.front().has_enc) {
+    enc.setZero();
+    for (const StreamReading& r : taken) enc += r.enc_deg;
+    enc /= double(taken.size());
+  }
+  std::vector<Reading> rows;
+  for (const StreamReading& r : taken) {
+    Reading x;
+    x.position = p.position;
+    x.phase = p.phase;
+    x.mounting = is_first_mounting(p.mounting) ? "0" : p.mounting;
+    x.enc_deg = enc;
+    x.mag = r.mag;
+    x.acc = r.acc;
+    rows.push_back(std::move(x));
+  }
+  return rows;
+}
+
 std::vector<Reading> StationRun::settle_and_read(const PlanPosition& p, PositionTiming& t) {
   const auto t0 = Clock::now();
   const double ts0 = stream_now();
@@ -341,35 +397,7 @@ std::vector<Reading> StationRun::settle_and_read(const PlanPosition& p, Position
     mag_var /= double(stats_.size());
     acc_var /= double(stats_.size());
   }
-  auto at_rest = [&]() {
-    if (window.size() < 4 || window.back().t_s - window.front().t_s < o_.settle_s * (1.0 - 1e-9))
-      return false;
-    const std::size_t n1 = window.size() / 2, n2 = window.size() - n1;
-    for (int sensor = 0; sensor < 2; ++sensor) {
-      for (int i = 0; i < 3; ++i) {
-        double m1 = 0, m2 = 0, v1 = 0, v2 = 0;
-        for (std::size_t k = 0; k < window.size(); ++k) {
-          const double x = sensor == 0 ? window[k].mag[i] : window[k].acc[i];
-          (k < n1 ? m1 : m2) += x;
-        }
-        m1 /= double(n1);
-        m2 /= double(n2);
-        for (std::size_t k = 0; k < window.size(); ++k) {
-          const double x = sensor == 0 ? window[k].mag[i] : window[k].acc[i];
-          (k < n1 ? v1 : v2) += (k < n1 ? (x - m1) * (x - m1) : (x - m2) * (x - m2));
-        }
-        v1 /= double(std::max<std::size_t>(1, n1 - 1));
-        v2 /= double(std::max<std::size_t>(1, n2 - 1));
-        const double known = sensor == 0 ? mag_var : acc_var;
-        const double var = std::max({v1, v2, known});
-        const double se = std::sqrt(var / double(n1) + var / double(n2));
-        if (std::abs(m1 - m2) > o_.trend_sigma * se + 1e-9 * (1.0 + std::abs(m1))) return false;
-        if (noise_known && std::max(v1, v2) > o_.spread_ratio * o_.spread_ratio * known * 1.0000001 + 1e-300)
-          return false;
-      }
-    }
-    return true;
-  };
+  auto at_rest = [&] { return window_at_rest(window, o_, mag_var, acc_var, noise_known); };
   show("settling", true);
   while (true) {
     pump(deadline,
@@ -418,24 +446,7 @@ std::vector<Reading> StationRun::settle_and_read(const PlanPosition& p, Position
   }
   t.reading_s = seconds_since(t0) - t.settle_s;
   last_taken_t_ = taken.back().t_s;
-  Vec3 enc = p.enc_deg;
-  if (taken.front().has_enc) {
-    enc.setZero();
-    for (const StreamReading& r : taken) enc += r.enc_deg;
-    enc /= double(taken.size());
-  }
-  std::vector<Reading> rows;
-  for (const StreamReading& r : taken) {
-    Reading x;
-    x.position = p.position;
-    x.phase = p.phase;
-    x.mounting = is_first_mounting(p.mounting) ? "0" : p.mounting;
-    x.enc_deg = enc;
-    x.mag = r.mag;
-    x.acc = r.acc;
-    rows.push_back(std::move(x));
-  }
-  return rows;
+  return position_rows(p, taken);
 }
 
 std::optional<Flag> StationRun::check(int position, const PositionStats& s) const {
