@@ -57,6 +57,87 @@ class NumberWriter {
   double half_step_;  ///< half the last written digit's step: what rounds to zero (0 for the shortest text)
 };
 
+/// The columns of the magnetometer's and the accelerometer's outputs in a session's header.
+struct SensorColumns {
+  int mag[3] = {-1, -1, -1}, acc[3] = {-1, -1, -1};
+  bool has_acc = false;
+};
+
+/// The sensor columns of `header`: the magnetometer's always, the accelerometer's all three or, with
+/// `assume_level`, none.
+SensorColumns find_sensor_columns(const std::vector<std::string>& header, const std::string& source,
+                                  std::size_t header_line, bool assume_level) {
+  SensorColumns s;
+  int* mag = s.mag;
+  int* acc = s.acc;
+  int n_acc = 0;
+  if (const std::string m = io::suggest_mapping(header); find_column(header, kMag[0]) < 0 && !m.empty())
+    throw io::InputError::at_line(source, header_line,
+                                  fmt::format("missing column 'mag_x' (every session has the magnetometer's "
+                                              "raw output); the header's own names look like another "
+                                              "tool's: map them with --columns {}",
+                                              m));
+  for (int i = 0; i < 3; ++i) {
+    if ((mag[i] = find_column(header, kMag[i])) < 0)
+      throw io::InputError::at_line(
+          source, header_line,
+          fmt::format("missing column '{}' (every session has the magnetometer's raw output)", kMag[i]));
+    n_acc += (acc[i] = find_column(header, kAcc[i])) >= 0;
+  }
+  for (int i = 0; n_acc > 0 && n_acc < 3 && i < 3; ++i)
+    if (acc[i] < 0)
+      throw io::InputError::at_line(
+          source, header_line,
+          fmt::format("missing column '{}' (acc_x, acc_y and acc_z come together)", kAcc[i]));
+  s.has_acc = n_acc == 3;
+  if (!s.has_acc && !assume_level)
+    throw io::InputError(
+        fmt::format("{}: no accelerometer columns (acc_x, acc_y, acc_z): tilt cannot be "
+                    "compensated; pass --assume-level for a compass held level",
+                    source));
+  return s;
+}
+
+/// The columns that are not sensor columns, in order: they pass through before the three angles. Their
+/// header and the angles' goes to `out_header_out`.
+std::vector<std::size_t> passed_columns(const std::vector<std::string>& header, const SensorColumns& s,
+                                        const std::string& source, std::size_t header_line,
+                                        std::string* out_header_out) {
+  std::vector<std::size_t> pass;
+  std::string& out_header = *out_header_out;
+  const int* mag = s.mag;
+  const int* acc = s.acc;
+  const bool has_acc = s.has_acc;
+  for (std::size_t c = 0; c < header.size(); ++c) {
+    if (std::count(mag, mag + 3, int(c)) || (has_acc && std::count(acc, acc + 3, int(c)))) continue;
+    if (std::find(std::begin(kOutColumns), std::end(kOutColumns), header[c]) != std::end(kOutColumns))
+      throw io::InputError::at_line(
+          source, header_line,
+          fmt::format("column '{}' is one apply writes: rename it (or drop it) first", header[c]));
+    pass.push_back(c);
+    out_header += header[c];
+    out_header += ',';
+  }
+  out_header += "heading_deg,pitch_deg,roll_deg\n";
+  return pass;
+}
+
+/// One output row: the passed columns, then heading, pitch and roll.
+void append_row(const std::vector<std::string_view>& fields, const std::vector<std::size_t>& pass,
+                const NumberWriter& number, const HeadingSolution& h, std::string* block_out) {
+  std::string& block = *block_out;
+  for (std::size_t c : pass) {
+    block += fields[c];
+    block += ',';
+  }
+  number(block, number.heading(h.heading_deg));
+  block += ',';
+  number(block, h.pitch_deg);
+  block += ',';
+  number(block, h.roll_deg);
+  block += '\n';
+}
+
 }  // namespace
 
 void add_apply(CLI::App& app) {
@@ -100,49 +181,12 @@ void add_apply(CLI::App& app) {
     mapping.rename(in.header(), source, header_line);
     const std::vector<std::string>& header = in.table().header;
 
-    int mag[3], acc[3];
-    int n_acc = 0;
-    if (const std::string m = io::suggest_mapping(header); find_column(header, kMag[0]) < 0 && !m.empty())
-      throw io::InputError::at_line(
-          source, header_line,
-          fmt::format("missing column 'mag_x' (every session has the magnetometer's "
-                      "raw output); the header's own names look like another "
-                      "tool's: map them with --columns {}",
-                      m));
-    for (int i = 0; i < 3; ++i) {
-      if ((mag[i] = find_column(header, kMag[i])) < 0)
-        throw io::InputError::at_line(
-            source, header_line,
-            fmt::format("missing column '{}' (every session has the magnetometer's raw output)", kMag[i]));
-      n_acc += (acc[i] = find_column(header, kAcc[i])) >= 0;
-    }
-    for (int i = 0; n_acc > 0 && n_acc < 3 && i < 3; ++i)
-      if (acc[i] < 0)
-        throw io::InputError::at_line(
-            source, header_line,
-            fmt::format("missing column '{}' (acc_x, acc_y and acc_z come together)", kAcc[i]));
-    const bool has_acc = n_acc == 3;
-    if (!has_acc && !o->assume_level)
-      throw io::InputError(
-          fmt::format("{}: no accelerometer columns (acc_x, acc_y, acc_z): tilt cannot be "
-                      "compensated; pass --assume-level for a compass held level",
-                      source));
-
-    // Every column that is not a sensor column passes through, in order, before the three angles.
-    std::vector<std::size_t> pass;
+    const SensorColumns columns = find_sensor_columns(header, source, header_line, o->assume_level);
+    const int* mag = columns.mag;
+    const int* acc = columns.acc;
+    const bool has_acc = columns.has_acc;
     std::string out_header;
-    for (std::size_t c = 0; c < header.size(); ++c) {
-      if (std::count(std::begin(mag), std::end(mag), int(c)) || (has_acc && std::count(acc, acc + 3, int(c))))
-        continue;
-      if (std::find(std::begin(kOutColumns), std::end(kOutColumns), header[c]) != std::end(kOutColumns))
-        throw io::InputError::at_line(
-            source, header_line,
-            fmt::format("column '{}' is one apply writes: rename it (or drop it) first", header[c]));
-      pass.push_back(c);
-      out_header += header[c];
-      out_header += ',';
-    }
-    out_header += "heading_deg,pitch_deg,roll_deg\n";
+    const std::vector<std::size_t> pass = passed_columns(header, columns, source, header_line, &out_header);
 
     const HeadingBatch solver(cal, *mag_stage_from_string(o->stage));
     const NumberWriter number(o->precision);
@@ -171,16 +215,7 @@ void add_apply(CLI::App& app) {
           continue;
         }
         const HeadingSolution h = has_acc ? solver.solve(m, a) : solver.solve_level(m);
-        for (std::size_t c : pass) {
-          block += fields[c];
-          block += ',';
-        }
-        number(block, number.heading(h.heading_deg));
-        block += ',';
-        number(block, h.pitch_deg);
-        block += ',';
-        number(block, h.roll_deg);
-        block += '\n';
+        append_row(fields, pass, number, h, &block);
         ++rows;
       }
       if (rows > 0) {  // the header goes out with the first rows, so that a file of none writes nothing

@@ -140,6 +140,67 @@ void add_report(Files& files, const std::string& stem, const Compass& truth, con
   for (auto& c : rf.csv) files.push_back(std::move(c));
 }
 
+/// The joint method beside error separation, on the same session and on the default protocol (three
+/// mountings): the table of the four, the recommended result, and its files.
+void run_joint_beside(const Compass& truth, const Run& run, std::uint64_t seed, Files* files) {
+  const PlanOptions mounted_options;
+  const Plan mounted_plan = default_plan(mounted_options);
+  const Session mounted_session = simulate(truth, mounted_plan, {mounted_options.repeats, seed});
+  std::vector<MethodRow> rows;
+  rows.push_back({"error-separation", "one mounting, 5 repeats", run.cal, run.ev});
+  rows.push_back(run_method("joint", "one mounting, 5 repeats", run.session, truth));
+  const std::string mounted_label = fmt::format("default: 3 mountings, {} rep.", mounted_options.repeats);
+  rows.push_back(run_method("error-separation", mounted_label, mounted_session, truth));
+  rows.push_back(run_method("joint", mounted_label, mounted_session, truth));
+  fmt::print("\n{}", methods_table(rows));
+  fmt::print(
+      "\nThe joint calibration on the default protocol (plan_mountings.csv: {} calibration positions in "
+      "mountings 0, z180, x180), the recommended result:\n{}",
+      calibration_position_count(mounted_plan), io::calibration_summary(rows.back().cal));
+  files->insert(files->end(),
+                {{"plan_mountings.csv", io::plan_to_csv(mounted_plan)},
+                 {"session_mountings.csv", io::session_to_csv(mounted_session)},
+                 {"calibration_joint.json",
+                  io::calibration_to_json(rows.back().cal, {{"session", "session_mountings.csv"},
+                                                            {"session_compass", "paper"},
+                                                            {"session_seed", std::to_string(seed)}})},
+                 {"evaluation_joint.json", io::evaluation_to_json(rows.back().ev, nullptr)}});
+}
+
+/// Paper Fig. 7: the calibrated compass mounted on another device, whose magnetised parts add a hard-iron
+/// field (in b, in units of the earth field): the bias changes, nothing else. Calibrated again; the heading
+/// errors before and after, the difference of the calibrations, and their files.
+void run_integration(const Compass& truth, const Plan& plan, const Run& run, std::uint64_t seed,
+                     double platform_std_deg, Files* files) {
+  Compass mounted = truth;
+  mounted.name = "paper, mounted on a device";
+  const Vec3 hard_iron_b(0.035, -0.030, 0.020);
+  mounted.mag.bias_lsb +=
+      mounted.mag.sensitivity_lsb_per_unit.asDiagonal() * (mounted.mag.axes * hard_iron_b);
+  const Run again = calibrate_and_evaluate(mounted, plan, seed + 1000, platform_std_deg);
+  const Evaluation old_on_mounted = evaluate(run.cal.compass, again.session, {&mounted, true});
+  const CalibrationDiff diff = compare_calibrations(run.cal.compass, again.cal.compass);
+  fmt::print("\nRe-calibration after integration (paper Fig. 7), maximum heading error at level:\n");
+  fmt::print("  the compass alone, before calibration (raw)      {:7.3f} deg\n",
+             level_max(run.ev, MagStage::kRaw));
+  fmt::print("  the compass alone, after calibration             {:7.3f} deg\n",
+             level_max(run.ev, MagStage::kAll));
+  fmt::print("  mounted on the device, the old calibration       {:7.3f} deg\n",
+             level_max(old_on_mounted, MagStage::kAll));
+  fmt::print("  mounted on the device, calibrated again          {:7.3f} deg\n\n",
+             level_max(again.ev, MagStage::kAll));
+  fmt::print("{}", diff_table(diff));
+  const std::string cal2 = io::calibration_to_json(again.cal, {{"session", "session_integrated.csv"}});
+  files->insert(
+      files->end(),
+      {{"truth_integrated.json", io::compass_to_json(mounted)},
+       {"session_integrated.csv", io::session_to_csv(again.session)},
+       {"calibration_integrated.json", cal2},
+       {"evaluation_integrated.json", io::evaluation_to_json(again.ev, &again.budget)},
+       {"evaluation_old_calibration_integrated.json", io::evaluation_to_json(old_on_mounted, nullptr)},
+       {"diff.json", diff_to_json(diff)}});
+}
+
 }  // namespace
 
 void add_demo(CLI::App& app) {
@@ -204,61 +265,8 @@ void add_demo(CLI::App& app) {
                 {"evaluation.json", io::evaluation_to_json(run.ev, &run.budget)}};
     add_report(files, "report", truth, run, cal_json, "calibration.json", "session.csv");
 
-    // The joint method beside it, on the same session and on the default protocol (three mountings).
-    const PlanOptions mounted_options;
-    const Plan mounted_plan = default_plan(mounted_options);
-    const Session mounted_session = simulate(truth, mounted_plan, {mounted_options.repeats, o->seed});
-    std::vector<MethodRow> rows;
-    rows.push_back({"error-separation", "one mounting, 5 repeats", run.cal, run.ev});
-    rows.push_back(run_method("joint", "one mounting, 5 repeats", run.session, truth));
-    const std::string mounted_label = fmt::format("default: 3 mountings, {} rep.", mounted_options.repeats);
-    rows.push_back(run_method("error-separation", mounted_label, mounted_session, truth));
-    rows.push_back(run_method("joint", mounted_label, mounted_session, truth));
-    fmt::print("\n{}", methods_table(rows));
-    fmt::print(
-        "\nThe joint calibration on the default protocol (plan_mountings.csv: {} calibration positions in "
-        "mountings 0, z180, x180), the recommended result:\n{}",
-        calibration_position_count(mounted_plan), io::calibration_summary(rows.back().cal));
-    files.insert(files.end(),
-                 {{"plan_mountings.csv", io::plan_to_csv(mounted_plan)},
-                  {"session_mountings.csv", io::session_to_csv(mounted_session)},
-                  {"calibration_joint.json",
-                   io::calibration_to_json(rows.back().cal, {{"session", "session_mountings.csv"},
-                                                             {"session_compass", "paper"},
-                                                             {"session_seed", std::to_string(o->seed)}})},
-                  {"evaluation_joint.json", io::evaluation_to_json(rows.back().ev, nullptr)}});
-
-    if (o->scenario == "integration") {
-      // Paper Fig. 7: the calibrated compass mounted on another device, whose magnetised parts add a
-      // hard-iron field (in b, in units of the earth field): the bias changes, nothing else.
-      Compass mounted = truth;
-      mounted.name = "paper, mounted on a device";
-      const Vec3 hard_iron_b(0.035, -0.030, 0.020);
-      mounted.mag.bias_lsb +=
-          mounted.mag.sensitivity_lsb_per_unit.asDiagonal() * (mounted.mag.axes * hard_iron_b);
-      const Run again = calibrate_and_evaluate(mounted, plan, o->seed + 1000, o->platform_std_deg);
-      const Evaluation old_on_mounted = evaluate(run.cal.compass, again.session, {&mounted, true});
-      const CalibrationDiff diff = compare_calibrations(run.cal.compass, again.cal.compass);
-      fmt::print("\nRe-calibration after integration (paper Fig. 7), maximum heading error at level:\n");
-      fmt::print("  the compass alone, before calibration (raw)      {:7.3f} deg\n",
-                 level_max(run.ev, MagStage::kRaw));
-      fmt::print("  the compass alone, after calibration             {:7.3f} deg\n",
-                 level_max(run.ev, MagStage::kAll));
-      fmt::print("  mounted on the device, the old calibration       {:7.3f} deg\n",
-                 level_max(old_on_mounted, MagStage::kAll));
-      fmt::print("  mounted on the device, calibrated again          {:7.3f} deg\n\n",
-                 level_max(again.ev, MagStage::kAll));
-      fmt::print("{}", diff_table(diff));
-      const std::string cal2 = io::calibration_to_json(again.cal, {{"session", "session_integrated.csv"}});
-      files.insert(
-          files.end(),
-          {{"truth_integrated.json", io::compass_to_json(mounted)},
-           {"session_integrated.csv", io::session_to_csv(again.session)},
-           {"calibration_integrated.json", cal2},
-           {"evaluation_integrated.json", io::evaluation_to_json(again.ev, &again.budget)},
-           {"evaluation_old_calibration_integrated.json", io::evaluation_to_json(old_on_mounted, nullptr)},
-           {"diff.json", diff_to_json(diff)}});
-    }
+    run_joint_beside(truth, run, o->seed, &files);
+    if (o->scenario == "integration") run_integration(truth, plan, run, o->seed, o->platform_std_deg, &files);
     io::write_files_atomically(o->out, files, io::NewFolder::kCreate);
     const double secs = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
     fmt::print(

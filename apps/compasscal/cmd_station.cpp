@@ -108,21 +108,17 @@ struct Timing {
   double mean() const { return n ? sum / n : -1.0; }
 };
 
-}  // namespace
+/// The options of compasscal station.
+struct StationOpts {
+  std::string plan, from, platform, out = "station", unit, spec, batch, confirm_from = station::kTerminal;
+  bool resume = false, view = false;
+  int repeats = 0;
+  station::StationOptions st;
+  SessionInput input;
+};
 
-void add_station(CLI::App& app) {
-  struct Opts {
-    std::string plan, from, platform, out = "station", unit, spec, batch, confirm_from = station::kTerminal;
-    bool resume = false, view = false;
-    int repeats = 0;
-    station::StationOptions st;
-    SessionInput input;
-  };
-  auto o = std::make_shared<Opts>();
-  CLI::App* sub = app.add_subcommand(
-      "station",
-      "Run the calibration station: each position of a plan reached, read at rest, recorded "
-      "crash-safe; then the joint calibration, its evaluation, the report and the unit's verdict");
+/// The options of compasscal station, bound to o's fields.
+void add_station_options(CLI::App* sub, StationOpts* o) {
   sub->add_option("--plan", o->plan, "Plan file (CSV, compasscal plan)")->required();
   sub->add_option(
          "--from", o->from,
@@ -168,6 +164,107 @@ void add_station(CLI::App& app) {
       ->capture_default_str()
       ->check(CLI::Range(0, 100));
   add_session_input_options(sub, o->input);
+}
+
+/// The session file's writer: the session in --out continued with --resume, else a new one.
+station::SessionWriter open_session(const StationOpts& o, const Plan& plan, const std::string& session_path) {
+  std::map<std::string, std::string> meta{{"format", "compasscal-session/1"},
+                                          {"generator", fmt::format("compasscal {} station", kVersion)},
+                                          {"plan", o.plan},
+                                          {"repeats", std::to_string(o.st.repeats)}};
+  if (!o.unit.empty()) meta["unit"] = o.unit;
+  bool mountings = false;
+  for (const PlanPosition& p : plan.positions) mountings |= !is_first_mounting(p.mounting);
+  if (o.resume && fs::exists(session_path))
+    return station::SessionWriter::resume(session_path, plan, o.st.repeats,
+                                          {{"plan", o.plan},
+                                           {"repeats", std::to_string(o.st.repeats)},
+                                           {"unit", o.unit.empty() ? "(none)" : o.unit}});
+  return station::SessionWriter::create(session_path, meta, mountings);
+}
+
+/// How positions are reached (--platform).
+std::unique_ptr<station::Controller> make_controller(const StationOpts& o, station::Channel* stream) {
+  if (o.platform.empty()) return station::make_operator_controller(o.confirm_from);
+  if (o.platform == "line") return station::make_line_controller(stream);
+  if (o.platform.starts_with("cmd:"))
+    return station::make_command_controller(o.platform.substr(4), o.confirm_from);
+  if (o.platform.starts_with("tcp:") || o.platform.starts_with("serial:"))
+    return station::make_line_controller(nullptr, station::Channel::open(o.platform));
+  throw io::InputError(
+      fmt::format("--platform '{}': expected line, serial:DEVICE:BAUD, tcp:HOST:PORT or "
+                  "'cmd:PROGRAM {{x}} {{y}} {{z}}'",
+                  o.platform));
+}
+
+/// The time per position, logged.
+void log_timings(const station::StationResult& res, station::ViewFanout* views) {
+  Timing travel, settle, reading, wall;
+  bool stream_time = false;
+  for (const station::PositionTiming& t : res.timings) {
+    stream_time |= t.stream_travel_s >= 0.0;
+    travel.add(t.stream_travel_s >= 0.0 ? t.stream_travel_s : t.travel_s);
+    settle.add(t.stream_settle_s >= 0.0 ? t.stream_settle_s : t.settle_s);
+    reading.add(t.stream_reading_s >= 0.0 ? t.stream_reading_s : t.reading_s);
+    wall.add(t.travel_s + t.settle_s + t.reading_s);
+  }
+  if (!res.timings.empty())
+    views->log(
+        fmt::format("{} positions in {:.1f} s; per position ({}): travel {:.2f} s, settling {:.2f} s, "
+                    "readings {:.2f} s; {:.3f} s of wall time; {} re-takes",
+                    res.timings.size(), res.seconds, stream_time ? "the stream's time" : "wall time",
+                    travel.mean(), settle.mean(), reading.mean(), wall.mean(), res.retakes));
+}
+
+/// The finished session, exactly as calibrate --method joint, evaluate and report do it from the file; with
+/// --unit, the unit judged and its certificate written.
+void calibrate_and_judge(const StationOpts& o, const std::string& session_path,
+                         const station::SessionWriter& writer,
+                         const std::optional<station::Specification>& spec, station::WebView* web) {
+  std::string error;
+  const std::string cal_path = (fs::path(o.out) / "calibration.json").string();
+  const SessionInput own;  // the session file is compasscal's own: no mapping
+  const Session s = own.read(session_path);
+  const std::unique_ptr<Calibrator> calibrator = make_calibrator("joint", MethodOptions{}, &error);
+  const CalibrationResult r = calibrator->calibrate(s);
+  if (!r.ok()) throw CommandFailure(fmt::format("station: the joint calibration is refused: {}", r.message));
+  io::write_text_atomically(cal_path, io::calibration_to_json(r, calibration_source(s, session_path, own)));
+  const EvaluatedSession e = load_and_evaluate(cal_path, session_path, "", true, 0.03, own);
+  const std::string table = io::evaluation_table(e.ev, e.budget ? &*e.budget : nullptr);
+  io::write_text_atomically((fs::path(o.out) / "evaluation.txt").string(), table);
+  const std::string report_path = (fs::path(o.out) / "report.html").string();
+  if (o.unit.empty()) {
+    write_report(e, cal_path, session_path, "", report_path);
+    io::write_standard_output(io::calibration_summary(r) + table);
+    return;
+  }
+  const auto u = io::uncertainty_from_calibration_json(e.cal_text, cal_path);
+  if (!u || !e.budget) throw CommandFailure("station: the calibration file has no uncertainties to judge by");
+  const station::UnitFigures figs = station::unit_figures(e.cal, *u, e.ev, *e.budget, int(s.readings.size()),
+                                                          int(writer.complete().size()));
+  const station::Certificate cert =
+      station::judge(o.unit, utc_now(), spec.value_or(station::Specification{}), figs);
+  report::ReportVerdict verdict{cert.unit, cert.time, cert.pass, cert.failures, {}};
+  for (const station::Figure& f : cert.figures.figures)
+    verdict.rows.push_back({f.name, f.value, f.uncertainty, f.limit, f.pass});
+  write_report(e, cal_path, session_path, "", report_path, &verdict);
+  io::write_standard_output(io::calibration_summary(r) + table);
+  io::write_text_atomically((fs::path(o.out) / "certificate.json").string(), station::certificate_json(cert));
+  station::append_batch_line(o.batch, cert);
+  io::write_standard_output(station::certificate_text(cert));
+  if (web) web->set_verdict(cert.pass ? "PASS" : "FAIL: " + cert.failures.front());
+  if (spec && !cert.pass) throw ExitCode(3, fmt::format("station: unit {} fails its specification", o.unit));
+}
+
+}  // namespace
+
+void add_station(CLI::App& app) {
+  auto o = std::make_shared<StationOpts>();
+  CLI::App* sub = app.add_subcommand(
+      "station",
+      "Run the calibration station: each position of a plan reached, read at rest, recorded "
+      "crash-safe; then the joint calibration, its evaluation, the report and the unit's verdict");
+  add_station_options(sub, o.get());
   sub->callback([o] {
     std::string error;
     const Plan plan = io::read_plan(o->plan);
@@ -184,41 +281,12 @@ void add_station(CLI::App& app) {
       throw io::InputError(fmt::format("--out {}: cannot create the folder: {}", o->out, ec.message()));
     const std::string session_path = (fs::path(o->out) / "session.csv").string();
 
-    std::map<std::string, std::string> meta{{"format", "compasscal-session/1"},
-                                            {"generator", fmt::format("compasscal {} station", kVersion)},
-                                            {"plan", o->plan},
-                                            {"repeats", std::to_string(o->st.repeats)}};
-    if (!o->unit.empty()) meta["unit"] = o->unit;
-    bool mountings = false;
-    for (const PlanPosition& p : plan.positions) mountings |= !is_first_mounting(p.mounting);
-    station::SessionWriter writer = [&] {
-      if (o->resume && fs::exists(session_path))
-        return station::SessionWriter::resume(session_path, plan, o->st.repeats,
-                                              {{"plan", o->plan},
-                                               {"repeats", std::to_string(o->st.repeats)},
-                                               {"unit", o->unit.empty() ? "(none)" : o->unit}});
-      return station::SessionWriter::create(session_path, meta, mountings);
-    }();
+    station::SessionWriter writer = open_session(*o, plan, session_path);
 
     StopOnSignals signals;
     o->st.stop = &g_stop;
     std::unique_ptr<station::Channel> stream = station::Channel::open(o->from);
-    std::unique_ptr<station::Controller> controller;
-    if (o->platform.empty()) {
-      controller = station::make_operator_controller(o->confirm_from);
-    } else if (o->platform == "line") {
-      controller = station::make_line_controller(stream.get());
-    } else if (o->platform.starts_with("cmd:")) {
-      controller = station::make_command_controller(o->platform.substr(4), o->confirm_from);
-    } else if (o->platform.starts_with("tcp:") || o->platform.starts_with("serial:")) {
-      controller = station::make_line_controller(nullptr, station::Channel::open(o->platform));
-    } else {
-      throw io::InputError(
-          fmt::format("--platform '{}': expected line, serial:DEVICE:BAUD, tcp:HOST:PORT or "
-                      "'cmd:PROGRAM {{x}} {{y}} {{z}}'",
-                      o->platform));
-    }
-
+    std::unique_ptr<station::Controller> controller = make_controller(*o, stream.get());
     station::ViewFanout views;
     station::TextView text(stdout, ::isatty(STDOUT_FILENO) == 1);
     FileLog file_log((fs::path(o->out) / "station.log").string());
@@ -236,21 +304,7 @@ void add_station(CLI::App& app) {
     const station::StationResult res =
         station::run_station(plan, *stream, *controller, writer, o->st, &views);
     text.finish();
-    Timing travel, settle, reading, wall;
-    bool stream_time = false;
-    for (const station::PositionTiming& t : res.timings) {
-      stream_time |= t.stream_travel_s >= 0.0;
-      travel.add(t.stream_travel_s >= 0.0 ? t.stream_travel_s : t.travel_s);
-      settle.add(t.stream_settle_s >= 0.0 ? t.stream_settle_s : t.settle_s);
-      reading.add(t.stream_reading_s >= 0.0 ? t.stream_reading_s : t.reading_s);
-      wall.add(t.travel_s + t.settle_s + t.reading_s);
-    }
-    if (!res.timings.empty())
-      views.log(
-          fmt::format("{} positions in {:.1f} s; per position ({}): travel {:.2f} s, settling {:.2f} s, "
-                      "readings {:.2f} s; {:.3f} s of wall time; {} re-takes",
-                      res.timings.size(), res.seconds, stream_time ? "the stream's time" : "wall time",
-                      travel.mean(), settle.mean(), reading.mean(), wall.mean(), res.retakes));
+    log_timings(res, &views);
     if (!res.complete) {
       note("compasscal: station: stopped: {}; {} holds {} of {} positions (continue with --resume)\n",
            res.stopped, session_path, writer.complete().size(), plan.positions.size());
@@ -259,43 +313,7 @@ void add_station(CLI::App& app) {
     }
     signals.restore();
 
-    // The finished session, exactly as calibrate --method joint, evaluate and report do it from the file.
-    const std::string cal_path = (fs::path(o->out) / "calibration.json").string();
-    const SessionInput own;  // the session file is compasscal's own: no mapping
-    const Session s = own.read(session_path);
-    const std::unique_ptr<Calibrator> calibrator = make_calibrator("joint", MethodOptions{}, &error);
-    const CalibrationResult r = calibrator->calibrate(s);
-    if (!r.ok())
-      throw CommandFailure(fmt::format("station: the joint calibration is refused: {}", r.message));
-    io::write_text_atomically(cal_path, io::calibration_to_json(r, calibration_source(s, session_path, own)));
-    const EvaluatedSession e = load_and_evaluate(cal_path, session_path, "", true, 0.03, own);
-    const std::string table = io::evaluation_table(e.ev, e.budget ? &*e.budget : nullptr);
-    io::write_text_atomically((fs::path(o->out) / "evaluation.txt").string(), table);
-    const std::string report_path = (fs::path(o->out) / "report.html").string();
-    if (o->unit.empty()) {
-      write_report(e, cal_path, session_path, "", report_path);
-      io::write_standard_output(io::calibration_summary(r) + table);
-      return;
-    }
-    const auto u = io::uncertainty_from_calibration_json(e.cal_text, cal_path);
-    if (!u || !e.budget)
-      throw CommandFailure("station: the calibration file has no uncertainties to judge by");
-    const station::UnitFigures figs = station::unit_figures(
-        e.cal, *u, e.ev, *e.budget, int(s.readings.size()), int(writer.complete().size()));
-    const station::Certificate cert =
-        station::judge(o->unit, utc_now(), spec.value_or(station::Specification{}), figs);
-    report::ReportVerdict verdict{cert.unit, cert.time, cert.pass, cert.failures, {}};
-    for (const station::Figure& f : cert.figures.figures)
-      verdict.rows.push_back({f.name, f.value, f.uncertainty, f.limit, f.pass});
-    write_report(e, cal_path, session_path, "", report_path, &verdict);
-    io::write_standard_output(io::calibration_summary(r) + table);
-    io::write_text_atomically((fs::path(o->out) / "certificate.json").string(),
-                              station::certificate_json(cert));
-    station::append_batch_line(o->batch, cert);
-    io::write_standard_output(station::certificate_text(cert));
-    if (web) web->set_verdict(cert.pass ? "PASS" : "FAIL: " + cert.failures.front());
-    if (spec && !cert.pass)
-      throw ExitCode(3, fmt::format("station: unit {} fails its specification", o->unit));
+    calibrate_and_judge(*o, session_path, writer, spec, web.get());
   });
 }
 
