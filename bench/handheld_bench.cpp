@@ -2,8 +2,8 @@
 // (target <= 50 us) and ellipsoid-ml with the alignment to the accelerometer on 50, 500 and 5000 free samples
 // plus the six poses of 20 readings (target <= 5 ms), and without the alignment, on the paper's compass.
 
+#include "calibration/handheld_checks.hpp"
 #include "compasscal/calibration/handheld.hpp"
-#include "compasscal/calibration/handheld_checks.hpp"
 #include "compasscal/sim/handheld.hpp"
 
 #include <benchmark/benchmark.h>

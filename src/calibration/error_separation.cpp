@@ -1,6 +1,6 @@
 #include "compasscal/calibration/error_separation.hpp"
 
-#include "compasscal/calibration/checks.hpp"
+#include "checks.hpp"
 #include "compasscal/core/phases.hpp"
 
 #include <ceres/ceres.h>

@@ -1,6 +1,6 @@
 #include "compasscal/calibration/handheld.hpp"
 
-#include "compasscal/calibration/handheld_checks.hpp"
+#include "handheld_checks.hpp"
 
 #include "compasscal/core/phases.hpp"
 #include "compasscal/core/poses.hpp"

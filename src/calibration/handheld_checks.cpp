@@ -1,6 +1,6 @@
-#include "compasscal/calibration/handheld_checks.hpp"
+#include "handheld_checks.hpp"
 
-#include "compasscal/calibration/checks.hpp"
+#include "checks.hpp"
 #include "compasscal/core/rotation.hpp"
 
 #include <fmt/format.h>

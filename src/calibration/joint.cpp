@@ -1,6 +1,6 @@
 #include "compasscal/calibration/joint.hpp"
 
-#include "compasscal/calibration/checks.hpp"
+#include "checks.hpp"
 #include "compasscal/core/forward_model.hpp"
 #include "compasscal/core/phases.hpp"
 #include "joint_internal.hpp"

@@ -1,6 +1,6 @@
 // The joint fit's steps after the solve (joint_run.hpp): what the solution determines, the covariance of the
 // free blocks, the estimate and its parameter vector, and the declination's test.
-#include "compasscal/calibration/checks.hpp"
+#include "checks.hpp"
 #include "compasscal/core/forward_model.hpp"
 #include "joint_internal.hpp"
 #include "joint_run.hpp"

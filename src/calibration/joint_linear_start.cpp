@@ -1,4 +1,4 @@
-#include "compasscal/calibration/checks.hpp"
+#include "checks.hpp"
 #include "compasscal/core/forward_model.hpp"
 #include "joint_internal.hpp"
 #include "joint_run.hpp"

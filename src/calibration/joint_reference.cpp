@@ -8,7 +8,7 @@
 // (a small turn n of the true attitude against the reference, R = R_p Exp(n), moves h_b by [h_b]x n), the
 // whole scaled by the residuals' own robust scatter (the weights follow the real misfit, not an assumed one).
 
-#include "compasscal/calibration/checks.hpp"
+#include "checks.hpp"
 #include "compasscal/core/forward_model.hpp"
 #include "compasscal/core/phases.hpp"
 #include "joint_internal.hpp"

@@ -1,6 +1,6 @@
 #include "compasscal/calibration/log_thinning.hpp"
 
-#include "compasscal/calibration/handheld_checks.hpp"
+#include "handheld_checks.hpp"
 
 #include <fmt/format.h>
 

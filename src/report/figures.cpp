@@ -3,7 +3,7 @@
 #include "html_format.hpp"
 
 #include "compasscal/core/phases.hpp"
-#include "compasscal/report/svg_plot.hpp"
+#include "svg_plot.hpp"
 
 #include <fmt/format.h>
 

@@ -4,7 +4,7 @@
 
 #include "compasscal/core/forward_model.hpp"
 #include "compasscal/io/csv.hpp"
-#include "compasscal/report/svg_plot.hpp"
+#include "svg_plot.hpp"
 
 #include <fmt/format.h>
 

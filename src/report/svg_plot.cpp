@@ -1,4 +1,4 @@
-#include "compasscal/report/svg_plot.hpp"
+#include "svg_plot.hpp"
 
 #include <fmt/format.h>
 

@@ -4,7 +4,7 @@
 #include "compasscal/core/phases.hpp"
 #include "compasscal/io/errors.hpp"
 #include "compasscal/sim/simulator.hpp"
-#include "compasscal/station/stream_format.hpp"
+#include "stream_format.hpp"
 
 #include <fmt/format.h>
 

@@ -1,4 +1,4 @@
-#include "compasscal/station/stream_format.hpp"
+#include "stream_format.hpp"
 
 #include "compasscal/io/errors.hpp"
 

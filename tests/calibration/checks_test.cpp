@@ -1,6 +1,6 @@
 // calibration/checks: the silent-garbage checks on their own.
 
-#include "compasscal/calibration/checks.hpp"
+#include "calibration/checks.hpp"
 #include "compasscal/evaluation/method_study.hpp"
 #include "compasscal/sim/handheld.hpp"
 #include "compasscal/sim/plan.hpp"

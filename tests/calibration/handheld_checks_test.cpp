@@ -1,7 +1,7 @@
 // The hand-held checks (calibration/handheld_checks.hpp) by simulation against known truth: sessions of
 // known attitudes, field and disturbances, the checks asked to find what was put in.
 
-#include "compasscal/calibration/handheld_checks.hpp"
+#include "calibration/handheld_checks.hpp"
 #include "compasscal/calibration/handheld.hpp"
 #include "compasscal/core/forward_model.hpp"
 #include "compasscal/core/rotation.hpp"

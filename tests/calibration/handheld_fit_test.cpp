@@ -5,7 +5,7 @@
 // covariance, no more iterations) on simulated readings with outliers, HH4's stopping rule, and the cube map
 // of the coverage cells against the search over all 80 cells.
 
-#include "compasscal/calibration/handheld_checks.hpp"
+#include "calibration/handheld_checks.hpp"
 
 #include "calibration/handheld_fit.hpp"
 

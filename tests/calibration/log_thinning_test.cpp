@@ -3,7 +3,7 @@
 // its clipped readings, and calibrates as the whole log does within the standard errors.
 
 #include "compasscal/calibration/log_thinning.hpp"
-#include "compasscal/calibration/handheld_checks.hpp"
+#include "calibration/handheld_checks.hpp"
 #include "compasscal/sim/handheld.hpp"
 
 #include "support/methods.hpp"

@@ -1,8 +1,8 @@
-// The SVG plot builder (include/compasscal/report/svg_plot.hpp): 1-2-5 ticks, tick labels, XML escaping, the
+// The SVG plot builder (src/report/svg_plot.hpp): 1-2-5 ticks, tick labels, XML escaping, the
 // legend present and outside the plot area, distinct series styles, and well-formed output (balanced tags,
 // escaped text).
 
-#include "compasscal/report/svg_plot.hpp"
+#include "report/svg_plot.hpp"
 
 #include <gtest/gtest.h>
 

@@ -8,7 +8,7 @@
 #include "compasscal/sim/station_sim.hpp"
 #include "compasscal/station/batch.hpp"
 #include "compasscal/station/session_writer.hpp"
-#include "compasscal/station/stream_format.hpp"
+#include "station/stream_format.hpp"
 #include "support/cli.hpp"
 
 #include <gtest/gtest.h>
