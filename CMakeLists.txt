@@ -63,27 +63,71 @@ if(COMPASSCAL_BUILD_APPS)
 endif()
 
 # ---- install and package ----------------------------------------------------
+# One component per layer, each exported to a targets file of its own (compasscal-<layer>-targets.cmake) with
+# the table the package config reads: the layers each one links and the packages its static library needs at
+# link time, read from the targets so that the two cannot drift apart. find_package(compasscal COMPONENTS
+# core) thus loads compasscal::core and finds Eigen alone (cmake/compasscalConfig.cmake.in).
+set(COMPASSCAL_PACKAGE_OF_Eigen3::Eigen "Eigen3 3.3 NO_MODULE")
+set(COMPASSCAL_PACKAGE_OF_Ceres::ceres Ceres)
+set(COMPASSCAL_PACKAGE_OF_fmt::fmt fmt)
+set(COMPASSCAL_PACKAGE_OF_Threads::Threads Threads)
+set(COMPASSCAL_PACKAGE_TABLE "")
+set(COMPASSCAL_LAYER_NAMES "")
+foreach(target IN LISTS COMPASSCAL_LAYERS)
+  string(REGEX REPLACE "^compasscal_" "" layer ${target})
+  set(below "")
+  set(packages "")
+  get_target_property(links ${target} LINK_LIBRARIES)
+  foreach(link IN LISTS links)
+    if(link MATCHES "^compasscal_(.*)$")
+      if(NOT CMAKE_MATCH_1 IN_LIST COMPASSCAL_LAYER_NAMES)
+        message(FATAL_ERROR "layer ${layer} links ${link}, which COMPASSCAL_LAYERS does not list before it")
+      endif()
+      list(APPEND below ${CMAKE_MATCH_1})
+    elseif(DEFINED COMPASSCAL_PACKAGE_OF_${link})
+      list(APPEND packages "\"${COMPASSCAL_PACKAGE_OF_${link}}\"")
+    elseif(NOT link MATCHES "^(serialport|cpp-httplib)$")  # linked by name (src/CMakeLists.txt)
+      message(FATAL_ERROR "layer ${layer} links ${link}: tell the package how to find it (CMakeLists.txt)")
+    endif()
+  endforeach()
+  list(JOIN below " " below)
+  list(JOIN packages " " packages)
+  string(APPEND COMPASSCAL_PACKAGE_TABLE
+         "set(_compasscal_below_${layer} ${below})\nset(_compasscal_packages_${layer} ${packages})\n")
+  list(APPEND COMPASSCAL_LAYER_NAMES ${layer})
+endforeach()
+string(REPLACE ";" " " COMPASSCAL_LAYER_NAMES_TEXT "${COMPASSCAL_LAYER_NAMES}")
+string(PREPEND COMPASSCAL_PACKAGE_TABLE "set(_compasscal_layers ${COMPASSCAL_LAYER_NAMES_TEXT})\n")
+
 # The build tree is a package too (find_package(compasscal) with compasscal_DIR=<build>), as fmt exports it.
-export(TARGETS compasscal ${COMPASSCAL_LAYERS} NAMESPACE compasscal::
-       FILE ${PROJECT_BINARY_DIR}/compasscalTargets.cmake)
+foreach(layer IN LISTS COMPASSCAL_LAYER_NAMES)
+  export(TARGETS compasscal_${layer} NAMESPACE compasscal::
+         FILE ${PROJECT_BINARY_DIR}/compasscal-${layer}-targets.cmake)
+endforeach()
+export(TARGETS compasscal NAMESPACE compasscal:: FILE ${PROJECT_BINARY_DIR}/compasscal-targets.cmake)
 configure_package_config_file(cmake/compasscalConfig.cmake.in
   ${PROJECT_BINARY_DIR}/compasscalConfig.cmake
   INSTALL_DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/compasscal)
 write_basic_package_version_file(${PROJECT_BINARY_DIR}/compasscalConfigVersion.cmake
   COMPATIBILITY SameMinorVersion)
 if(COMPASSCAL_INSTALL)
-install(TARGETS compasscal ${COMPASSCAL_LAYERS} EXPORT compasscalTargets
-        ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR}
-        LIBRARY DESTINATION ${CMAKE_INSTALL_LIBDIR}
-        RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
+foreach(layer IN LISTS COMPASSCAL_LAYER_NAMES)
+  install(TARGETS compasscal_${layer} EXPORT compasscal-${layer}-targets
+          ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR}
+          LIBRARY DESTINATION ${CMAKE_INSTALL_LIBDIR}
+          RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
+  install(EXPORT compasscal-${layer}-targets NAMESPACE compasscal::
+          DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/compasscal)
+endforeach()
+install(TARGETS compasscal EXPORT compasscal-targets)
+install(EXPORT compasscal-targets NAMESPACE compasscal:: DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/compasscal)
+# The public headers: include/compasscal holds those alone (internal ones live in src/).
 install(DIRECTORY include/compasscal DESTINATION ${CMAKE_INSTALL_INCLUDEDIR})
 install(FILES ${PROJECT_BINARY_DIR}/include/compasscal/version.hpp
         DESTINATION ${CMAKE_INSTALL_INCLUDEDIR}/compasscal)
 if(COMPASSCAL_BUILD_APPS)
   install(TARGETS compasscal_cli RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
 endif()
-install(EXPORT compasscalTargets NAMESPACE compasscal::
-        DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/compasscal)
 install(FILES ${PROJECT_BINARY_DIR}/compasscalConfig.cmake
               ${PROJECT_BINARY_DIR}/compasscalConfigVersion.cmake
         DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/compasscal)

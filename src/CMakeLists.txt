@@ -1,17 +1,22 @@
 # The library in layers, each a target of its own that depends only on the layers below it
 # (docs/architecture.md):
-#   core         rotations, the forward models, sessions, heading           Eigen
-#   sim          the protocol (plan) and the simulator                      core
-#   calibration  the calibration methods                                    core, Ceres
-#   evaluation   evaluation, error budget, comparison of calibrations       calibration
-#   io           CSV and JSON files, atomic writes, input errors            evaluation, sim
-#   report       the HTML report: its figures, tables and view of the file  io
-#   station      the calibration station: sources, the line protocol, the   report (libserialport,
-#                session writer, live views, verdicts, batches              cpp-httplib)
-# `compasscal` is all of them.
+#   core         rotations, the forward models, sessions and plans, heading      Eigen
+#   io           the files of sessions, plans and compasses, exports, atomic     core
+#                writes, input errors
+#   sim          the protocol (plan) and the simulator                           core
+#   calibration  the calibration methods                                         core, Ceres
+#   evaluation   evaluation, error budget, comparison of calibrations            calibration, sim
+#   results      the calibration file and the evaluation's JSON and tables       io, evaluation
+#   report       the HTML report: its figures, tables and view of the file       io, evaluation
+#   station      the calibration station: sources, the line protocol, the        io, evaluation (libserialport,
+#                session writer, live views, verdicts, batches                   cpp-httplib)
+# `compasscal` is all of them. Each layer is a component of the installed package: the package config finds
+# the packages of the requested layers only (cmake/compasscalConfig.cmake.in).
 
+# HEADER_ONLY: header-only packages used inside the layer (nlohmann_json): their headers and definitions for
+# the build alone, no link dependency, so that the package does not need them.
 function(compasscal_layer name)
-  cmake_parse_arguments(L "" "" "SOURCES;PUBLIC;PRIVATE" ${ARGN})
+  cmake_parse_arguments(L "" "" "SOURCES;PUBLIC;PRIVATE;HEADER_ONLY" ${ARGN})
   add_library(compasscal_${name} ${L_SOURCES})
   add_library(compasscal::${name} ALIAS compasscal_${name})
   set_target_properties(compasscal_${name} PROPERTIES EXPORT_NAME ${name})
@@ -20,6 +25,11 @@ function(compasscal_layer name)
     $<BUILD_INTERFACE:${PROJECT_BINARY_DIR}/include>
     $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
   target_link_libraries(compasscal_${name} PUBLIC ${L_PUBLIC} PRIVATE ${L_PRIVATE})
+  foreach(lib IN LISTS L_HEADER_ONLY)
+    target_include_directories(compasscal_${name} SYSTEM PRIVATE
+                               $<TARGET_PROPERTY:${lib},INTERFACE_INCLUDE_DIRECTORIES>)
+    target_compile_definitions(compasscal_${name} PRIVATE $<TARGET_PROPERTY:${lib},INTERFACE_COMPILE_DEFINITIONS>)
+  endforeach()
   target_compile_options(compasscal_${name} PRIVATE ${COMPASSCAL_WARNINGS})
   target_compile_features(compasscal_${name} PUBLIC cxx_std_20)
 endfunction()
@@ -27,6 +37,11 @@ endfunction()
 compasscal_layer(core
   SOURCES core/rotation.cpp core/model.cpp core/session.cpp core/heading.cpp core/batch.cpp
   PUBLIC Eigen3::Eigen)
+compasscal_layer(io
+  SOURCES io/errors.cpp io/files.cpp io/csv.cpp io/json_input.cpp io/compass_json.cpp io/csv_stream.cpp
+          io/columns.cpp io/export.cpp
+  PUBLIC compasscal_core PRIVATE fmt::fmt
+  HEADER_ONLY nlohmann_json::nlohmann_json)
 compasscal_layer(sim
   SOURCES sim/plan.cpp sim/simulator.cpp sim/handheld.cpp sim/station_sim.cpp
   PUBLIC compasscal_core PRIVATE fmt::fmt)
@@ -42,14 +57,17 @@ compasscal_layer(evaluation
   SOURCES evaluation/evaluation.cpp evaluation/reference.cpp evaluation/error_budget.cpp evaluation/calibration_diff.cpp
           evaluation/method_study.cpp evaluation/design.cpp
   PUBLIC compasscal_calibration compasscal_sim PRIVATE Ceres::ceres fmt::fmt Threads::Threads)
-compasscal_layer(io
-  SOURCES io/errors.cpp io/files.cpp io/csv.cpp io/json_input.cpp io/compass_json.cpp
-          io/calibration_json.cpp io/evaluation_json.cpp io/csv_stream.cpp io/columns.cpp io/export.cpp
-  PUBLIC compasscal_evaluation compasscal_sim PRIVATE fmt::fmt nlohmann_json::nlohmann_json)
+# The files of results sit beside io's in io/ (include/compasscal/io/calibration_json.hpp, evaluation_json.hpp,
+# namespace compasscal::io), a layer above evaluation because they write its types.
+compasscal_layer(results
+  SOURCES io/calibration_json.cpp io/evaluation_json.cpp
+  PUBLIC compasscal_io compasscal_evaluation PRIVATE fmt::fmt
+  HEADER_ONLY nlohmann_json::nlohmann_json)
 compasscal_layer(report
   SOURCES report/svg_plot.cpp report/calibration_view.cpp report/report_context.cpp report/figures.cpp
           report/tables.cpp report/html_report.cpp
-  PUBLIC compasscal_io PRIVATE fmt::fmt nlohmann_json::nlohmann_json)
+  PUBLIC compasscal_io compasscal_evaluation PRIVATE fmt::fmt
+  HEADER_ONLY nlohmann_json::nlohmann_json)
 
 # The station's I/O: libserialport and cpp-httplib (Debian: libserialport-dev, libcpp-httplib-dev, which
 # ships it compiled), linked by name so that the exported package names no build path.
@@ -60,14 +78,16 @@ find_path(COMPASSCAL_HTTPLIB_INCLUDE httplib.h REQUIRED)
 compasscal_layer(station
   SOURCES station/channel.cpp station/stream_format.cpp station/session_writer.cpp station/controller.cpp
           station/station.cpp station/sim_device.cpp station/view.cpp station/verdict.cpp station/batch.cpp
-  PUBLIC compasscal_io PRIVATE serialport cpp-httplib fmt::fmt nlohmann_json::nlohmann_json Threads::Threads)
+  PUBLIC compasscal_io compasscal_evaluation
+  PRIVATE serialport cpp-httplib fmt::fmt Threads::Threads
+  HEADER_ONLY nlohmann_json::nlohmann_json)
 target_include_directories(compasscal_station SYSTEM PRIVATE ${COMPASSCAL_SERIALPORT_INCLUDE}
                                                              ${COMPASSCAL_HTTPLIB_INCLUDE})
 
+# In order, each layer after the layers it links (the package config loads them so).
+set(COMPASSCAL_LAYERS compasscal_core compasscal_io compasscal_sim compasscal_calibration compasscal_evaluation
+                      compasscal_results compasscal_report compasscal_station)
 add_library(compasscal INTERFACE)
 add_library(compasscal::compasscal ALIAS compasscal)
-target_link_libraries(compasscal INTERFACE compasscal_core compasscal_sim compasscal_calibration
-                                           compasscal_evaluation compasscal_io compasscal_report
-                                           compasscal_station)
-set(COMPASSCAL_LAYERS compasscal_core compasscal_sim compasscal_calibration compasscal_evaluation
-                      compasscal_io compasscal_report compasscal_station PARENT_SCOPE)
+target_link_libraries(compasscal INTERFACE ${COMPASSCAL_LAYERS})
+set(COMPASSCAL_LAYERS ${COMPASSCAL_LAYERS} PARENT_SCOPE)

@@ -1,11 +1,30 @@
-# Installs the built package into a scratch prefix, then configures, builds and runs examples/consumer
-# against it through find_package(compasscal).
+# Installs the built package into a scratch prefix, then configures, builds and runs against it, through
+# find_package(compasscal): examples/consumer, which takes the whole package, and tests/package/component
+# for the components core and io, each configured with the packages it must not need disabled (core: Eigen
+# alone; io: Eigen and fmt).
 file(REMOVE_RECURSE ${WORK_DIR})
 execute_process(COMMAND ${CMAKE_COMMAND} --install ${BUILD_DIR} --prefix ${WORK_DIR}/prefix
                 RESULT_VARIABLE rc)
 if(rc)
   message(FATAL_ERROR "install failed: ${rc}")
 endif()
+# The installed headers are the public API alone (internal ones live in src/), and include only each other.
+file(GLOB_RECURSE headers RELATIVE ${WORK_DIR}/prefix/include ${WORK_DIR}/prefix/include/compasscal/*.hpp)
+foreach(header IN LISTS headers)
+  file(STRINGS ${WORK_DIR}/prefix/include/${header} includes REGEX "^#include \"compasscal/")
+  foreach(line IN LISTS includes)
+    string(REGEX REPLACE "^#include \"([^\"]*)\".*" "\\1" included "${line}")
+    if(NOT EXISTS ${WORK_DIR}/prefix/include/${included})
+      message(FATAL_ERROR "the installed ${header} includes ${included}, which is not installed")
+    endif()
+  endforeach()
+endforeach()
+foreach(internal calibration/handheld_checks.hpp calibration/checks.hpp report/svg_plot.hpp
+                 station/stream_format.hpp)
+  if(EXISTS ${WORK_DIR}/prefix/include/compasscal/${internal})
+    message(FATAL_ERROR "the internal header ${internal} is installed")
+  endif()
+endforeach()
 execute_process(COMMAND ${CMAKE_COMMAND} -S ${SOURCE_DIR}/examples/consumer -B ${WORK_DIR}/build
                         -DCMAKE_PREFIX_PATH=${WORK_DIR}/prefix -DCMAKE_BUILD_TYPE=${CMAKE_BUILD_TYPE}
                 RESULT_VARIABLE rc)
@@ -24,3 +43,27 @@ endif()
 if(NOT out MATCHES "heading_deg=")
   message(FATAL_ERROR "unexpected consumer output")
 endif()
+
+set(core_not_needed Ceres fmt nlohmann_json Threads)
+set(io_not_needed Ceres nlohmann_json Threads)
+foreach(component core io)
+  set(args -S ${SOURCE_DIR}/tests/package/component -B ${WORK_DIR}/build-${component}
+           -DCOMPONENT=${component} -DCMAKE_PREFIX_PATH=${WORK_DIR}/prefix -DCMAKE_BUILD_TYPE=${CMAKE_BUILD_TYPE})
+  foreach(package IN LISTS ${component}_not_needed)
+    list(APPEND args -DCMAKE_DISABLE_FIND_PACKAGE_${package}=ON)
+  endforeach()
+  execute_process(COMMAND ${CMAKE_COMMAND} ${args} RESULT_VARIABLE rc)
+  if(rc)
+    message(FATAL_ERROR "configuring the ${component} consumer without ${${component}_not_needed} failed: ${rc}")
+  endif()
+  execute_process(COMMAND ${CMAKE_COMMAND} --build ${WORK_DIR}/build-${component} RESULT_VARIABLE rc)
+  if(rc)
+    message(FATAL_ERROR "building the ${component} consumer failed: ${rc}")
+  endif()
+  execute_process(COMMAND ${WORK_DIR}/build-${component}/consumer ${WORK_DIR} RESULT_VARIABLE rc
+                  OUTPUT_VARIABLE out)
+  message(STATUS "the ${component} consumer printed: ${out}")
+  if(rc OR NOT out MATCHES "heading_deg=")
+    message(FATAL_ERROR "the ${component} consumer failed: ${rc}")
+  endif()
+endforeach()

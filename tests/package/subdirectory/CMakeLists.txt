@@ -14,8 +14,8 @@ get_property(type_in_cache CACHE CMAKE_BUILD_TYPE PROPERTY VALUE)
 if(NOT "${type_in_cache}" STREQUAL "${EXPECTED_BUILD_TYPE}")
   message(FATAL_ERROR "compasscal changed CMAKE_BUILD_TYPE to '${type_in_cache}'")
 endif()
-foreach(t compasscal::compasscal compasscal::core compasscal::sim compasscal::calibration compasscal::evaluation
-          compasscal::io compasscal::report)
+foreach(t compasscal::compasscal compasscal::core compasscal::io compasscal::sim compasscal::calibration
+          compasscal::evaluation compasscal::results compasscal::report compasscal::station)
   if(NOT TARGET ${t})
     message(FATAL_ERROR "no target ${t} from add_subdirectory")
   endif()
