@@ -6,7 +6,7 @@
 // result written from it in handheld_run_result.cpp.
 
 #include "compasscal/calibration/handheld.hpp"
-#include "compasscal/calibration/handheld_checks.hpp"
+#include "handheld_checks.hpp"
 #include "handheld_fit.hpp"
 #include "handheld_select.hpp"
 
