@@ -47,7 +47,8 @@ set(COMPASSCAL_TEST_SOURCES
   sim/simulator_golden_test.cpp
   sim/mountings_test.cpp
   sim/handheld_test.cpp
-  station/station_test.cpp)
+  station/station_test.cpp
+  support/support_test.cpp)
 # The tests that run the command-line tool, built only with it (COMPASSCAL_BUILD_APPS).
 set(COMPASSCAL_CLI_TEST_SOURCES
   cli/cli_calibrate_test.cpp
@@ -111,7 +112,7 @@ set(COMPASSCAL_TEST_GROUPS
   GROUP io_heading io/csv_handheld_test.cpp io/export_test.cpp io/files_test.cpp io/hostile_input_test.cpp
         heading/heading_test.cpp heading/batch_test.cpp
   GROUP report_sim report/report_test.cpp report/svg_plot_test.cpp sim/plan_test.cpp sim/simulator_golden_test.cpp
-        sim/mountings_test.cpp sim/handheld_test.cpp)
+        sim/mountings_test.cpp sim/handheld_test.cpp support/support_test.cpp)
 if(COMPASSCAL_BUILD_APPS)
   list(APPEND COMPASSCAL_TEST_GROUPS
     GROUP cli_a cli/cli_calibrate_test.cpp cli/cli_io_test.cpp cli/cli_session_input_test.cpp

@@ -1,7 +1,9 @@
 // The HTML report (include/compasscal/report/html_report.hpp) of the paper's compass, simulated, calibrated
 // by error separation and evaluated against the truth: five figures as inline SVG, no scripts and no external
 // references, well-formed, the numbers it prints computed from the inputs, hostile text escaped, and one CSV
-// per figure with a header and one row per point.
+// per figure with a header and one row per point. The page is read as a tree (support/html.hpp): sections by
+// id, tables by caption, cells by row and column, their numbers parsed and compared with the values within
+// the rounding of the printed digits; not as markup text, so that a change of presentation does not fail.
 
 #include "compasscal/calibration/error_separation.hpp"
 #include "compasscal/evaluation/error_budget.hpp"
@@ -15,6 +17,7 @@
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
 
+#include "support/html.hpp"
 #include "support/text.hpp"
 
 #include <algorithm>
@@ -29,12 +32,6 @@ namespace compasscal::report {
 namespace {
 
 using compasscal::test::contains;
-
-std::size_t count(const std::string& s, const std::string& part) {
-  std::size_t n = 0;
-  for (std::size_t p = s.find(part); p != std::string::npos; p = s.find(part, p + part.size())) ++n;
-  return n;
-}
 
 std::vector<std::string> split(const std::string& s, char sep) {
   std::vector<std::string> out;
@@ -55,8 +52,51 @@ std::vector<std::string> csv_lines(const std::string& text) {
   return l;
 }
 
-std::string fx(double v, int decimals) {
-  return fmt::format("{:.{}f}", v, decimals);
+namespace html = compasscal::test::html;
+
+/// The numbers of a table cell; ADD_FAILURE and an empty list when the cell is missing.
+std::vector<double> cell_numbers(const html::Table& t, const std::string& row, const std::string& column) {
+  const std::string c = t.cell(row, column);
+  if (c.empty())
+    ADD_FAILURE() << "table '" << t.caption << "': no cell at row '" << row << "', column '" << column << "'";
+  return html::numbers(c);
+}
+
+/// `printed` holds, first, `value` to the rounding of `decimals` printed decimals.
+::testing::AssertionResult prints(const std::vector<double>& printed, double value, int decimals) {
+  if (printed.empty()) return ::testing::AssertionFailure() << "no number where " << value << " belongs";
+  if (std::abs(printed[0] - value) <= html::half_unit(decimals)) return ::testing::AssertionSuccess();
+  return ::testing::AssertionFailure()
+         << "printed " << printed[0] << ", the value is " << value << " (" << decimals << " decimals)";
+}
+
+/// `printed` is "value ± std", each to the rounding of `decimals`.
+::testing::AssertionResult prints_with_std(const std::vector<double>& printed, double value, double std_dev,
+                                           int decimals) {
+  if (printed.size() < 2) return ::testing::AssertionFailure() << "not a value with its standard error";
+  if (std::abs(printed[0] - value) <= html::half_unit(decimals) &&
+      std::abs(printed[1] - std_dev) <= html::half_unit(decimals))
+    return ::testing::AssertionSuccess();
+  return ::testing::AssertionFailure() << "printed " << printed[0] << " +- " << printed[1]
+                                       << ", the values are " << value << " +- " << std_dev;
+}
+
+/// The texts of the first cells of a table's rows.
+std::vector<std::string> row_labels(const html::Table& t) {
+  std::vector<std::string> out;
+  for (const auto& r : t.rows)
+    if (!r.empty()) out.push_back(r[0]);
+  return out;
+}
+
+bool has_label(const html::Table& t, const std::string& label) {
+  const auto l = row_labels(t);
+  return std::find(l.begin(), l.end(), label) != l.end();
+}
+
+/// Whether the page has a table whose caption starts with `caption`.
+bool has_table(const html::Element& e, const std::string& caption) {
+  return !html::table(e, caption).caption.empty();
 }
 
 /// The paper's compass simulated with the default plan (5 repeats, seed 1), calibrated by error separation
@@ -107,46 +147,56 @@ TEST(Report, HasTheFiveFiguresAsInlineSvg) {
   const ReportFiles r = make_report(f.input(), "report");
   const std::string& html = r.html;
   EXPECT_EQ(html.rfind("<!DOCTYPE html>", 0), 0u);
-  EXPECT_TRUE(contains(html, "<meta charset=\"utf-8\">"));
-  EXPECT_EQ(count(html, "<figure "), 5u);
+  EXPECT_EQ(test::markup_problem(html, test::Markup::kHtml), "");
+  const auto page = html::parse(html);
+  bool utf8 = false;
+  for (const html::Element* m : html::by_tag(*page, "meta")) utf8 |= m->attribute("charset") == "utf-8";
+  EXPECT_TRUE(utf8) << "no <meta charset=\"utf-8\">";
+  EXPECT_EQ(html::by_tag(*page, "figure").size(), 5u);
   for (int k = 1; k <= 5; ++k) {
-    const std::size_t start = html.find(fmt::format("<figure id=\"figure-{}\">", k));
-    ASSERT_NE(start, std::string::npos) << "figure " << k;
-    const std::size_t end = html.find("</figure>", start);
-    const std::string fig = html.substr(start, end - start);
-    EXPECT_TRUE(contains(fig, "<svg")) << "figure " << k;
-    EXPECT_TRUE(contains(fig, fmt::format("<figcaption><b>Figure {}.</b>", k)));
-    EXPECT_TRUE(contains(fig, fmt::format("report_{}.csv", kReportFigureNames[k - 1])));
-    EXPECT_TRUE(contains(fig, "class=\"legend\"")) << "figure " << k;
+    SCOPED_TRACE(fmt::format("figure {}", k));
+    const html::Element* fig = html::by_id(*page, fmt::format("figure-{}", k));
+    ASSERT_NE(fig, nullptr);
+    EXPECT_EQ(fig->tag, "figure");
+    EXPECT_FALSE(html::by_tag(*fig, "svg").empty());
+    const auto captions = html::by_tag(*fig, "figcaption");
+    ASSERT_EQ(captions.size(), 1u);
+    EXPECT_EQ(html::text(*captions[0]).rfind(fmt::format("Figure {}.", k), 0), 0u)
+        << html::text(*captions[0]);
+    bool linked = false;
+    for (const html::Element* a : html::by_tag(*captions[0], "a"))
+      linked |= a->attribute("href") == fmt::format("report_{}.csv", kReportFigureNames[k - 1]);
+    EXPECT_TRUE(linked) << "the caption links no CSV of its data";
+    EXPECT_FALSE(html::find_all(*fig, [](const html::Element& e) { return e.has_class("legend"); }).empty());
   }
   // Figures 1 and 4 have two panels each.
-  EXPECT_EQ(count(html, "<svg "), 7u);
-  EXPECT_EQ(test::markup_problem(html, test::Markup::kHtml), "");
+  EXPECT_EQ(html::by_tag(*page, "svg").size(), 7u);
 }
 
 TEST(Report, IsSelfContained) {
   const ReportFiles r = make_report(fixture().input(), "report");
+  const auto page = html::parse(r.html);
+  // No element that loads or runs something, no attribute that does.
+  for (const char* tag : {"script", "link", "img", "iframe", "object", "embed"})
+    EXPECT_TRUE(html::by_tag(*page, tag).empty()) << "<" << tag << ">";
+  for (const html::Element* e : html::find_all(*page, [](const html::Element&) { return true; })) {
+    for (const auto& [name, value] : e->attributes) {
+      EXPECT_NE(name, "src") << "<" << e->tag << " src=" << value << ">";
+      EXPECT_NE(name.rfind("on", 0), 0u) << "<" << e->tag << " " << name << "> (an event handler)";
+      // Links only to the CSV files beside the page and to anchors within it.
+      if (name == "href") {
+        EXPECT_TRUE(value.starts_with("#") || (value.starts_with("report_") && value.ends_with(".csv")))
+            << value;
+      }
+    }
+  }
+  // Nothing external from the style sheet or the SVG: url() only for the clip paths in the same page.
   const std::string& html = r.html;
-  EXPECT_FALSE(contains(html, "<script"));
+  EXPECT_FALSE(contains(html, "@import"));
   EXPECT_FALSE(contains(html, "http://"));
   EXPECT_FALSE(contains(html, "https://"));
-  EXPECT_FALSE(contains(html, "<link"));
-  EXPECT_FALSE(contains(html, "<img"));
-  EXPECT_FALSE(contains(html, "<iframe"));
-  EXPECT_FALSE(contains(html, "@import"));
-  EXPECT_FALSE(contains(html, " src="));
-  static const std::regex handler(R"re(<[^>]*\son[a-z]+\s*=)re");  // no event handler attributes (onload=...)
-  EXPECT_FALSE(std::regex_search(html, handler));
-  // url() only for the SVG clip paths in the same page.
   for (std::size_t p = html.find("url("); p != std::string::npos; p = html.find("url(", p + 1))
     EXPECT_EQ(html.substr(p, 5), "url(#");
-  // Links only to the CSV files beside the page and to anchors within it.
-  static const std::regex href("href=\"([^\"]*)\"");
-  for (auto it = std::sregex_iterator(html.begin(), html.end(), href); it != std::sregex_iterator(); ++it) {
-    const std::string target = (*it)[1];
-    EXPECT_TRUE(target.starts_with("#") || (target.starts_with("report_") && target.ends_with(".csv")))
-        << target;
-  }
 }
 
 TEST(Report, EveryFigureHasACsvWithAHeaderAndOneRowPerPoint) {
@@ -197,32 +247,61 @@ TEST(Report, CsvNamesFollowTheStem) {
 TEST(Report, PrintsTheEvaluationsNumbers) {
   const Fixture& f = fixture();
   const ReportFiles r = make_report(f.input(), "report");
-  const std::string& html = r.html;
-  for (int s = 0; s < kStageCount; ++s) {
-    EXPECT_TRUE(contains(html, fx(f.ev.heading[std::size_t(s)].max, 3))) << s;
-    EXPECT_TRUE(contains(html, fx(f.ev.heading[std::size_t(s)].rms, 3))) << s;
-  }
-  EXPECT_TRUE(contains(html, fx(f.ev.pitch.max, 3)));
-  EXPECT_TRUE(contains(html, fx(f.ev.roll.rms, 3)));
+  const auto page = html::parse(r.html);
   ASSERT_TRUE(f.ev.noise_floor && f.ev.calibration_error && f.ev.deviation);
-  EXPECT_TRUE(contains(html, fx(f.ev.noise_floor->max, 4)));
-  EXPECT_TRUE(contains(html, fx(f.ev.calibration_error->rms, 4)));
-  EXPECT_TRUE(contains(html, fx((*f.ev.deviation)[0].B, 3)));
-  EXPECT_TRUE(contains(html, fx(f.budget.predicted_rms_deg, 3)));
+  // Heading by stage, over all positions (3 decimals).
+  const html::Table stages = html::table(*page, "Heading error by stage of magnetometer correction");
+  ASSERT_EQ(stages.rows.size(), std::size_t(1 + kStageCount)) << stages.caption;
+  const int max_col = stages.column("all attitudes max"), rms_col = stages.column("all attitudes RMS");
+  ASSERT_GE(max_col, 0);
+  ASSERT_GE(rms_col, 0);
+  for (int st = 0; st < kStageCount; ++st) {
+    SCOPED_TRACE(stages.rows[std::size_t(1 + st)][0]);
+    const auto& row = stages.rows[std::size_t(1 + st)];
+    EXPECT_TRUE(prints(html::numbers(row[std::size_t(max_col)]), f.ev.heading[std::size_t(st)].max, 3));
+    EXPECT_TRUE(prints(html::numbers(row[std::size_t(rms_col)]), f.ev.heading[std::size_t(st)].rms, 3));
+  }
+  const html::Table tilt = html::table(*page, "Pitch and roll errors by attitude");
+  EXPECT_TRUE(prints(cell_numbers(tilt, "all attitudes", "pitch max"), f.ev.pitch.max, 3));
+  EXPECT_TRUE(prints(cell_numbers(tilt, "all attitudes", "roll RMS"), f.ev.roll.rms, 3));
+  const html::Table truth = html::table(*page, "Against the simulated truth");
+  EXPECT_TRUE(prints(cell_numbers(truth, "noise floor", "max"), f.ev.noise_floor->max, 4));
+  EXPECT_TRUE(
+      prints(cell_numbers(truth, "calibration error: heading", "RMS"), f.ev.calibration_error->rms, 4));
+  const html::Table card = html::table(*page, "Deviation card per stage");
+  ASSERT_GT(card.rows.size(), 1u);
+  ASSERT_GE(card.column("B"), 0);
+  EXPECT_TRUE(prints(html::numbers(card.rows[1][std::size_t(card.column("B"))]), (*f.ev.deviation)[0].B, 3));
+  const html::Table budget = html::table(*page, "Predicted and measured heading error");
+  EXPECT_TRUE(prints(cell_numbers(budget, "all positions", "predicted RMS"), f.budget.predicted_rms_deg, 3));
   // Parameters with their standard errors, from the calibration file's quality.
   const LinearFit& kx = f.result.error_separation->response[0];
-  EXPECT_TRUE(contains(html, fx(kx.slope, 3) + " \u00b1 " + fx(kx.slope_std, 3)));
-  EXPECT_TRUE(contains(html, fx(f.result.compass.field.declination_deg, 4) + " \u00b1 " +
-                                 fx(f.result.error_separation->declination_std_deg, 4)));
+  const html::Table response = html::table(*page, "Magnetometer response");
+  EXPECT_TRUE(
+      prints_with_std(cell_numbers(response, "x", "sensitivity k (LSB/He)"), kx.slope, kx.slope_std, 3));
+  const html::Table field = html::table(*page, "Field");
+  EXPECT_TRUE(prints_with_std(cell_numbers(field, "declination D", "value"),
+                              f.result.compass.field.declination_deg,
+                              f.result.error_separation->declination_std_deg, 4));
   // Attitude labels, the deviation card's explanation, provenance.
-  EXPECT_TRUE(contains(html, "pitch 30\u00b0, roll -30\u00b0"));
-  EXPECT_TRUE(contains(html, "hard iron"));
-  EXPECT_TRUE(contains(html, "two cycles per turn"));
-  EXPECT_TRUE(contains(html, "error-separation"));
-  EXPECT_TRUE(contains(html, "compasscal "));
-  for (const auto& a : f.result.assumptions) EXPECT_TRUE(contains(html, a.substr(0, 20))) << a;
-  EXPECT_TRUE(contains(html, "Against the simulated truth"));
-  EXPECT_TRUE(contains(html, "Predicted RMS contribution of each error group"));
+  EXPECT_TRUE(
+      has_label(html::table(*page, "Heading error by attitude and stage"), "pitch 30\u00b0, roll -30\u00b0"));
+  const html::Element* deviation = html::by_id(*page, "deviation");
+  ASSERT_NE(deviation, nullptr);
+  EXPECT_TRUE(contains(html::text(*deviation), "hard iron"));
+  EXPECT_TRUE(contains(html::text(*deviation), "two cycles per turn"));
+  const html::Element* provenance = html::by_id(*page, "provenance");
+  ASSERT_NE(provenance, nullptr);
+  const html::Table files = html::table(*provenance, "Files and programs");
+  ASSERT_NE(files.row("calibration method"), nullptr);
+  EXPECT_EQ(files.row("calibration method")->back(), "error-separation");
+  ASSERT_NE(files.row("report made by"), nullptr);
+  EXPECT_EQ(files.row("report made by")->back().rfind("compasscal ", 0), 0u);
+  std::vector<std::string> items;
+  for (const html::Element* li : html::by_tag(*provenance, "li")) items.push_back(html::text(*li));
+  for (const auto& a : f.result.assumptions)
+    EXPECT_NE(std::find(items.begin(), items.end(), a), items.end()) << a;
+  EXPECT_TRUE(has_table(*page, "Predicted RMS contribution of each error group"));
 }
 
 TEST(Report, WithoutTruthBudgetOrQualityItStillRenders) {
@@ -239,11 +318,14 @@ TEST(Report, WithoutTruthBudgetOrQualityItStillRenders) {
     in.budget = nullptr;
     in.evaluation = &ev;
     const ReportFiles r = make_report(in, "report");
-    EXPECT_EQ(count(r.html, "<figure "), 5u);
     EXPECT_EQ(test::markup_problem(r.html, test::Markup::kHtml), "");
-    EXPECT_FALSE(contains(r.html, "Against the simulated truth"));
-    EXPECT_TRUE(contains(r.html, "No error budget"));
-    EXPECT_TRUE(contains(r.html, "the platform: heading enc"));
+    const auto page = html::parse(r.html);
+    EXPECT_EQ(html::by_tag(*page, "figure").size(), 5u);
+    const std::string text = html::text(*page);
+    EXPECT_FALSE(has_table(*page, "Against the simulated truth"));
+    EXPECT_FALSE(contains(text, "Against the simulated truth"));
+    EXPECT_TRUE(contains(text, "No error budget"));
+    EXPECT_TRUE(contains(text, "the platform: heading enc"));
     static const std::regex not_a_number("[^a-z](nan|inf)[^a-z]");
     EXPECT_FALSE(std::regex_search(r.html, not_a_number));
     ASSERT_EQ(r.csv.size(), 5u);
@@ -303,13 +385,6 @@ TEST(Report, EscapesTextFromTheInputs) {
 
 // ---- method-neutral: the joint method's block, and a file without error separation's own keys
 // ---------------------------
-
-/// The text of the page's <section id="id">, or "" when it has none.
-std::string section(const std::string& html, const std::string& id) {
-  const std::size_t start = html.find("<section id=\"" + id + "\">");
-  if (start == std::string::npos) return "";
-  return html.substr(start, html.find("</section>", start) - start);
-}
 
 /// The fixture's calibration file as another method writes it: no error-separation report, so no sweeps,
 /// harmonic fit or per-axis line residuals (io/calibration_json.cpp, its branch for any other method).
@@ -383,6 +458,19 @@ nlohmann::json hand_written_joint_file(const std::string& cal_json) {
   return j;
 }
 
+/// The value of a two-column table's row (th, td) labelled `label`, or "".
+std::string kv(const html::Table& t, const std::string& label) {
+  const auto* r = t.row(label);
+  return r && r->size() >= 2 ? r->back() : std::string();
+}
+
+/// The row of `t` whose first cell is `label` exactly, or nullptr.
+const std::vector<std::string>* row_named(const html::Table& t, const std::string& label) {
+  for (const auto& r : t.rows)
+    if (!r.empty() && r[0] == label) return &r;
+  return nullptr;
+}
+
 TEST(ReportJoint, RendersTheJointSectionWithTheOutlierAndThePlatformParameters) {
   const Fixture& f = fixture();
   ASSERT_TRUE(f.result.ok());
@@ -390,55 +478,66 @@ TEST(ReportJoint, RendersTheJointSectionWithTheOutlierAndThePlatformParameters) 
   in.cal_json = hand_written_joint_file(f.cal_json).dump();
   const ReportFiles r = make_report(in, "report");
   EXPECT_EQ(test::markup_problem(r.html, test::Markup::kHtml), "");
-  EXPECT_TRUE(contains(r.html, "<a href=\"#joint\">Joint fit</a>"));
-  const std::string joint = section(r.html, "joint");
-  ASSERT_FALSE(joint.empty());
-  // The solver summary.
-  for (const char* s : {"<h2>Joint fit</h2>", "<td>CONVERGENCE</td>", "<td>7</td>", "<td>1.023</td>",
-                        "<td>252 / 31</td>", "<td>huber</td>", "<td>0.42</td>"})
-    EXPECT_TRUE(contains(joint, s)) << s;
+  const auto page = html::parse(r.html);
+  bool linked = false;
+  for (const html::Element* a : html::by_tag(*page, "a")) linked |= a->attribute("href") == "#joint";
+  EXPECT_TRUE(linked) << "no link to the joint section";
+  const html::Element* joint = html::by_id(*page, "joint");
+  ASSERT_NE(joint, nullptr);
+  ASSERT_FALSE(html::by_tag(*joint, "h2").empty());
+  EXPECT_EQ(html::text(*html::by_tag(*joint, "h2")[0]), "Joint fit");
+  // The solver summary, its numbers parsed.
+  const html::Table summary = html::table(*joint, "Solver summary");
+  EXPECT_EQ(kv(summary, "termination"), "CONVERGENCE");
+  EXPECT_TRUE(prints(html::numbers(kv(summary, "iterations")), 7, 0));
+  EXPECT_TRUE(prints(html::numbers(kv(summary, "\u03c7\u00b2 per degree of freedom")), 1.0234, 3));
+  EXPECT_EQ(html::numbers(kv(summary, "residuals / free parameters")), (std::vector<double>{252, 31}));
+  EXPECT_EQ(kv(summary, "robust loss"), "huber");
+  EXPECT_TRUE(prints(html::numbers(kv(summary, "solve time")), 0.42, 2));
   // Soft iron fitted: the split of T is said not to be separable.
-  EXPECT_TRUE(contains(joint, "fitted: T a general 3\u00d73 matrix"));
-  EXPECT_TRUE(contains(joint, "is not separable"));
+  const std::string joint_text = html::text(*joint);
+  EXPECT_TRUE(contains(joint_text, "fitted: T a general 3\u00d73 matrix"));
+  EXPECT_TRUE(contains(joint_text, "is not separable"));
   // The platform errors with their standard errors, against the truth's; those held; the mountings.
+  const html::Table platform = html::table(*joint, "Parameters beyond the core");
+  ASSERT_FALSE(platform.rows.empty()) << joint_text;
   const double tilt_true = rad2deg(f.truth.platform.errors_rad()[kBaseTiltX]);
-  EXPECT_TRUE(contains(joint,
-                       "<td><code>platform_base_tilt_x</code></td><td>deg</td><td class=\"num\">0.0123 "
-                       "\u00b1 0.0051</td><td class=\"num\">" +
-                           fx(tilt_true, 4) + "</td>"))
-      << joint;
-  EXPECT_TRUE(contains(joint,
-                       "<code>platform_nonperp_yz</code></td><td>deg</td><td class=\"num\">-0.0456 "
-                       "\u00b1 0.0062</td>"));
-  EXPECT_TRUE(contains(joint,
-                       "<td><code>platform_mount_x</code></td><td>deg</td><td class=\"num\">0.0000 "
-                       "(held)</td>"))
-      << joint;
-  EXPECT_TRUE(contains(joint, "Estimated: <code>base_tilt_x</code>, <code>nonperp_yz</code>."));
-  EXPECT_TRUE(contains(joint,
-                       "Held at the assumed value: <code>mount_x</code>, <code>mount_y</code>, "
-                       "<code>mount_z</code>"));
-  EXPECT_TRUE(contains(joint, "Mountings in the session: <code>0</code>, <code>z180</code>."));
+  EXPECT_EQ(platform.cell("platform_base_tilt_x", "unit"), "deg");
+  EXPECT_TRUE(prints_with_std(cell_numbers(platform, "platform_base_tilt_x", "value"), 0.0123, 0.0051, 4));
+  EXPECT_TRUE(prints(cell_numbers(platform, "platform_base_tilt_x", "truth"), tilt_true, 4));
+  EXPECT_TRUE(prints_with_std(cell_numbers(platform, "platform_nonperp_yz", "value"), -0.0456, 0.0062, 4));
+  const std::string held = platform.cell("platform_mount_x", "value");
+  EXPECT_TRUE(prints(html::numbers(held), 0.0, 4));
+  EXPECT_TRUE(contains(held, "held")) << held;
+  EXPECT_TRUE(contains(joint_text, "Estimated: base_tilt_x, nonperp_yz."));
+  EXPECT_TRUE(contains(joint_text, "Held at the assumed value: mount_x, mount_y, mount_z"));
+  EXPECT_TRUE(contains(joint_text, "Mountings in the session: 0, z180."));
   // The outlier, named by position, phase, mounting and line, with its residual and weight.
-  EXPECT_TRUE(contains(joint,
-                       "<tr><td class=\"num\">17</td><td>cal-z</td><td>z180</td><td class=\"num\">345</td>"
-                       "<td class=\"num\">12.50</td><td class=\"num\">0.083</td></tr>"))
-      << joint;
-  // Not in the Parameters section as well.
-  EXPECT_FALSE(contains(section(r.html, "parameters"), "platform_base_tilt_x</code></td><td>deg"));
-  // The correlation note: the two hand-picked pairs, largest |rho| first, and nothing else.
-  const std::string params = section(r.html, "parameters");
-  const std::size_t a = params.find(
-      "<td><code>platform_base_tilt_x</code></td><td><code>platform_nonperp_yz</code></td><td "
-      "class=\"num\">-0.620</td>");
-  const std::size_t b =
-      params.find("<td><code>mag_T_xx</code></td><td><code>field_D</code></td><td class=\"num\">0.350</td>");
-  ASSERT_NE(a, std::string::npos) << params;
-  ASSERT_NE(b, std::string::npos);
-  EXPECT_LT(a, b);
-  const std::size_t table = params.find("<caption>Largest parameter correlations</caption>");
-  ASSERT_NE(table, std::string::npos);
-  EXPECT_EQ(count(params.substr(table, params.find("</table>", table) - table), "<tr>"), 3u);  // head + 2
+  const html::Table outliers = html::table(*joint, "Outliers");
+  const auto* o = row_named(outliers, "17");
+  ASSERT_NE(o, nullptr) << joint_text;
+  ASSERT_EQ(o->size(), 6u);
+  EXPECT_EQ((*o)[1], "cal-z");
+  EXPECT_EQ((*o)[2], "z180");
+  EXPECT_TRUE(prints(html::numbers((*o)[3]), 345, 0));
+  EXPECT_TRUE(prints(html::numbers((*o)[4]), 12.5, 2));
+  EXPECT_TRUE(prints(html::numbers((*o)[5]), 0.083, 3));
+  // Not in the Parameters section as well, but in its correlations: the two hand-picked pairs, largest |rho|
+  // first, and nothing else.
+  const html::Element* params = html::by_id(*page, "parameters");
+  ASSERT_NE(params, nullptr);
+  for (const html::Table& t : html::tables(*params)) {
+    if (t.caption.rfind("Largest parameter correlations", 0) == 0) continue;
+    EXPECT_EQ(row_named(t, "platform_base_tilt_x"), nullptr) << t.caption;
+  }
+  const html::Table corr = html::table(*params, "Largest parameter correlations");
+  ASSERT_EQ(corr.rows.size(), 3u);  // head + 2
+  EXPECT_EQ(corr.rows[1][0], "platform_base_tilt_x");
+  EXPECT_EQ(corr.rows[1][1], "platform_nonperp_yz");
+  EXPECT_TRUE(prints(html::numbers(corr.rows[1][2]), -0.62, 3));
+  EXPECT_EQ(corr.rows[2][0], "mag_T_xx");
+  EXPECT_EQ(corr.rows[2][1], "field_D");
+  EXPECT_TRUE(prints(html::numbers(corr.rows[2][2]), 0.35, 3));
 }
 
 TEST(ReportJoint, SaysSoWhenNothingWasDownWeightedAndTheSplitOfTIsNotInQuestion) {
@@ -452,12 +551,15 @@ TEST(ReportJoint, SaysSoWhenNothingWasDownWeightedAndTheSplitOfTIsNotInQuestion)
   in.truth = nullptr;
   const ReportFiles r = make_report(in, "report");
   EXPECT_EQ(test::markup_problem(r.html, test::Markup::kHtml), "");
-  const std::string joint = section(r.html, "joint");
-  EXPECT_TRUE(contains(joint, "No position was down-weighted by the robust loss."));
-  EXPECT_TRUE(contains(joint, "not fitted: T = Mk\u00b7Mo"));
-  EXPECT_FALSE(contains(joint, "not separable"));
-  EXPECT_TRUE(contains(joint, "ended with NO_CONVERGENCE"));
-  EXPECT_FALSE(contains(joint, "<caption>Outliers"));
+  const auto page = html::parse(r.html);
+  const html::Element* joint = html::by_id(*page, "joint");
+  ASSERT_NE(joint, nullptr);
+  const std::string text = html::text(*joint);
+  EXPECT_TRUE(contains(text, "No position was down-weighted by the robust loss."));
+  EXPECT_TRUE(contains(text, "not fitted: T = Mk\u00b7Mo"));
+  EXPECT_FALSE(contains(text, "not separable"));
+  EXPECT_TRUE(contains(text, "ended with NO_CONVERGENCE"));
+  EXPECT_FALSE(has_table(*joint, "Outliers"));
 }
 
 TEST(ReportJoint, RendersTheBlockTheCalibrationWriterWrites) {
@@ -492,48 +594,75 @@ TEST(ReportJoint, RendersTheBlockTheCalibrationWriterWrites) {
   in.cal_json = io::calibration_to_json(r, {{"session", "paper.csv"}});
   const ReportFiles rep = make_report(in, "report");
   EXPECT_EQ(test::markup_problem(rep.html, test::Markup::kHtml), "");
-  const std::string joint = section(rep.html, "joint");
-  EXPECT_TRUE(contains(joint, "<td>cauchy</td>"));
-  EXPECT_TRUE(contains(joint, "<td>300 / 29</td>"));
-  EXPECT_TRUE(contains(joint,
-                       "<code>platform_nonperp_xy</code></td><td>deg</td><td class=\"num\">0.0321 "
-                       "\u00b1 0.0042</td>"))
-      << joint;
-  EXPECT_TRUE(contains(joint,
-                       "<tr><td class=\"num\">23</td><td>cal-x</td><td>0</td><td class=\"num\">99</td>"
-                       "<td class=\"num\">8.25</td><td class=\"num\">0.125</td></tr>"))
-      << joint;
+  const auto page = html::parse(rep.html);
+  const html::Element* joint = html::by_id(*page, "joint");
+  ASSERT_NE(joint, nullptr);
+  const html::Table summary = html::table(*joint, "Solver summary");
+  EXPECT_EQ(kv(summary, "robust loss"), "cauchy");
+  EXPECT_TRUE(prints(html::numbers(kv(summary, "iterations")), 9, 0));
+  EXPECT_TRUE(prints(html::numbers(kv(summary, "\u03c7\u00b2 per degree of freedom")), 0.987, 3));
+  EXPECT_EQ(html::numbers(kv(summary, "residuals / free parameters")), (std::vector<double>{300, 29}));
+  const html::Table platform = html::table(*joint, "Parameters beyond the core");
+  EXPECT_EQ(platform.cell("platform_nonperp_xy", "unit"), "deg");
+  EXPECT_TRUE(prints_with_std(cell_numbers(platform, "platform_nonperp_xy", "value"), 0.0321, 0.0042, 4));
+  const auto* o = row_named(html::table(*joint, "Outliers"), "23");
+  ASSERT_NE(o, nullptr) << html::text(*joint);
+  ASSERT_EQ(o->size(), 6u);
+  EXPECT_EQ((*o)[1], "cal-x");
+  EXPECT_EQ((*o)[2], "0");
+  EXPECT_TRUE(prints(html::numbers((*o)[3]), 99, 0));
+  EXPECT_TRUE(prints(html::numbers((*o)[4]), 8.25, 2));
+  EXPECT_TRUE(prints(html::numbers((*o)[5]), 0.125, 3));
 }
 
 TEST(ReportMethodNeutral, AFileWithoutSweepsRendersWithoutTheErrorSeparationSections) {
   const Fixture& f = fixture();
+  // Whether a page has the error-separation parts: the sweeps table, the harmonic fit's chi2 and the
+  // response's residual column; the joint section and a link to it.
+  struct Parts {
+    bool sweeps, harmonic, residual, joint, joint_link;
+  };
+  auto parts = [](const html::Element& page) {
+    Parts p{};
+    p.sweeps = has_table(page, "Sweeps (step (a))");
+    for (const html::Table& t : html::tables(page))
+      for (const auto& row : t.rows)
+        if (!row.empty() && row[0].rfind("harmonic fit", 0) == 0) p.harmonic = true;
+    p.residual = html::table(page, "Magnetometer response").column("residual (LSB)") >= 0;
+    p.joint = html::by_id(page, "joint") != nullptr;
+    for (const html::Element* a : html::by_tag(page, "a")) p.joint_link |= a->attribute("href") == "#joint";
+    return p;
+  };
   // The error-separation file has them (so that the checks below can fail) ...
-  const std::string es = make_report(f.input(), "report").html;
-  EXPECT_TRUE(contains(es, "<caption>Sweeps (step (a))"));
-  EXPECT_TRUE(contains(es, "harmonic fit \u03c7\u00b2"));
-  EXPECT_TRUE(contains(es, "<th class=\"num\">residual (LSB)</th>"));
-  EXPECT_FALSE(contains(es, "<section id=\"joint\">"));
-  EXPECT_FALSE(contains(es, "href=\"#joint\""));
+  const auto es = html::parse(make_report(f.input(), "report").html);
+  const Parts with = parts(*es);
+  EXPECT_TRUE(with.sweeps);
+  EXPECT_TRUE(with.harmonic);
+  EXPECT_TRUE(with.residual);
+  EXPECT_FALSE(with.joint);
+  EXPECT_FALSE(with.joint_link);
   // ... a file of another method does not, and renders without them and without dashes in their place.
   ReportInput in = f.input();
   in.cal_json = file_without_error_separation(f.result);
   const ReportFiles r = make_report(in, "report");
   EXPECT_EQ(test::markup_problem(r.html, test::Markup::kHtml), "");
-  EXPECT_EQ(count(r.html, "<figure "), 5u);
+  const auto page = html::parse(r.html);
+  EXPECT_EQ(html::by_tag(*page, "figure").size(), 5u);
   EXPECT_EQ(r.csv.size(), 5u);
-  EXPECT_FALSE(contains(r.html, "Sweeps (step (a))"));
-  EXPECT_FALSE(contains(r.html, "harmonic fit"));
-  EXPECT_FALSE(contains(r.html, "residual (LSB)</th>"));
-  EXPECT_FALSE(contains(r.html, "<section id=\"joint\">"));
-  EXPECT_TRUE(contains(r.html, "(method some-method)"));
+  const Parts without = parts(*page);
+  EXPECT_FALSE(without.sweeps);
+  EXPECT_FALSE(without.harmonic);
+  EXPECT_FALSE(without.residual);
+  EXPECT_FALSE(without.joint);
+  EXPECT_TRUE(contains(html::text(*page), "(method some-method)"));
   static const std::regex not_a_number("[^a-z](nan|inf)[^a-z]");
   EXPECT_FALSE(std::regex_search(r.html, not_a_number));
   // Its standard errors still come from the file (the covariance, in the keys every method writes).
   const ParameterVector& pv = f.result.parameters;
   EXPECT_GT(pv.std_dev(kParamD), 0.0);
-  EXPECT_TRUE(contains(
-      r.html, fx(f.result.compass.field.declination_deg, 4) + " \u00b1 " + fx(pv.std_dev(kParamD), 4)));
-  EXPECT_TRUE(contains(r.html, "<caption>Largest parameter correlations</caption>"));
+  EXPECT_TRUE(prints_with_std(cell_numbers(html::table(*page, "Field"), "declination D", "value"),
+                              f.result.compass.field.declination_deg, pv.std_dev(kParamD), 4));
+  EXPECT_TRUE(has_table(*page, "Largest parameter correlations"));
 }
 
 }  // namespace
