@@ -14,11 +14,13 @@
 
 #include "support/handheld.hpp"
 #include "support/methods.hpp"
+#include "support/tolerance.hpp"
 
 #include <gtest/gtest.h>
 
 #include <cmath>
 #include <cstdio>
+#include <map>
 #include <random>
 #include <string>
 #include <vector>
@@ -28,6 +30,37 @@ namespace {
 
 constexpr int kSeeds = 20;
 
+// The targets of the method (docs/method-handheld.md).
+constexpr double kAlignedTargetRatio = 1.5;              ///< aligned fit's RMS / floor, at level and at +-60
+constexpr double kDisturbedOffsetTarget = 2.0;           ///< offset error with 3 % disturbed / undisturbed
+constexpr double kHonestZLow = 0.5, kHonestZHigh = 2.0;  ///< RMS of (estimate - truth) / standard error
+
+/// What each figure measured (RMS / floor pooled over the 20 seeds, offset errors in LSB RMS), per compass,
+/// as printed by this test on 2026-12-21 (docs/validation.md, "Hand-held methods", quotes them as measured
+/// at an earlier commit).
+struct Measured {
+  double ell_level, ell_tilt;                ///< ellipsoid, not aligned (the rotation it cannot see)
+  double aligned_level, aligned_tilt;        ///< ellipsoid-ml --align accel with the six poses
+  double no_poses_level, no_poses_tilt;      ///< aligned, no poses (heading relative to the accelerometer)
+  double tilt_once_level, tilt_twice_level;  ///< poses on a surface 0.2 deg out of level, once / twice
+  double clean_offset, disturbed_offset;     ///< offset error undisturbed / 3 % disturbed by 20 %
+  double sphere90_offset, auto90_offset;     ///< offset error, coverage 90 deg, no poses
+  double z_rms;                              ///< aligned fit: RMS of (estimate - truth) / std over b and I
+};
+const std::map<std::string, Measured> kMeasured = {
+    {"paper", {32.28, 14.50, 1.05, 1.08, 43.21, 16.78, 3.31, 1.03, 0.304, 0.399, 10.594, 0.670, 0.91}},
+    {"high-dip", {24.76, 18.50, 1.06, 1.07, 7.57, 11.74, 3.07, 1.03, 0.214, 0.404, 9.049, 1.365, 0.74}},
+    {"rough", {121.42, 17.75, 1.12, 1.10, 48.49, 29.08, 3.50, 1.08, 0.177, 0.213, 10.875, 0.225, 1.01}}};
+/// How far a pooled figure may move from its measured value with the code unchanged: its scatter between
+/// batches of 20 seeds (seeds 1-20 against 21-40, measured 2026-12-21): the ratios near 1 moved by at most
+/// 3 %, the unaligned, no-pose and tilted-surface ratios by 8 %, the offset errors by 33 % (rough's sphere at
+/// 90 deg, high-dip's undisturbed), the z RMS by 28 % (high-dip 0.74 against 0.95). About three times the
+/// largest move for the ratios, 1.5 x for the offsets and z.
+constexpr double kRatioNearOneScatter = 1.1;
+constexpr double kRatioScatter = 1.2;
+constexpr double kOffsetScatter = 1.5;
+constexpr double kZScatter = 1.5;
+
 CalibrationResult run(const std::string& method, const Session& s, const std::string& align = "default") {
   return test::run_method(method, s, align);
 }
@@ -35,10 +68,11 @@ CalibrationResult run(const std::string& method, const Session& s, const std::st
 /// Sums of squares over seeds: heading error against the truth and the noise floor's, at level and at +-60;
 /// the largest level error; the offset error.
 struct Tally {
+  std::string what;  ///< the scenario, named in each message
   double level_sq = 0, level_floor_sq = 0, tilt_sq = 0, tilt_floor_sq = 0, level_max = 0, offset_sq = 0;
   int level_n = 0, tilt_n = 0, n = 0;
   void add(const CalibrationResult& r, const Session& eval, const Compass& truth) {
-    ASSERT_TRUE(r.ok()) << r.message;
+    ASSERT_TRUE(r.ok()) << what << ": " << r.message;
     const Evaluation ev = evaluate(r.compass, eval, {&truth, true});
     for (const EvaluatedPosition& p : ev.positions) {
       const double e = p.heading_error_deg[int(MagStage::kAll)], f = p.true_cal_heading_error_deg;
@@ -59,22 +93,28 @@ struct Tally {
   double max_level() const { return level_max; }
 };
 
-void print(const char* compass, const char* what, const Tally& t) {
+void print(const char* compass, const Tally& t) {
   std::printf(
       "[handheld %s] %-44s RMS/floor level %6.2f, +-60 %6.2f; max level %.3f deg; offset err %.3f LSB\n",
-      compass, what, t.level_ratio(), t.tilt_ratio(), t.max_level(), t.offset_rms());
+      compass, t.what.c_str(), t.level_ratio(), t.tilt_ratio(), t.max_level(), t.offset_rms());
 }
 
 class HandheldAcceptance : public ::testing::TestWithParam<std::string> {};
 
 TEST_P(HandheldAcceptance, ThreeHundredSamplesAndSixPoses) {
   const std::string name = GetParam();
+  SCOPED_TRACE("compass " + name);
   const Compass truth = *builtin_compass(name);
-  Tally ell, ell_ml, aligned, no_poses, tilt_once, tilt_twice, clean, disturbed, sphere90, auto90;
+  Tally ell{"ellipsoid (no alignment)"}, ell_ml{"ellipsoid-ml (no alignment)"},
+      aligned{"ellipsoid-ml --align accel, six poses"}, no_poses{"ellipsoid-ml --align accel, no poses"},
+      tilt_once{"  surface 0.2 deg, poses once"}, tilt_twice{"  surface 0.2 deg, poses twice"},
+      clean{"  undisturbed"}, disturbed{"  3 % disturbed by 20 % of the field"},
+      sphere90{"coverage 90 deg: sphere"}, auto90{"coverage 90 deg: auto"};
   // The covariance's honesty: (estimate - truth) / standard error of b and I for the aligned fit.
   double z_sq = 0.0;
   int z_n = 0;
   for (int seed = 1; seed <= kSeeds; ++seed) {
+    SCOPED_TRACE("seed " + std::to_string(seed));
     const Session eval = simulate(truth, default_plan(), {5, std::uint64_t(100 + seed)});
     HandheldOptions ho;
     ho.seed = std::uint64_t(seed);
@@ -112,29 +152,39 @@ TEST_P(HandheldAcceptance, ThreeHundredSamplesAndSixPoses) {
     auto90.add(run("auto", partial, "default"), eval, truth);
   }
   const char* n = name.c_str();
-  print(n, "ellipsoid (no alignment)", ell);
-  print(n, "ellipsoid-ml (no alignment)", ell_ml);
-  print(n, "ellipsoid-ml --align accel, six poses", aligned);
-  print(n, "ellipsoid-ml --align accel, no poses", no_poses);
-  print(n, "  surface 0.2 deg, poses once", tilt_once);
-  print(n, "  surface 0.2 deg, poses twice", tilt_twice);
-  print(n, "  3 % disturbed by 20 % of the field", disturbed);
-  print(n, "coverage 90 deg: sphere", sphere90);
-  print(n, "coverage 90 deg: auto", auto90);
+  for (const Tally* t :
+       {&ell, &ell_ml, &aligned, &no_poses, &tilt_once, &tilt_twice, &disturbed, &sphere90, &auto90})
+    print(n, *t);
   const double z_rms = std::sqrt(z_sq / z_n);
   std::printf("[handheld %s] aligned fit: RMS of (estimate - truth) / standard error over b and I: %.2f\n", n,
               z_rms);
-  EXPECT_GT(z_rms, 0.5);
-  EXPECT_LT(z_rms, 2.0);
+  EXPECT_GT(z_rms, kHonestZLow);
+  EXPECT_LT(z_rms, kHonestZHigh);
   // The targets.
-  EXPECT_LE(aligned.level_ratio(), 1.5);
-  EXPECT_LE(aligned.tilt_ratio(), 1.5);
-  EXPECT_LE(disturbed.offset_rms(), 2.0 * std::max(clean.offset_rms(), 1e-3));
-  EXPECT_LE(auto90.offset_rms(), sphere90.offset_rms() * 1.05);
-  // What is measured, held so that a regression shows: the unaligned fits are many times the floor (the
-  // rotation they cannot see), placing the poses twice does better than once on a tilted surface.
-  EXPECT_GT(ell.level_ratio(), 3.0);
-  EXPECT_LE(tilt_twice.level_ratio(), tilt_once.level_ratio() * 1.05);
+  EXPECT_LE(aligned.level_ratio(), kAlignedTargetRatio);
+  EXPECT_LE(aligned.tilt_ratio(), kAlignedTargetRatio);
+  EXPECT_LE(disturbed.offset_rms(), kDisturbedOffsetTarget * std::max(clean.offset_rms(), 1e-3));
+  EXPECT_LE(auto90.offset_rms(), sphere90.offset_rms());
+  EXPECT_LE(tilt_twice.level_ratio(), tilt_once.level_ratio());
+  // What is measured, held so that a drift either way shows.
+  const Measured& m = kMeasured.at(name);
+  using test::within_factor;
+  EXPECT_TRUE(within_factor(z_rms, m.z_rms, kZScatter)) << "z RMS";
+  EXPECT_TRUE(within_factor(ell.level_ratio(), m.ell_level, kRatioScatter)) << "ellipsoid, level";
+  EXPECT_TRUE(within_factor(ell.tilt_ratio(), m.ell_tilt, kRatioScatter)) << "ellipsoid, +-60";
+  EXPECT_TRUE(within_factor(aligned.level_ratio(), m.aligned_level, kRatioNearOneScatter))
+      << "aligned, level";
+  EXPECT_TRUE(within_factor(aligned.tilt_ratio(), m.aligned_tilt, kRatioNearOneScatter)) << "aligned, +-60";
+  EXPECT_TRUE(within_factor(no_poses.level_ratio(), m.no_poses_level, kRatioScatter)) << "no poses, level";
+  EXPECT_TRUE(within_factor(no_poses.tilt_ratio(), m.no_poses_tilt, kRatioScatter)) << "no poses, +-60";
+  EXPECT_TRUE(within_factor(tilt_once.level_ratio(), m.tilt_once_level, kRatioScatter)) << "tilted, once";
+  EXPECT_TRUE(within_factor(tilt_twice.level_ratio(), m.tilt_twice_level, kRatioNearOneScatter))
+      << "tilted, twice";
+  EXPECT_TRUE(within_factor(clean.offset_rms(), m.clean_offset, kOffsetScatter)) << "offset, undisturbed";
+  EXPECT_TRUE(within_factor(disturbed.offset_rms(), m.disturbed_offset, kOffsetScatter))
+      << "offset, disturbed";
+  EXPECT_TRUE(within_factor(sphere90.offset_rms(), m.sphere90_offset, kOffsetScatter)) << "offset, sphere 90";
+  EXPECT_TRUE(within_factor(auto90.offset_rms(), m.auto90_offset, kOffsetScatter)) << "offset, auto 90";
 }
 
 /// A compass it has never seen: the paper's noise and field strength, every error drawn afresh per seed (axes
@@ -163,17 +213,22 @@ Compass random_compass(std::uint64_t seed) {
 }
 
 TEST(HandheldAcceptanceUnseen, RandomCompasses) {
-  Tally aligned;
+  Tally aligned{"ellipsoid-ml --align accel, six poses"};
   for (int seed = 1; seed <= kSeeds; ++seed) {
+    SCOPED_TRACE("seed " + std::to_string(seed));
     const Compass truth = random_compass(std::uint64_t(1000 + seed));
     const Session eval = simulate(truth, default_plan(), {5, std::uint64_t(100 + seed)});
     HandheldOptions ho;
     ho.seed = std::uint64_t(seed);
     aligned.add(run("ellipsoid-ml", simulate_handheld(truth, ho).session, "accel"), eval, truth);
   }
-  print("unseen", "ellipsoid-ml --align accel, six poses", aligned);
-  EXPECT_LE(aligned.level_ratio(), 1.5);
-  EXPECT_LE(aligned.tilt_ratio(), 1.5);
+  print("unseen", aligned);
+  EXPECT_LE(aligned.level_ratio(), kAlignedTargetRatio);
+  EXPECT_LE(aligned.tilt_ratio(), kAlignedTargetRatio);
+  constexpr double kMeasuredLevel = 1.09,
+                   kMeasuredTilt = 1.07;  // measured 2026-12-21 (seeds 21-40: 1.06, 1.09)
+  EXPECT_TRUE(test::within_factor(aligned.level_ratio(), kMeasuredLevel, kRatioNearOneScatter));
+  EXPECT_TRUE(test::within_factor(aligned.tilt_ratio(), kMeasuredTilt, kRatioNearOneScatter));
 }
 
 INSTANTIATE_TEST_SUITE_P(Builtin, HandheldAcceptance, ::testing::Values("paper", "high-dip", "rough"),

@@ -11,6 +11,7 @@
 #include "compasscal/core/heading.hpp"
 #include "compasscal/io/csv.hpp"
 #include "support/paths.hpp"
+#include "support/tolerance.hpp"
 #include "support/validation.hpp"
 
 #include <gtest/gtest.h>
@@ -183,13 +184,45 @@ std::map<std::string, MethodFigures> heading_table(const Distortion& d, std::vec
   return table;
 }
 
-void print_table(const char* name, const std::map<std::string, MethodFigures>& t) {
+/// A figure's median and worst over the five calibration trials (deg), as measured.
+struct Measured {
+  double median, worst;
+};
+// Measured 2026-12-21 (docs/validation.md quotes them). One recording, no seed: the figures move only with
+// the code, so the tolerance is for a change of the fits that should be explained: 10 %, five times the
+// 2 % between auto and ellipsoid-ml as recorded, a tenth of what no calibration costs on the distorted
+// readings.
+constexpr double kRecordingTolerance = 1.1;
+const std::map<std::string, Measured> kAsRecorded = {{"uncalibrated", {1.90, 1.98}},
+                                                     {"sphere", {2.07, 2.55}},
+                                                     {"ellipsoid", {1.91, 2.37}},
+                                                     {"ellipsoid-ml", {1.91, 2.34}},
+                                                     {"auto", {1.95, 2.34}}};
+const std::map<std::string, Measured> kDistorted = {{"uncalibrated", {33.81, 34.83}},
+                                                    {"sphere", {3.78, 4.66}},
+                                                    {"ellipsoid", {1.91, 2.35}},
+                                                    {"ellipsoid-ml", {1.93, 2.33}},
+                                                    {"auto", {1.93, 2.33}}};
+
+/// Prints each method's figures and holds them within kRecordingTolerance of `measured`.
+void print_table(const char* name, const std::map<std::string, MethodFigures>& t,
+                 const std::map<std::string, Measured>& measured) {
+  EXPECT_EQ(t.size(), measured.size()) << name;
   for (const auto& [method, f] : t) {
     std::string per;
     for (const double x : f.rms) per += fmt_number(x) + " ";
     std::printf("[broad %s %s] per calibration trial: %s\n", name, method.c_str(), per.c_str());
     test::validation_figure(std::string("broad.") + name + "." + method + ".median", f.median(), 2);
     test::validation_figure(std::string("broad.") + name + "." + method + ".worst", f.worst(), 2);
+    const auto m = measured.find(method);
+    if (m == measured.end()) {
+      ADD_FAILURE() << name << " " << method << ": no measured figure";
+      continue;
+    }
+    EXPECT_TRUE(test::within_factor(f.median(), m->second.median, kRecordingTolerance))
+        << name << " " << method << " median";
+    EXPECT_TRUE(test::within_factor(f.worst(), m->second.worst, kRecordingTolerance))
+        << name << " " << method << " worst";
   }
 }
 
@@ -205,15 +238,18 @@ TEST(HandheldRealRecordings, AsRecordedAutoIsNoWorseThanNoCalibration) {
   std::vector<std::array<double, 2>> z;
   std::map<std::string, int> chosen;
   const auto t = heading_table(none(), &z, &chosen);
-  print_table("as_recorded", t);
+  print_table("as_recorded", t, kAsRecorded);
   test::validation_figure("broad.as_recorded.auto_returned_none", chosen["none"], 0);
   const MethodFigures& u = t.at("uncalibrated");
   const MethodFigures& a = t.at("auto");
-  constexpr double kTolerance = 1.03;  // of the measured ratio (1.026 median)
-  EXPECT_LE(a.median(), 1.026 * kTolerance * u.median());
-  EXPECT_LE(a.worst(), t.at("ellipsoid-ml").worst() + 0.01);
+  constexpr double kTolerance = 1.03;       // of the measured ratio
+  constexpr double kMeasuredRatio = 1.026;  // auto's median / no calibration's
+  EXPECT_LE(a.median(), kMeasuredRatio * kTolerance * u.median());
+  constexpr double kPrintedDigit = 0.01;  // deg: the figures are printed to two decimals
+  EXPECT_LE(a.worst(), t.at("ellipsoid-ml").worst() + kPrintedDigit);
   EXPECT_LE(a.median(), t.at("sphere").median());
-  EXPECT_GE(chosen["none"], 4);
+  constexpr int kMeasuredReturnedNone = 4;  // of the 5 trials: all but trial 03
+  EXPECT_EQ(chosen["none"], kMeasuredReturnedNone);
 }
 
 // A known distortion (hard iron (25, -18, 12) uT, symmetric soft iron within +-6 %): auto must remove it as
@@ -230,7 +266,7 @@ TEST(HandheldRealRecordings, KnownDistortionIsRemoved) {
   z.clear();
   chosen.clear();
   const auto t = heading_table(known(), &z, &chosen);
-  print_table("distorted", t);
+  print_table("distorted", t, kDistorted);
   const MethodFigures& a = t.at("auto");
   const double ratio_median = a.median() / undistorted.at("uncalibrated").median();
   const double ratio_worst = a.worst() / undistorted.at("uncalibrated").worst();
@@ -238,8 +274,9 @@ TEST(HandheldRealRecordings, KnownDistortionIsRemoved) {
   test::validation_figure("broad.distorted.auto_ratio_worst", ratio_worst, 3);
   EXPECT_EQ(chosen["none"], 0) << "the distortion is far beyond the session's own variation";
   constexpr double kTolerance = 1.03;  // of the measured ratios
-  EXPECT_LE(ratio_median, 1.019 * kTolerance);
-  EXPECT_LE(ratio_worst, 1.173 * kTolerance);
+  constexpr double kMeasuredRatioMedian = 1.019, kMeasuredRatioWorst = 1.173;
+  EXPECT_TRUE(test::within_factor(ratio_median, kMeasuredRatioMedian, kTolerance));
+  EXPECT_TRUE(test::within_factor(ratio_worst, kMeasuredRatioWorst, kTolerance));
   EXPECT_LE(a.median(), t.at("sphere").median());
   // HH13: the offset's (estimate - truth) / standard error, RMS over the trials' axes, and without trial 03.
   double ss = 0, ss_others = 0;
@@ -252,9 +289,13 @@ TEST(HandheldRealRecordings, KnownDistortionIsRemoved) {
   const double z_others = std::sqrt(ss_others / double(z.size() - 3));
   test::validation_figure("broad.distorted.offset_z_rms", z_rms, 2);
   test::validation_figure("broad.distorted.offset_z_rms_without_03", z_others, 2);
-  EXPECT_LE(z_rms, 14.9 * 1.3);
-  EXPECT_GE(z_others, 0.5);
-  EXPECT_LE(z_others, 2.0);
+  // Measured 14.89 and 1.23; z is a ratio of two small numbers of one recording: 1.3 x.
+  constexpr double kMeasuredZRms = 14.89, kMeasuredZOthers = 1.23, kZTolerance = 1.3;
+  EXPECT_TRUE(test::within_factor(z_rms, kMeasuredZRms, kZTolerance));
+  EXPECT_TRUE(test::within_factor(z_others, kMeasuredZOthers, kZTolerance));
+  constexpr double kHonestZLow = 0.5, kHonestZHigh = 2.0;  // the target, met without trial 03
+  EXPECT_GE(z_others, kHonestZLow);
+  EXPECT_LE(z_others, kHonestZHigh);
 }
 
 // The command of the defect 2: an alignment from readings taken in motion is refused with its reason,
@@ -313,8 +354,12 @@ TEST(HandheldRealRecordings, PartialCoverageOffsetNoWorseThanTheSphere) {
   const double rms_auto = std::sqrt(ss_auto / n), rms_sphere = std::sqrt(ss_sphere / n);
   test::validation_figure("broad.partial.offset_error_rms.auto", rms_auto, 2);
   test::validation_figure("broad.partial.offset_error_rms.sphere", rms_sphere, 2);
-  constexpr double kTolerance = 1.03;  // of the measured ratio (1.012)
-  EXPECT_LE(rms_auto, 1.012 * kTolerance * rms_sphere);
+  constexpr double kTolerance = 1.03;       // of the measured ratio
+  constexpr double kMeasuredRatio = 1.012;  // auto's offset error / the sphere's
+  EXPECT_LE(rms_auto, kMeasuredRatio * kTolerance * rms_sphere);
+  constexpr double kMeasuredAuto = 1.36, kMeasuredSphere = 1.34;  // uT, measured 2026-12-21
+  EXPECT_TRUE(test::within_factor(rms_auto, kMeasuredAuto, kRecordingTolerance));
+  EXPECT_TRUE(test::within_factor(rms_sphere, kMeasuredSphere, kRecordingTolerance));
 }
 
 }  // namespace compasscal

@@ -11,6 +11,7 @@
 #include "compasscal/sim/plan.hpp"
 #include "compasscal/sim/simulator.hpp"
 
+#include "support/tolerance.hpp"
 #include "support/validation.hpp"
 
 #include <gtest/gtest.h>
@@ -18,6 +19,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
+#include <map>
 #include <vector>
 
 namespace compasscal {
@@ -25,6 +27,44 @@ namespace {
 
 constexpr int kSeeds = 50;          ///< the heading and platform figures (50 seeds)
 constexpr int kHonestySeeds = 200;  ///< the standard errors against the spread over the seeds
+
+// The targets (docs/method-joint.md).
+constexpr double kNoWorseThanErrorSeparation = 1.02;  ///< joint / error separation, same sessions
+constexpr double kDefaultRatioTarget = 1.1;           ///< RMS / floor, 95th percentile, default protocol
+constexpr double kPaperOwnWorstTarget = 0.06;         ///< paper, own error (deg), every seed
+constexpr double kPaperOwnP95Target = 0.03;           ///< paper, own error (deg), 95 % of seeds
+// Under an honest covariance 95.4 % of the z-scores lie within 2; over 50 seeds x 8 errors that fraction is
+// known to about +-1 % (1 sigma), so 0.95 would fail by chance about a third of the time: 0.93.
+constexpr double kWithin2SigmaTarget = 0.93;
+// An honest covariance: predicted / measured 1. Over 200 seeds a spread is known to about +-5 % (1 sigma);
+// 0.8-1.25 for every parameter's standard error / spread, and for the pooled prediction of the own error.
+constexpr double kHonestLow = 0.8, kHonestHigh = 1.25;
+
+/// The figures this test prints (VALIDATION lines, docs/validation.md), as measured on 2026-12-21.
+struct Measured {
+  double ratio_es, ratio_joint;                    ///< RMS / floor, 95th percentile over the seeds
+  double own_es_median, own_es_p95, own_es_worst;  ///< error separation's own error (deg)
+  double own_joint_median, own_joint_p95, own_joint_worst;
+  double predicted_over_measured, within_2sigma;
+};
+const std::map<std::string, Measured> kMeasured = {
+    {"paper.default", {2.059, 1.081, 0.093, 0.108, 0.124, 0.012, 0.020, 0.032, 1.008, 0.953}},
+    {"high-dip.default", {1.657, 1.055, 0.096, 0.121, 0.123, 0.019, 0.029, 0.042, 0.988, 0.953}},
+    {"rough.default", {2.304, 1.051, 0.093, 0.107, 0.125, 0.010, 0.017, 0.021, 1.012, 0.948}},
+    {"soft-iron.default", {2.094, 1.079, 0.093, 0.107, 0.125, 0.011, 0.019, 0.032, 1.012, 0.958}},
+    {"paper.one_mounting", {1.608, 1.453, 0.101, 0.143, 0.154, 0.073, 0.104, 0.114, 0.541, 0.956}},
+    {"high-dip.one_mounting", {1.272, 1.179, 0.111, 0.146, 0.202, 0.074, 0.113, 0.157, 0.824, 0.968}},
+    {"rough.one_mounting", {1.680, 1.567, 0.092, 0.130, 0.140, 0.067, 0.105, 0.125, 0.522, 0.952}},
+    {"soft-iron.one_mounting", {1.623, 1.473, 0.101, 0.139, 0.155, 0.073, 0.104, 0.115, 0.542, 0.948}}};
+// How far each may move with the code unchanged, from the scatter over seeds: the medians of 50 and of 200
+// seeds of the same sessions' error-separation figures differ by at most 13 %, the worst of 200 is up to
+// 1.9 x the worst of 50 (error_separation_acceptance_test.cpp, measured 2026-12-21); a spread of 50 seeds
+// moved 0.84-1.43 x between batches (the header above). 1.3 x for the 95th percentiles and medians and the
+// pooled ratio, 2 x for the worst of the 50 seeds.
+constexpr double kQuantileScatter = 1.3;
+constexpr double kWorstScatter = 2.0;
+/// The share within 2 sigma, a fraction of n z-scores: within this many binomial standard deviations.
+constexpr double kFractionSigmas = 3.0;
 
 double quantile(std::vector<double> v, double q) {
   std::sort(v.begin(), v.end());
@@ -61,6 +101,7 @@ class JointAcceptance : public ::testing::TestWithParam<Case> {};
 
 TEST_P(JointAcceptance, FiftySeeds) {
   const Case cs = GetParam();
+  SCOPED_TRACE(cs.compass + (cs.mountings ? ", default protocol" : ", one mounting"));
   const Compass truth = *builtin_compass(cs.compass);
   const bool soft = !truth.mag.soft_iron.isIdentity(0.0);
   const PlanOptions po = cs.mountings ? PlanOptions{} : one_mounting_protocol();
@@ -170,30 +211,47 @@ TEST_P(JointAcceptance, FiftySeeds) {
   }
   std::printf("\n");
   // The joint fit is no worse than error separation on the same sessions.
-  EXPECT_LE(quantile(j_cal, 0.5), quantile(es_cal, 0.5) * 1.02);
+  EXPECT_LE(quantile(j_cal, 0.5), quantile(es_cal, 0.5) * kNoWorseThanErrorSeparation);
   if (cs.mountings) {
     // The default protocol: the targets.
-    EXPECT_LE(quantile(j_ratio, 0.95), 1.1);
+    EXPECT_LE(quantile(j_ratio, 0.95), kDefaultRatioTarget);
     if (cs.compass == "paper") {
-      EXPECT_LE(quantile(j_cal, 1.0), 0.06);   // every seed
-      EXPECT_LE(quantile(j_cal, 0.95), 0.03);  // the aim, in 95 % of seeds
+      EXPECT_LE(quantile(j_cal, 1.0), kPaperOwnWorstTarget);  // every seed
+      EXPECT_LE(quantile(j_cal, 0.95), kPaperOwnP95Target);   // the aim, in 95 % of seeds
     }
-    // Under an honest covariance 95.4 % of the z-scores lie within 2; over 50 seeds x 8 errors that fraction
-    // is known to about +-1 % (1 sigma), so 0.95 would fail by chance about a third of the time: 0.93.
-    EXPECT_GE(within_2sigma, 0.93);
-    EXPECT_GT(pooled_ratio, 0.8);
-    EXPECT_LT(pooled_ratio, 1.25);
+    EXPECT_GE(within_2sigma, kWithin2SigmaTarget);
+    EXPECT_GT(pooled_ratio, kHonestLow);
+    EXPECT_LT(pooled_ratio, kHonestHigh);
   } else {
-    EXPECT_LE(quantile(j_ratio, 0.95), quantile(es_ratio, 0.95) * 1.02);
+    EXPECT_LE(quantile(j_ratio, 0.95), quantile(es_ratio, 0.95) * kNoWorseThanErrorSeparation);
     // One mounting: the mount is held at 0 (it cannot be told from the sensors' axes) while the truth's is
     // 0.01-0.02 deg; that bias is in no covariance, so the prediction falls short (0.52-0.82 measured), and
-    // with the assumed --platform-std on it the budget over-predicts (ErrorBudgetJoint). Not asserted.
+    // with the assumed --platform-std on it the budget over-predicts (ErrorBudgetJoint). Held to what it
+    // measures below, no target.
   }
-  // 0.8-1.25 for every parameter (over 200 seeds a spread is known to about +-5 %, 1 sigma).
+  // Every printed figure near what it measured, either way.
+  const Measured& m = kMeasured.at(cs.compass + (cs.mountings ? ".default" : ".one_mounting"));
+  using test::within_factor;
+  EXPECT_TRUE(within_factor(quantile(es_ratio, 0.95), m.ratio_es, kQuantileScatter)) << "ratio_es";
+  EXPECT_TRUE(within_factor(quantile(j_ratio, 0.95), m.ratio_joint, kQuantileScatter)) << "ratio_joint";
+  EXPECT_TRUE(within_factor(quantile(es_cal, 0.5), m.own_es_median, kQuantileScatter)) << "own_es.median";
+  EXPECT_TRUE(within_factor(quantile(es_cal, 0.95), m.own_es_p95, kQuantileScatter)) << "own_es.p95";
+  EXPECT_TRUE(within_factor(quantile(es_cal, 1.0), m.own_es_worst, kWorstScatter)) << "own_es.worst";
+  EXPECT_TRUE(within_factor(quantile(j_cal, 0.5), m.own_joint_median, kQuantileScatter))
+      << "own_joint.median";
+  EXPECT_TRUE(within_factor(quantile(j_cal, 0.95), m.own_joint_p95, kQuantileScatter)) << "own_joint.p95";
+  EXPECT_TRUE(within_factor(quantile(j_cal, 1.0), m.own_joint_worst, kWorstScatter)) << "own_joint.worst";
+  EXPECT_TRUE(within_factor(pooled_ratio, m.predicted_over_measured, kQuantileScatter))
+      << "predicted_over_measured";
+  ASSERT_FALSE(platform_z.empty());
+  const double fraction_sigma =
+      std::sqrt(m.within_2sigma * (1.0 - m.within_2sigma) / double(platform_z.size()));
+  EXPECT_TRUE(test::within_of(within_2sigma, m.within_2sigma, kFractionSigmas * fraction_sigma))
+      << "within_2sigma";
   for (std::size_t k = 0; k < names.size(); ++k) {
     if (std_ratio[k] == 0.0) continue;
-    EXPECT_GT(std_ratio[k], 0.8) << names[k];
-    EXPECT_LT(std_ratio[k], 1.25) << names[k];
+    EXPECT_GT(std_ratio[k], kHonestLow) << names[k];
+    EXPECT_LT(std_ratio[k], kHonestHigh) << names[k];
   }
 }
 

@@ -9,6 +9,7 @@
 #include "support/handheld.hpp"
 #include "support/paths.hpp"
 #include "support/reference.hpp"
+#include "support/tolerance.hpp"
 
 #include <gtest/gtest.h>
 
@@ -181,8 +182,9 @@ TEST(JointReferenceBroad, RemovesADistortionAndATurnedTriadAsWellAsItFitsTheUndi
     EXPECT_EQ(ev.n, raw.n);
     // The distortion and the triad's 2 deg turn are removed as completely as the fit of the undistorted
     // trial leaves it: the same figure to 2 %, where the distortion alone costs 30 deg.
-    EXPECT_LE(ev.rms_deg, 1.02 * ev_clean.rms_deg) << cal;
-    EXPECT_GT(raw_d.rms_deg, 10.0 * ev.rms_deg) << cal;
+    constexpr double kAsCompletely = 1.02, kDistortionCost = 10.0;
+    EXPECT_LE(ev.rms_deg, kAsCompletely * ev_clean.rms_deg) << cal;
+    EXPECT_GT(raw_d.rms_deg, kDistortionCost * ev.rms_deg) << cal;
     joint_rms.push_back(ev.rms_deg);
     raw_rms.push_back(raw.rms_deg);
     std::printf(
@@ -197,10 +199,20 @@ TEST(JointReferenceBroad, RemovesADistortionAndATurnedTriadAsWellAsItFitsTheUndi
   };
   // Issue 16's acceptance (1.05 x the undistorted uncalibrated figure) is not met: the room's field leaves
   // each trial's fit 0.9-1.2 uT of scatter along and across the field, which T and b absorb differently per
-  // trial. Printed, not asserted; docs/reference-attitudes.md gives the figures.
+  // trial. Held to what it measures (docs/reference-attitudes.md gives the figures): one recording, no seed,
+  // so the tolerance is for a change of the fit that should be explained, 10 % (the per-trial figures span
+  // 1.8-2.8 deg).
+  const double joint_median = median(joint_rms),
+               joint_worst = *std::max_element(joint_rms.begin(), joint_rms.end());
   std::printf("median joint %.3f, worst %.3f; median undistorted uncalibrated %.3f deg (ratio %.2f)\n",
-              median(joint_rms), *std::max_element(joint_rms.begin(), joint_rms.end()), median(raw_rms),
-              median(joint_rms) / median(raw_rms));
+              joint_median, joint_worst, median(raw_rms), joint_median / median(raw_rms));
+  constexpr double kMeasuredJointMedian = 2.273, kMeasuredJointWorst = 2.791;  // deg, distorted
+  constexpr double kMeasuredRawMedian = 1.903;  // deg, uncalibrated, undistorted
+  constexpr double kRecordingTolerance = 1.1;
+  EXPECT_TRUE(test::within_factor(joint_median, kMeasuredJointMedian, kRecordingTolerance)) << "joint median";
+  EXPECT_TRUE(test::within_factor(joint_worst, kMeasuredJointWorst, kRecordingTolerance)) << "joint worst";
+  EXPECT_TRUE(test::within_factor(median(raw_rms), kMeasuredRawMedian, kRecordingTolerance))
+      << "uncalibrated median";
 }
 
 }  // namespace

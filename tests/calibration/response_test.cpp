@@ -50,10 +50,12 @@ TEST(ResponseFitPaper, Table2GivesTable3ToThePrintedDigits) {
   EXPECT_NEAR(r.axes[0].intercept, 423.2436, 0.5e-4);
   EXPECT_NEAR(r.axes[1].intercept, -480.5164, 0.5e-4);
   EXPECT_NEAR(r.axes[2].intercept, 301.2213, 0.5e-4);
-  // docs/paper-figures.md: the residual standard deviations are about 1.8, 4.9 and 0.8 LSB.
-  EXPECT_NEAR(r.axes[0].residual_std, 1.8, 0.05);
-  EXPECT_NEAR(r.axes[1].residual_std, 4.9, 0.05);
-  EXPECT_NEAR(r.axes[2].residual_std, 0.8, 0.05);
+  // docs/paper-figures.md: the residual standard deviations are about 1.8, 4.9 and 0.8 LSB; printed here
+  // to two decimals (measured 1.80, 4.89, 0.80), held to half a unit of the first.
+  constexpr double kHalfFirstDecimal = 0.05;
+  EXPECT_NEAR(r.axes[0].residual_std, 1.8, kHalfFirstDecimal);
+  EXPECT_NEAR(r.axes[1].residual_std, 4.9, kHalfFirstDecimal);
+  EXPECT_NEAR(r.axes[2].residual_std, 0.8, kHalfFirstDecimal);
   for (const LinearFit& f : r.axes) {
     EXPECT_EQ(f.n, 12);
     EXPECT_GT(f.slope_std, 0.0);

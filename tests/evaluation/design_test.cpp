@@ -8,6 +8,8 @@
 #include "compasscal/sim/plan.hpp"
 #include "compasscal/sim/simulator.hpp"
 
+#include "support/tolerance.hpp"
+
 #include <gtest/gtest.h>
 
 #include <cmath>
@@ -103,8 +105,12 @@ TEST(Design, ADesignedPlanCalibratesToAboutTheHeadingErrorItPredicts) {
       "24 designed positions, 20 repeats, %d seeds: predicted / measured RMS of the calibration's own "
       "heading error %.4f / %.4f deg = %.3f\n",
       kSeeds, d.predicted_rms_deg, std::sqrt(meas2), ratio);
-  EXPECT_GT(ratio, 0.67);
-  EXPECT_LT(ratio, 1.5);
+  constexpr double kTargetFactor = 1.5;  // the design's prediction within 1.5 x of what it gets
+  // Measured 2026-12-21: 0.978 (docs/validation.md: 0.98). Over 8 seeds a measured RMS is known to about
+  // 10 %: 1.25 x.
+  constexpr double kMeasuredRatio = 0.978, kEightSeedScatter = 1.25;
+  EXPECT_TRUE(test::within_factor(ratio, 1.0, kTargetFactor));
+  EXPECT_TRUE(test::within_factor(ratio, kMeasuredRatio, kEightSeedScatter));
 }
 
 TEST(Design, BadOptionsAreNamed) {

@@ -9,6 +9,8 @@
 #include "compasscal/sim/plan.hpp"
 #include "compasscal/sim/simulator.hpp"
 
+#include "support/tolerance.hpp"
+
 #include <gtest/gtest.h>
 
 #include <cmath>
@@ -82,8 +84,21 @@ TEST(ErrorBudgetJoint, EstimatedPlatformErrorsComeFromTheCovarianceHeldOnesGetTh
 
 TEST(ErrorBudgetJoint, PredictedOverMeasuredNearOneOverSeeds) {
   constexpr int kSeeds = 20;
+  // The targets: an honest budget predicts 1 within 0.8-1.25; with the mount held (one mounting) within
+  // the factor 1.5 of the error-separation budget.
+  constexpr double kHonestFactor = 1.25, kHeldMountFactor = 1.5;
+  // Measured 2026-12-21 (docs/validation.md, "Error budget"), predicted / measured over the 20 seeds: the
+  // calibration's own error, against the truth, against the platform, and with the assumed std on every
+  // platform error. Single seeds' ratios scatter by about +-20 % (the error-separation budget's per seed:
+  // 0.89-1.55, ErrorBudget.*); pooled over 20 seeds such a figure is known to about 5 %: 1.15 x.
+  struct Measured {
+    double own, truth, platform, assumed_on_all;
+  };
+  constexpr Measured kDefault{1.000, 0.969, 0.968, 2.186}, kOneMounting{1.420, 1.204, 1.380, 1.204};
+  constexpr double kPooledScatter = 1.15;
   const Compass truth = *builtin_compass("paper");
   for (bool mountings : {true, false}) {
+    SCOPED_TRACE(mountings ? "default protocol" : "one mounting");
     int repeats = 0;
     const Plan plan = protocol(mountings, &repeats);
     // Pooled sums of squares: predicted and measured, for the own error, against the truth, against the
@@ -119,21 +134,22 @@ TEST(ErrorBudgetJoint, PredictedOverMeasuredNearOneOverSeeds) {
         kPaperPlatformStd, own, tru, old, plat);
     if (!mountings) {
       // One mounting: the mount is held at the assumed 0.03 deg, while the paper's case is mounted off by
-      // 0.01-0.02 deg, so the budget over-predicts (measured: own 1.42, truth 1.20, platform 1.38); within
-      // the factor 1.5 of the error-separation budget.
-      EXPECT_GT(tru, 1.0 / 1.5);
-      EXPECT_LT(tru, 1.5);
-      EXPECT_GT(plat, 1.0 / 1.5);
-      EXPECT_LT(plat, 1.5);
+      // 0.01-0.02 deg, so the budget over-predicts; within the factor 1.5 of the error-separation budget.
+      EXPECT_TRUE(test::within_factor(tru, 1.0, kHeldMountFactor));
+      EXPECT_TRUE(test::within_factor(plat, 1.0, kHeldMountFactor));
+      EXPECT_TRUE(test::within_factor(own, kOneMounting.own, kPooledScatter)) << "own";
+      EXPECT_TRUE(test::within_factor(tru, kOneMounting.truth, kPooledScatter)) << "against the truth";
+      EXPECT_TRUE(test::within_factor(plat, kOneMounting.platform, kPooledScatter)) << "against the platform";
     } else {
-      EXPECT_GT(tru, 0.8);
-      EXPECT_LT(tru, 1.25);
-      EXPECT_GT(plat, 0.8);
-      EXPECT_LT(plat, 1.25);
+      EXPECT_TRUE(test::within_factor(tru, 1.0, kHonestFactor));
+      EXPECT_TRUE(test::within_factor(plat, 1.0, kHonestFactor));
       // Every platform error estimated: the own error is the covariance's alone.
-      EXPECT_GT(own, 0.8);
-      EXPECT_LT(own, 1.25);
+      EXPECT_TRUE(test::within_factor(own, 1.0, kHonestFactor));
       EXPECT_LT(tru, old);  // the assumed std on errors already estimated over-predicted
+      EXPECT_TRUE(test::within_factor(own, kDefault.own, kPooledScatter)) << "own";
+      EXPECT_TRUE(test::within_factor(tru, kDefault.truth, kPooledScatter)) << "against the truth";
+      EXPECT_TRUE(test::within_factor(plat, kDefault.platform, kPooledScatter)) << "against the platform";
+      EXPECT_TRUE(test::within_factor(old, kDefault.assumed_on_all, kPooledScatter)) << "assumed std on all";
     }
   }
 }

@@ -5,10 +5,14 @@
 #include "compasscal/sim/plan.hpp"
 #include "compasscal/sim/simulator.hpp"
 
+#include "support/tolerance.hpp"
+
 #include <gtest/gtest.h>
 
 #include <cmath>
 #include <cstdio>
+#include <map>
+#include <string>
 
 namespace compasscal {
 namespace {
@@ -114,7 +118,17 @@ TEST(Evaluation, AllPositionsOfASessionWithoutAnEvalPhase) {
 }
 
 TEST(ErrorBudget, PredictsTheMeasuredRmsWithinAFactorOf1Point5Over50Seeds) {
+  // One seed's measured RMS is itself uncertain (108 positions, errors correlated along a heading sweep):
+  // each seed within a factor 2, the pooled figure within the factor 1.5 of the target.
+  constexpr double kSeedFactor = 2.0, kTargetFactor = 1.5;
+  constexpr double kPlatformStdDeg =
+      0.03;  // the paper's platform: axes perpendicular to better than 0.05 deg
+  // Measured 2026-12-21: pooled 1.146 (paper) and 1.120 (high-dip), single seeds 0.89-1.55. Pooled over
+  // 50 such seeds the figure is known to about 3 %: 1.1 x.
+  const std::map<std::string, double> measured_pooled = {{"paper", 1.146}, {"high-dip", 1.120}};
+  constexpr double kPooledScatter = 1.1;
   for (const char* name : {"paper", "high-dip"}) {
+    SCOPED_TRACE(name);
     const Compass truth = *builtin_compass(name);
     double sum_pred = 0.0, sum_meas = 0.0, lo = 1e9, hi = 0.0;
     for (int seed = 1; seed <= 50; ++seed) {
@@ -123,23 +137,20 @@ TEST(ErrorBudget, PredictsTheMeasuredRmsWithinAFactorOf1Point5Over50Seeds) {
       ASSERT_TRUE(r.ok()) << r.message;
       const Evaluation ev = evaluate(r.compass, s, {&truth, true});
       CalibrationUncertainty u = uncertainty_of(r);
-      u.platform_std_deg = 0.03;  // the paper's platform: axes perpendicular to better than 0.05 deg
+      u.platform_std_deg = kPlatformStdDeg;
       const ErrorBudget b = predict_error_budget(r.compass, u, ev, false);
       const double ratio = b.predicted_rms_deg / b.measured_rms_deg;
       lo = std::min(lo, ratio);
       hi = std::max(hi, ratio);
       sum_pred += b.predicted_rms_deg * b.predicted_rms_deg;
       sum_meas += b.measured_rms_deg * b.measured_rms_deg;
-      // One seed's measured RMS is itself uncertain (108 positions, errors correlated along a heading sweep):
-      // each seed within a factor 2, the pooled figure within the factor 1.5 of the target.
-      EXPECT_GT(ratio, 1.0 / 2.0) << name << " seed " << seed;
-      EXPECT_LT(ratio, 2.0) << name << " seed " << seed;
+      EXPECT_TRUE(test::within_factor(ratio, 1.0, kSeedFactor)) << "seed " << seed;
     }
     const double pooled = std::sqrt(sum_pred / sum_meas);
     std::printf("[%s] predicted/measured RMS heading error: pooled %.3f, per seed %.3f .. %.3f\n", name,
                 pooled, lo, hi);
-    EXPECT_GT(pooled, 1.0 / 1.5) << name;
-    EXPECT_LT(pooled, 1.5) << name;
+    EXPECT_TRUE(test::within_factor(pooled, 1.0, kTargetFactor));
+    EXPECT_TRUE(test::within_factor(pooled, measured_pooled.at(name), kPooledScatter));
   }
 }
 

@@ -1,6 +1,7 @@
 #include "compasscal/core/heading.hpp"
 #include "compasscal/sim/simulator.hpp"
 
+#include "support/tolerance.hpp"
 #include "support/validation.hpp"
 
 #include <gtest/gtest.h>
@@ -103,10 +104,21 @@ TEST(Heading, PaperCompassRawLevelErrorIsAbout17Point7Degrees) {
   test::validation_figure("paper.level_noise_free.bias_scale", paper_level_max_error(MagStage::kBiasScale),
                           2);
   std::printf("VALIDATION paper.level_noise_free.all %.0e\n", paper_level_max_error(MagStage::kAll));
-  EXPECT_NEAR(paper_level_max_error(MagStage::kRaw), 17.7, 0.15);
-  EXPECT_NEAR(paper_level_max_error(MagStage::kBias), 2.4, 0.1);
-  EXPECT_NEAR(paper_level_max_error(MagStage::kBiasScale), 2.0, 0.1);
-  EXPECT_LT(paper_level_max_error(MagStage::kAll), 1e-9);
+  // The paper's figures, as read off its Fig. 5 (docs/paper-figures.md), to the precision of that reading.
+  constexpr double kPaperRaw = 17.7, kPaperBias = 2.4, kPaperBiasScale = 2.0;
+  constexpr double kReadingRaw = 0.15, kReadingStage = 0.1;
+  EXPECT_NEAR(paper_level_max_error(MagStage::kRaw), kPaperRaw, kReadingRaw);
+  EXPECT_NEAR(paper_level_max_error(MagStage::kBias), kPaperBias, kReadingStage);
+  EXPECT_NEAR(paper_level_max_error(MagStage::kBiasScale), kPaperBiasScale, kReadingStage);
+  // What it measures (noise-free: no seed scatter), to half a unit of the printed second decimal.
+  constexpr double kMeasuredRaw = 17.76, kMeasuredBias = 2.39, kMeasuredBiasScale = 2.03;
+  constexpr double kHalfPrintedDigit = 0.005;
+  EXPECT_TRUE(test::within_of(paper_level_max_error(MagStage::kRaw), kMeasuredRaw, kHalfPrintedDigit));
+  EXPECT_TRUE(test::within_of(paper_level_max_error(MagStage::kBias), kMeasuredBias, kHalfPrintedDigit));
+  EXPECT_TRUE(
+      test::within_of(paper_level_max_error(MagStage::kBiasScale), kMeasuredBiasScale, kHalfPrintedDigit));
+  constexpr double kRoundingOnly = 1e-9;  // deg: measured 6e-14, the truth's own correction
+  EXPECT_LT(paper_level_max_error(MagStage::kAll), kRoundingOnly);
 }
 
 }  // namespace
