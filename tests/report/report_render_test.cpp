@@ -12,6 +12,7 @@
 #include <fmt/format.h>
 #include <gtest/gtest.h>
 
+#include "support/html.hpp"
 #include "support/text.hpp"
 
 #include <cstdint>
@@ -34,10 +35,13 @@ constexpr const char* kFigures[] = {"response", "heading_stages", "heading_attit
 
 using test::contains;
 
-std::size_t count(const std::string& s, const std::string& part) {
-  std::size_t n = 0;
-  for (std::size_t p = s.find(part); p != std::string::npos; p = s.find(part, p + part.size())) ++n;
-  return n;
+namespace html = test::html;
+
+/// Whether the page links to `target`.
+bool links_to(const html::Element& page, const std::string& target) {
+  for (const html::Element* a : html::by_tag(page, "a"))
+    if (a->attribute("href") == target) return true;
+  return false;
 }
 
 /// A simulated session of the paper's compass and its calibration, made with the tool in `dir`.
@@ -55,13 +59,14 @@ TEST(ReportCli, WritesThePageAndOneCsvPerFigureBesideIt) {
   const CliResult r = run_cli("report --cal cal.json s.csv --truth paper --out out/run.html", dir);
   ASSERT_EQ(r.code, 0) << r.err;
   EXPECT_TRUE(contains(r.err, "out/run.html"));
-  const std::string html = slurp(dir.file("out/run.html"));
-  EXPECT_EQ(html.rfind("<!DOCTYPE html>", 0), 0u);
-  EXPECT_EQ(count(html, "<figure "), 5u);
+  const std::string text = slurp(dir.file("out/run.html"));
+  EXPECT_EQ(text.rfind("<!DOCTYPE html>", 0), 0u);
+  const auto page = html::parse(text);
+  EXPECT_EQ(html::by_tag(*page, "figure").size(), 5u);
   for (const char* f : kFigures) {
     const std::string name = fmt::format("run_{}.csv", f);
     EXPECT_TRUE(fs::exists(dir.file("out/" + name))) << name;
-    EXPECT_TRUE(contains(html, "href=\"" + name + "\"")) << name;
+    EXPECT_TRUE(links_to(*page, name)) << name;
   }
   // Nothing else: no temporary files left behind.
   std::size_t n = 0;
@@ -174,16 +179,23 @@ TEST(ReportRender, RendersInHeadlessChromiumWithoutErrors) {
   const std::string log = slurp(dir.file("shot.err")) + slurp(dir.file("dom.err"));
   // The page writes nothing to the console (no script, no failed resource).
   EXPECT_FALSE(contains(log, ":CONSOLE")) << log;
-  EXPECT_EQ(count(dom, "<figure "), 5u);
-  EXPECT_EQ(count(dom, "<svg "), 7u);
-  EXPECT_EQ(count(dom, "<figcaption>"), 5u);
-  for (int k = 1; k <= 5; ++k) EXPECT_TRUE(contains(dom, fmt::format("<b>Figure {}.</b>", k))) << k;
-  for (const char* caption : {"Response of each magnetometer axis", "Heading error of the compass held level",
-                              "one series per attitude", "Pitch (upper) and roll (lower) errors",
-                              "Deviation card of the fully corrected compass"})
-    EXPECT_TRUE(contains(dom, caption)) << caption;
-  EXPECT_TRUE(contains(dom, "Against the simulated truth"));
-  EXPECT_TRUE(contains(dom, "Provenance"));
+  const auto page = html::parse(dom);
+  EXPECT_EQ(html::by_tag(*page, "figure").size(), 5u);
+  EXPECT_EQ(html::by_tag(*page, "svg").size(), 7u);
+  const auto captions = html::by_tag(*page, "figcaption");
+  ASSERT_EQ(captions.size(), 5u);
+  const char* kCaptions[] = {"Response of each magnetometer axis", "Heading error of the compass held level",
+                             "one series per attitude", "Pitch (upper) and roll (lower) errors",
+                             "Deviation card of the fully corrected compass"};
+  for (std::size_t k = 0; k < captions.size(); ++k) {
+    const std::string caption = html::text(*captions[k]);
+    EXPECT_EQ(caption.rfind(fmt::format("Figure {}.", k + 1), 0), 0u) << caption;
+    EXPECT_TRUE(contains(caption, kCaptions[k])) << caption;
+  }
+  const std::string text = html::text(*page);
+  EXPECT_TRUE(contains(text, "Against the simulated truth"));
+  ASSERT_NE(html::by_id(*page, "provenance"), nullptr);
+  EXPECT_TRUE(contains(html::text(*html::by_id(*page, "provenance")), "Provenance"));
 }
 
 }  // namespace

@@ -6,6 +6,7 @@
 
 #include <gtest/gtest.h>
 
+#include "support/html.hpp"
 #include "support/text.hpp"
 
 #include <algorithm>
@@ -20,6 +21,23 @@ namespace compasscal::report {
 namespace {
 
 using compasscal::test::contains;
+namespace html = compasscal::test::html;
+
+/// The texts of the <text> elements of an SVG, entities decoded.
+std::vector<std::string> texts(const html::Element& svg) {
+  std::vector<std::string> out;
+  for (const html::Element* t : html::by_tag(svg, "text")) out.push_back(html::text(*t));
+  return out;
+}
+
+bool has(const std::vector<std::string>& v, const std::string& x) {
+  return std::find(v.begin(), v.end(), x) != v.end();
+}
+
+/// Whether an element under `e` has the class `cls`.
+bool has_class(const html::Element& e, const std::string& cls) {
+  return !html::find_all(e, [&](const html::Element& n) { return n.has_class(cls); }).empty();
+}
 
 Plot simple_plot() {
   Plot p;
@@ -151,18 +169,30 @@ TEST(Plot, IsWellFormedWithTitleLabelsAndLegend) {
   const std::string svg = simple_plot().to_svg(640, 400);
   EXPECT_EQ(test::markup_problem(svg, test::Markup::kXml), "");
   EXPECT_EQ(svg.rfind("<svg", 0), 0u);
-  EXPECT_TRUE(contains(svg, "viewBox=\"0 0 640 400\""));
-  EXPECT_TRUE(contains(svg, "Heading error &lt;raw&gt; &amp; &quot;all&quot;"));
+  const auto doc = html::parse(svg);
+  const auto roots = html::by_tag(*doc, "svg");
+  ASSERT_EQ(roots.size(), 1u);
+  EXPECT_EQ(roots[0]->attribute("viewBox"), "0 0 640 400");
+  // The title, escaped in the markup and whole in the text; the axis labels, the legend and its entries.
+  EXPECT_TRUE(contains(html::text(*doc), "Heading error <raw> & \"all\""));
   EXPECT_FALSE(contains(svg, "<raw>"));
-  EXPECT_TRUE(contains(svg, ">heading (deg)</text>"));
-  EXPECT_TRUE(contains(svg, ">error (deg)</text>"));
-  EXPECT_TRUE(contains(svg, "class=\"legend\""));
-  EXPECT_TRUE(contains(svg, ">raw</text>"));
-  EXPECT_TRUE(contains(svg, ">a &lt; b</text>"));
-  EXPECT_FALSE(contains(svg, "<script"));
+  EXPECT_TRUE(html::by_tag(*doc, "raw").empty());
+  const std::vector<std::string> t = texts(*doc);
+  EXPECT_TRUE(has(t, "heading (deg)"));
+  EXPECT_TRUE(has(t, "error (deg)"));
+  EXPECT_TRUE(has_class(*doc, "legend"));
+  EXPECT_TRUE(has(t, "raw"));
+  EXPECT_TRUE(has(t, "a < b"));
+  EXPECT_TRUE(html::by_tag(*doc, "script").empty());
   EXPECT_FALSE(contains(svg, "http"));
-  // Tick labels of the automatic y axis.
-  EXPECT_TRUE(contains(svg, ">-2.0</text>") || contains(svg, ">-2</text>"));
+  // Tick labels of the automatic y axis: -2 among them, as a number.
+  bool minus_two = false;
+  for (const std::string& label : t) {
+    const std::vector<double> n = html::numbers(label);
+    minus_two |=
+        n.size() == 1 && n[0] == -2.0 && label.find_first_not_of("-0123456789.") == std::string::npos;
+  }
+  EXPECT_TRUE(minus_two);
 }
 
 TEST(Plot, LegendNeverOverlapsThePlotArea) {
@@ -191,11 +221,12 @@ TEST(Plot, LegendNeverOverlapsThePlotArea) {
 
 TEST(Plot, NoLegendWhenAskedOrUnnamed) {
   Plot p = simple_plot();
+  EXPECT_TRUE(has_class(*html::parse(p.to_svg(640, 400)), "legend"));  // so that the checks below can fail
   p.legend = LegendPlacement::kNone;
-  EXPECT_FALSE(contains(p.to_svg(640, 400), "class=\"legend\""));
+  EXPECT_FALSE(has_class(*html::parse(p.to_svg(640, 400)), "legend"));
   for (auto& s : p.series) s.name.clear();
   p.legend = LegendPlacement::kAuto;
-  EXPECT_FALSE(contains(p.to_svg(640, 400), "class=\"legend\""));
+  EXPECT_FALSE(has_class(*html::parse(p.to_svg(640, 400)), "legend"));
 }
 
 TEST(Plot, SeriesGetDistinctColourAndMarkerPairs) {
@@ -215,9 +246,9 @@ TEST(Plot, SeriesGetDistinctColourAndMarkerPairs) {
   const std::string svg = p.to_svg(800, 400);
   EXPECT_EQ(test::markup_problem(svg, test::Markup::kXml), "");
   for (int i = 0; i < kPaletteSize; ++i) EXPECT_TRUE(contains(svg, palette_colour(i)));
-  EXPECT_TRUE(contains(svg, "<circle"));
-  EXPECT_TRUE(contains(svg, "<rect x"));
-  EXPECT_TRUE(contains(svg, "<polygon"));
+  const auto doc = html::parse(svg);
+  for (const char* marker : {"circle", "rect", "polygon"})
+    EXPECT_FALSE(html::by_tag(*doc, marker).empty()) << marker;
 }
 
 TEST(Plot, NonFinitePointsAreSkippedAndBreakTheLine) {
@@ -229,11 +260,13 @@ TEST(Plot, NonFinitePointsAreSkippedAndBreakTheLine) {
   EXPECT_FALSE(contains(svg, "nan"));
   EXPECT_FALSE(contains(svg, "inf"));
   // Two sub-paths: one "M" to start, one after the gap.
-  const std::size_t data = svg.find("class=\"series\"");
-  const std::string path =
-      svg.substr(svg.find("<path d=\"", data),
-                 svg.find("/>", svg.find("<path d=\"", data)) - svg.find("<path d=\"", data));
-  EXPECT_EQ(std::count(path.begin(), path.end(), 'M'), 2);
+  const auto doc = html::parse(svg);
+  const auto series = html::find_all(*doc, [](const html::Element& e) { return e.has_class("series"); });
+  ASSERT_FALSE(series.empty());
+  const auto paths = html::by_tag(*series[0], "path");
+  ASSERT_FALSE(paths.empty());
+  const std::string d = paths[0]->attribute("d");
+  EXPECT_EQ(std::count(d.begin(), d.end(), 'M'), 2) << d;
 }
 
 TEST(Plot, EmptyPlotSaysSoAndFixedRangesAreKept) {
@@ -244,10 +277,11 @@ TEST(Plot, EmptyPlotSaysSoAndFixedRangesAreKept) {
   p.empty_message = "no level positions";
   const std::string svg = p.to_svg(500, 300);
   EXPECT_EQ(test::markup_problem(svg, test::Markup::kXml), "");
-  EXPECT_TRUE(contains(svg, ">no level positions</text>"));
-  EXPECT_TRUE(contains(svg, ">360</text>"));
-  EXPECT_TRUE(contains(svg, ">315</text>"));
-  EXPECT_FALSE(contains(svg, ">405</text>"));
+  const std::vector<std::string> t = texts(*html::parse(svg));
+  EXPECT_TRUE(has(t, "no level positions"));
+  EXPECT_TRUE(has(t, "360"));
+  EXPECT_TRUE(has(t, "315"));
+  EXPECT_FALSE(has(t, "405"));
 }
 
 TEST(Plot, AlignedPanelsShareTheirPlotArea) {
