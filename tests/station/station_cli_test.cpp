@@ -10,6 +10,7 @@
 #include "compasscal/station/verdict.hpp"
 #include "support/background.hpp"
 #include "support/cli.hpp"
+#include "support/html.hpp"
 
 #include <fmt/format.h>
 #include <gtest/gtest.h>
@@ -379,22 +380,34 @@ TEST(StationCli, AUnitThatMissesItsSpecificationGetsAFailCertificate) {
   EXPECT_DOUBLE_EQ(std::stod(field("heading_max_level_deg")), value);
   EXPECT_DOUBLE_EQ(std::stod(field("heading_max_level_deg_std")), uncertainty);
   // The report carries the certificate first: the verdict, the failure, each figure with its uncertainty.
-  const std::string html = slurp(dir.file("u/report.html"));
-  const std::size_t at = html.find("<section id=\"certificate\">");
-  ASSERT_NE(at, std::string::npos);
-  EXPECT_LT(at, html.find("<section id=\"summary\">"));
-  const std::string section = html.substr(at, html.find("</section>", at) - at);
-  EXPECT_NE(section.find("<strong>FAIL</strong>"), std::string::npos) << section;
-  EXPECT_NE(section.find("<li>heading_max_level_deg "), std::string::npos) << section;
-  const std::size_t row = section.find("<td><code>heading_max_level_deg</code></td>");
-  ASSERT_NE(row, std::string::npos) << section;
-  std::vector<double> cells;
-  for (std::size_t p = section.find("<td class=\"num\">", row); cells.size() < 3;
-       p = section.find("<td class=\"num\">", p + 1))
-    cells.push_back(std::stod(section.substr(p + 16)));
-  EXPECT_NEAR(cells[0], value, 1e-3 * value);
-  EXPECT_NEAR(cells[1], uncertainty, 1e-2 * uncertainty);
-  EXPECT_DOUBLE_EQ(cells[2], 0.0001);
+  namespace html = test::html;
+  const auto page = html::parse(slurp(dir.file("u/report.html")));
+  std::vector<std::string> sections;
+  for (const html::Element* e : html::by_tag(*page, "section")) sections.push_back(e->attribute("id"));
+  const auto certificate_at = std::find(sections.begin(), sections.end(), "certificate");
+  ASSERT_NE(certificate_at, sections.end());
+  EXPECT_LT(certificate_at, std::find(sections.begin(), sections.end(), "summary"));
+  const html::Element* section = html::by_id(*page, "certificate");
+  bool fail_shown = false;
+  for (const html::Element* b : html::by_tag(*section, "strong")) fail_shown |= html::text(*b) == "FAIL";
+  EXPECT_TRUE(fail_shown) << html::text(*section);
+  bool failure_listed = false;
+  for (const html::Element* li : html::by_tag(*section, "li"))
+    failure_listed |= html::text(*li).starts_with("heading_max_level_deg ");
+  EXPECT_TRUE(failure_listed) << html::text(*section);
+  const auto tables = html::tables(*section);
+  ASSERT_EQ(tables.size(), 1u);
+  const html::Table& t = tables[0];
+  const auto number = [&](const char* column) {
+    const std::vector<double> n = html::numbers(t.cell("heading_max_level_deg", column));
+    return n.empty() ? std::nan("") : n[0];
+  };
+  // The value to its 4 significant digits, the uncertainty to its 2.
+  constexpr double kFourDigits = 1e-3, kTwoDigits = 1e-2;
+  EXPECT_NEAR(number("value"), value, kFourDigits * value);
+  EXPECT_NEAR(number("uncertainty"), uncertainty, kTwoDigits * uncertainty);
+  EXPECT_DOUBLE_EQ(number("limit"), 0.0001);
+  EXPECT_EQ(t.cell("heading_max_level_deg", "verdict"), "fail");
 }
 
 TEST(StationCli, AMalformedSpecificationIsRefusedBeforeAnythingRuns) {
