@@ -163,7 +163,8 @@ TEST_P(HandheldAcceptance, ThreeHundredSamplesAndSixPoses) {
   // The targets.
   EXPECT_LE(aligned.level_ratio(), kAlignedTargetRatio);
   EXPECT_LE(aligned.tilt_ratio(), kAlignedTargetRatio);
-  EXPECT_LE(disturbed.offset_rms(), kDisturbedOffsetTarget * std::max(clean.offset_rms(), 1e-3));
+  constexpr double kOffsetFloorLsb = 1e-3;  // below the quantisation: an undisturbed offset error of 0
+  EXPECT_LE(disturbed.offset_rms(), kDisturbedOffsetTarget * std::max(clean.offset_rms(), kOffsetFloorLsb));
   EXPECT_LE(auto90.offset_rms(), sphere90.offset_rms());
   EXPECT_LE(tilt_twice.level_ratio(), tilt_once.level_ratio());
   // What is measured, held so that a drift either way shows.

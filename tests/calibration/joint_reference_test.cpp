@@ -42,6 +42,13 @@ HandheldSession free_session(const Compass& truth, int n, std::uint64_t seed) {
 }
 
 TEST(JointReference, RecoversTheTriadsRotationAndTheOffsetFromTheTruth) {
+  // 14 estimates against the truth in units of their standard errors: one beyond 4.5 by chance with
+  // probability about 1e-4 for an honest covariance.
+  constexpr double kZBound = 4.5;
+  // The heading against the reference at its noise floor (the true compass's figure), to 5 %; the true
+  // compass without the turn (an ellipsoid fit at best) several times the floor (a 2 deg turn against a
+  // reference noise of 0.2 deg).
+  constexpr double kAtTheFloor = 1.05, kBlindToTheTurn = 3.0;
   const Compass truth = turned_triad_compass(3.0);
   const HandheldSession hs = free_session(truth, 1500, 21);
   const Session s = test::with_reference(hs, 25.0, 0.2, 7);  // the reference's north 25 deg off the level x
@@ -54,14 +61,14 @@ TEST(JointReference, RecoversTheTriadsRotationAndTheOffsetFromTheTruth) {
   const Mat3 T = r.compass.mag.matrix(), T_true = truth.mag.matrix();
   for (int k = 0; k < 9; ++k) {
     const double z = (T(k / 3, k % 3) - T_true(k / 3, k % 3)) / r.parameters.std_dev(kParamMagT + k);
-    EXPECT_LT(std::abs(z), 4.5) << r.parameters.names[std::size_t(k)];
+    EXPECT_LT(std::abs(z), kZBound) << r.parameters.names[std::size_t(k)];
   }
   for (int i = 0; i < 3; ++i)
     EXPECT_LT(std::abs(r.compass.mag.bias_lsb[i] - truth.mag.bias_lsb[i]),
-              4.5 * r.parameters.std_dev(kParamMagB + i));
+              kZBound * r.parameters.std_dev(kParamMagB + i));
   // D is the angle from the reference's north to the field: 2.7 - 25.
-  EXPECT_NEAR(r.compass.field.declination_deg, 2.7 - 25.0, 4.5 * r.parameters.std_dev(kParamD));
-  EXPECT_NEAR(r.compass.field.inclination_deg, 44.1, 4.5 * r.parameters.std_dev(kParamI));
+  EXPECT_NEAR(r.compass.field.declination_deg, 2.7 - 25.0, kZBound * r.parameters.std_dev(kParamD));
+  EXPECT_NEAR(r.compass.field.inclination_deg, 44.1, kZBound * r.parameters.std_dev(kParamI));
   EXPECT_GT(r.compass.mag.matrix().determinant(), 0.0);
   // The rotation is found: the heading against the reference is at the reference's noise, where the true
   // compass without the turn (what an ellipsoid fit, blind to it, returns at best) is degrees off.
@@ -71,10 +78,10 @@ TEST(JointReference, RecoversTheTriadsRotationAndTheOffsetFromTheTruth) {
   const ReferenceEvaluation ev = evaluate_against_reference(r, test_s, eo);
   const ReferenceEvaluation floor = evaluate_against_reference(truth, test_s, eo);
   ASSERT_TRUE(ev.ok && floor.ok);
-  EXPECT_LT(ev.rms_deg, 1.05 * floor.rms_deg);
+  EXPECT_LT(ev.rms_deg, kAtTheFloor * floor.rms_deg);
   Compass blind = truth;
   blind.mag.axes = paper_compass().mag.axes;
-  EXPECT_GT(evaluate_against_reference(blind, test_s, eo).rms_deg, 3.0 * floor.rms_deg);
+  EXPECT_GT(evaluate_against_reference(blind, test_s, eo).rms_deg, kBlindToTheTurn * floor.rms_deg);
 }
 
 TEST(JointReference, TheWeightsFollowTheScatterAndAWildPointIsDownWeighted) {
