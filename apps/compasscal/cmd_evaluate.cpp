@@ -118,6 +118,15 @@ void SessionInput::check_against_calibration(const std::string& cal_path) const 
                     io::display_name(cal_path), cal_mag, mag_unit));
 }
 
+void add_platform_std_option(CLI::App* sub, double& platform_std_deg) {
+  sub->add_option(
+         "--platform-std", platform_std_deg,
+         "1-sigma of each platform error the calibration did not estimate, for the error budget, deg (the "
+         "paper's platform: about 0.03); a joint calibration's estimated errors come from its covariance")
+      ->capture_default_str()
+      ->check(kFiniteNonNegative);
+}
+
 void add_session_input_options(CLI::App* sub, SessionInput& in) {
   sub->add_option("--columns", in.columns,
                   "The file's names for compasscal's columns, e.g. mag_x=mx,mag_y=my,mag_z=mz,acc_x=ax,... "
@@ -216,12 +225,7 @@ void add_evaluate(CLI::App& app) {
                   "The simulated truth (compass file) as the reference instead of the platform");
   sub->add_flag("--json", o->json, "Print JSON instead of the table");
   sub->add_flag("--all-positions", o->all_positions, "Evaluate on every position, not only the eval phase");
-  sub->add_option(
-         "--platform-std", o->platform_std_deg,
-         "1-sigma of each platform error the calibration did not estimate, for the error budget, deg (the "
-         "paper's platform: about 0.03); a joint calibration's estimated errors come from its covariance")
-      ->capture_default_str()
-      ->check(kFiniteNonNegative);
+  add_platform_std_option(sub, o->platform_std_deg);
   sub->add_option("--against", o->against,
                   "The reference: platform (the encoders), reference (the session's reference attitudes, "
                   "ref_heading_deg,... or ref_qw,...), or auto (the reference attitudes when the session has "

@@ -61,12 +61,7 @@ void add_report(CLI::App& app) {
   sub->add_option("--out", o->out,
                   "Report file (HTML); the figures' data are written beside it as <stem>_<figure>.csv")
       ->required();
-  sub->add_option(
-         "--platform-std", o->platform_std_deg,
-         "1-sigma of each platform error the calibration did not estimate, for the error budget, deg (the "
-         "paper's platform: about 0.03); a joint calibration's estimated errors come from its covariance")
-      ->capture_default_str()
-      ->check(kFiniteNonNegative);
+  add_platform_std_option(sub, o->platform_std_deg);
   add_session_input_options(sub, o->input);
   sub->callback([o] {
     namespace fs = std::filesystem;

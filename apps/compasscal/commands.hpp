@@ -184,6 +184,9 @@ std::vector<CLI::Option*> add_handheld_options(CLI::App* sub, HandheldOptions& h
 
 /// Adds the four options to a subcommand.
 void add_session_input_options(CLI::App* sub, SessionInput& in);
+/// Adds --platform-std (the error budget's 1-sigma of each platform error not estimated, deg) to `evaluate`
+/// and `report`.
+void add_platform_std_option(CLI::App* sub, double& platform_std_deg);
 
 /// Throws io::InputError unless the session has platform and accelerometer columns.
 void require_platform_session(const Session& s, const std::string& path);
