@@ -605,7 +605,8 @@ TEST(ReportJoint, RendersTheBlockTheCalibrationWriterWrites) {
   const html::Table platform = html::table(*joint, "Parameters beyond the core");
   EXPECT_EQ(platform.cell("platform_nonperp_xy", "unit"), "deg");
   EXPECT_TRUE(prints_with_std(cell_numbers(platform, "platform_nonperp_xy", "value"), 0.0321, 0.0042, 4));
-  const auto* o = row_named(html::table(*joint, "Outliers"), "23");
+  const html::Table outliers = html::table(*joint, "Outliers");  // row_named points into it
+  const auto* o = row_named(outliers, "23");
   ASSERT_NE(o, nullptr) << html::text(*joint);
   ASSERT_EQ(o->size(), 6u);
   EXPECT_EQ((*o)[1], "cal-x");
