@@ -56,7 +56,7 @@ compasscal_layer(calibration
   PUBLIC compasscal_core PRIVATE Ceres::ceres fmt::fmt)
 compasscal_layer(evaluation
   SOURCES evaluation/evaluation.cpp evaluation/reference.cpp evaluation/error_budget.cpp evaluation/calibration_diff.cpp
-          evaluation/method_study.cpp evaluation/design.cpp
+          evaluation/method_study.cpp evaluation/design.cpp evaluation/peer_fits.cpp
   PUBLIC compasscal_calibration compasscal_sim PRIVATE Ceres::ceres fmt::fmt Threads::Threads)
 # The files of results sit beside io's in io/ (include/compasscal/io/calibration_json.hpp, evaluation_json.hpp,
 # namespace compasscal::io), a layer above evaluation because they write its types.

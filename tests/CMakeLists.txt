@@ -26,6 +26,7 @@ set(COMPASSCAL_TEST_SOURCES
   evaluation/design_test.cpp
   evaluation/calibration_diff_test.cpp
   evaluation/method_study_test.cpp
+  evaluation/peer_fits_test.cpp
   heading/heading_test.cpp
   heading/batch_test.cpp
   io/compass_json_test.cpp

@@ -9,6 +9,7 @@
 
 #include "compasscal/calibration/handheld.hpp"
 #include "compasscal/core/heading.hpp"
+#include "compasscal/evaluation/peer_fits.hpp"
 #include "compasscal/io/csv.hpp"
 #include "support/paths.hpp"
 #include "support/tolerance.hpp"
@@ -158,8 +159,9 @@ struct MethodFigures {
   double worst() const { return *std::max_element(rms.begin(), rms.end()); }
 };
 
-/// Every method's heading error, calibrated on each of trials 01-05; `offsets` collects (estimate - truth,
-/// standard error) per axis of auto's offset where auto fitted one.
+/// Every method's and peer's heading error, calibrated on each of trials 01-05; `z` collects (estimate -
+/// truth, standard error) per axis of auto's offset where auto fitted one, `chosen` counts auto's choices and
+/// each peer's refusals ("refused by peer:NAME").
 std::map<std::string, MethodFigures> heading_table(const Distortion& d, std::vector<std::array<double, 2>>* z,
                                                    std::map<std::string, int>* chosen) {
   std::map<int, std::vector<Point>> eval;
@@ -180,6 +182,21 @@ std::map<std::string, MethodFigures> heading_table(const Distortion& d, std::vec
           z->push_back({r.compass.mag.bias_lsb[i] - d.b[i], r.parameters.std_dev(kParamMagB + i)});
       }
     }
+    // The peers on the same readings, fed in file order (docs/peers.md), thresholds in uT.
+    std::vector<Vec3> mag;
+    for (const Reading& r : s.readings) mag.push_back(r.mag);
+    PeerOptions po;
+    po.units_per_gauss = 100.0;
+    for (const Peer p : peers()) {
+      const std::string name = "peer:" + std::string(peer_name(p));
+      const PeerFit f = fit_peer(p, mag, po);
+      if (!f.ok) {
+        std::printf("[broad %s on trial %02d] refused: %s\n", name.c_str(), k, f.message.c_str());
+        ++(*chosen)["refused by " + name];
+        continue;
+      }
+      table[name].rms.push_back(heading_rms([&](const Vec3& m) { return f.correct(m); }, k, eval));
+    }
   }
   return table;
 }
@@ -193,16 +210,28 @@ struct Measured {
 // 2 % between auto and ellipsoid-ml as recorded, a tenth of what no calibration costs on the distorted
 // readings.
 constexpr double kRecordingTolerance = 1.1;
-const std::map<std::string, Measured> kAsRecorded = {{"uncalibrated", {1.90, 1.98}},
-                                                     {"sphere", {2.07, 2.55}},
-                                                     {"ellipsoid", {1.91, 2.37}},
-                                                     {"ellipsoid-ml", {1.91, 2.34}},
-                                                     {"auto", {1.95, 2.34}}};
-const std::map<std::string, Measured> kDistorted = {{"uncalibrated", {33.81, 34.83}},
-                                                    {"sphere", {3.78, 4.66}},
-                                                    {"ellipsoid", {1.91, 2.35}},
-                                                    {"ellipsoid-ml", {1.93, 2.33}},
-                                                    {"auto", {1.93, 2.33}}};
+const std::map<std::string, Measured> kAsRecorded = {
+    {"uncalibrated", {1.90, 1.98}}, {"sphere", {2.07, 2.55}},         {"ellipsoid", {1.91, 2.37}},
+    {"ellipsoid-ml", {1.91, 2.34}}, {"auto", {1.95, 2.34}},           {"peer:ardupilot", {2.03, 2.38}},
+    {"peer:px4", {1.96, 2.37}},     {"peer:motioncal", {2.01, 2.39}}, {"peer:magneto", {2.08, 2.45}}};
+const std::map<std::string, Measured> kDistorted = {
+    {"uncalibrated", {33.81, 34.83}}, {"sphere", {3.78, 4.66}},         {"ellipsoid", {1.91, 2.35}},
+    {"ellipsoid-ml", {1.93, 2.33}},   {"auto", {1.93, 2.33}},           {"peer:ardupilot", {2.27, 2.40}},
+    {"peer:px4", {2.09, 2.30}},       {"peer:motioncal", {2.05, 2.29}}, {"peer:magneto", {2.09, 2.43}}};
+// ArduPilot collects 300 samples spaced as a 300-vertex polyhedron's and fits nothing before: of the five
+// slow trials, 4 give them as recorded (trial 05: 181), 2 with the distortion (01: 283, 02: 285, 05: 178).
+constexpr int kArduPilotRefusedAsRecorded = 1, kArduPilotRefusedDistorted = 3;
+
+/// The best median and the best worst figure of the peers.
+Measured best_peer(const std::map<std::string, MethodFigures>& t) {
+  Measured best{INFINITY, INFINITY};
+  for (const auto& [name, f] : t) {
+    if (name.rfind("peer:", 0) != 0) continue;
+    best.median = std::min(best.median, f.median());
+    best.worst = std::min(best.worst, f.worst());
+  }
+  return best;
+}
 
 /// Prints each method's figures and holds them within kRecordingTolerance of `measured`.
 void print_table(const char* name, const std::map<std::string, MethodFigures>& t,
@@ -250,6 +279,13 @@ TEST(HandheldRealRecordings, AsRecordedAutoIsNoWorseThanNoCalibration) {
   EXPECT_LE(a.median(), t.at("sphere").median());
   constexpr int kMeasuredReturnedNone = 4;  // of the 5 trials: all but trial 03
   EXPECT_EQ(chosen["none"], kMeasuredReturnedNone);
+  // Against the peers on the same readings (measured: best peer median 1.96 PX4, worst 2.37 PX4).
+  const Measured peer = best_peer(t);
+  EXPECT_LT(a.median(), peer.median);
+  EXPECT_LT(a.worst(), peer.worst);
+  EXPECT_EQ(chosen["refused by peer:ardupilot"], kArduPilotRefusedAsRecorded);
+  test::validation_figure("broad.as_recorded.ardupilot_completed", 5 - chosen["refused by peer:ardupilot"],
+                          0);
 }
 
 // A known distortion (hard iron (25, -18, 12) uT, symmetric soft iron within +-6 %): auto must remove it as
@@ -278,6 +314,15 @@ TEST(HandheldRealRecordings, KnownDistortionIsRemoved) {
   EXPECT_TRUE(test::within_factor(ratio_median, kMeasuredRatioMedian, kTolerance));
   EXPECT_TRUE(test::within_factor(ratio_worst, kMeasuredRatioWorst, kTolerance));
   EXPECT_LE(a.median(), t.at("sphere").median());
+  // Against the peers (measured: best median 2.05 MotionCal, above auto's 1.93; best worst 2.29 MotionCal,
+  // below auto's 2.33, which is trial 03's own offset).
+  const Measured peer = best_peer(t);
+  EXPECT_LT(a.median(), peer.median);
+  constexpr double kMeasuredWorstOverBestPeer = 2.33 / 2.29;
+  EXPECT_TRUE(test::within_factor(a.worst() / peer.worst, kMeasuredWorstOverBestPeer, kTolerance));
+  EXPECT_EQ(chosen["refused by peer:ardupilot"], kArduPilotRefusedDistorted);
+  test::validation_figure("broad.distorted.ardupilot_completed", 5 - chosen["refused by peer:ardupilot"], 0);
+  test::validation_figure("broad.distorted.auto_worst_over_best_peer", a.worst() / peer.worst, 3);
   // HH13: the offset's (estimate - truth) / standard error, RMS over the trials' axes, and without trial 03.
   double ss = 0, ss_others = 0;
   for (std::size_t i = 0; i < z.size(); ++i) {
