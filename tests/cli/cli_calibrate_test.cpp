@@ -24,18 +24,10 @@
 #include <string>
 #include <vector>
 
-namespace compasscal {
+namespace compasscal::test {
 namespace {
 
 using nlohmann::json;
-using test::CliResult;
-using test::run_cli;
-using test::ScratchDir;
-using test::slurp;
-
-using test::contains;
-
-using test::lines_of;
 
 int eval_position_count(const Plan& p) {
   return int(p.positions.size()) - calibration_position_count(p);
@@ -554,4 +546,4 @@ TEST(CliDemo, IntegrationScenarioPrintsTheFourFig7Lines) {
 }
 
 }  // namespace
-}  // namespace compasscal
+}  // namespace compasscal::test

@@ -13,13 +13,8 @@
 #include <string>
 #include <vector>
 
-namespace compasscal {
+namespace compasscal::test {
 namespace {
-
-using test::contains;
-using test::run_cli;
-using test::ScratchDir;
-using test::slurp;
 
 /// `simulate --handheld --compass paper` with 300 free samples and the six poses of 20 readings, written to
 /// hh.csv in `d`; its text ("" when the simulation failed).
@@ -301,4 +296,4 @@ TEST(CliHandheld, SummaryGivesTheFitsNoise) {
 }
 
 }  // namespace
-}  // namespace compasscal
+}  // namespace compasscal::test

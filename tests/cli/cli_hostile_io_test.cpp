@@ -24,16 +24,10 @@
 #include <thread>
 #include <vector>
 
-namespace compasscal {
+namespace compasscal::test {
 namespace {
 
 namespace fs = std::filesystem;
-using test::CliResult;
-using test::contains;
-using test::run_cli;
-using test::ScratchDir;
-using test::shell;
-using test::slurp;
 
 const std::string kCli = COMPASSCAL_CLI;
 
@@ -314,4 +308,4 @@ TEST(CliExport, NumbersAFirmwareCannotHoldAreRefusedNamingTheParameter) {
 }
 
 }  // namespace
-}  // namespace compasscal
+}  // namespace compasscal::test

@@ -26,16 +26,10 @@
 #include <string>
 #include <thread>
 
-namespace compasscal {
+namespace compasscal::test {
 namespace {
 
 namespace fs = std::filesystem;
-using test::CliResult;
-using test::contains;
-using test::run_cli;
-using test::ScratchDir;
-using test::shell;
-using test::slurp;
 
 std::string session_csv(const Compass& c, std::uint64_t seed = 7, int repeats = 1) {
   return io::session_to_csv(simulate(c, default_plan(), {repeats, seed}));
@@ -428,4 +422,4 @@ TEST(CliHostileStreams, AFullStandardErrorDoesNotAbort) {
 }
 
 }  // namespace
-}  // namespace compasscal
+}  // namespace compasscal::test

@@ -22,17 +22,8 @@
 #include <string>
 #include <vector>
 
-namespace compasscal {
+namespace compasscal::test {
 namespace {
-
-using test::CliResult;
-using test::run_cli;
-using test::ScratchDir;
-using test::slurp;
-
-using test::contains;
-
-using test::lines_of;
 
 std::string truth_json() {
   return io::compass_to_json(paper_compass());
@@ -359,4 +350,4 @@ TEST(CliIo, UnwritableOutputExitsTwoNamingTheFileAndLeavesNothing) {
 }
 
 }  // namespace
-}  // namespace compasscal
+}  // namespace compasscal::test

@@ -20,13 +20,8 @@
 #include <string>
 #include <vector>
 
-namespace compasscal {
+namespace compasscal::test {
 namespace {
-
-using test::contains;
-using test::run_cli;
-using test::ScratchDir;
-using test::slurp;
 
 constexpr double kTol = 1e-12;
 
@@ -208,4 +203,4 @@ TEST(Export, CliWritesEachFormatAndRefusesWithoutItsOptions) {
 }
 
 }  // namespace
-}  // namespace compasscal
+}  // namespace compasscal::test
