@@ -21,6 +21,7 @@
 
 #include <fmt/format.h>
 
+#include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <filesystem>
@@ -141,8 +142,9 @@ void add_report(Files& files, const std::string& stem, const Compass& truth, con
 }
 
 /// The joint method beside error separation, on the same session and on the default protocol (three
-/// mountings): the table of the four, the recommended result, and its files.
-void run_joint_beside(const Compass& truth, const Run& run, std::uint64_t seed, Files* files) {
+/// mountings): the table of the four, the recommended result, its files and its report (report.html).
+void run_joint_beside(const Compass& truth, const Run& run, std::uint64_t seed, double platform_std_deg,
+                      Files* files) {
   const PlanOptions mounted_options;
   const Plan mounted_plan = default_plan(mounted_options);
   const Session mounted_session = simulate(truth, mounted_plan, {mounted_options.repeats, seed});
@@ -165,6 +167,17 @@ void run_joint_beside(const Compass& truth, const Run& run, std::uint64_t seed, 
                                                             {"session_compass", "paper"},
                                                             {"session_seed", std::to_string(seed)}})},
                  {"evaluation_joint.json", io::evaluation_to_json(rows.back().ev, nullptr)}});
+  const std::string joint_json = std::find_if(files->begin(), files->end(), [](const auto& f) {
+                                   return f.first == "calibration_joint.json";
+                                 })->second;
+  // The budget as `report --cal calibration_joint.json` makes it: the platform errors the file estimated
+  // through its covariance, --platform-std on the held ones.
+  Run joint{mounted_session, rows.back().cal, rows.back().ev, {}};
+  if (auto u = io::uncertainty_from_calibration_json(joint_json, "calibration_joint.json")) {
+    u->platform_std_deg = platform_std_deg;
+    joint.budget = predict_error_budget(joint.cal.compass, *u, joint.ev, false);
+  }
+  add_report(*files, "report", truth, joint, joint_json, "calibration_joint.json", "session_mountings.csv");
 }
 
 /// Paper Fig. 7: the calibrated compass mounted on another device, whose magnetised parts add a hard-iron
@@ -263,15 +276,16 @@ void add_demo(CLI::App& app) {
                 {"session.csv", io::session_to_csv(run.session)},
                 {"calibration.json", cal_json},
                 {"evaluation.json", io::evaluation_to_json(run.ev, &run.budget)}};
-    add_report(files, "report", truth, run, cal_json, "calibration.json", "session.csv");
-
-    run_joint_beside(truth, run, o->seed, &files);
+    // The paper's method's report beside the recommended one (report.html, the joint method's).
+    add_report(files, "report_error_separation", truth, run, cal_json, "calibration.json", "session.csv");
+    run_joint_beside(truth, run, o->seed, o->platform_std_deg, &files);
     if (o->scenario == "integration") run_integration(truth, plan, run, o->seed, o->platform_std_deg, &files);
     io::write_files_atomically(o->out, files, io::NewFolder::kCreate);
     const double secs = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
     fmt::print(
-        "\nwrote {} files into {}/ (report.html and its figure data, plan, truth, session, calibration, "
-        "evaluation) in {:.2f} s\n",
+        "\nwrote {} files into {}/ (report.html of the recommended calibration, report_error_separation.html "
+        "of the paper's method, their figure data, plans, truth, sessions, calibrations, evaluations) in "
+        "{:.2f} s\n",
         files.size(), o->out, secs);
   });
 }

@@ -446,8 +446,11 @@ TEST(CliDemo, WritesTheFilesAndMeetsTheAcceptanceFigures) {
     files.insert(e.path().filename().string());
   std::set<std::string> expected = {"plan.csv",         "truth.json",      "session.csv",
                                     "calibration.json", "evaluation.json", "report.html"};
-  for (const char* f : {"response", "heading_stages", "heading_attitudes", "pitch_roll", "deviation"})
+  expected.insert("report_error_separation.html");
+  for (const char* f : {"response", "heading_stages", "heading_attitudes", "pitch_roll", "deviation"}) {
     expected.insert(std::string("report_") + f + ".csv");
+    expected.insert(std::string("report_error_separation_") + f + ".csv");
+  }
   for (const char* f :
        {"plan_mountings.csv", "session_mountings.csv", "calibration_joint.json", "evaluation_joint.json"})
     expected.insert(f);
@@ -461,7 +464,10 @@ TEST(CliDemo, WritesTheFilesAndMeetsTheAcceptanceFigures) {
   EXPECT_NO_THROW(io::read_compass(out + "truth.json"));
   EXPECT_NO_THROW(io::read_compass(out + "calibration.json"));
   EXPECT_NO_THROW(io::read_session(out + "session.csv"));
-  EXPECT_TRUE(contains(slurp(out + "report.html"), "<html")) << "report.html";
+  // report.html is of the recommended calibration (the joint one on three mountings), the paper's method's
+  // beside it.
+  EXPECT_TRUE(contains(slurp(out + "report.html"), "calibration_joint.json")) << "report.html";
+  EXPECT_TRUE(contains(slurp(out + "report_error_separation.html"), "calibration.json"));
 
   const json ev = json::parse(slurp(out + "evaluation.json"));
   ASSERT_EQ(ev.at("stages"), json({"raw", "bias", "bias_scale", "all"}));
@@ -488,7 +494,7 @@ TEST(CliDemo, WritesTheFilesAndMeetsTheAcceptanceFigures) {
   // The demo's evaluation is against the truth: the --truth keys are there.
   EXPECT_TRUE(ev.at("overall").contains("noise_floor_deg"));
   EXPECT_TRUE(ev.at("overall").contains("calibration_error_deg"));
-  EXPECT_TRUE(contains(r.out, "wrote 15 files")) << r.out;
+  EXPECT_TRUE(contains(r.out, "wrote 21 files")) << r.out;
   // The joint method on three mountings beside error separation; its file reads back as a calibration.
   EXPECT_TRUE(contains(r.out, "Methods side by side")) << r.out;
   const json joint = json::parse(slurp(out + "calibration_joint.json"));
