@@ -132,12 +132,14 @@ set(COMPASSCAL_SEEDS_TESTS
 # sanitizers too, and which take 50-200 times their Release time there (the joint fit's and the hand-held
 # fit's Eigen and Jet code at -O1 with Eigen's assertions and the coverage instrumentation): the designed and
 # issue plans over seeds, the joint's error budget over seeds, the D-optimal search against the hand-written
-# protocol and for the mountings (Design's other tests keep the search under the sanitizers), the joint on the
-# BROAD recordings, a 45,000-reading log held thinned and whole, and
+# protocol and for the mountings and the calibration of a designed plan (Design.ThePredictionFalls... keeps
+# the search under the sanitizers), the hand-held acceptance over 20 seeds per compass (HandheldMethods,
+# HandheldFit and HandheldAcceptanceUnseen keep the hand-held fit there), the joint on the BROAD recordings, a
+# 45,000-reading log held thinned and whole, and
 # the station runs that end in a full calibration, evaluation and report (the station's own code stays under
 # the sanitizers in StationCli's other tests and in StationSimulator, StreamFormat, SessionWriter and Batch).
 set(COMPASSCAL_HEAVY_TESTS
-    "JointSign.*Over*:JointSign.TheIssuesSixteenPositions*:JointReferenceBroad.*:LogThinning.ALongLogIsHeld*:StationCli.CommandsTheSimulatedStationOverTcp*:StationCli.ResumesAfterSigkill*:StationCli.RetakesADisturbedPosition:StationCli.AUnitThatMissesItsSpecification*:StationCli.AStreamLostMidRun*:ErrorBudgetJoint.*OverSeeds:Design.ChoosesDistinctCandidates*:DesignedMountingPositions.*:CliDesign.PlanPositions*")
+    "JointSign.*Over*:JointSign.TheIssuesSixteenPositions*:JointReferenceBroad.*:LogThinning.ALongLogIsHeld*:StationCli.CommandsTheSimulatedStationOverTcp*:StationCli.ResumesAfterSigkill*:StationCli.RetakesADisturbedPosition:StationCli.AUnitThatMissesItsSpecification*:StationCli.AStreamLostMidRun*:ErrorBudgetJoint.*OverSeeds:Design.ChoosesDistinctCandidates*:Design.ADesignedPlanCalibrates*:DesignedMountingPositions.*:CliDesign.PlanPositions*:*HandheldAcceptance.ThreeHundredSamplesAndSixPoses/*")
 gtest_discover_tests(compasscal_tests TEST_FILTER "-${COMPASSCAL_SEEDS_TESTS}:${COMPASSCAL_HEAVY_TESTS}"
                      DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 600)
 gtest_discover_tests(compasscal_tests TEST_FILTER "${COMPASSCAL_SEEDS_TESTS}" DISCOVERY_TIMEOUT 60
