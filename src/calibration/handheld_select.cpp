@@ -220,43 +220,108 @@ double correlation_inflation(const std::vector<double>& e) {
   return std::clamp((1 + rho) / (1 - rho), 1.0, std::max(1.0, double(n) / 10.0));
 }
 
+namespace {
+
+/// HH14: the spread (1.4826 MAD, deg) of the field-gravity angle with the magnetometer's readings taken at
+/// t + lag (interpolated linearly between readings at most 2.5 sampling intervals apart), over a fixed set
+/// of scored readings: those with a down direction, every k-th where there are more than max_scored.
+class LagSpread {
+ public:
+  LagSpread(const std::vector<double>& t, const std::vector<Vec3>& h, const std::vector<Vec3>& down,
+            double step, std::size_t max_scored)
+      : t_(t), h_(h), step_(step) {
+    for (std::size_t k = 0; k < t.size(); ++k)
+      if (down[k].squaredNorm() != 0.0) scored_.push_back(k);
+    const std::size_t stride = std::max<std::size_t>(1, (scored_.size() + max_scored - 1) / max_scored);
+    std::size_t kept = 0;
+    for (std::size_t i = 0; i < scored_.size(); i += stride) scored_[kept++] = scored_[i];
+    scored_.resize(kept);
+    down_.reserve(kept);
+    for (const std::size_t k : scored_) down_.push_back(down[k]);
+    angles_.reserve(kept);
+  }
+  std::size_t size() const { return scored_.size(); }
+  /// NaN where fewer than 50 readings have neighbours at t + lag.
+  double at(double lag, int* used = nullptr) {
+    const std::size_t n = t_.size();
+    angles_.clear();
+    if (scored_.empty()) return NAN;
+    // The first reading at or before the first scored reading's t + lag.
+    const double t0 = t_[scored_.front()] + lag;
+    std::size_t j =
+        std::size_t(std::max<std::ptrdiff_t>(0, std::upper_bound(t_.begin(), t_.end(), t0) - t_.begin() - 1));
+    for (std::size_t i = 0; i < scored_.size(); ++i) {
+      const double tk = t_[scored_[i]] + lag;
+      while (j + 1 < n && t_[j + 1] <= tk) ++j;
+      if (j + 1 >= n || t_[j] > tk || t_[j + 1] - t_[j] > 2.5 * step_) continue;
+      const double f = (tk - t_[j]) / (t_[j + 1] - t_[j]);
+      angles_.push_back(angle_deg((1 - f) * h_[j] + f * h_[j + 1], down_[i]));
+    }
+    if (used) *used = int(angles_.size());
+    if (angles_.size() < 50) return NAN;
+    const auto mid = angles_.begin() + long(angles_.size() / 2);
+    std::nth_element(angles_.begin(), mid, angles_.end());
+    const double med = *mid;
+    for (double& x : angles_) x = std::abs(x - med);
+    std::nth_element(angles_.begin(), mid, angles_.end());
+    return 1.4826 * *mid;
+  }
+
+ private:
+  const std::vector<double>& t_;
+  const std::vector<Vec3>& h_;
+  double step_;
+  std::vector<std::size_t> scored_;
+  std::vector<Vec3> down_;
+  std::vector<double> angles_;
+};
+
+}  // namespace
+
 std::optional<LagEstimate> estimate_lag(const std::vector<double>& t, const std::vector<Vec3>& h,
                                         const std::vector<Vec3>& down, double max_lag_s) {
   const std::size_t n = t.size();
   if (n < 50 || h.size() != n || down.size() != n) return std::nullopt;
   std::vector<double> dt;
+  dt.reserve(n - 1);
   for (std::size_t k = 1; k < n; ++k) dt.push_back(t[k] - t[k - 1]);
-  const double step = median_of(dt);
+  const double step = median_of(std::move(dt));
   if (!(step > 0.0)) return std::nullopt;
-  // The spread (1.4826 MAD) of the angle with the magnetometer's readings taken at t + lag.
-  auto spread = [&](double lag, int* used) {
-    std::vector<double> a;
-    a.reserve(n);
-    std::size_t j = 0;
-    for (std::size_t k = 0; k < n; ++k) {
-      if (down[k].squaredNorm() == 0.0) continue;
-      const double tk = t[k] + lag;
-      while (j + 1 < n && t[j + 1] <= tk) ++j;
-      if (j + 1 >= n || t[j] > tk || t[j + 1] - t[j] > 2.5 * step) continue;
-      const double f = (tk - t[j]) / (t[j + 1] - t[j]);
-      a.push_back(angle_deg((1 - f) * h[j] + f * h[j + 1], down[k]));
-    }
-    if (used) *used = int(a.size());
-    if (a.size() < 50) return double(NAN);
-    const double med = median_of(a);
-    for (double& x : a) x = std::abs(x - med);
-    return 1.4826 * median_of(a);
-  };
+  LagSpread spread(t, h, down, step, n), screen(t, h, down, step, kLagScreenReadings);
+  // (no screening where the screening readings would be half of all or more)
+  const bool screening = 2 * screen.size() <= spread.size();
   LagEstimate best;
-  int used = 0;
-  best.angle_std_at_zero_deg = spread(0.0, &used);
+  best.angle_std_at_zero_deg = spread.at(0.0, &best.readings);
   if (!std::isfinite(best.angle_std_at_zero_deg)) return std::nullopt;
   best.angle_std_deg = best.angle_std_at_zero_deg;
-  best.readings = used;
-  const double grid = std::max(step / 8.0, 1e-4);
-  for (double lag = -max_lag_s; lag <= max_lag_s + 1e-12; lag += grid) {
-    const double s = spread(lag, nullptr);
-    if (s < best.angle_std_deg) best.angle_std_deg = s, best.lag_s = lag;
+  // The grid: multiples of an eighth of the sampling interval (at least 0.1 ms) within +-max_lag_s.
+  const int per_step = step / 8.0 >= 1e-4 ? 8 : std::max(1, int(step / 1e-4));
+  const double grid = step / per_step;
+  const int last = int(std::floor(max_lag_s / grid + 1e-9));
+  // A lag's spread over every reading, unless its spread over the screening readings exceeds the least
+  // screened spread by more than kLagScreenMargin (then it cannot be the least: infinity).
+  std::map<int, double> seen = {{0, best.angle_std_deg}};
+  double least_screened = screening ? screen.at(0.0) : NAN;
+  auto spread_at = [&](int m) {
+    if (std::abs(m) > last) return double(INFINITY);
+    if (const auto it = seen.find(m); it != seen.end()) return it->second;
+    const double sc = screening ? screen.at(m * grid) : NAN;
+    double s = INFINITY;
+    if (!(sc > kLagScreenMargin * least_screened)) s = spread.at(m * grid);
+    if (std::isfinite(sc)) least_screened = std::min(least_screened, sc);
+    if (!std::isfinite(s)) s = INFINITY;
+    if (s < best.angle_std_deg) best.angle_std_deg = s, best.lag_s = m * grid;
+    return seen[m] = s;
+  };
+  // Coarse to fine: whole sampling intervals (no interpolation), then the half intervals either side of the
+  // least, then the eighths around the lesser of those.
+  int centre = 0;
+  for (int m = per_step; m <= last; m += per_step)
+    for (const int signed_m : {m, -m})
+      if (spread_at(signed_m) < spread_at(centre)) centre = signed_m;
+  if (const int half = per_step / 2; half > 0) {
+    const int side = spread_at(centre - half) < spread_at(centre + half) ? centre - half : centre + half;
+    for (int m = 1; m < half; ++m) spread_at(side - m), spread_at(side + m);
   }
   return best;
 }

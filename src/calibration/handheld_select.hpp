@@ -59,8 +59,14 @@ Eigen::MatrixXd systematic_covariance(const MlProblem& problem, const std::vecto
 double correlation_inflation(const std::vector<double>& residuals_in_file_order);
 
 /// HH14: the magnetometer's lag behind the accelerometer, in seconds, where readings in motion show it: the
-/// shift of the magnetometer's readings (linearly interpolated in time) that makes the field-gravity angle
-/// most constant over the readings whose accelerometer is near 1 g. nullopt without times or motion.
+/// shift of the magnetometer's readings (linearly interpolated in time; a multiple of an eighth of the
+/// sampling interval within +-max_lag_s) that makes the field-gravity angle most constant (robust spread)
+/// over the readings whose accelerometer is near 1 g (down non-zero). Searched coarse to fine (whole
+/// sampling intervals, then the half intervals either side of the best, then the eighths around the better
+/// of those); a lag whose spread over kLagScreenReadings evenly spaced readings exceeds the least such
+/// spread by more than kLagScreenMargin is not evaluated over all. nullopt without times or motion.
+inline constexpr std::size_t kLagScreenReadings = 256;
+inline constexpr double kLagScreenMargin = 1.25;
 struct LagEstimate {
   double lag_s = 0.0;          ///< positive: the magnetometer's readings are late
   double angle_std_deg = 0.0;  ///< the angle's spread at that lag

@@ -8,6 +8,7 @@
 #include "calibration/handheld_checks.hpp"
 
 #include "calibration/handheld_fit.hpp"
+#include "calibration/handheld_select.hpp"
 
 #include <ceres/ceres.h>
 #include <ceres/rotation.h>
@@ -422,6 +423,40 @@ TEST(HandheldFit, CoverageCellOfTheCubeMapIsTheNearestOfAll) {
                       << c[std::size_t(coverage_cell(v))].dot(v) - c[std::size_t(brute(v))].dot(v);
     }
   EXPECT_EQ(wrong, 0) << "of " << probes.size();
+}
+
+/// HH14: a log of a smooth motion at 100 Hz whose magnetometer is late by 23 ms, early by 41 ms or on time,
+/// with noise on both sensors: the lag found is within two steps of the grid (an eighth of the sampling
+/// interval) of it (measured: 1.5 ms off at -41 ms, 2.5 ms at 0; interpolating between two readings averages
+/// their noise, which lowers the spread by as much as a grid step of the motion does), and where there is a
+/// lag its spread is below half the unshifted one.
+TEST(HandheldLag, FindsTheMagnetometersDelayWithinTheGrid) {
+  std::mt19937_64 rng(17);
+  std::normal_distribution<double> g;
+  const double step = 0.01, grid = step / 8.0;
+  const Vec3 H(std::cos(1.0), 0.0, std::sin(1.0));
+  auto attitude = [](double t) {  // R_l_b: yaw, pitch, roll varying smoothly
+    return Mat3(Eigen::AngleAxisd(1.3 * t, Vec3::UnitZ()) *
+                Eigen::AngleAxisd(0.5 * std::sin(0.7 * t), Vec3::UnitY()) *
+                Eigen::AngleAxisd(0.4 * std::sin(1.1 * t + 0.3), Vec3::UnitX()));
+  };
+  for (const double delay : {0.023, -0.041, 0.0}) {
+    std::vector<double> t;
+    std::vector<Vec3> h, down;
+    for (int k = 0; k < 3000; ++k) {
+      t.push_back(k * step);
+      h.push_back(attitude(t.back() - delay).transpose() * H + 2e-3 * Vec3(g(rng), g(rng), g(rng)));
+      down.push_back((attitude(t.back()).transpose() * Vec3::UnitZ() + 2e-3 * Vec3(g(rng), g(rng), g(rng)))
+                         .normalized());
+    }
+    const std::optional<LagEstimate> lag = estimate_lag(t, h, down);
+    ASSERT_TRUE(lag.has_value()) << delay;
+    EXPECT_NEAR(lag->lag_s, delay, 2 * grid) << delay;
+    EXPECT_EQ(lag->readings, 2999) << delay;  // (the last has no reading after it to interpolate)
+    if (delay != 0.0) {
+      EXPECT_LT(lag->angle_std_deg, 0.5 * lag->angle_std_at_zero_deg) << delay;
+    }
+  }
 }
 
 }  // namespace
