@@ -1,5 +1,6 @@
 #include "handheld_fit.hpp"
 #include "handheld_normal_equations.hpp"
+#include "handheld_residual.hpp"
 
 #include <ceres/ceres.h>
 #include <ceres/rotation.h>
@@ -44,34 +45,15 @@ Matrix3T<T> shape_matrix_t(Shape s, const T* p) {
   return shape_matrix_t<Shape::kGeneral>(p);
 }
 
-/// HH4: the first-order geometric distance of m to the ellipsoid |L (m - b)| = 1, in LSB.
-template <typename T>
-T geometric(const Matrix3T<T>& L, const T* b, const Vec3& m) {
-  using std::sqrt;
-  const Vector3T<T> d(T(m.x()) - b[0], T(m.y()) - b[1], T(m.z()) - b[2]);
-  const Vector3T<T> w = L * d;
-  const T n = sqrt(w.squaredNorm());
-  const Vector3T<T> grad = L.transpose() * w / n;  // d|w|/dm
-  return (n - T(1)) / sqrt(grad.squaredNorm());
-}
-
-/// HH5: cos of the angle between the calibrated field and down, minus sin I.
-template <typename T>
-T dip(const Matrix3T<T>& L, const T* b, const T& I, const Vec3& m, const Vec3& down) {
-  using std::sin;
-  using std::sqrt;
-  const Vector3T<T> d(T(m.x()) - b[0], T(m.y()) - b[1], T(m.z()) - b[2]);
-  const Vector3T<T> w = L * d;
-  return w.dot(down.cast<T>()) / sqrt(w.squaredNorm()) - sin(I);
-}
-
 template <Shape S>
 struct MagCost {
   Vec3 m;
   double inv_sigma;
   template <typename T>
   bool operator()(const T* l, const T* b, T* r) const {
-    r[0] = geometric(shape_matrix_t<S>(l), b, m) * T(inv_sigma);
+    MlRow<T> row;
+    ml_row<T, T, double>(shape_matrix_t<S>(l), b, T(0.0), m.data(), nullptr, false, false, &row);
+    r[0] = row.e * T(inv_sigma);
     return true;
   }
 };
@@ -82,7 +64,11 @@ struct DipCost {
   double inv_sigma;
   template <typename T>
   bool operator()(const T* l, const T* b, const T* I, T* r) const {
-    r[0] = dip(shape_matrix_t<S>(l), b, I[0], m, down) * T(inv_sigma);
+    using std::sin;
+    const T dn[3] = {T(down.x()), T(down.y()), T(down.z())};
+    MlRow<T> row;
+    ml_row<T, T, double>(shape_matrix_t<S>(l), b, sin(I[0]), m.data(), dn, true, false, &row);
+    r[0] = row.r * T(inv_sigma);
     return true;
   }
 };
@@ -156,115 +142,43 @@ ceres::LossFunction* make_loss(const std::string& name, double scale) {
   return nullptr;
 }
 
-/// The geometric row of a reading and, with dip, its dip row (HH10), sharing w = L (m - b).
-inline void sample_rows(const Mat3& L, const Vec3& b, double sin_i, double cos_i, const FitSample& x,
-                        bool dip, ResidualRow* mag, ResidualRow* dr) {
-  // e = (n - 1) / g with w = L d, d = m - b, n = |w|, u = w / n, q = L^T u, g = |q|:
-  //   de/dL = ((u - k p) d^T - k u q^T) / g,  de/db = (k L^T p - q) / g,  k = e / g,  p = (I - u u^T) L q / n
-  const Vec3 d = x.m - b;
-  // (reciprocals taken once: a division costs several multiplications)
-  const Vec3 w = L * d;
-  const double n = w.norm(), inv_n = 1.0 / n;
-  const Vec3 u = w * inv_n;
-  const Vec3 q = L.transpose() * u;
-  const double g = q.norm(), inv_g = 1.0 / g;
-  const Vec3 Lq = L * q;
-  const Vec3 p = (Lq - u * u.dot(Lq)) * inv_n;
-  mag->r = (n - 1.0) * inv_g;
-  const double k = mag->r * inv_g;
-  const Vec3 a1 = (u - k * p) * inv_g, a2 = (k * inv_g) * u;
-  for (int i = 0; i < 3; ++i) mag->j.segment<3>(3 * i) = a1[i] * d - a2[i] * q;
-  mag->j.segment<3>(9) = (k * (L.transpose() * p) - q) * inv_g;
-  mag->j[12] = 0.0;
-  if (!dip) return;
-  // r = u . down - sin I:  dr/dL = v d^T,  dr/db = -L^T v,  dr/dI = -cos I,  v = (I - u u^T) down / n
-  const double ud = u.dot(x.down);
-  const Vec3 v = (x.down - u * ud) * inv_n;
-  dr->r = ud - sin_i;
-  for (int i = 0; i < 3; ++i) dr->j.segment<3>(3 * i) = v[i] * d;
-  dr->j.segment<3>(9) = -(L.transpose() * v);
-  dr->j[12] = -cos_i;
-}
-
-/// The rows of HH4-HH5 (every reading's geometric residual, and at rest its dip residual) at (l, b, I): the
-/// formulas of sample_rows, evaluated kBatch readings at a time over arrays (HH10c), each quantity's x, y, z
-/// an array over the readings, so that Eigen's packets run over readings rather than over 3-vectors.
+/// The rows of HH4-HH5 (every reading's geometric residual, and at rest its dip residual) at (l, b, I), each
+/// divided by its sigma and weighted (HH11), kRowBatch readings at a time (HH10c).
 void ml_rows(const MlProblem& pr, const std::vector<FitSample>& samples, const RobustLoss& loss,
-             const double* l, const double* b_, double I, NormalSums<13>* sums, bool with_jacobian,
+             const double* l, const double* b, double I, NormalSums<13>* sums, bool with_jacobian,
              bool need_cost) {
-  constexpr int kB = NormalSums<13>::kBatch;
-  using A = Eigen::Array<double, Eigen::Dynamic, 1, 0, kB, 1>;
-  const Mat3 L = shape_matrix_t(pr.shape, l);
-  const double wm = 1.0 / pr.mag_sigma_lsb, wd = 1.0 / pr.dip_sigma;
-  const double sin_i = std::sin(I), cos_i = std::cos(I);
+  static_assert(NormalSums<13>::kBatch == kRowBatch);
+  const double wm = 1.0 / pr.mag_sigma_lsb, wd = 1.0 / pr.dip_sigma, cos_i = std::cos(I);
   const bool dip = pr.dip;
-  Eigen::Matrix<double, Eigen::Dynamic, 13, 0, 2 * kB, 13> J;
-  Eigen::Array<double, Eigen::Dynamic, 1, 0, 2 * kB, 1> r, w;
-  A d[3], down[3], has, mw;
-  for (std::size_t first = 0; first < samples.size(); first += kB) {
-    const int nb = int(std::min<std::size_t>(kB, samples.size() - first));
-    for (int c = 0; c < 3; ++c) d[c].resize(nb), down[c].resize(nb);
-    has.resize(nb);
-    mw.resize(nb);
-    for (int i = 0; i < nb; ++i) {
-      const FitSample& x = samples[first + std::size_t(i)];
-      for (int c = 0; c < 3; ++c) d[c][i] = x.m[c] - b_[c], down[c][i] = x.down[c];
-      has[i] = dip && x.has_down ? 1.0 : 0.0;
-      mw[i] = x.mag_weight;
-    }
-    // w = L d, n = |w|, u = w / n
-    A wv[3], u[3];
-    for (int i = 0; i < 3; ++i) wv[i] = L(i, 0) * d[0] + L(i, 1) * d[1] + L(i, 2) * d[2];
-    const A n = (wv[0].square() + wv[1].square() + wv[2].square()).sqrt(), inv_n = n.inverse();
-    for (int i = 0; i < 3; ++i) u[i] = wv[i] * inv_n;
-    // q = L^T u, g = |q|
-    A q[3];
-    for (int j = 0; j < 3; ++j) q[j] = L(0, j) * u[0] + L(1, j) * u[1] + L(2, j) * u[2];
-    const A inv_g = (q[0].square() + q[1].square() + q[2].square()).rsqrt();
-    const int rows = dip ? 2 * nb : nb;
+  Eigen::Matrix<double, Eigen::Dynamic, 13, 0, 2 * kRowBatch, 13> J;
+  Eigen::Array<double, Eigen::Dynamic, 1, 0, 2 * kRowBatch, 1> r, w;
+  auto add = [&](const RowBatch& x, const MlRow<RowArray>& row) {
+    const int nb = x.size, rows = dip ? 2 * nb : nb;
     r.resize(rows);
     w.resize(rows);
-    r.head(nb) = (n - 1.0) * inv_g;
-    w.head(nb) = wm * mw;
-    A ud;
+    r.head(nb) = row.e;
+    w.head(nb) = wm * x.mag_weight;
     if (dip) {
-      ud = u[0] * down[0] + u[1] * down[1] + u[2] * down[2];
-      r.tail(nb) = ud - sin_i;
-      w.tail(nb) = wd * has;
+      r.tail(nb) = row.r;
+      w.tail(nb) = wd * x.has_down;
     }
     if (!with_jacobian) {
       for (Eigen::Index k = 0; k < rows; ++k) sums->add_cost(r[k] * w[k], loss);
-      continue;
+      return;
     }
-    // de/dL = a1 d^T - a2 q^T, de/db = (k L^T p - q) / g, with p = (I - u u^T) L q / n, k = e / g,
-    // a1 = (u - k p) / g, a2 = (k / g) u
     J.resize(rows, 13);
-    A Lq[3], p[3];
-    for (int i = 0; i < 3; ++i) Lq[i] = L(i, 0) * q[0] + L(i, 1) * q[1] + L(i, 2) * q[2];
-    const A uLq = u[0] * Lq[0] + u[1] * Lq[1] + u[2] * Lq[2];
-    for (int i = 0; i < 3; ++i) p[i] = (Lq[i] - u[i] * uLq) * inv_n;
-    const A k = r.head(nb) * inv_g, kg = k * inv_g;
-    for (int i = 0; i < 3; ++i) {
-      const A a1 = (u[i] - k * p[i]) * inv_g, a2 = kg * u[i];
-      for (int j = 0; j < 3; ++j) J.col(3 * i + j).head(nb) = (a1 * d[j] - a2 * q[j]).matrix();
-    }
-    for (int j = 0; j < 3; ++j) {
-      const A Ltp = L(0, j) * p[0] + L(1, j) * p[1] + L(2, j) * p[2];
-      J.col(9 + j).head(nb) = ((k * Ltp - q[j]) * inv_g).matrix();
-    }
+    for (int c = 0; c < 9; ++c) J.col(c).head(nb) = row.de_dL[c].matrix();
+    for (int c = 0; c < 3; ++c) J.col(9 + c).head(nb) = row.de_db[c].matrix();
     J.col(12).head(nb).setZero();
     if (dip) {
-      // dr/dL = v d^T, dr/db = -L^T v, dr/dI = -cos I, v = (I - u u^T) down / n
-      A v[3];
-      for (int i = 0; i < 3; ++i) v[i] = (down[i] - u[i] * ud) * inv_n;
-      for (int i = 0; i < 3; ++i)
-        for (int j = 0; j < 3; ++j) J.col(3 * i + j).tail(nb) = (v[i] * d[j]).matrix();
-      for (int j = 0; j < 3; ++j)
-        J.col(9 + j).tail(nb) = (-(L(0, j) * v[0] + L(1, j) * v[1] + L(2, j) * v[2])).matrix();
+      for (int c = 0; c < 9; ++c) J.col(c).tail(nb) = row.dr_dL[c].matrix();
+      for (int c = 0; c < 3; ++c) J.col(9 + c).tail(nb) = row.dr_db[c].matrix();
       J.col(12).tail(nb).setConstant(-cos_i);
     }
     sums->add_rows(J, r, w, loss, need_cost);
-  }
+  };
+  for_each_row_batch(shape_matrix_t(pr.shape, l), Vec3(b[0], b[1], b[2]), I, samples, dip, with_jacobian,
+                     add);
 }
 
 }  // namespace
@@ -291,40 +205,18 @@ std::vector<double> shape_parameters(Shape s, const Mat3& L) {
   return {L(0, 0), L(0, 1), L(0, 2), L(1, 0), L(1, 1), L(1, 2), L(2, 0), L(2, 1), L(2, 2)};
 }
 
-double geometric_residual_lsb(const Mat3& L, const Vec3& b, const Vec3& m) {
-  return geometric<double>(L, b.data(), m);
-}
-
-double dip_residual(const Mat3& L, const Vec3& b, double I, const FitSample& s) {
-  return dip<double>(L, b.data(), I, s.m, s.down);
-}
-
 void ml_residuals(const Mat3& L, const Vec3& b, double I, const std::vector<FitSample>& samples,
                   std::vector<double>* geometric, std::vector<double>* dip) {
-  const double sin_i = std::sin(I);
   geometric->clear();
   geometric->reserve(samples.size());
   if (dip) dip->clear();
-  for (const FitSample& x : samples) {
-    const Vec3 w = L * (x.m - b);
-    const double n = w.norm();
-    geometric->push_back((n - 1.0) / (L.transpose() * w).norm() * n);
-    if (dip && x.has_down) dip->push_back(w.dot(x.down) / n - sin_i);
-  }
-}
-
-ResidualRow geometric_row(const Mat3& L, const Vec3& b, const Vec3& m) {
-  FitSample x;
-  x.m = m;
-  ResidualRow row;
-  sample_rows(L, b, 0.0, 1.0, x, false, &row, nullptr);
-  return row;
-}
-
-ResidualRow dip_row(const Mat3& L, const Vec3& b, double I, const FitSample& s) {
-  ResidualRow mag, row;
-  sample_rows(L, b, std::sin(I), std::cos(I), s, true, &mag, &row);
-  return row;
+  for_each_row_batch(L, b, I, samples, dip != nullptr, false,
+                     [&](const RowBatch& x, const MlRow<RowArray>& row) {
+                       for (int i = 0; i < x.size; ++i) {
+                         geometric->push_back(row.e[i]);
+                         if (dip && x.has_down[i] > 0.0) dip->push_back(row.r[i]);
+                       }
+                     });
 }
 
 RobustLoss RobustLoss::named(const std::string& name, double scale) {

@@ -80,22 +80,10 @@ MlSolution solve_ml(const MlProblem& problem, const std::vector<FitSample>& samp
 /// [vec(L) row by row (9), b (3), I (1)] from the problem's free parameters [shape, b, (I)]: d full / d free.
 Eigen::Matrix<double, 13, Eigen::Dynamic> ml_parameter_map(const MlProblem& problem);
 
-/// HH4's residual in LSB: (|L (m - b)| - 1) / |L^T w / |w||, w = L (m - b) (first-order distance to the
-/// ellipsoid); HH5's: w.down / |w| - sin I.
-double geometric_residual_lsb(const Mat3& L, const Vec3& b, const Vec3& m);
-double dip_residual(const Mat3& L, const Vec3& b, double I, const FitSample& s);
-/// Both for every sample: geometric[k] for each, dip[] (unless null) for those with a down direction, in
-/// order.
+/// HH4's geometric residual (LSB) of every sample, and HH5's dip residual (unless dip is null) of those with
+/// a down direction, in order (the rows of handheld_residual.hpp).
 void ml_residuals(const Mat3& L, const Vec3& b, double I, const std::vector<FitSample>& samples,
                   std::vector<double>* geometric, std::vector<double>* dip);
-
-/// HH10: a residual with its analytic derivatives with respect to [vec(L) row by row (9), b (3), I (1)].
-struct ResidualRow {
-  double r = 0.0;
-  Eigen::Matrix<double, 13, 1> j = Eigen::Matrix<double, 13, 1>::Zero();
-};
-ResidualRow geometric_row(const Mat3& L, const Vec3& b, const Vec3& m);
-ResidualRow dip_row(const Mat3& L, const Vec3& b, double I, const FitSample& s);
 
 /// HH10: Ceres's CauchyLoss and HuberLoss (rho(s), rho'(s), rho''(s) of the squared residual s, with Ceres's
 /// formulas), evaluated without a virtual call and, when value is false, without rho itself (no log).

@@ -3,6 +3,8 @@
 
 #include "handheld_run.hpp"
 
+#include "handheld_residual.hpp"
+
 #include "compasscal/core/phases.hpp"
 #include "compasscal/core/poses.hpp"
 
@@ -251,36 +253,39 @@ void HandheldRun::write_parameters() {
 /// sigma^2 over the dip residuals, C_x the covariance at a fixed accelerometer and w_k the robust loss's
 /// weight; then cov(x) = C_x + S C_theta S^T and cov(x, theta) = S C_theta.
 void HandheldRun::add_accelerometer_uncertainty(Eigen::MatrixXd* C) const {
-  const double sig2 = pr_.dip_sigma * pr_.dip_sigma, c2 = o_.loss_scale * o_.loss_scale;
-  const double sin_i = std::sin(sol_.I), cos_i = std::cos(sol_.I);
-  const bool cauchy = o_.loss == "cauchy", huber = o_.loss == "huber";
-  std::size_t n_rest = 0;
-  for (const FitSample& x : fit_) n_rest += x.has_down;
-  Eigen::Matrix<double, 13, Eigen::Dynamic> X(13, Eigen::Index(n_rest));
-  Eigen::Matrix<double, 12, Eigen::Dynamic> Y(12, Eigen::Index(n_rest));
-  const Mat3 Lt = sol_.L.transpose();
-  Eigen::Index col = 0;
-  for (std::size_t i = 0; i < fit_.size(); ++i) {
-    const FitSample& x = fit_[i];
-    if (!x.has_down) continue;
-    const Vec3 a = rows_[fit_index_[i]]->acc, d = x.m - sol_.b, w = sol_.L * d;
-    const double nw = w.norm(), nf = (A_ * a + A0_).norm();
-    const Vec3 u = w / nw;
-    const double ud = u.dot(x.down), e2 = (ud - sin_i) * (ud - sin_i) / sig2;
-    const double weight = cauchy ? 1.0 / (1.0 + e2 / c2) : huber && e2 > c2 ? std::sqrt(c2 / e2) : 1.0;
-    const Vec3 g = (x.down - u * ud) / nw;              // d(u.down)/dw
-    const Vec3 p = -(u - x.down * x.down.dot(u)) / nf;  // d(u.down)/df, down = -f/|f|
-    const double s = weight / sig2;
-    for (int k = 0; k < 9; ++k) {
-      X(k, col) = s * g[k / 3] * d[k % 3];
-      Y(k, col) = p[k / 3] * a[k % 3];
-    }
-    X.block<3, 1>(9, col) = -s * (Lt * g);
-    X(12, col) = -s * cos_i;
-    Y.block<3, 1>(9, col) = p;
-    ++col;
-  }
-  const Eigen::Matrix<double, 13, 12> M = X * Y.transpose();
+  // Per reading at rest: X = (w / sigma^2) dr/dx (the rows of handheld_residual.hpp) and Y = dr/dtheta, with
+  // dr/df = -(u - down (down . u)) / |f| (down = -f / |f|, f = A a + A0, dr/ddown = u).
+  const double inv_sig2 = 1.0 / (pr_.dip_sigma * pr_.dip_sigma), cos_i = std::cos(sol_.I);
+  const RobustLoss loss = RobustLoss::named(o_.loss, o_.loss_scale);
+  Eigen::Matrix<double, 13, 12> M = Eigen::Matrix<double, 13, 12>::Zero();
+  Eigen::Matrix<double, Eigen::Dynamic, 13, 0, kRowBatch, 13> X;
+  Eigen::Matrix<double, Eigen::Dynamic, 12, 0, kRowBatch, 12> Y;
+  for_each_row_batch(sol_.L, sol_.b, sol_.I, fit_, true, true,
+                     [&](const RowBatch& x, const MlRow<RowArray>& row) {
+                       const int nb = x.size;
+                       RowArray s(nb), inv_f(nb), a[3];
+                       for (int c = 0; c < 3; ++c) a[c].resize(nb);
+                       for (int i = 0; i < nb; ++i) {
+                         const Vec3 acc = rows_[fit_index_[x.first + std::size_t(i)]]->acc;
+                         for (int c = 0; c < 3; ++c) a[c][i] = acc[c];
+                         inv_f[i] = x.has_down[i] > 0.0 ? 1.0 / (A_ * acc + A0_).norm() : 0.0;
+                         double rho[3];
+                         loss.evaluate(row.r[i] * row.r[i] * inv_sig2, rho, false);
+                         s[i] = x.has_down[i] * rho[1] * inv_sig2;
+                       }
+                       const RowArray ud = row.u[0] * x.down[0] + row.u[1] * x.down[1] + row.u[2] * x.down[2];
+                       X.resize(nb, 13);
+                       Y.resize(nb, 12);
+                       for (int i = 0; i < 3; ++i) {
+                         const RowArray p = -(row.u[i] - x.down[i] * ud) * inv_f;
+                         for (int j = 0; j < 3; ++j) Y.col(3 * i + j) = (p * a[j]).matrix();
+                         Y.col(9 + i) = p.matrix();
+                       }
+                       for (int c = 0; c < 9; ++c) X.col(c) = (s * row.dr_dL[c]).matrix();
+                       for (int c = 0; c < 3; ++c) X.col(9 + c) = (s * row.dr_db[c]).matrix();
+                       X.col(12) = (-cos_i * s).matrix();
+                       M.noalias() += X.transpose() * Y;
+                     });
   const Eigen::Matrix<double, 13, 12> S = -sol_.covariance * M;
   C->topLeftCorner(13, 13) += S * acc_cov_ * S.transpose();
   C->topRightCorner(13, 12) = S * acc_cov_;

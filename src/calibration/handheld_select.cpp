@@ -1,5 +1,7 @@
 #include "handheld_select.hpp"
 
+#include "handheld_residual.hpp"
+
 #include <Eigen/Dense>
 
 #include <algorithm>
@@ -152,51 +154,60 @@ Eigen::MatrixXd systematic_covariance(const MlProblem& problem, const std::vecto
                                       const MlSolution& solution, double sigma_rel) {
   Eigen::MatrixXd C = Eigen::MatrixXd::Zero(13, 13);
   if (!(sigma_rel > 0.0) || samples.size() < 13) return C;
-  const Eigen::Matrix<double, 13, Eigen::Dynamic> P = ml_parameter_map(problem);
-  const Eigen::Index np = P.cols();
   constexpr int kHarmonics = 9;
-  // Rows of the problem (geometric in units of its noise; dip rows, unchanged by a change of magnitude) and
-  // each harmonic's change of the geometric rows per unit relative change of the magnitude.
-  Eigen::MatrixXd JtJ = Eigen::MatrixXd::Zero(np, np), JtR = Eigen::MatrixXd::Zero(np, kHarmonics);
-  std::vector<std::array<double, kHarmonics>> phi(samples.size());
-  std::array<double, kHarmonics> rms{};
-  std::size_t weighted = 0;
-  for (std::size_t k = 0; k < samples.size(); ++k) {
-    if (!(samples[k].mag_weight > 0.0)) continue;
-    ++weighted;
-    const Vec3 u = (solution.L * (samples[k].m - solution.b)).normalized();
-    phi[k] = {1.0,
-              u.x(),
-              u.y(),
-              u.z(),
-              u.x() * u.y(),
-              u.y() * u.z(),
-              u.x() * u.z(),
-              u.x() * u.x() - u.y() * u.y(),
-              3 * u.z() * u.z() - 1};
-    for (int j = 0; j < kHarmonics; ++j)
-      rms[std::size_t(j)] += phi[k][std::size_t(j)] * phi[k][std::size_t(j)];
-  }
-  for (double& r : rms) r = std::sqrt(r / double(std::max<std::size_t>(1, weighted)));
+  using Rows = Eigen::Matrix<double, Eigen::Dynamic, 13, 0, kRowBatch, 13>;
+  using Phi = Eigen::Array<double, Eigen::Dynamic, kHarmonics, 0, kRowBatch, kHarmonics>;
+  // The harmonics of the field's direction u at each geometric row, and their RMS over those rows.
+  Eigen::Array<double, 1, kHarmonics> rms = Eigen::Array<double, 1, kHarmonics>::Zero();
+  double weighted = 0.0;
+  auto harmonics = [](const MlRow<RowArray>& row, Phi* phi) {
+    const RowArray &x = row.u[0], &y = row.u[1], &z = row.u[2];
+    phi->resize(x.size(), kHarmonics);
+    phi->col(0).setOnes();
+    phi->col(1) = x, phi->col(2) = y, phi->col(3) = z;
+    phi->col(4) = x * y, phi->col(5) = y * z, phi->col(6) = x * z;
+    phi->col(7) = x * x - y * y, phi->col(8) = 3.0 * z * z - 1.0;
+  };
+  Phi phi;
+  for_each_row_batch(solution.L, solution.b, solution.I, samples, false, false,
+                     [&](const RowBatch& x, const MlRow<RowArray>& row) {
+                       harmonics(row, &phi);
+                       const RowArray used = (x.mag_weight > 0.0).cast<double>();
+                       rms += (phi.square().colwise() * used).colwise().sum();
+                       weighted += used.sum();
+                     });
+  rms = (rms / std::max(1.0, weighted)).sqrt();
+  const Eigen::Array<double, 1, kHarmonics> inv_rms = (rms > 0.0).select(rms.inverse(), 0.0);
+  // The problem's rows (geometric in units of its noise; dip rows, unchanged by a change of magnitude),
+  // unweighted by the loss, and each harmonic's change of the geometric rows per unit relative change of the
+  // magnitude: e_per_scale phi_j / rms_j.
   const double inv_m = 1.0 / problem.mag_sigma_lsb, inv_d = 1.0 / problem.dip_sigma;
-  for (std::size_t k = 0; k < samples.size(); ++k) {
-    const FitSample& x = samples[k];
-    if (x.mag_weight > 0.0) {
-      const ResidualRow g = geometric_row(solution.L, solution.b, x.m);
-      const Eigen::VectorXd jg = (P.transpose() * g.j) * inv_m;
-      JtJ += jg * jg.transpose();
-      // e = (|w| - 1) / |L^T u|: scaling w by (1 + eps phi) changes e by |w| phi eps / |L^T u|
-      const Vec3 w = solution.L * (x.m - solution.b);
-      const double de = w.norm() / (solution.L.transpose() * w.normalized()).norm() * inv_m;
-      for (int j = 0; j < kHarmonics; ++j)
-        if (rms[std::size_t(j)] > 0.0) JtR.col(j) += jg * (de * phi[k][std::size_t(j)] / rms[std::size_t(j)]);
-    }
-    if (problem.dip && x.has_down) {
-      const ResidualRow d = dip_row(solution.L, solution.b, solution.I, x);
-      const Eigen::VectorXd jd = (P.transpose() * d.j) * inv_d;
-      JtJ += jd * jd.transpose();
-    }
-  }
+  Eigen::Matrix<double, 13, 13> H = Eigen::Matrix<double, 13, 13>::Zero();
+  Eigen::Matrix<double, 13, kHarmonics> HR = Eigen::Matrix<double, 13, kHarmonics>::Zero();
+  Rows Jg, Jd;
+  for_each_row_batch(
+      solution.L, solution.b, solution.I, samples, problem.dip, true,
+      [&](const RowBatch& x, const MlRow<RowArray>& row) {
+        const int nb = x.size;
+        const RowArray wg = inv_m * (x.mag_weight > 0.0).cast<double>(), wd = inv_d * x.has_down;
+        Jg.resize(nb, 13);
+        Jd.resize(nb, 13);
+        for (int c = 0; c < 9; ++c) Jg.col(c) = (wg * row.de_dL[c]).matrix();
+        for (int c = 0; c < 3; ++c) Jg.col(9 + c) = (wg * row.de_db[c]).matrix();
+        Jg.col(12).setZero();
+        H.selfadjointView<Eigen::Lower>().rankUpdate(Jg.transpose());
+        harmonics(row, &phi);
+        HR.noalias() +=
+            Jg.transpose() * ((phi.colwise() * (inv_m * row.e_per_scale)).rowwise() * inv_rms).matrix();
+        if (!problem.dip) return;
+        for (int c = 0; c < 9; ++c) Jd.col(c) = (wd * row.dr_dL[c]).matrix();
+        for (int c = 0; c < 3; ++c) Jd.col(9 + c) = (wd * row.dr_db[c]).matrix();
+        Jd.col(12) = (-std::cos(solution.I) * wd).matrix();
+        H.selfadjointView<Eigen::Lower>().rankUpdate(Jd.transpose());
+      });
+  H = H.selfadjointView<Eigen::Lower>();
+  const Eigen::Matrix<double, 13, Eigen::Dynamic> P = ml_parameter_map(problem);
+  const Eigen::MatrixXd JtJ = P.transpose() * H * P, JtR = P.transpose() * HR;
   const Eigen::VectorXd D = JtJ.diagonal().cwiseSqrt().cwiseMax(1e-300).cwiseInverse();
   const Eigen::MatrixXd G =
       D.asDiagonal() *

@@ -1,5 +1,6 @@
-// The hand-held fit's fast formulation (docs/method-handheld.md HH10) against its reference: the analytic
-// rows against Ridders' numeric differentiation of the residuals at random points, the loss formulas and the
+// The hand-held fit's fast formulation (docs/method-handheld.md HH10) against its reference: the rows' hand
+// derivatives against automatic differentiation of their values at random points, the batch against the
+// single row, the loss formulas and the
 // Corrector against Ceres's own, the left Jacobian of SO(3) against automatic differentiation, the
 // normal-equations block against one automatically differentiated block per residual (same optimum,
 // covariance, no more iterations) on simulated readings with outliers, HH4's stopping rule, and the cube map
@@ -8,6 +9,7 @@
 #include "calibration/handheld_checks.hpp"
 
 #include "calibration/handheld_fit.hpp"
+#include "calibration/handheld_residual.hpp"
 #include "calibration/handheld_select.hpp"
 
 #include <ceres/ceres.h>
@@ -34,37 +36,36 @@ Vec3 random_unit(std::mt19937_64& rng) {
   return Vec3(g(rng), g(rng), g(rng)).normalized();
 }
 
-/// HH4's and HH5's residuals written out again from their definitions, for automatic differentiation:
-/// e = (|w| - 1) / |L^T w / |w||, w = L (m - b); r = w . down / |w| - sin I.
-template <typename T>
-Eigen::Matrix<T, 3, 1> field_of(const T* l, const T* b, const Vec3& m, Eigen::Matrix<T, 3, 3>* L) {
-  for (int i = 0; i < 9; ++i) (*L)(i / 3, i % 3) = l[i];
-  const Eigen::Matrix<T, 3, 1> d(T(m.x()) - b[0], T(m.y()) - b[1], T(m.z()) - b[2]);
-  return *L * d;
+/// HH4's and HH5's residuals written out again from their definitions: e = (|w| - 1) / |L^T w / |w||,
+/// w = L (m - b); r = w . down / |w| - sin I.
+double geometric_of(const Mat3& L, const Vec3& b, const Vec3& m) {
+  const Vec3 w = L * (m - b);
+  return (w.norm() - 1.0) / (L.transpose() * w / w.norm()).norm();
 }
-struct GeometricOf {
-  Vec3 m;
-  template <typename T>
-  bool operator()(const T* l, const T* b, T* r) const {
-    Eigen::Matrix<T, 3, 3> L;
-    const Eigen::Matrix<T, 3, 1> w = field_of(l, b, m, &L);
-    const T n = sqrt(w.squaredNorm());
-    r[0] = (n - T(1)) / sqrt((L.transpose() * w / n).squaredNorm());
-    return true;
-  }
-};
-struct DipOf {
-  FitSample x;
-  template <typename T>
-  bool operator()(const T* l, const T* b, const T* I, T* r) const {
-    Eigen::Matrix<T, 3, 3> L;
-    const Eigen::Matrix<T, 3, 1> w = field_of(l, b, x.m, &L);
-    r[0] = w.dot(x.down.cast<T>()) / sqrt(w.squaredNorm()) - sin(I[0]);
-    return true;
-  }
-};
+double dip_of(const Mat3& L, const Vec3& b, double I, const Vec3& m, const Vec3& down) {
+  const Vec3 w = L * (m - b);
+  return w.dot(down) / w.norm() - std::sin(I);
+}
 
-TEST(HandheldFit, AnalyticRowsMatchAutomaticDifferentiationAtRandomPoints) {
+/// The derivatives of the rows by automatic differentiation of their own values: by vec(L) (9), b (3), I,
+/// down (3) and the scale eps of m - b (m = b + (1 + eps) (m - b), eps = 0).
+using Jet17 = ceres::Jet<double, 17>;
+MlRow<Jet17> jet_row(const Mat3& L, const Vec3& b, double I, const Vec3& m, const Vec3& down) {
+  Eigen::Matrix<Jet17, 3, 3> Lj;
+  Jet17 bj[3], mj[3], dj[3];
+  for (int i = 0; i < 9; ++i) Lj(i / 3, i % 3) = Jet17(L(i / 3, i % 3), i);
+  const Jet17 Ij(I, 12), eps(0.0, 16);
+  for (int c = 0; c < 3; ++c) {
+    bj[c] = Jet17(b[c], 9 + c);
+    dj[c] = Jet17(down[c], 13 + c);
+    mj[c] = bj[c] + (1.0 + eps) * (m[c] - bj[c]);
+  }
+  MlRow<Jet17> row;
+  ml_row(Lj, bj, sin(Ij), mj, dj, true, false, &row);
+  return row;
+}
+
+TEST(HandheldFit, RowDerivativesMatchAutomaticDifferentiationAtRandomPoints) {
   std::mt19937_64 rng(11);
   std::uniform_real_distribution<double> u(-1.0, 1.0);
   for (int trial = 0; trial < 200; ++trial) {
@@ -73,36 +74,29 @@ TEST(HandheldFit, AnalyticRowsMatchAutomaticDifferentiationAtRandomPoints) {
     const Mat3 L = random_matrix(rng, 1.0 / 2000.0, 0.2);
     const Vec3 b(300 * u(rng), 300 * u(rng), 300 * u(rng));
     const double radius = trial % 5 == 0 ? 1.5 : 1.0 + 0.02 * u(rng);
-    FitSample x;
-    x.m = b + L.inverse() * (radius * random_unit(rng));
-    x.has_down = true;
-    x.down = random_unit(rng);
+    const Vec3 m = b + L.inverse() * (radius * random_unit(rng)), down = random_unit(rng);
     const double I = 1.2 * u(rng);
-    double l[9], bb[3] = {b.x(), b.y(), b.z()};
-    for (int i = 0; i < 9; ++i) l[i] = L(i / 3, i % 3);
-    const ResidualRow g = geometric_row(L, b, x.m);
-    const ResidualRow d = dip_row(L, b, I, x);
-    ceres::AutoDiffCostFunction<GeometricOf, 1, 9, 3> ng(new GeometricOf{x.m});
-    ceres::AutoDiffCostFunction<DipOf, 1, 9, 3, 1> nd(new DipOf{x});
-    double r, jl[9], jb[3], jI[1];
-    double* jg[2] = {jl, jb};
-    const double* pg[2] = {l, bb};
-    ASSERT_TRUE(ng.Evaluate(pg, &r, jg));
-    EXPECT_NEAR(g.r, r, 1e-9 * std::max(1.0, std::abs(r)));
-    EXPECT_NEAR(geometric_residual_lsb(L, b, x.m), r, 1e-9 * std::max(1.0, std::abs(r)));
-    for (int i = 0; i < 9; ++i)
-      EXPECT_NEAR(g.j[i], jl[i], 1e-9 * std::abs(jl[i]) + 1e-6) << trial << " L" << i;
-    for (int i = 0; i < 3; ++i) EXPECT_NEAR(g.j[9 + i], jb[i], 1e-9 * std::abs(jb[i]) + 1e-12) << trial;
-    EXPECT_EQ(g.j[12], 0.0);
-    double* jd[3] = {jl, jb, jI};
-    const double* pd[3] = {l, bb, &I};
-    ASSERT_TRUE(nd.Evaluate(pd, &r, jd));
-    EXPECT_NEAR(d.r, r, 1e-14);
-    EXPECT_NEAR(dip_residual(L, b, I, x), r, 1e-14);
-    for (int i = 0; i < 9; ++i)
-      EXPECT_NEAR(d.j[i], jl[i], 1e-9 * std::abs(jl[i]) + 1e-9) << trial << " L" << i;
-    for (int i = 0; i < 3; ++i) EXPECT_NEAR(d.j[9 + i], jb[i], 1e-9 * std::abs(jb[i]) + 1e-15) << trial;
-    EXPECT_NEAR(d.j[12], jI[0], 1e-14);
+    MlRow<double> row;
+    ml_row(L, b.data(), std::sin(I), m.data(), down.data(), true, true, &row);
+    const MlRow<Jet17> jet = jet_row(L, b, I, m, down);
+    const double e = geometric_of(L, b, m), r = dip_of(L, b, I, m, down);
+    EXPECT_NEAR(row.e, e, 1e-9 * std::max(1.0, std::abs(e))) << trial;
+    EXPECT_NEAR(jet.e.a, e, 1e-9 * std::max(1.0, std::abs(e))) << trial;
+    EXPECT_NEAR(row.r, r, 1e-14) << trial;
+    for (int i = 0; i < 9; ++i) {
+      EXPECT_NEAR(row.de_dL[i], jet.e.v[i], 1e-9 * std::abs(jet.e.v[i]) + 1e-6) << trial << " L" << i;
+      EXPECT_NEAR(row.dr_dL[i], jet.r.v[i], 1e-9 * std::abs(jet.r.v[i]) + 1e-9) << trial << " L" << i;
+    }
+    for (int i = 0; i < 3; ++i) {
+      EXPECT_NEAR(row.de_db[i], jet.e.v[9 + i], 1e-9 * std::abs(jet.e.v[9 + i]) + 1e-12) << trial;
+      EXPECT_NEAR(row.dr_db[i], jet.r.v[9 + i], 1e-9 * std::abs(jet.r.v[9 + i]) + 1e-15) << trial;
+      EXPECT_NEAR(row.u[i], jet.r.v[13 + i], 1e-14) << trial;  // dr/ddown (HH5b)
+      EXPECT_EQ(jet.e.v[13 + i], 0.0);
+    }
+    EXPECT_NEAR(-std::cos(I), jet.r.v[12], 1e-14);  // dr/dI
+    EXPECT_EQ(jet.e.v[12], 0.0);
+    EXPECT_NEAR(row.e_per_scale, jet.e.v[16], 1e-9 * std::abs(jet.e.v[16])) << trial;  // HH13
+    EXPECT_NEAR(jet.r.v[16], 0.0, 1e-14);  // (a change of magnitude leaves the direction)
   }
 }
 
@@ -236,6 +230,38 @@ std::vector<FitSample> simulated_samples(std::mt19937_64& rng, int n, Mat3* L, V
     out.push_back(x);
   }
   return out;
+}
+
+/// The batch (arrays over readings, HH10c) is the same template as the single row: the same numbers.
+TEST(HandheldFit, BatchRowsAreTheSingleRows) {
+  std::mt19937_64 rng(12);
+  Mat3 L;
+  Vec3 b;
+  double I;
+  std::vector<FitSample> samples = simulated_samples(rng, 300, &L, &b, &I);
+  int calls = 0;
+  for_each_row_batch(L, b, I, samples, true, true, [&](const RowBatch& x, const MlRow<RowArray>& rows) {
+    ++calls;
+    for (int i = 0; i < x.size; ++i) {
+      const FitSample& s = samples[x.first + std::size_t(i)];
+      MlRow<double> one;
+      ml_row(L, b.data(), std::sin(I), s.m.data(), s.down.data(), true, true, &one);
+      const double tol = 1e-15 * std::max(1.0, std::abs(one.e));
+      EXPECT_NEAR(rows.e[i], one.e, tol);
+      EXPECT_NEAR(rows.r[i], one.r, 1e-15);
+      EXPECT_EQ(x.has_down[i], s.has_down ? 1.0 : 0.0);
+      for (int c = 0; c < 9; ++c) {
+        EXPECT_NEAR(rows.de_dL[c][i], one.de_dL[c], 1e-13 * std::abs(one.de_dL[c]) + 1e-300);
+        EXPECT_NEAR(rows.dr_dL[c][i], one.dr_dL[c], 1e-13 * std::abs(one.dr_dL[c]) + 1e-300);
+      }
+      for (int c = 0; c < 3; ++c) {
+        EXPECT_NEAR(rows.de_db[c][i], one.de_db[c], 1e-13 * std::abs(one.de_db[c]) + 1e-300);
+        EXPECT_NEAR(rows.dr_db[c][i], one.dr_db[c], 1e-13 * std::abs(one.dr_db[c]) + 1e-300);
+      }
+      EXPECT_NEAR(rows.e_per_scale[i], one.e_per_scale, 1e-13 * one.e_per_scale);
+    }
+  });
+  EXPECT_EQ(calls, (300 + kRowBatch - 1) / kRowBatch);
 }
 
 TEST(HandheldFit, NormalEquationsBlockGivesThePerSampleBlocksSolution) {
