@@ -109,8 +109,8 @@ struct RowBatch {
 
 /// Calls f(batch, rows) for the samples in batches of kRowBatch: the rows of ml_row at (L, b, I).
 template <typename F>
-void for_each_row_batch(const Mat3& L, const Vec3& b, double I, const std::vector<FitSample>& samples, bool dip,
-                        bool derivatives, F&& f) {
+void for_each_row_batch(const Mat3& L, const Vec3& b, double I, const std::vector<FitSample>& samples,
+                        bool dip, bool derivatives, F&& f) {
   RowBatch x;
   MlRow<RowArray> rows;
   const double sin_i = std::sin(I);

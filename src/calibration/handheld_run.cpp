@@ -272,6 +272,7 @@ Step HandheldRun::accelerometer_from_rests() {
 /// Every reading as a sample of the fit; at rest, with its calibrated down direction.
 Step HandheldRun::collect_samples() {
   samples_.reserve(rows_.size());
+  downs_.reserve(rows_.size());
   for (std::size_t i = 0; i < rows_.size(); ++i) {
     FitSample x;
     x.m = rows_[i]->mag;

@@ -134,19 +134,26 @@ void HandheldRun::estimate_magnetometer_lag() {
   if (!s_.has_time || !s_.has_acc) return;
   // The direction of the specific force needs no calibration: the raw one where the accelerometer is not
   // calibrated, |f| judged against its median.
-  std::vector<double> norms;
-  for (const Reading* x : rows_) norms.push_back(calibrated_acc(*x).norm());
-  std::nth_element(norms.begin(), norms.begin() + long(norms.size() / 2), norms.end());
-  const double unit = acc_calibrated_ ? 1.0 : norms[norms.size() / 2];
+  double unit = 1.0;
+  if (!acc_calibrated_) {
+    std::vector<double> norms;
+    norms.reserve(rows_.size());
+    for (const Reading* x : rows_) norms.push_back(x->acc.norm());
+    std::nth_element(norms.begin(), norms.begin() + long(norms.size() / 2), norms.end());
+    unit = norms[norms.size() / 2];
+  }
   if (!(unit > 0.0)) return;
   std::vector<double> t;
   std::vector<Vec3> h, down;
-  for (std::size_t i = 0; i < rows_.size(); ++i) {
-    t.push_back(rows_[i]->t_s);
-    h.push_back(sol_.L * (rows_[i]->mag - sol_.b));
-    const Vec3 f = calibrated_acc(*rows_[i]);
-    down.push_back(std::abs(f.norm() / unit - 1.0) <= 0.05 && f.norm() > 0 ? Vec3(-f.normalized())
-                                                                           : Vec3(Vec3::Zero()));
+  t.reserve(rows_.size());
+  h.reserve(rows_.size());
+  down.reserve(rows_.size());
+  for (const Reading* x : rows_) {
+    t.push_back(x->t_s);
+    h.push_back(sol_.L * (x->mag - sol_.b));
+    const Vec3 f = calibrated_acc(*x);
+    const double norm = f.norm();
+    down.push_back(std::abs(norm / unit - 1.0) <= 0.05 && norm > 0 ? Vec3(-f / norm) : Vec3(Vec3::Zero()));
   }
   if (const auto lag = estimate_lag(t, h, down)) {
     rep().mag_lag_s = lag->lag_s;

@@ -62,26 +62,35 @@ double angle_deg(const Vec3& h, const Vec3& down) {
 }  // namespace
 
 std::vector<std::size_t> balance_by_direction(const std::vector<Vec3>& directions, int per_face) {
-  std::map<int, std::vector<std::size_t>> cells;
+  // The readings of each cell, in file order: a counting sort by cell.
+  const std::size_t cells = std::size_t(6 * per_face * per_face);
+  std::vector<int> cell(directions.size(), -1);
+  std::vector<std::size_t> start(cells + 1, 0);
   for (std::size_t i = 0; i < directions.size(); ++i)
-    if (directions[i].squaredNorm() > 0.0) cells[cube_cell(directions[i], per_face)].push_back(i);
+    if (directions[i].squaredNorm() > 0.0)
+      ++start[std::size_t(cell[i] = cube_cell(directions[i], per_face)) + 1];
+  std::size_t occupied = 0;
+  for (std::size_t c = 0; c < cells; ++c) occupied += start[c + 1] > 0, start[c + 1] += start[c];
   std::vector<std::size_t> kept;
-  if (cells.empty()) return kept;
-  std::size_t total = 0;
-  for (const auto& [cell, members] : cells) total += members.size();
-  const std::size_t cap = (total + cells.size() - 1) / cells.size();
-  kept.reserve(total);
-  for (const auto& [cell, members] : cells) {
-    if (members.size() <= cap) {
-      kept.insert(kept.end(), members.begin(), members.end());
+  if (occupied == 0) return kept;
+  const std::size_t total = start[cells], cap = (total + occupied - 1) / occupied;
+  std::vector<std::size_t> members(total), fill(start.begin(), start.end() - 1);
+  for (std::size_t i = 0; i < directions.size(); ++i)
+    if (cell[i] >= 0) members[fill[std::size_t(cell[i])]++] = i;
+  std::vector<char> keep(directions.size(), 0);
+  for (std::size_t c = 0; c < cells; ++c) {
+    const std::size_t first = start[c], count = start[c + 1] - first;
+    if (count <= cap) {
+      for (std::size_t k = 0; k < count; ++k) keep[members[first + k]] = 1;
       continue;
     }
     // cap readings evenly spaced over the cell's, first and last included
     for (std::size_t k = 0; k < cap; ++k)
-      kept.push_back(members[cap == 1 ? 0 : (k * (members.size() - 1) + (cap - 1) / 2) / (cap - 1)]);
+      keep[members[first + (cap == 1 ? 0 : (k * (count - 1) + (cap - 1) / 2) / (cap - 1))]] = 1;
   }
-  std::sort(kept.begin(), kept.end());
-  kept.erase(std::unique(kept.begin(), kept.end()), kept.end());
+  kept.reserve(total);
+  for (std::size_t i = 0; i < directions.size(); ++i)
+    if (keep[i]) kept.push_back(i);
   return kept;
 }
 
