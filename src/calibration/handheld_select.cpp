@@ -166,54 +166,45 @@ Eigen::MatrixXd systematic_covariance(const MlProblem& problem, const std::vecto
   constexpr int kHarmonics = 9;
   using Rows = Eigen::Matrix<double, Eigen::Dynamic, 13, 0, kRowBatch, 13>;
   using Phi = Eigen::Array<double, Eigen::Dynamic, kHarmonics, 0, kRowBatch, kHarmonics>;
-  // The harmonics of the field's direction u at each geometric row, and their RMS over those rows.
-  Eigen::Array<double, 1, kHarmonics> rms = Eigen::Array<double, 1, kHarmonics>::Zero();
+  // The harmonics of the field's direction u at each geometric row (normalised to unit RMS over those rows at
+  // the end), the problem's rows (geometric in units of its noise; dip rows, unchanged by a change of
+  // magnitude), unweighted by the loss, and each harmonic's change of the geometric rows per unit relative
+  // change of the magnitude: e_per_scale phi_j.
+  Eigen::Array<double, 1, kHarmonics> ss = Eigen::Array<double, 1, kHarmonics>::Zero();
   double weighted = 0.0;
-  auto harmonics = [](const MlRow<RowArray>& row, Phi* phi) {
-    const RowArray &x = row.u[0], &y = row.u[1], &z = row.u[2];
-    phi->resize(x.size(), kHarmonics);
-    phi->col(0).setOnes();
-    phi->col(1) = x, phi->col(2) = y, phi->col(3) = z;
-    phi->col(4) = x * y, phi->col(5) = y * z, phi->col(6) = x * z;
-    phi->col(7) = x * x - y * y, phi->col(8) = 3.0 * z * z - 1.0;
-  };
-  Phi phi;
-  for_each_row_batch(solution.L, solution.b, solution.I, samples, false, false,
-                     [&](const RowBatch& x, const MlRow<RowArray>& row) {
-                       harmonics(row, &phi);
-                       const RowArray used = (x.mag_weight > 0.0).cast<double>();
-                       rms += (phi.square().colwise() * used).colwise().sum();
-                       weighted += used.sum();
-                     });
-  rms = (rms / std::max(1.0, weighted)).sqrt();
-  const Eigen::Array<double, 1, kHarmonics> inv_rms = (rms > 0.0).select(rms.inverse(), 0.0);
-  // The problem's rows (geometric in units of its noise; dip rows, unchanged by a change of magnitude),
-  // unweighted by the loss, and each harmonic's change of the geometric rows per unit relative change of the
-  // magnitude: e_per_scale phi_j / rms_j.
   const double inv_m = 1.0 / problem.mag_sigma_lsb, inv_d = 1.0 / problem.dip_sigma;
   Eigen::Matrix<double, 13, 13> H = Eigen::Matrix<double, 13, 13>::Zero();
   Eigen::Matrix<double, 13, kHarmonics> HR = Eigen::Matrix<double, 13, kHarmonics>::Zero();
   Rows Jg, Jd;
-  for_each_row_batch(
-      solution.L, solution.b, solution.I, samples, problem.dip, true,
-      [&](const RowBatch& x, const MlRow<RowArray>& row) {
-        const int nb = x.size;
-        const RowArray wg = inv_m * (x.mag_weight > 0.0).cast<double>(), wd = inv_d * x.has_down;
-        Jg.resize(nb, 13);
-        Jd.resize(nb, 13);
-        for (int c = 0; c < 9; ++c) Jg.col(c) = (wg * row.de_dL[c]).matrix();
-        for (int c = 0; c < 3; ++c) Jg.col(9 + c) = (wg * row.de_db[c]).matrix();
-        Jg.col(12).setZero();
-        H.selfadjointView<Eigen::Lower>().rankUpdate(Jg.transpose());
-        harmonics(row, &phi);
-        HR.noalias() +=
-            Jg.transpose() * ((phi.colwise() * (inv_m * row.e_per_scale)).rowwise() * inv_rms).matrix();
-        if (!problem.dip) return;
-        for (int c = 0; c < 9; ++c) Jd.col(c) = (wd * row.dr_dL[c]).matrix();
-        for (int c = 0; c < 3; ++c) Jd.col(9 + c) = (wd * row.dr_db[c]).matrix();
-        Jd.col(12) = (-std::cos(solution.I) * wd).matrix();
-        H.selfadjointView<Eigen::Lower>().rankUpdate(Jd.transpose());
-      });
+  Phi phi;
+  for_each_row_batch(solution.L, solution.b, solution.I, samples, problem.dip, true,
+                     [&](const RowBatch& x, const MlRow<RowArray>& row) {
+                       const int nb = x.size;
+                       const RowArray used = (x.mag_weight > 0.0).cast<double>();
+                       const RowArray &ux = row.u[0], &uy = row.u[1], &uz = row.u[2];
+                       phi.resize(nb, kHarmonics);
+                       phi.col(0).setOnes();
+                       phi.col(1) = ux, phi.col(2) = uy, phi.col(3) = uz;
+                       phi.col(4) = ux * uy, phi.col(5) = uy * uz, phi.col(6) = ux * uz;
+                       phi.col(7) = ux * ux - uy * uy, phi.col(8) = 3.0 * uz * uz - 1.0;
+                       ss += (phi.square().colwise() * used).colwise().sum();
+                       weighted += used.sum();
+                       const RowArray wg = inv_m * used, wd = inv_d * x.has_down;
+                       Jg.resize(nb, 13);
+                       Jd.resize(nb, 13);
+                       for (int c = 0; c < 9; ++c) Jg.col(c) = (wg * row.de_dL[c]).matrix();
+                       for (int c = 0; c < 3; ++c) Jg.col(9 + c) = (wg * row.de_db[c]).matrix();
+                       Jg.col(12).setZero();
+                       H.selfadjointView<Eigen::Lower>().rankUpdate(Jg.transpose());
+                       HR.noalias() += Jg.transpose() * (phi.colwise() * (inv_m * row.e_per_scale)).matrix();
+                       if (!problem.dip) return;
+                       for (int c = 0; c < 9; ++c) Jd.col(c) = (wd * row.dr_dL[c]).matrix();
+                       for (int c = 0; c < 3; ++c) Jd.col(9 + c) = (wd * row.dr_db[c]).matrix();
+                       Jd.col(12) = (-std::cos(solution.I) * wd).matrix();
+                       H.selfadjointView<Eigen::Lower>().rankUpdate(Jd.transpose());
+                     });
+  const Eigen::Array<double, 1, kHarmonics> rms = (ss / std::max(1.0, weighted)).sqrt();
+  HR = HR * (rms > 0.0).select(rms.inverse(), 0.0).matrix().asDiagonal();
   H = H.selfadjointView<Eigen::Lower>();
   const Eigen::Matrix<double, 13, Eigen::Dynamic> P = ml_parameter_map(problem);
   const Eigen::MatrixXd JtJ = P.transpose() * H * P, JtR = P.transpose() * HR;
