@@ -1,5 +1,7 @@
 #include "handheld_select.hpp"
 
+#include "handheld_residual.hpp"
+
 #include <Eigen/Dense>
 
 #include <algorithm>
@@ -60,26 +62,35 @@ double angle_deg(const Vec3& h, const Vec3& down) {
 }  // namespace
 
 std::vector<std::size_t> balance_by_direction(const std::vector<Vec3>& directions, int per_face) {
-  std::map<int, std::vector<std::size_t>> cells;
+  // The readings of each cell, in file order: a counting sort by cell.
+  const std::size_t cells = std::size_t(6 * per_face * per_face);
+  std::vector<int> cell(directions.size(), -1);
+  std::vector<std::size_t> start(cells + 1, 0);
   for (std::size_t i = 0; i < directions.size(); ++i)
-    if (directions[i].squaredNorm() > 0.0) cells[cube_cell(directions[i], per_face)].push_back(i);
+    if (directions[i].squaredNorm() > 0.0)
+      ++start[std::size_t(cell[i] = cube_cell(directions[i], per_face)) + 1];
+  std::size_t occupied = 0;
+  for (std::size_t c = 0; c < cells; ++c) occupied += start[c + 1] > 0, start[c + 1] += start[c];
   std::vector<std::size_t> kept;
-  if (cells.empty()) return kept;
-  std::size_t total = 0;
-  for (const auto& [cell, members] : cells) total += members.size();
-  const std::size_t cap = (total + cells.size() - 1) / cells.size();
-  kept.reserve(total);
-  for (const auto& [cell, members] : cells) {
-    if (members.size() <= cap) {
-      kept.insert(kept.end(), members.begin(), members.end());
+  if (occupied == 0) return kept;
+  const std::size_t total = start[cells], cap = (total + occupied - 1) / occupied;
+  std::vector<std::size_t> members(total), fill(start.begin(), start.end() - 1);
+  for (std::size_t i = 0; i < directions.size(); ++i)
+    if (cell[i] >= 0) members[fill[std::size_t(cell[i])]++] = i;
+  std::vector<char> keep(directions.size(), 0);
+  for (std::size_t c = 0; c < cells; ++c) {
+    const std::size_t first = start[c], count = start[c + 1] - first;
+    if (count <= cap) {
+      for (std::size_t k = 0; k < count; ++k) keep[members[first + k]] = 1;
       continue;
     }
     // cap readings evenly spaced over the cell's, first and last included
     for (std::size_t k = 0; k < cap; ++k)
-      kept.push_back(members[cap == 1 ? 0 : (k * (members.size() - 1) + (cap - 1) / 2) / (cap - 1)]);
+      keep[members[first + (cap == 1 ? 0 : (k * (count - 1) + (cap - 1) / 2) / (cap - 1))]] = 1;
   }
-  std::sort(kept.begin(), kept.end());
-  kept.erase(std::unique(kept.begin(), kept.end()), kept.end());
+  kept.reserve(total);
+  for (std::size_t i = 0; i < directions.size(); ++i)
+    if (keep[i]) kept.push_back(i);
   return kept;
 }
 
@@ -152,51 +163,51 @@ Eigen::MatrixXd systematic_covariance(const MlProblem& problem, const std::vecto
                                       const MlSolution& solution, double sigma_rel) {
   Eigen::MatrixXd C = Eigen::MatrixXd::Zero(13, 13);
   if (!(sigma_rel > 0.0) || samples.size() < 13) return C;
-  const Eigen::Matrix<double, 13, Eigen::Dynamic> P = ml_parameter_map(problem);
-  const Eigen::Index np = P.cols();
   constexpr int kHarmonics = 9;
-  // Rows of the problem (geometric in units of its noise; dip rows, unchanged by a change of magnitude) and
-  // each harmonic's change of the geometric rows per unit relative change of the magnitude.
-  Eigen::MatrixXd JtJ = Eigen::MatrixXd::Zero(np, np), JtR = Eigen::MatrixXd::Zero(np, kHarmonics);
-  std::vector<std::array<double, kHarmonics>> phi(samples.size());
-  std::array<double, kHarmonics> rms{};
-  std::size_t weighted = 0;
-  for (std::size_t k = 0; k < samples.size(); ++k) {
-    if (!(samples[k].mag_weight > 0.0)) continue;
-    ++weighted;
-    const Vec3 u = (solution.L * (samples[k].m - solution.b)).normalized();
-    phi[k] = {1.0,
-              u.x(),
-              u.y(),
-              u.z(),
-              u.x() * u.y(),
-              u.y() * u.z(),
-              u.x() * u.z(),
-              u.x() * u.x() - u.y() * u.y(),
-              3 * u.z() * u.z() - 1};
-    for (int j = 0; j < kHarmonics; ++j)
-      rms[std::size_t(j)] += phi[k][std::size_t(j)] * phi[k][std::size_t(j)];
-  }
-  for (double& r : rms) r = std::sqrt(r / double(std::max<std::size_t>(1, weighted)));
+  using Rows = Eigen::Matrix<double, Eigen::Dynamic, 13, 0, kRowBatch, 13>;
+  using Phi = Eigen::Array<double, Eigen::Dynamic, kHarmonics, 0, kRowBatch, kHarmonics>;
+  // The harmonics of the field's direction u at each geometric row (normalised to unit RMS over those rows at
+  // the end), the problem's rows (geometric in units of its noise; dip rows, unchanged by a change of
+  // magnitude), unweighted by the loss, and each harmonic's change of the geometric rows per unit relative
+  // change of the magnitude: e_per_scale phi_j.
+  Eigen::Array<double, 1, kHarmonics> ss = Eigen::Array<double, 1, kHarmonics>::Zero();
+  double weighted = 0.0;
   const double inv_m = 1.0 / problem.mag_sigma_lsb, inv_d = 1.0 / problem.dip_sigma;
-  for (std::size_t k = 0; k < samples.size(); ++k) {
-    const FitSample& x = samples[k];
-    if (x.mag_weight > 0.0) {
-      const ResidualRow g = geometric_row(solution.L, solution.b, x.m);
-      const Eigen::VectorXd jg = (P.transpose() * g.j) * inv_m;
-      JtJ += jg * jg.transpose();
-      // e = (|w| - 1) / |L^T u|: scaling w by (1 + eps phi) changes e by |w| phi eps / |L^T u|
-      const Vec3 w = solution.L * (x.m - solution.b);
-      const double de = w.norm() / (solution.L.transpose() * w.normalized()).norm() * inv_m;
-      for (int j = 0; j < kHarmonics; ++j)
-        if (rms[std::size_t(j)] > 0.0) JtR.col(j) += jg * (de * phi[k][std::size_t(j)] / rms[std::size_t(j)]);
-    }
-    if (problem.dip && x.has_down) {
-      const ResidualRow d = dip_row(solution.L, solution.b, solution.I, x);
-      const Eigen::VectorXd jd = (P.transpose() * d.j) * inv_d;
-      JtJ += jd * jd.transpose();
-    }
-  }
+  Eigen::Matrix<double, 13, 13> H = Eigen::Matrix<double, 13, 13>::Zero();
+  Eigen::Matrix<double, 13, kHarmonics> HR = Eigen::Matrix<double, 13, kHarmonics>::Zero();
+  Rows Jg, Jd;
+  Phi phi;
+  for_each_row_batch(solution.L, solution.b, solution.I, samples, problem.dip, true,
+                     [&](const RowBatch& x, const MlRow<RowArray>& row) {
+                       const int nb = x.size;
+                       const RowArray used = (x.mag_weight > 0.0).cast<double>();
+                       const RowArray &ux = row.u[0], &uy = row.u[1], &uz = row.u[2];
+                       phi.resize(nb, kHarmonics);
+                       phi.col(0).setOnes();
+                       phi.col(1) = ux, phi.col(2) = uy, phi.col(3) = uz;
+                       phi.col(4) = ux * uy, phi.col(5) = uy * uz, phi.col(6) = ux * uz;
+                       phi.col(7) = ux * ux - uy * uy, phi.col(8) = 3.0 * uz * uz - 1.0;
+                       ss += (phi.square().colwise() * used).colwise().sum();
+                       weighted += used.sum();
+                       const RowArray wg = inv_m * used, wd = inv_d * x.has_down;
+                       Jg.resize(nb, 13);
+                       Jd.resize(nb, 13);
+                       for (int c = 0; c < 9; ++c) Jg.col(c) = (wg * row.de_dL[c]).matrix();
+                       for (int c = 0; c < 3; ++c) Jg.col(9 + c) = (wg * row.de_db[c]).matrix();
+                       Jg.col(12).setZero();
+                       H.selfadjointView<Eigen::Lower>().rankUpdate(Jg.transpose());
+                       HR.noalias() += Jg.transpose() * (phi.colwise() * (inv_m * row.e_per_scale)).matrix();
+                       if (!problem.dip) return;
+                       for (int c = 0; c < 9; ++c) Jd.col(c) = (wd * row.dr_dL[c]).matrix();
+                       for (int c = 0; c < 3; ++c) Jd.col(9 + c) = (wd * row.dr_db[c]).matrix();
+                       Jd.col(12) = (-std::cos(solution.I) * wd).matrix();
+                       H.selfadjointView<Eigen::Lower>().rankUpdate(Jd.transpose());
+                     });
+  const Eigen::Array<double, 1, kHarmonics> rms = (ss / std::max(1.0, weighted)).sqrt();
+  HR = HR * (rms > 0.0).select(rms.inverse(), 0.0).matrix().asDiagonal();
+  H = H.selfadjointView<Eigen::Lower>();
+  const Eigen::Matrix<double, 13, Eigen::Dynamic> P = ml_parameter_map(problem);
+  const Eigen::MatrixXd JtJ = P.transpose() * H * P, JtR = P.transpose() * HR;
   const Eigen::VectorXd D = JtJ.diagonal().cwiseSqrt().cwiseMax(1e-300).cwiseInverse();
   const Eigen::MatrixXd G =
       D.asDiagonal() *
@@ -220,43 +231,108 @@ double correlation_inflation(const std::vector<double>& e) {
   return std::clamp((1 + rho) / (1 - rho), 1.0, std::max(1.0, double(n) / 10.0));
 }
 
+namespace {
+
+/// HH14: the spread (1.4826 MAD, deg) of the field-gravity angle with the magnetometer's readings taken at
+/// t + lag (interpolated linearly between readings at most 2.5 sampling intervals apart), over a fixed set
+/// of scored readings: those with a down direction, every k-th where there are more than max_scored.
+class LagSpread {
+ public:
+  LagSpread(const std::vector<double>& t, const std::vector<Vec3>& h, const std::vector<Vec3>& down,
+            double step, std::size_t max_scored)
+      : t_(t), h_(h), step_(step) {
+    for (std::size_t k = 0; k < t.size(); ++k)
+      if (down[k].squaredNorm() != 0.0) scored_.push_back(k);
+    const std::size_t stride = std::max<std::size_t>(1, (scored_.size() + max_scored - 1) / max_scored);
+    std::size_t kept = 0;
+    for (std::size_t i = 0; i < scored_.size(); i += stride) scored_[kept++] = scored_[i];
+    scored_.resize(kept);
+    down_.reserve(kept);
+    for (const std::size_t k : scored_) down_.push_back(down[k]);
+    angles_.reserve(kept);
+  }
+  std::size_t size() const { return scored_.size(); }
+  /// NaN where fewer than 50 readings have neighbours at t + lag.
+  double at(double lag, int* used = nullptr) {
+    const std::size_t n = t_.size();
+    angles_.clear();
+    if (scored_.empty()) return NAN;
+    // The first reading at or before the first scored reading's t + lag.
+    const double t0 = t_[scored_.front()] + lag;
+    std::size_t j =
+        std::size_t(std::max<std::ptrdiff_t>(0, std::upper_bound(t_.begin(), t_.end(), t0) - t_.begin() - 1));
+    for (std::size_t i = 0; i < scored_.size(); ++i) {
+      const double tk = t_[scored_[i]] + lag;
+      while (j + 1 < n && t_[j + 1] <= tk) ++j;
+      if (j + 1 >= n || t_[j] > tk || t_[j + 1] - t_[j] > 2.5 * step_) continue;
+      const double f = (tk - t_[j]) / (t_[j + 1] - t_[j]);
+      angles_.push_back(angle_deg((1 - f) * h_[j] + f * h_[j + 1], down_[i]));
+    }
+    if (used) *used = int(angles_.size());
+    if (angles_.size() < 50) return NAN;
+    const auto mid = angles_.begin() + long(angles_.size() / 2);
+    std::nth_element(angles_.begin(), mid, angles_.end());
+    const double med = *mid;
+    for (double& x : angles_) x = std::abs(x - med);
+    std::nth_element(angles_.begin(), mid, angles_.end());
+    return 1.4826 * *mid;
+  }
+
+ private:
+  const std::vector<double>& t_;
+  const std::vector<Vec3>& h_;
+  double step_;
+  std::vector<std::size_t> scored_;
+  std::vector<Vec3> down_;
+  std::vector<double> angles_;
+};
+
+}  // namespace
+
 std::optional<LagEstimate> estimate_lag(const std::vector<double>& t, const std::vector<Vec3>& h,
                                         const std::vector<Vec3>& down, double max_lag_s) {
   const std::size_t n = t.size();
   if (n < 50 || h.size() != n || down.size() != n) return std::nullopt;
   std::vector<double> dt;
+  dt.reserve(n - 1);
   for (std::size_t k = 1; k < n; ++k) dt.push_back(t[k] - t[k - 1]);
-  const double step = median_of(dt);
+  const double step = median_of(std::move(dt));
   if (!(step > 0.0)) return std::nullopt;
-  // The spread (1.4826 MAD) of the angle with the magnetometer's readings taken at t + lag.
-  auto spread = [&](double lag, int* used) {
-    std::vector<double> a;
-    a.reserve(n);
-    std::size_t j = 0;
-    for (std::size_t k = 0; k < n; ++k) {
-      if (down[k].squaredNorm() == 0.0) continue;
-      const double tk = t[k] + lag;
-      while (j + 1 < n && t[j + 1] <= tk) ++j;
-      if (j + 1 >= n || t[j] > tk || t[j + 1] - t[j] > 2.5 * step) continue;
-      const double f = (tk - t[j]) / (t[j + 1] - t[j]);
-      a.push_back(angle_deg((1 - f) * h[j] + f * h[j + 1], down[k]));
-    }
-    if (used) *used = int(a.size());
-    if (a.size() < 50) return double(NAN);
-    const double med = median_of(a);
-    for (double& x : a) x = std::abs(x - med);
-    return 1.4826 * median_of(a);
-  };
+  LagSpread spread(t, h, down, step, n), screen(t, h, down, step, kLagScreenReadings);
+  // (no screening where the screening readings would be half of all or more)
+  const bool screening = 2 * screen.size() <= spread.size();
   LagEstimate best;
-  int used = 0;
-  best.angle_std_at_zero_deg = spread(0.0, &used);
+  best.angle_std_at_zero_deg = spread.at(0.0, &best.readings);
   if (!std::isfinite(best.angle_std_at_zero_deg)) return std::nullopt;
   best.angle_std_deg = best.angle_std_at_zero_deg;
-  best.readings = used;
-  const double grid = std::max(step / 8.0, 1e-4);
-  for (double lag = -max_lag_s; lag <= max_lag_s + 1e-12; lag += grid) {
-    const double s = spread(lag, nullptr);
-    if (s < best.angle_std_deg) best.angle_std_deg = s, best.lag_s = lag;
+  // The grid: multiples of an eighth of the sampling interval (at least 0.1 ms) within +-max_lag_s.
+  const int per_step = step / 8.0 >= 1e-4 ? 8 : std::max(1, int(step / 1e-4));
+  const double grid = step / per_step;
+  const int last = int(std::floor(max_lag_s / grid + 1e-9));
+  // A lag's spread over every reading, unless its spread over the screening readings exceeds the least
+  // screened spread by more than kLagScreenMargin (then it cannot be the least: infinity).
+  std::map<int, double> seen = {{0, best.angle_std_deg}};
+  double least_screened = screening ? screen.at(0.0) : NAN;
+  auto spread_at = [&](int m) {
+    if (std::abs(m) > last) return double(INFINITY);
+    if (const auto it = seen.find(m); it != seen.end()) return it->second;
+    const double sc = screening ? screen.at(m * grid) : NAN;
+    double s = INFINITY;
+    if (!(sc > kLagScreenMargin * least_screened)) s = spread.at(m * grid);
+    if (std::isfinite(sc)) least_screened = std::min(least_screened, sc);
+    if (!std::isfinite(s)) s = INFINITY;
+    if (s < best.angle_std_deg) best.angle_std_deg = s, best.lag_s = m * grid;
+    return seen[m] = s;
+  };
+  // Coarse to fine: whole sampling intervals (no interpolation), then the half intervals either side of the
+  // least, then the eighths around the lesser of those.
+  int centre = 0;
+  for (int m = per_step; m <= last; m += per_step)
+    for (const int signed_m : {m, -m})
+      if (spread_at(signed_m) < spread_at(centre)) centre = signed_m;
+  if (const int half = per_step / 2; half > 0) {
+    const int side = spread_at(centre - half) < spread_at(centre + half) ? centre - half : centre + half;
+    for (int m = 1; m < half; ++m) spread_at(side - m), spread_at(side + m);
   }
   return best;
 }
