@@ -52,7 +52,7 @@ compasscal_layer(calibration
           calibration/methods.cpp calibration/checks.cpp
           calibration/handheld_checks.cpp calibration/handheld.cpp calibration/handheld_fit.cpp
           calibration/handheld_run.cpp calibration/handheld_run_fit.cpp calibration/handheld_run_result.cpp
-          calibration/handheld_select.cpp calibration/log_thinning.cpp
+          calibration/handheld_select.cpp calibration/log_thinning.cpp calibration/robust_loss.cpp
   PUBLIC compasscal_core PRIVATE Ceres::ceres fmt::fmt)
 compasscal_layer(evaluation
   SOURCES evaluation/evaluation.cpp evaluation/reference.cpp evaluation/error_budget.cpp evaluation/calibration_diff.cpp

@@ -20,6 +20,7 @@ set(COMPASSCAL_TEST_SOURCES
   calibration/handheld_real_test.cpp
   calibration/handheld_refusal_message_test.cpp
   calibration/log_thinning_test.cpp
+  calibration/robust_loss_test.cpp
   evaluation/evaluation_test.cpp
   evaluation/reference_test.cpp
   evaluation/error_budget_joint_test.cpp
@@ -100,7 +101,7 @@ endif()
 set(COMPASSCAL_TEST_GROUPS
   GROUP calibration_a calibration/accelerometer_test.cpp calibration/error_separation_acceptance_test.cpp
         calibration/error_separation_refusal_test.cpp calibration/response_test.cpp calibration/checks_test.cpp
-        calibration/handheld_checks_test.cpp
+        calibration/handheld_checks_test.cpp calibration/robust_loss_test.cpp
   GROUP calibration_b calibration/error_separation_test.cpp calibration/joint_acceptance_test.cpp
         calibration/handheld_test.cpp calibration/handheld_fit_test.cpp
   GROUP calibration_c calibration/joint_test.cpp calibration/handheld_acceptance_test.cpp

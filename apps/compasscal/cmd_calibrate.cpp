@@ -8,6 +8,7 @@
 #include "compasscal/io/files.hpp"
 
 #include <fmt/format.h>
+#include <fmt/ranges.h>
 
 #include <cstdio>
 #include <memory>
@@ -40,6 +41,7 @@ void add_calibrate(CLI::App& app) {
     std::string out = "-";
     std::string platform;
     MethodOptions methods;
+    std::string loss = to_string(methods.joint.loss);
     SessionInput input;
     LogThinningOptions thinning;
   };
@@ -68,10 +70,10 @@ void add_calibrate(CLI::App& app) {
                   "comma list of base_tilt_x, base_tilt_y, nonperp_yz, nonperp_xz, nonperp_xy, mount_x, "
                   "mount_y, mount_z")
       ->capture_default_str();
-  sub->add_option("--loss", o->methods.joint.loss,
-                  "joint: robust loss on each position (huber, cauchy, none)")
+  sub->add_option("--loss", o->loss,
+                  fmt::format("joint: robust loss on each position ({})", fmt::join(loss_names(), ", ")))
       ->capture_default_str()
-      ->check(CLI::IsMember({"huber", "cauchy", "none"}));
+      ->check(CLI::IsMember(loss_names()));
   sub->add_option("--reference-std", o->methods.joint.reference_std_deg,
                   "joint on reference attitudes (a session with ref_heading_deg,... or ref_qw,... and no "
                   "encoders): the reference's attitude noise, 1 sigma per axis, deg")
@@ -104,6 +106,7 @@ void add_calibrate(CLI::App& app) {
       ->check(CLI::NonNegativeNumber);
   add_session_input_options(sub, o->input);
   sub->callback([o] {
+    o->methods.joint.loss = loss_from_string(o->loss).value();
     if (!o->platform.empty()) o->methods.error_separation.platform = load_compass(o->platform).platform;
     std::string error;
     const std::unique_ptr<Calibrator> calibrator = make_calibrator(o->method, o->methods, &error);

@@ -51,8 +51,6 @@ bool HandheldCalibrationOptions::validate(std::string* error) const {
   };
   if (align != "default" && align != "accel" && align != "none")
     return fail(fmt::format("align '{}': default, accel or none", align));
-  if (loss != "cauchy" && loss != "huber" && loss != "none")
-    return fail(fmt::format("loss '{}': cauchy, huber or none", loss));
   if (!(loss_scale > 0.0)) return fail("the loss scale must be positive");
   if (max_iterations < 1) return fail("max_iterations must be at least 1");
   if (min_samples < 12) return fail("min_samples must be at least 12 (the 12 parameters of an aligned fit)");

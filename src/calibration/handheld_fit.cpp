@@ -150,12 +150,6 @@ Eigen::MatrixXd shape_jacobian(Shape s) {
   return G;
 }
 
-ceres::LossFunction* make_loss(const std::string& name, double scale) {
-  if (name == "cauchy") return new ceres::CauchyLoss(scale);
-  if (name == "huber") return new ceres::HuberLoss(scale);
-  return nullptr;
-}
-
 /// The geometric row of a reading and, with dip, its dip row (HH10), sharing w = L (m - b).
 inline void sample_rows(const Mat3& L, const Vec3& b, double sin_i, double cos_i, const FitSample& x,
                         bool dip, ResidualRow* mag, ResidualRow* dr) {
@@ -327,18 +321,6 @@ ResidualRow dip_row(const Mat3& L, const Vec3& b, double I, const FitSample& s) 
   return row;
 }
 
-RobustLoss RobustLoss::named(const std::string& name, double scale) {
-  RobustLoss l;
-  l.kind = name == "cauchy" ? Kind::kCauchy : name == "huber" ? Kind::kHuber : Kind::kNone;
-  l.a = scale;
-  l.inv_a2 = 1.0 / (scale * scale);
-  return l;
-}
-
-void RobustLoss::evaluate(double s, double rho[3], bool value) const {
-  loss_values(*this, s, rho, value);
-}
-
 RobustScale robust_scale(double r, const double rho[3]) {
   return corrector(r, rho);
 }
@@ -410,9 +392,9 @@ MlSolution solve_ml(const MlProblem& pr, const std::vector<FitSample>& samples, 
     for (const FitSample& x : samples) {
       if (x.mag_weight > 0.0)
         problem.AddResidualBlock(make_mag(s, x.m, x.mag_weight / pr.mag_sigma_lsb),
-                                 make_loss(pr.loss, pr.loss_scale), l.data(), b.data());
+                                 make_ceres_loss(pr.loss, pr.loss_scale), l.data(), b.data());
       if (pr.dip && x.has_down)
-        problem.AddResidualBlock(make_dip(s, x, 1.0 / pr.dip_sigma), make_loss(pr.loss, pr.loss_scale),
+        problem.AddResidualBlock(make_dip(s, x, 1.0 / pr.dip_sigma), make_ceres_loss(pr.loss, pr.loss_scale),
                                  l.data(), b.data(), &I);
     }
   } else {
@@ -533,9 +515,9 @@ Mat3 align_rotation(const std::vector<FitSample>& samples, const Mat3& L, const 
     for (const auto& [w, down] : rows)
       problem.AddResidualBlock(
           new ceres::AutoDiffCostFunction<RotationDipCost, 1, 3, 1>(new RotationDipCost{w, down}),
-          new ceres::CauchyLoss(0.01), a, I);
+          make_ceres_loss(Loss::kCauchy, 0.01), a, I);
   } else {
-    const RobustLoss loss = RobustLoss::named("cauchy", 0.01);
+    const RobustLoss loss = RobustLoss::named(Loss::kCauchy, 0.01);
     Eigen::Matrix<double, 4, Eigen::Dynamic> P = Eigen::Matrix4d::Identity();
     problem.AddResidualBlock(
         new NormalEquationsCost<4>(

@@ -4,6 +4,7 @@
 
 #include "compasscal/calibration/handheld.hpp"
 #include "compasscal/core/poses.hpp"
+#include "loss_function.hpp"
 
 #include <Eigen/Core>
 
@@ -39,7 +40,7 @@ struct MlProblem {
   bool dip = false;            ///< the field-gravity residuals (HH5) and the dip angle I
   double mag_sigma_lsb = 1.0;  ///< HH4's residual noise
   double dip_sigma = 1e-3;     ///< HH5's residual noise (of sin of the angle)
-  std::string loss = "cauchy";
+  Loss loss = Loss::kCauchy;
   double loss_scale = 3.0;
   double shape_prior = 0.0;  ///< > 0: the shape held toward the sphere of radius prior_radius (HH8)
   double prior_radius = 1.0;
@@ -96,17 +97,6 @@ struct ResidualRow {
 };
 ResidualRow geometric_row(const Mat3& L, const Vec3& b, const Vec3& m);
 ResidualRow dip_row(const Mat3& L, const Vec3& b, double I, const FitSample& s);
-
-/// HH10: Ceres's CauchyLoss and HuberLoss (rho(s), rho'(s), rho''(s) of the squared residual s, with Ceres's
-/// formulas), evaluated without a virtual call and, when value is false, without rho itself (no log).
-struct RobustLoss {
-  enum class Kind { kNone, kCauchy, kHuber };
-  Kind kind = Kind::kNone;
-  double a = 1.0;       ///< the scale
-  double inv_a2 = 1.0;  ///< 1 / a^2 (as Ceres's CauchyLoss keeps it)
-  static RobustLoss named(const std::string& name, double scale);
-  void evaluate(double s, double rho[3], bool value = true) const;
-};
 
 /// HH10: Ceres's Corrector (Triggs et al.) on one scalar residual r with rho = [rho, rho', rho''] at r^2: the
 /// robustified residual is residual_scale r, its Jacobian jacobian_scale J, its cost 0.5 rho.

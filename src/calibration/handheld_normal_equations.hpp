@@ -1,7 +1,7 @@
 #pragma once
-// The hand-held fit's normal equations (docs/method-handheld.md HH10): Ceres's robust losses and Corrector on
-// scalar rows, the normal equations of many such rows (NormalSums), and the one Ceres residual block that
-// stands for all of them (NormalEquationsCost). Internal to handheld_fit.cpp.
+// The hand-held fit's normal equations (docs/method-handheld.md HH10): Ceres's Corrector on scalar rows (the
+// losses are loss_function.hpp's), the normal equations of many such rows (NormalSums), and the one Ceres
+// residual block that stands for all of them (NormalEquationsCost). Internal to handheld_fit.cpp.
 
 #include "handheld_fit.hpp"
 
@@ -17,26 +17,6 @@
 #include <vector>
 
 namespace compasscal::handheld_detail {
-
-inline void loss_values(const RobustLoss& l, double s, double rho[3], bool value) {
-  const double a = l.a;
-  constexpr double kMin = std::numeric_limits<double>::min();
-  if (l.kind == RobustLoss::Kind::kCauchy) {
-    // rho = a^2 log(1 + s / a^2), rho' = 1 / (1 + s / a^2), rho'' = -rho'^2 / a^2
-    const double c = l.inv_a2, sum = 1.0 + s * c, inv = 1.0 / sum;
-    rho[0] = value ? a * a * std::log(sum) : 0.0;
-    rho[1] = std::max(kMin, inv);
-    rho[2] = -c * (inv * inv);
-  } else if (l.kind == RobustLoss::Kind::kHuber && s > a * a) {
-    // rho = 2 a sqrt(s) - a^2, rho' = a / sqrt(s), rho'' = -rho' / (2 s)
-    const double r = std::sqrt(s);
-    rho[0] = 2.0 * a * r - a * a;
-    rho[1] = std::max(kMin, a / r);
-    rho[2] = -rho[1] / (2.0 * s);
-  } else {
-    rho[0] = s, rho[1] = 1.0, rho[2] = 0.0;  // no loss, or Huber's inliers
-  }
-}
 
 inline RobustScale corrector(double r, const double rho[3]) {
   const double s = r * r;
@@ -73,7 +53,7 @@ class NormalSums {
   void add(double r, const Eigen::Matrix<double, K, 1>& j, double w, const RobustLoss& loss, bool need_cost) {
     r *= w;
     double rho[3];
-    loss_values(loss, r * r, rho, false);
+    loss.evaluate(r * r, rho, false);
     if (need_cost) add_rho(r * r, loss, rho);
     const RobustScale c = corrector(r, rho);
     B_.col(fill_) = (w * c.jacobian_scale) * j;
@@ -82,7 +62,7 @@ class NormalSums {
   }
   void add_cost(double r, const RobustLoss& loss) {
     double rho[3];
-    loss_values(loss, r * r, rho, false);
+    loss.evaluate(r * r, rho, false);
     add_rho(r * r, loss, rho);
   }
   /// HH10c: rows at once: row i is (w_i r_i, w_i J.row(i)), robustified as add() does (a row of weight 0

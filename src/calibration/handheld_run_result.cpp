@@ -50,7 +50,7 @@ Step HandheldRun::check_spreads() {
     f.push_back(x.has_down ? Vec3(-x.down) : Vec3(Vec3::Zero()));
     at_rest += x.has_down;
   }
-  const bool robust = model_ == HandheldModel::kEllipsoidMl && o_.loss != "none" && !recorded_;
+  const bool robust = model_ == HandheldModel::kEllipsoidMl && o_.loss != Loss::kNone && !recorded_;
   const bool loose = model_ == HandheldModel::kSphere || recorded_;
   const SpreadLimits limits;
   const SpreadCheck mc = field_magnitude_check(*cs, h, limits);
@@ -251,9 +251,9 @@ void HandheldRun::write_parameters() {
 /// sigma^2 over the dip residuals, C_x the covariance at a fixed accelerometer and w_k the robust loss's
 /// weight; then cov(x) = C_x + S C_theta S^T and cov(x, theta) = S C_theta.
 void HandheldRun::add_accelerometer_uncertainty(Eigen::MatrixXd* C) const {
-  const double sig2 = pr_.dip_sigma * pr_.dip_sigma, c2 = o_.loss_scale * o_.loss_scale;
+  const double sig2 = pr_.dip_sigma * pr_.dip_sigma;
+  const RobustLoss loss = RobustLoss::named(o_.loss, o_.loss_scale);
   const double sin_i = std::sin(sol_.I), cos_i = std::cos(sol_.I);
-  const bool cauchy = o_.loss == "cauchy", huber = o_.loss == "huber";
   std::size_t n_rest = 0;
   for (const FitSample& x : fit_) n_rest += x.has_down;
   Eigen::Matrix<double, 13, Eigen::Dynamic> X(13, Eigen::Index(n_rest));
@@ -267,7 +267,7 @@ void HandheldRun::add_accelerometer_uncertainty(Eigen::MatrixXd* C) const {
     const double nw = w.norm(), nf = (A_ * a + A0_).norm();
     const Vec3 u = w / nw;
     const double ud = u.dot(x.down), e2 = (ud - sin_i) * (ud - sin_i) / sig2;
-    const double weight = cauchy ? 1.0 / (1.0 + e2 / c2) : huber && e2 > c2 ? std::sqrt(c2 / e2) : 1.0;
+    const double weight = loss.weight(e2);
     const Vec3 g = (x.down - u * ud) / nw;              // d(u.down)/dw
     const Vec3 p = -(u - x.down * x.down.dot(u)) / nf;  // d(u.down)/df, down = -f/|f|
     const double s = weight / sig2;

@@ -5,6 +5,7 @@
 #include "compasscal/core/phases.hpp"
 #include "joint_internal.hpp"
 #include "joint_run.hpp"
+#include "loss_function.hpp"
 
 #include <ceres/ceres.h>
 #include <ceres/manifold.h>
@@ -56,8 +57,6 @@ bool JointOptions::validate(std::string* error) const {
     if (error) *error = std::move(m);
     return false;
   };
-  if (loss != "huber" && loss != "cauchy" && loss != "none")
-    return fail(fmt::format("loss '{}' is not one of huber, cauchy, none", loss));
   if (!(loss_scale > 0.0) || !std::isfinite(loss_scale))
     return fail("the loss scale must be a positive number");
   if (!(outlier_sigma > 0.0) || !std::isfinite(outlier_sigma))
@@ -197,10 +196,7 @@ Refused JointRun::weigh_positions() {
 ceres::LossFunction* JointRun::make_loss() const {
   // Each position's six residuals are one block: a disturbed position is down-weighted as a whole. The loss
   // acts on the block's squared norm; it leaves the quadratic where the RMS residual reaches loss_scale.
-  const double a = options_.loss_scale * std::sqrt(6.0);
-  if (options_.loss == "huber") return new ceres::HuberLoss(a);
-  if (options_.loss == "cauchy") return new ceres::CauchyLoss(a);
-  return nullptr;
+  return make_ceres_loss(options_.loss, options_.loss_scale * std::sqrt(6.0));
 }
 
 /// The residuals with their chain-rule Jacobians; JointOptions::autodiff: the autodiff functors (the
@@ -450,9 +446,9 @@ void JointRun::finish() {
     res_.notes.push_back(fmt::format(
         "position {} (phase {}, mounting {}{}) misfits by {:.1f} x the noise{}", o.position, o.phase,
         o.mounting, o.line ? fmt::format(", line {}", o.line) : "", o.normalised_residual,
-        options_.loss == "none"
+        options_.loss == Loss::kNone
             ? ""
-            : fmt::format(": down-weighted by the {} loss to {:.3g}", options_.loss, o.weight)));
+            : fmt::format(": down-weighted by the {} loss to {:.3g}", to_string(options_.loss), o.weight)));
   res_.notes.push_back(
       fmt::format("started from {}; {} after {} iterations",
                   linear_start_ ? "the closed-form linear solution" : "error separation on mounting 0",

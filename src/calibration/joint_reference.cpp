@@ -13,6 +13,7 @@
 #include "compasscal/core/phases.hpp"
 #include "joint_internal.hpp"
 #include "joint_run.hpp"
+#include "loss_function.hpp"
 
 #include <ceres/ceres.h>
 #include <fmt/format.h>
@@ -333,9 +334,7 @@ void JointReferenceRun::set_weights(double s) {
 
 ceres::LossFunction* JointReferenceRun::make_loss() const {
   const double loss_a = options_.loss_scale * std::sqrt(3.0);
-  if (options_.loss == "huber") return new ceres::HuberLoss(loss_a);
-  if (options_.loss == "cauchy") return new ceres::CauchyLoss(loss_a);
-  return nullptr;
+  return make_ceres_loss(options_.loss, loss_a);
 }
 
 /// The blocks t (9), b (3), di (2), and one residual block of three per point.
@@ -607,7 +606,7 @@ void JointReferenceRun::finish() {
     res_.notes.push_back(fmt::format(
         "{} of {} points misfit by more than {:g} x the scatter ({} down-weighted below 0.5 by the {} loss); "
         "the worst on line {} ({:.1f} x)",
-        outliers_.size(), pts_.size(), options_.outlier_sigma, downweighted_, options_.loss,
+        outliers_.size(), pts_.size(), options_.outlier_sigma, downweighted_, to_string(options_.loss),
         outliers_.front().line, outliers_.front().normalised_residual));
   res_.notes.push_back(fmt::format(
       "started from the closed-form linear solution; the weights follow the noises estimated from the "

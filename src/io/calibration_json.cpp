@@ -135,7 +135,7 @@ json joint_json(const JointReport& jr) {
           {"chi2_per_dof", jr.chi2_dof},
           {"residuals", jr.residuals},
           {"free_parameters", jr.free_parameters},
-          {"loss", jr.loss},
+          {"loss", to_string(jr.loss)},
           {"soft_iron", jr.soft_iron},
           {"reference_attitudes", jr.reference_attitudes},
           {"platform_freed", jr.platform_freed},
@@ -450,7 +450,7 @@ std::string summary_joint(const JointReport& j, const ParameterVector& pv) {
   s += fmt::format(
       "  joint fit: {} after {} iterations, chi2 per dof {:.3f} ({} residuals, {} free parameters, "
       "loss {})\n",
-      j.termination, j.iterations, j.chi2_dof, j.residuals, j.free_parameters, j.loss);
+      j.termination, j.iterations, j.chi2_dof, j.residuals, j.free_parameters, to_string(j.loss));
   s += extra_parameters_text(pv);
   for (const Outlier& o : j.outliers)
     s += fmt::format(

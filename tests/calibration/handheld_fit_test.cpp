@@ -109,7 +109,7 @@ TEST(HandheldFit, LossFormulasAreCeresOwn) {
   for (const double a : {0.5, 3.0}) {
     const ceres::CauchyLoss cauchy(a);
     const ceres::HuberLoss huber(a);
-    const RobustLoss mc = RobustLoss::named("cauchy", a), mh = RobustLoss::named("huber", a);
+    const RobustLoss mc = RobustLoss::named(Loss::kCauchy, a), mh = RobustLoss::named(Loss::kHuber, a);
     for (const double s : {0.0, 1e-6, 0.1, 1.0, 8.9, 9.0, 9.1, 50.0, 1e4}) {
       double want[3], got[3];
       cauchy.Evaluate(s, want);
@@ -123,7 +123,7 @@ TEST(HandheldFit, LossFormulasAreCeresOwn) {
     }
   }
   double rho[3];
-  RobustLoss::named("none", 1.0).evaluate(4.0, rho);
+  RobustLoss::named(Loss::kNone, 1.0).evaluate(4.0, rho);
   EXPECT_EQ(rho[0], 4.0);
   EXPECT_EQ(rho[1], 1.0);
   EXPECT_EQ(rho[2], 0.0);
@@ -242,13 +242,13 @@ TEST(HandheldFit, NormalEquationsBlockGivesThePerSampleBlocksSolution) {
   struct Case {
     Shape shape;
     bool dip;
-    const char* loss;
+    Loss loss;
     double prior;
   };
   for (const Case& c :
-       {Case{Shape::kGeneral, true, "cauchy", 0.0}, Case{Shape::kGeneral, true, "huber", 0.0},
-        Case{Shape::kSymmetric, false, "cauchy", 0.0}, Case{Shape::kGeneral, true, "none", 0.0},
-        Case{Shape::kGeneral, true, "cauchy", 0.05}, Case{Shape::kScalar, false, "cauchy", 0.0}}) {
+       {Case{Shape::kGeneral, true, Loss::kCauchy, 0.0}, Case{Shape::kGeneral, true, Loss::kHuber, 0.0},
+        Case{Shape::kSymmetric, false, Loss::kCauchy, 0.0}, Case{Shape::kGeneral, true, Loss::kNone, 0.0},
+        Case{Shape::kGeneral, true, Loss::kCauchy, 0.05}, Case{Shape::kScalar, false, Loss::kCauchy, 0.0}}) {
     Mat3 L;
     Vec3 b;
     double I;
@@ -274,7 +274,7 @@ TEST(HandheldFit, NormalEquationsBlockGivesThePerSampleBlocksSolution) {
     MlProblem ref_pr = pr;
     ref_pr.per_sample_blocks = true;
     const MlSolution ref = solve_ml(ref_pr, samples, start);
-    const std::string what = std::string(c.loss) + " shape " + std::to_string(int(c.shape)) +
+    const std::string what = std::string(to_string(c.loss)) + " shape " + std::to_string(int(c.shape)) +
                              (c.dip ? " dip" : "") + (c.prior > 0 ? " prior" : "");
     ASSERT_TRUE(ref.converged) << what << " " << ref.termination;
     ASSERT_TRUE(fast.converged) << what << " " << fast.termination;
@@ -312,7 +312,7 @@ TEST(HandheldFit, NormalEquationsBlockKeepsTheCostWhereNewtonWouldOvershoot) {
     std::vector<FitSample> samples = simulated_samples(rng, 600, &L, &b, &I);
     MlProblem pr;
     pr.shape = Shape::kSymmetric;
-    pr.loss = "cauchy";
+    pr.loss = Loss::kCauchy;
     pr.mag_sigma_lsb = 6.0;     // three times the noise: the misfit dominates
     pr.cost_tolerance = 1e-12;  // (the optima compared)
     const Eigen::JacobiSVD<Mat3> svd(L, Eigen::ComputeFullU | Eigen::ComputeFullV);
@@ -342,7 +342,7 @@ TEST(HandheldFit, DefaultToleranceStopsWithinAHundredthOfAStandardError) {
     MlProblem pr;
     pr.shape = trial % 3 == 2 ? Shape::kSymmetric : Shape::kGeneral;
     pr.dip = pr.shape == Shape::kGeneral;
-    pr.loss = trial == 1 ? "huber" : "cauchy";
+    pr.loss = trial == 1 ? Loss::kHuber : Loss::kCauchy;
     pr.mag_sigma_lsb = 2.0;
     pr.dip_sigma = 1e-3;
     MlSolution start;

@@ -139,7 +139,7 @@ TEST(JointScatter, WeightsFollowTheEnvironmentsScatterNotTheRepeatsNoise) {
   int low = 0;
   for (const Outlier& out : r.joint->outliers) low += out.weight < 0.5;
   EXPECT_LE(low, 2);
-  o.loss = "none";
+  o.loss = Loss::kNone;
   const CalibrationResult plain = JointCalibrator(o).calibrate(s);
   ASSERT_TRUE(plain.ok());
   EXPECT_NEAR(r.compass.field.declination_deg, plain.compass.field.declination_deg,

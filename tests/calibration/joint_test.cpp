@@ -117,7 +117,7 @@ TEST(Joint, ADisturbedPositionIsNamedAndDoesNotPullTheFit) {
       << e.calibration_error->rms << " against " << e0.calibration_error->rms;
   // Without the robust loss the same position pulls the fit.
   JointOptions plain;
-  plain.loss = "none";
+  plain.loss = Loss::kNone;
   const CalibrationResult rn = JointCalibrator(plain).calibrate(s);
   ASSERT_TRUE(rn.ok());
   const Evaluation en = evaluate(rn.compass, clean, {&truth, true});
@@ -148,11 +148,7 @@ TEST(Joint, ASolveThatDoesNotConvergeIsRefused) {
 
 TEST(Joint, BadOptionsAreRefusedByTheFactory) {
   MethodOptions m;
-  m.joint.loss = "tukey";
   std::string error;
-  EXPECT_EQ(make_calibrator("joint", m, &error), nullptr);
-  EXPECT_THAT(error, HasSubstr("tukey"));
-  m.joint.loss = "huber";
   m.joint.platform_errors = "mount_q";
   EXPECT_EQ(make_calibrator("joint", m, &error), nullptr);
   EXPECT_THAT(error, HasSubstr("mount_q"));

@@ -575,7 +575,7 @@ TEST(ReportJoint, RendersTheBlockTheCalibrationWriterWrites) {
   jr.chi2_dof = 0.987;
   jr.residuals = 300;
   jr.free_parameters = 29;
-  jr.loss = "cauchy";
+  jr.loss = Loss::kCauchy;
   jr.platform_freed = {"nonperp_xy"};
   jr.mountings = {"0"};
   jr.outliers.push_back({23, "cal-x", "0", 99, 8.25, 0.125});

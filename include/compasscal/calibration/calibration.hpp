@@ -7,6 +7,7 @@
 #include "compasscal/calibration/accelerometer.hpp"
 #include "compasscal/calibration/harmonic.hpp"
 #include "compasscal/calibration/response.hpp"
+#include "compasscal/calibration/robust_loss.hpp"
 #include "compasscal/core/model.hpp"
 #include "compasscal/core/session.hpp"
 
@@ -135,7 +136,7 @@ struct JointReport {
   double initial_cost = 0.0, final_cost = 0.0;
   double chi2_dof = 0.0;  ///< sum of squared normalised residuals per degree of freedom (about 1)
   int residuals = 0, free_parameters = 0;
-  std::string loss;        ///< huber, cauchy or none
+  Loss loss = Loss::kNone;
   bool soft_iron = false;  ///< T fitted as a general matrix
   /// Fitted on reference attitudes in place of encoders (docs/method-joint.md J8): D is then the angle from
   /// the reference's north to the field's horizontal component; the accelerometer is not estimated.

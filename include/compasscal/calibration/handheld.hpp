@@ -39,8 +39,8 @@ struct HandheldCalibrationOptions {
   /// "accel": the magnetometer rotated into the accelerometer's frame (HH5); "none": not; "default": accel
   /// when the session has accelerometer columns and its gravity directions vary enough (HH5's rule).
   std::string align = "default";
-  std::string loss = "cauchy";  ///< robust loss of ellipsoid-ml's residuals: cauchy, huber or none
-  double loss_scale = 3.0;      ///< where the loss leaves the quadratic, in noise sigmas
+  Loss loss = Loss::kCauchy;  ///< robust loss of ellipsoid-ml's residuals
+  double loss_scale = 3.0;    ///< where the loss leaves the quadratic, in noise sigmas
   int max_iterations = 100;
   int min_samples = 12;  ///< fewest readings any model is fitted to
   /// auto (HH8): the coverage below which the ellipsoid is regularised toward the

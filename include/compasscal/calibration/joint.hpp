@@ -38,7 +38,7 @@ struct JointOptions {
   /// Which platform errors to estimate: "auto" (those the session determines), "none", or a comma list of
   /// kPlatformErrorNames (each must be determined, else the calibration is refused naming it).
   std::string platform_errors = "auto";
-  std::string loss = "huber";  ///< huber, cauchy or none
+  Loss loss = Loss::kHuber;
   double loss_scale = 5.0;     ///< where the loss leaves the quadratic, in RMS residual per noise sigma
   double outlier_sigma = 4.0;  ///< a position whose RMS normalised residual exceeds this is named
   int max_iterations = 200;
