@@ -547,7 +547,8 @@ class ErrorSeparationRun {
     for (int i = 0; i < 3; ++i) mag_noise[i] = median(mag_std[i]), acc_noise[i] = median(acc_std[i]);
     if (Refused r = find_disturbed(mag_noise, acc_noise)) return r;
 
-    // No position was disturbed: the noise of one reading is the pooled standard deviation of the repeats,
+    // No position was disturbed: the noise of one reading is the pooled standard deviation of the repeats
+    // (pooled_noise's estimator), here from the per-axis spreads s_p it reports,
     // sqrt(sum (n_p - 1) s_p^2 / sum (n_p - 1)) over the axes (the median above only screens for
     // disturbances).
     double mag_ss = 0.0, acc_ss = 0.0, dof = 0.0;

@@ -118,21 +118,21 @@ Step HandheldRun::find_poses() {
     g.mean_acc += x->acc;
     g.mean_mag += x->mag;
   }
-  double mag_ss = 0.0, acc_ss = 0.0;
-  int dof = 0;
+  PooledNoise mag, acc;
   for (PoseSegment& g : rep().poses) {
     g.mean_acc /= g.readings;
     g.mean_mag /= g.readings;
-    dof += 3 * (g.readings - 1);
+    mag.add_group(g.readings);
+    acc.add_group(g.readings);
   }
   for (std::size_t i = 0; i < rows_.size(); ++i)
     if (segment_of_[i] >= 0) {
       const PoseSegment& g = rep().poses[std::size_t(segment_of_[i])];
-      mag_ss += (rows_[i]->mag - g.mean_mag).squaredNorm();
-      acc_ss += (rows_[i]->acc - g.mean_acc).squaredNorm();
+      mag.add(rows_[i]->mag, g.mean_mag);
+      acc.add(rows_[i]->acc, g.mean_acc);
     }
-  mag_noise_ = dof > 0 ? std::sqrt(mag_ss / dof) : 0.0;
-  acc_noise_ = dof > 0 ? std::sqrt(acc_ss / dof) : 0.0;
+  mag_noise_ = mag.std_dev();
+  acc_noise_ = acc.std_dev();
   return std::nullopt;
 }
 

@@ -130,12 +130,12 @@ Refused JointRun::start() {
 
 /// The noise of one reading: pooled over the repeats of every position used.
 Refused JointRun::measure_noise() {
-  int dof_mag = 0, dof_acc = 0;
-  sigma_mag_ = pooled_std(groups_, true, &dof_mag);
-  sigma_acc_ = pooled_std(groups_, false, &dof_acc);
+  const PooledNoise mag = pooled_noise(groups_, true);
+  sigma_mag_ = mag.std_dev();
+  sigma_acc_ = pooled_noise(groups_, false).std_dev();
   CalibrationQuality& q = res_.quality;
   q = start_.quality;
-  if (dof_mag == 0) {
+  if (mag.dof() == 0) {
     sigma_mag_ = start_.quality.mag_noise_lsb;
     sigma_acc_ = start_.quality.acc_noise_lsb;
     res_.notes.push_back(

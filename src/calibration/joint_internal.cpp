@@ -19,20 +19,6 @@ ceres::Solver::Options joint_solver_options(int max_iterations, const SolverTole
   return so;
 }
 
-double pooled_std(const std::vector<PositionGroup>& groups, bool mag, int* dof_out) {
-  double ss = 0.0;
-  int dof = 0;
-  for (const PositionGroup& g : groups) {
-    const int n = int(g.readings.size());
-    if (n < 2) continue;
-    const Vec3 mean = mag ? g.mean_mag() : g.mean_acc();
-    for (const Reading* r : g.readings) ss += ((mag ? r->mag : r->acc) - mean).squaredNorm();
-    dof += 3 * (n - 1);
-  }
-  if (dof_out) *dof_out = dof;
-  return dof > 0 ? std::sqrt(ss / dof) : 0.0;
-}
-
 Eigen::MatrixXd dense(const ceres::CRSMatrix& m) {
   Eigen::MatrixXd d = Eigen::MatrixXd::Zero(m.num_rows, m.num_cols);
   for (int r = 0; r < m.num_rows; ++r)

@@ -24,11 +24,6 @@ struct SolverTolerances {
 /// `max_iterations`, stopping at `tolerances`.
 ceres::Solver::Options joint_solver_options(int max_iterations, const SolverTolerances& tolerances);
 
-/// The standard deviation of one reading's component, pooled over the repeats of every position (the
-/// magnetometer's when `mag`, else the accelerometer's); `dof_out` (when given) receives the degrees of
-/// freedom, 0 when no position has repeats (then the result is 0).
-double pooled_std(const std::vector<PositionGroup>& groups, bool mag, int* dof_out);
-
 /// A Ceres sparse matrix as a dense one.
 Eigen::MatrixXd dense(const ceres::CRSMatrix& m);
 

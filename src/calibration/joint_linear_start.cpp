@@ -188,10 +188,10 @@ CalibrationResult linear_start_result(const Session& session, const std::vector<
   if (auto why = linear_start(groups, options.platform, &r.compass))
     return refuse(CalibrationStatus::kNotIdentifiable, *why);
   CalibrationQuality& q = r.quality;
-  int dof = 0;
-  q.mag_noise_lsb = pooled_std(groups, true, &dof);
-  q.acc_noise_lsb = pooled_std(groups, false, nullptr);
-  if (dof == 0) {
+  const PooledNoise mag = pooled_noise(groups, true);
+  q.mag_noise_lsb = mag.std_dev();
+  q.acc_noise_lsb = pooled_noise(groups, false).std_dev();
+  if (mag.dof() == 0) {
     // No repeats: the closed-form fit's residuals stand in (they also hold the platform's errors).
     double sm = 0.0, sa = 0.0;
     for (const PositionGroup& g : groups) {

@@ -272,14 +272,9 @@ Refused JointReferenceRun::start() {
 
 /// Noise of one reading: the pooled spread of repeats when positions have them, else the start's residuals.
 Refused JointReferenceRun::measure_noise() {
-  double ss = 0.0;
-  for (const PositionGroup& g : groups_) {
-    if (g.readings.size() < 2) continue;
-    const Vec3 mean = g.mean_mag();
-    for (const Reading* r : g.readings) ss += (r->mag - mean).squaredNorm();
-    dof_ += 3 * int(g.readings.size() - 1);
-  }
-  sigma_repeats_ = dof_ > 0 ? std::sqrt(ss / dof_) : 0.0;
+  const PooledNoise repeats = pooled_noise(groups_, true);
+  dof_ = repeats.dof();
+  sigma_repeats_ = repeats.std_dev();
   const double scale_T = T_start_.norm() / std::sqrt(3.0);
   sigma_floor_ = 1e-9 * scale_T;  // noise-free data stays finite
   sigma_mag_ = std::max(dof_ > 0 ? sigma_repeats_ : robust_scale(comp_), sigma_floor_);

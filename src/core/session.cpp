@@ -18,6 +18,18 @@ Vec3 PositionGroup::mean_acc() const {
   return readings.empty() ? m : Vec3(m / double(readings.size()));
 }
 
+PooledNoise pooled_noise(const std::vector<PositionGroup>& groups, bool mag) {
+  PooledNoise noise;
+  for (const PositionGroup& g : groups) {
+    const int n = int(g.readings.size());
+    if (n < 2) continue;
+    const Vec3 mean = mag ? g.mean_mag() : g.mean_acc();
+    for (const Reading* r : g.readings) noise.add(mag ? r->mag : r->acc, mean);
+    noise.add_group(n);
+  }
+  return noise;
+}
+
 bool PositionGroup::has_reference() const {
   for (const Reading* r : readings)
     if (r->has_reference) return true;

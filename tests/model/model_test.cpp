@@ -1,7 +1,9 @@
 #include "compasscal/core/model.hpp"
+#include "compasscal/core/session.hpp"
 
 #include <gtest/gtest.h>
 
+#include <cmath>
 #include <random>
 
 namespace compasscal {
@@ -89,6 +91,29 @@ TEST(PlatformModel, ImperfectionsAreSmallRotations) {
     EXPECT_LT(angle_deg, 0.2);
     EXPECT_NEAR((p.R_l_b(enc) * p.R_l_b(enc).transpose() - Mat3::Identity()).norm(), 0.0, 1e-12);
   }
+}
+
+// The pooled noise by hand: positions of 3, 2 and 1 readings; the last adds no degree of freedom.
+TEST(PooledNoise, IsTheWithinPositionSpreadOverItsDegreesOfFreedom) {
+  Session s;
+  auto add = [&](int position, const Vec3& mag) {
+    Reading r;
+    r.position = position;
+    r.mag = mag;
+    r.acc = -mag;
+    s.readings.push_back(r);
+  };
+  add(1, Vec3(1.0, 0.0, 0.0)), add(1, Vec3(2.0, 0.0, 0.0)), add(1, Vec3(3.0, 0.0, 0.0));
+  add(2, Vec3(0.0, 4.0, 0.0)), add(2, Vec3(0.0, 6.0, 2.0));
+  add(3, Vec3(9.0, 9.0, 9.0));
+  const std::vector<PositionGroup> groups = group_by_position(s);
+  ASSERT_EQ(groups.size(), 3u);
+  // Sum of squares about the means: 2 (position 1) + 4 (position 2); 3 (2 + 1) degrees of freedom per axis.
+  const PooledNoise mag = pooled_noise(groups, true), acc = pooled_noise(groups, false);
+  EXPECT_EQ(mag.dof(), 9);
+  EXPECT_DOUBLE_EQ(mag.std_dev(), std::sqrt(6.0 / 9.0));
+  EXPECT_DOUBLE_EQ(acc.std_dev(), mag.std_dev());
+  EXPECT_EQ(PooledNoise().std_dev(), 0.0);
 }
 
 }  // namespace

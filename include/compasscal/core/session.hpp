@@ -4,6 +4,7 @@
 #include "compasscal/core/rotation.hpp"
 
 #include <array>
+#include <cmath>
 #include <limits>
 #include <map>
 #include <string>
@@ -88,5 +89,27 @@ struct PositionGroup {
   Mat3 mean_reference() const;
 };
 std::vector<PositionGroup> group_by_position(const Session& session);
+
+/// The noise of one reading from groups of repeated readings (positions, static poses): the pooled standard
+/// deviation sqrt(sum_g sum_k |x_gk - mean_g|^2 / sum_g 3 (n_g - 1)), the three axes alike. A group of one
+/// reading adds nothing. Summed reading by reading, so that any grouping of the readings can use it.
+class PooledNoise {
+ public:
+  /// A group of n readings: its 3 (n - 1) degrees of freedom.
+  void add_group(int n) {
+    if (n > 1) dof_ += 3 * (n - 1);
+  }
+  /// One reading x of a group whose mean is `mean`.
+  void add(const Vec3& x, const Vec3& mean) { ss_ += (x - mean).squaredNorm(); }
+  int dof() const { return dof_; }
+  /// The pooled standard deviation; 0 without degrees of freedom.
+  double std_dev() const { return dof_ > 0 ? std::sqrt(ss_ / dof_) : 0.0; }
+
+ private:
+  double ss_ = 0.0;
+  int dof_ = 0;
+};
+/// The pooled noise of the groups' magnetometer (mag) or accelerometer readings about each group's mean.
+PooledNoise pooled_noise(const std::vector<PositionGroup>& groups, bool mag);
 
 }  // namespace compasscal
