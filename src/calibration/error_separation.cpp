@@ -396,13 +396,6 @@ AxesAndField separate_axes_and_field(const std::vector<SweepReport>& sweeps,
   return r;
 }
 
-Eigen::MatrixX3d true_field_components(const Mat3& axes, const Vec3& H_l, const std::vector<Mat3>& R_l_b) {
-  Eigen::MatrixX3d H(Eigen::Index(R_l_b.size()), 3);
-  for (std::size_t p = 0; p < R_l_b.size(); ++p)
-    H.row(Eigen::Index(p)) = (axes * (R_l_b[p].transpose() * H_l)).transpose();
-  return H;
-}
-
 namespace {
 
 /// A refusal: the status, the message (without the method's prefix) and where the data fell short.
@@ -669,7 +662,7 @@ class ErrorSeparationRun {
   /// step (d): the magnetometer and the field in the compass file.
   Refused step_c_response() {
     for (const Vec3& e : enc_) R_.push_back(options_.platform.R_l_b(e));
-    const Eigen::MatrixX3d Htrue = true_field_components(af_.axes, field_.H_l(), R_);
+    const Eigen::MatrixX3d Htrue = field_on_sensor_axes(af_.axes, field_.H_l(), R_);
     Eigen::MatrixX3d out(Eigen::Index(groups_.size()), 3);
     for (std::size_t p = 0; p < groups_.size(); ++p) out.row(Eigen::Index(p)) = mean_mag_[p].transpose();
     for (int i = 0; i < 3; ++i) {

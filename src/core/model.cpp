@@ -124,6 +124,13 @@ std::optional<Mat3> mounting_turn(const std::string& name) {
   return R;
 }
 
+Eigen::MatrixX3d field_on_sensor_axes(const Mat3& axes, const Vec3& H_l, const std::vector<Mat3>& R_l_b) {
+  Eigen::MatrixX3d H(Eigen::Index(R_l_b.size()), 3);
+  for (std::size_t p = 0; p < R_l_b.size(); ++p)
+    H.row(Eigen::Index(p)) = (axes * (R_l_b[p].transpose() * H_l)).transpose();
+  return H;
+}
+
 Mat3 axes_from_angles_deg(const Mat3& angles_deg) {
   Mat3 axes;
   for (int i = 0; i < 3; ++i) {

@@ -56,16 +56,6 @@ Axis heading_axis(const std::string& label = "reference magnetic heading (deg)")
   return a;
 }
 
-/// The true field component on each sensor axis (columns) at each attitude (rows), H_i = u_i^T R_l_b^T H_l
-/// (docs/model.md M3 with the calibration's own axes u_i; the same quantity as the error-separation method's
-/// step (c), computed here so that the report depends on no method).
-Eigen::MatrixX3d field_on_sensor_axes(const Mat3& axes, const Vec3& H_l, const std::vector<Mat3>& R_l_b) {
-  Eigen::MatrixX3d H(Eigen::Index(R_l_b.size()), 3);
-  for (std::size_t p = 0; p < R_l_b.size(); ++p)
-    H.row(Eigen::Index(p)) = (axes * (R_l_b[p].transpose() * H_l)).transpose();
-  return H;
-}
-
 // ---- Figure 1: response curves (paper Fig. 3)
 // --------------------------------------------------------------------
 

@@ -133,7 +133,7 @@ TEST(ErrorSeparationStepC, LevelTrueComponentsAreThePapersEq7) {
     alpha.push_back(15.0 * k);
     R.push_back(nominal_R_l_b(Vec3(0.0, 0.0, alpha.back())));
   }
-  const Eigen::MatrixX3d H = true_field_components(c.mag.axes, c.field.H_l(), R);
+  const Eigen::MatrixX3d H = field_on_sensor_axes(c.mag.axes, c.field.H_l(), R);
   const double I = deg2rad(c.field.inclination_deg), D = deg2rad(c.field.declination_deg);
   for (std::size_t p = 0; p < R.size(); ++p)
     for (int i = 0; i < 3; ++i) {

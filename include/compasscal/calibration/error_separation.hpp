@@ -55,9 +55,6 @@ struct AxesAndField {
 AxesAndField separate_axes_and_field(const std::vector<SweepReport>& sweeps,
                                      const ErrorSeparationOptions& options);
 
-/// Step (c): the true component of the field on each sensor axis (columns) at each attitude (rows).
-Eigen::MatrixX3d true_field_components(const Mat3& axes, const Vec3& H_l, const std::vector<Mat3>& R_l_b);
-
 /// The parameter vector of an error-separation result with the covariance its steps give: each row of T from
 /// k's standard error along the axis and the axis's cone across it (sigma / sqrt 2 in each direction), b and
 /// the accelerometer's parameters from their fits, D and I from step (b). The steps are solved in sequence,

@@ -142,6 +142,11 @@ Mat3 axes_from_angles_deg(const Mat3& angles_deg);
 /// Table 1 form of a unit-row axis matrix: acos of each element, in degrees.
 Mat3 angles_deg_from_axes(const Mat3& axes);
 
+/// The true field component on each sensor axis (columns) at each attitude (rows), H_i = u_i^T R_l_b^T H_l
+/// (docs/model.md M3, the axes u_i the rows of `axes`): error separation's step (c)
+/// (docs/method-error-separation.md E5) and the report's response figure.
+Eigen::MatrixX3d field_on_sensor_axes(const Mat3& axes, const Vec3& H_l, const std::vector<Mat3>& R_l_b);
+
 /// The built-in compass of the paper: Tables 1, 3 and 4, D = 2.7 deg, I = 44.1 deg, the paper's noise and a
 /// platform like the paper's (axes perpendicular to better than 0.05 deg, encoders of 0.0001 deg).
 Compass paper_compass();
