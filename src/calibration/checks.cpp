@@ -7,19 +7,22 @@
 #include <algorithm>
 #include <array>
 #include <cmath>
+#include <cstdlib>
 #include <set>
 #include <vector>
 
 namespace compasscal {
 
-double metadata_number(const Session& session, const std::string& key) {
-  const auto it = session.metadata.find(key);
-  if (it == session.metadata.end()) return 0.0;
-  try {
-    return std::stod(it->second);
-  } catch (...) {
-    return 0.0;
-  }
+SaturationLevels saturation_levels(const Session& session, double mag_given, double acc_given) {
+  auto level = [&](double given, const char* key) {
+    if (given > 0) return given;
+    const auto it = session.metadata.find(key);
+    if (it == session.metadata.end()) return 0.0;
+    char* end = nullptr;
+    const double v = std::strtod(it->second.c_str(), &end);
+    return end && *end == '\0' && std::isfinite(v) && v > 0 ? v : 0.0;
+  };
+  return {level(mag_given, "mag_saturation_lsb"), level(acc_given, "acc_saturation_lsb")};
 }
 
 namespace {

@@ -11,8 +11,13 @@
 
 namespace compasscal {
 
-/// A number from the session's metadata ("# key: value"), 0 when absent or not a number.
-double metadata_number(const Session& session, const std::string& key);
+/// The saturation levels of the sensors (LSB; 0: unknown) that the checks for clipped readings use.
+struct SaturationLevels {
+  double mag = 0.0, acc = 0.0;
+};
+/// Each sensor's level: the given one when positive (a method's option), else the session's
+/// "# mag_saturation_lsb:" / "# acc_saturation_lsb:" metadata when it is a positive finite number, else 0.
+SaturationLevels saturation_levels(const Session& session, double mag_given, double acc_given);
 
 /// The limits of the checks below, with their reasons.
 struct DataCheckLimits {

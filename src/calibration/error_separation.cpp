@@ -482,10 +482,10 @@ class ErrorSeparationRun {
 
   /// Checks: a clipped reading says nothing of the field.
   Refused check_saturation() {
-    mag_sat_ = options_.mag_saturation_lsb > 0 ? options_.mag_saturation_lsb
-                                               : metadata_number(session_, "mag_saturation_lsb");
-    acc_sat_ = options_.acc_saturation_lsb > 0 ? options_.acc_saturation_lsb
-                                               : metadata_number(session_, "acc_saturation_lsb");
+    const SaturationLevels levels =
+        saturation_levels(session_, options_.mag_saturation_lsb, options_.acc_saturation_lsb);
+    mag_sat_ = levels.mag;
+    acc_sat_ = levels.acc;
     for (const auto& g : groups_)
       for (const Reading* rd : g.readings)
         for (int i = 0; i < 3; ++i) {

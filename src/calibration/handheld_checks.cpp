@@ -477,16 +477,8 @@ SpreadCheck dip_check(const Session& session, const std::vector<Vec3>& h_b, cons
 
 std::optional<CheckFinding> saturation_finding(const Session& session, double mag_saturation_lsb,
                                                double acc_saturation_lsb) {
-  auto level = [&](double given, const char* key) {
-    if (given > 0) return given;
-    const auto it = session.metadata.find(key);
-    if (it == session.metadata.end()) return 0.0;
-    char* end = nullptr;
-    const double v = std::strtod(it->second.c_str(), &end);
-    return end && *end == '\0' && std::isfinite(v) && v > 0 ? v : 0.0;
-  };
-  const double mag_sat = level(mag_saturation_lsb, "mag_saturation_lsb");
-  const double acc_sat = level(acc_saturation_lsb, "acc_saturation_lsb");
+  const SaturationLevels levels = saturation_levels(session, mag_saturation_lsb, acc_saturation_lsb);
+  const double mag_sat = levels.mag, acc_sat = levels.acc;
   for (const Reading& r : session.readings)
     for (int i = 0; i < 3; ++i)
       for (const bool acc : {false, true}) {

@@ -178,12 +178,9 @@ CalibrationResult linear_start_result(const Session& session, const std::vector<
     if (!mounting_turn(g.mounting))
       return refuse(CalibrationStatus::kInsufficientData,
                     fmt::format("position {}: unknown mounting '{}'", g.position, g.mounting));
-  auto saturation = [&](double given, const char* key) {
-    return given > 0 ? given : metadata_number(session, key);
-  };
-  if (auto clipped =
-          find_clipped_readings(session, saturation(options.mag_saturation_lsb, "mag_saturation_lsb"),
-                                saturation(options.acc_saturation_lsb, "acc_saturation_lsb")))
+  const SaturationLevels levels =
+      saturation_levels(session, options.mag_saturation_lsb, options.acc_saturation_lsb);
+  if (auto clipped = find_clipped_readings(session, levels.mag, levels.acc))
     return refuse(CalibrationStatus::kSaturated, *clipped);
   if (auto why = linear_start(groups, options.platform, &r.compass))
     return refuse(CalibrationStatus::kNotIdentifiable, *why);

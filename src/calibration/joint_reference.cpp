@@ -237,9 +237,7 @@ Refused JointReferenceRun::collect_points() {
         fmt::format("only {} readings with a reference attitude: at least {} are needed for the 14 "
                     "parameters of the magnetometer and the field",
                     groups_.size(), kMinPoints)};
-  const double mag_saturation = options_.start.mag_saturation_lsb > 0
-                                    ? options_.start.mag_saturation_lsb
-                                    : metadata_number(session_, "mag_saturation_lsb");
+  const double mag_saturation = saturation_levels(session_, options_.start.mag_saturation_lsb, 0.0).mag;
   if (auto clipped = find_clipped_readings(session_, mag_saturation, 0.0))
     return Refusal{St::kSaturated, *clipped};
   pts_.resize(groups_.size());

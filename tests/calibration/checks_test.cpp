@@ -11,6 +11,22 @@
 namespace compasscal {
 namespace {
 
+// The given level wins; else the metadata when it is a positive finite number; else unknown (0).
+TEST(Checks, SaturationLevelsFallBackToTheMetadata) {
+  Session s;
+  EXPECT_EQ(saturation_levels(s, 0.0, 0.0).mag, 0.0);
+  s.metadata["mag_saturation_lsb"] = "4095";
+  s.metadata["acc_saturation_lsb"] = "2047.5";
+  EXPECT_EQ(saturation_levels(s, 0.0, 0.0).mag, 4095.0);
+  EXPECT_EQ(saturation_levels(s, 0.0, 0.0).acc, 2047.5);
+  EXPECT_EQ(saturation_levels(s, 30000.0, 0.0).mag, 30000.0);
+  EXPECT_EQ(saturation_levels(s, 0.0, 100.0).acc, 100.0);
+  for (const char* bad : {"-5", "0", "inf", "nan", "4095 LSB", ""}) {
+    s.metadata["mag_saturation_lsb"] = bad;
+    EXPECT_EQ(saturation_levels(s, 0.0, 0.0).mag, 0.0) << bad;
+  }
+}
+
 TEST(Checks, AnOrdinarySessionIsNotClipped) {
   for (std::uint64_t seed : {1u, 2u, 3u}) {
     const Session s = simulate(paper_compass(), default_plan(), {5, seed});
