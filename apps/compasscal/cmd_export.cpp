@@ -8,6 +8,7 @@
 #include "compasscal/io/files.hpp"
 
 #include <fmt/format.h>
+#include <fmt/ranges.h>
 
 #include <cmath>
 #include <memory>
@@ -30,9 +31,12 @@ void add_export(CLI::App& app) {
   CLI::App* sub =
       app.add_subcommand("export", "A calibration as ArduPilot or PX4 parameters, a C header or JSON");
   sub->add_option("--cal", o->cal, "Calibration (compass file, JSON), or a built-in compass")->required();
-  sub->add_option("--format", o->format, "ardupilot, px4, c-header or json")
+  const std::vector<std::string>& formats = io::export_format_names();
+  sub->add_option(
+         "--format", o->format,
+         fmt::format("{} or {}", fmt::join(formats.begin(), formats.end() - 1, ", "), formats.back()))
       ->required()
-      ->check(CLI::IsMember({"ardupilot", "px4", "c-header", "json"}));
+      ->check(CLI::IsMember(formats));
   sub->add_option("--out", o->out, "Output file, or - for standard output")->capture_default_str();
   CLI::Option* lsb = sub->add_option("--lsb-per-gauss", o->lsb_per_gauss,
                                      "ardupilot, px4: the firmware driver's scale, raw LSB per gauss");

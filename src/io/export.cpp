@@ -11,6 +11,7 @@
 #include <nlohmann/json.hpp>
 
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <limits>
 #include <utility>
@@ -254,11 +255,32 @@ std::string export_text(std::string_view text, ExportFormat format) {
   return {};
 }
 
+namespace {
+constexpr std::array<std::pair<ExportFormat, const char*>, 4> kExportFormatNames{
+    {{ExportFormat::kArduPilot, "ardupilot"},
+     {ExportFormat::kPx4, "px4"},
+     {ExportFormat::kCHeader, "c-header"},
+     {ExportFormat::kJson, "json"}}};
+}  // namespace
+
+const std::vector<std::string>& export_format_names() {
+  static const std::vector<std::string> names = [] {
+    std::vector<std::string> v;
+    for (const auto& entry : kExportFormatNames) v.emplace_back(entry.second);
+    return v;
+  }();
+  return names;
+}
+
+const char* to_string(ExportFormat format) {
+  for (const auto& [f, name] : kExportFormatNames)
+    if (f == format) return name;
+  return "unknown";
+}
+
 std::optional<ExportFormat> export_format_from_string(const std::string& name) {
-  if (name == "ardupilot") return ExportFormat::kArduPilot;
-  if (name == "px4") return ExportFormat::kPx4;
-  if (name == "c-header") return ExportFormat::kCHeader;
-  if (name == "json") return ExportFormat::kJson;
+  for (const auto& [f, n] : kExportFormatNames)
+    if (name == n) return f;
   return std::nullopt;
 }
 

@@ -79,6 +79,16 @@ io::ExportOptions options() {
   return o;
 }
 
+TEST(Export, FormatNamesRoundTrip) {
+  EXPECT_EQ(io::export_format_names(), (std::vector<std::string>{"ardupilot", "px4", "c-header", "json"}));
+  for (const std::string& name : io::export_format_names()) {
+    const std::optional<io::ExportFormat> format = io::export_format_from_string(name);
+    ASSERT_TRUE(format.has_value()) << name;
+    EXPECT_EQ(io::to_string(*format), name);
+  }
+  EXPECT_FALSE(io::export_format_from_string("PX4").has_value());
+}
+
 TEST(Export, ArduPilotByHand) {
   const Compass cal = io::compass_from_json(kSymmetricCal, "cal.json");
   const std::string text = io::export_calibration(cal, io::ExportFormat::kArduPilot, options());

@@ -28,7 +28,10 @@
 namespace compasscal::io {
 
 enum class ExportFormat { kArduPilot, kPx4, kCHeader, kJson };
-/// "ardupilot", "px4", "c-header", "json"; nullopt for another name.
+/// The formats' names, "ardupilot", "px4", "c-header", "json": the one list the command line takes.
+const std::vector<std::string>& export_format_names();
+const char* to_string(ExportFormat format);
+/// The format of a name in export_format_names(); nullopt for another name.
 std::optional<ExportFormat> export_format_from_string(const std::string& name);
 
 /// The heading cost (deg, at most over headings at level) of what a firmware format cannot hold, the
