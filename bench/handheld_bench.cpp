@@ -58,7 +58,7 @@ void ellipsoid_ml(benchmark::State& state, const std::string& align) {
   const Session s = handheld_session(int(state.range(0)));
   HandheldCalibrationOptions o;
   o.model = HandheldModel::kEllipsoidMl;
-  o.align = align;
+  o.align = handheld_align_from_string(align).value();
   const HandheldCalibrator c(o);
   for (auto _ : state) {
     const CalibrationResult r = c.calibrate(s);

@@ -21,6 +21,26 @@ std::string mag_unit_of(const Session& s) {
   const auto it = s.metadata.find("mag_unit");
   return it == s.metadata.end() || it->second.empty() ? std::string("LSB") : it->second;
 }
+
+/// The methods' options that the command line takes as names (the library's enums), parsed at the edge.
+struct MethodNames {
+  std::string loss, platform_errors, align, at_rest;
+  explicit MethodNames(const MethodOptions& m)
+      : loss(to_string(m.joint.loss)),
+        platform_errors(to_string(m.joint.platform_errors)),
+        at_rest(to_string(m.handheld.at_rest)) {}
+  /// Into `m`. The options' checks let through only the names these parse, but for --platform-errors (a
+  /// list), whose unknown names are bad input.
+  void parse_into(MethodOptions* m) const {
+    m->joint.loss = loss_from_string(loss).value();
+    std::string error;
+    const std::optional<PlatformErrorChoice> p = platform_errors_from_string(platform_errors, &error);
+    if (!p) throw io::InputError("calibrate: " + error);
+    m->joint.platform_errors = *p;
+    if (!align.empty()) m->handheld.align = handheld_align_from_string(align).value();
+    m->handheld.at_rest = at_rest_from_string(at_rest).value();
+  }
+};
 }  // namespace
 
 std::map<std::string, std::string> calibration_source(const Session& s, const std::string& path,
@@ -41,7 +61,7 @@ void add_calibrate(CLI::App& app) {
     std::string out = "-";
     std::string platform;
     MethodOptions methods;
-    std::string loss = to_string(methods.joint.loss);
+    MethodNames names{methods};
     SessionInput input;
     LogThinningOptions thinning;
   };
@@ -65,12 +85,12 @@ void add_calibrate(CLI::App& app) {
   sub->add_flag("--soft-iron", o->methods.joint.soft_iron,
                 "joint: fit T as a general 3x3 matrix (soft iron fixed to the body; its split into "
                 "sensitivities and axes is then not separable)");
-  sub->add_option("--platform-errors", o->methods.joint.platform_errors,
+  sub->add_option("--platform-errors", o->names.platform_errors,
                   "joint: the platform errors to estimate: auto (those the session determines), none, or a "
                   "comma list of base_tilt_x, base_tilt_y, nonperp_yz, nonperp_xz, nonperp_xy, mount_x, "
                   "mount_y, mount_z")
       ->capture_default_str();
-  sub->add_option("--loss", o->loss,
+  sub->add_option("--loss", o->names.loss,
                   fmt::format("joint: robust loss on each position ({})", fmt::join(loss_names(), ", ")))
       ->capture_default_str()
       ->check(CLI::IsMember(loss_names()));
@@ -79,12 +99,12 @@ void add_calibrate(CLI::App& app) {
                   "encoders): the reference's attitude noise, 1 sigma per axis, deg")
       ->capture_default_str()
       ->check(CLI::Range(0.0, 10.0));
-  sub->add_option("--align", o->methods.handheld.align,
+  sub->add_option("--align", o->names.align,
                   "sphere, ellipsoid, ellipsoid-ml, auto: rotate the magnetometer into the accelerometer's "
                   "frame from the constant field-gravity angle (accel), or not (none); default: accel when "
                   "the session has accelerometer columns and its attitudes vary enough")
       ->check(CLI::IsMember({"accel", "none"}));
-  sub->add_option("--at-rest", o->methods.handheld.at_rest,
+  sub->add_option("--at-rest", o->names.at_rest,
                   "sphere, ellipsoid, ellipsoid-ml, auto: which readings may be at rest (the accelerometer "
                   "measures gravity alone): segments (those in static segments of 10 or more readings, and "
                   "the poses), readings (any with |f| within 0.02 g of 1 g), auto (segments where they hold "
@@ -106,8 +126,8 @@ void add_calibrate(CLI::App& app) {
       ->check(CLI::NonNegativeNumber);
   add_session_input_options(sub, o->input);
   sub->callback([o] {
-    o->methods.joint.loss = loss_from_string(o->loss).value();
     if (!o->platform.empty()) o->methods.error_separation.platform = load_compass(o->platform).platform;
+    o->names.parse_into(&o->methods);
     std::string error;
     const std::unique_ptr<Calibrator> calibrator = make_calibrator(o->method, o->methods, &error);
     if (!calibrator) throw io::InputError("calibrate: " + error);

@@ -1,9 +1,26 @@
 #include "compasscal/calibration/calibration.hpp"
 
+#include "enum_names.hpp"
+
 #include <algorithm>
 #include <cmath>
 
 namespace compasscal {
+
+namespace {
+constexpr detail::EnumNames<HeadingFrame, 3> kHeadingFrameNames{
+    {{HeadingFrame::kCase, "case"},
+     {HeadingFrame::kAccelerometerAxes, "accelerometer-axes"},
+     {HeadingFrame::kMagnetometer, "magnetometer"}}};
+}  // namespace
+
+const char* to_string(HeadingFrame frame) {
+  return detail::name_of(kHeadingFrameNames, frame);
+}
+
+std::optional<HeadingFrame> heading_frame_from_string(const std::string& name, std::string* error) {
+  return detail::parse_name(kHeadingFrameNames, name, "heading frame", error);
+}
 
 const char* to_string(CalibrationStatus status) {
   switch (status) {

@@ -1,5 +1,6 @@
 #include "compasscal/calibration/handheld.hpp"
 
+#include "enum_names.hpp"
 #include "handheld_checks.hpp"
 
 #include "compasscal/core/phases.hpp"
@@ -44,13 +45,34 @@ std::optional<HandheldModel> handheld_model_from_string(const std::string& name)
   return std::nullopt;
 }
 
+namespace {
+constexpr detail::EnumNames<HandheldAlign, 3> kAlignNames{
+    {{HandheldAlign::kDefault, "default"}, {HandheldAlign::kAccel, "accel"}, {HandheldAlign::kNone, "none"}}};
+constexpr detail::EnumNames<AtRest, 3> kAtRestNames{
+    {{AtRest::kAuto, "auto"}, {AtRest::kSegments, "segments"}, {AtRest::kReadings, "readings"}}};
+}  // namespace
+
+const char* to_string(HandheldAlign align) {
+  return detail::name_of(kAlignNames, align);
+}
+
+std::optional<HandheldAlign> handheld_align_from_string(const std::string& name, std::string* error) {
+  return detail::parse_name(kAlignNames, name, "align", error);
+}
+
+const char* to_string(AtRest at_rest) {
+  return detail::name_of(kAtRestNames, at_rest);
+}
+
+std::optional<AtRest> at_rest_from_string(const std::string& name, std::string* error) {
+  return detail::parse_name(kAtRestNames, name, "at rest", error);
+}
+
 bool HandheldCalibrationOptions::validate(std::string* error) const {
   auto fail = [error](std::string m) {
     if (error) *error = std::move(m);
     return false;
   };
-  if (align != "default" && align != "accel" && align != "none")
-    return fail(fmt::format("align '{}': default, accel or none", align));
   if (!(loss_scale > 0.0)) return fail("the loss scale must be positive");
   if (max_iterations < 1) return fail("max_iterations must be at least 1");
   if (min_samples < 12) return fail("min_samples must be at least 12 (the 12 parameters of an aligned fit)");
@@ -63,8 +85,6 @@ bool HandheldCalibrationOptions::validate(std::string* error) const {
   if (!(shape_prior > 0.0)) return fail("the shape prior must be positive");
   if (!(static_tolerance_g > 0.0 && static_tolerance_g < 0.5))
     return fail("the static tolerance must be between 0 and 0.5 g");
-  if (at_rest != "auto" && at_rest != "segments" && at_rest != "readings")
-    return fail(fmt::format("at rest '{}': auto, segments or readings", at_rest));
   if (acc_calibration != "auto" && acc_calibration != "given")
     return fail(fmt::format("accelerometer calibration '{}': auto or given", acc_calibration));
   if (!(mag_saturation_lsb >= 0.0 && acc_saturation_lsb >= 0.0 && std::isfinite(mag_saturation_lsb) &&

@@ -139,7 +139,7 @@ Step HandheldRun::find_poses() {
 /// HH6: the accelerometer's 12 parameters against the case from the poses.
 Step HandheldRun::accelerometer_from_poses() {
   rep().accel_protocol = "none";
-  rep().heading_frame = "magnetometer";
+  rep().heading_frame = HeadingFrame::kMagnetometer;
   if (!s_.has_acc || rep().poses.empty() || o_.acc_calibration == "given") return std::nullopt;
   const PoseFit pf = fit_poses(rep().poses, acc_noise_);
   if (!pf.ok) {
@@ -154,7 +154,7 @@ Step HandheldRun::accelerometer_from_poses() {
   rep().accel_protocol = pf.tilt_fitted ? "six-poses-twice" : "six-poses";
   rep().surface_tilt_deg = pf.tilt_deg;
   rep().pose_residual_rms_g = pf.residual_rms_g;
-  rep().heading_frame = "case";
+  rep().heading_frame = HeadingFrame::kCase;
   r_.notes.push_back(
       pf.tilt_fitted
           ? fmt::format("accelerometer: 12 parameters against the case from the six poses, each placed "
@@ -175,7 +175,7 @@ Step HandheldRun::find_rests() {
   in_rest_.assign(rows_.size(), 0);
   if (!s_.has_acc) return std::nullopt;
   std::size_t resting = 0;
-  if (o_.at_rest != "readings") {
+  if (o_.at_rest != AtRest::kReadings) {
     Session free;
     free.readings.reserve(rows_.size());
     free.has_acc = true;
@@ -199,8 +199,8 @@ Step HandheldRun::find_rests() {
         resting += g.span.count();
       }
     }
-    by_segments_ = o_.at_rest == "segments" || resting >= 12;
-    if (o_.at_rest == "segments" && norms.size() < 10)
+    by_segments_ = o_.at_rest == AtRest::kSegments || resting >= 12;
+    if (o_.at_rest == AtRest::kSegments && norms.size() < 10)
       return refuse(CalibrationStatus::kInsufficientData,
                     "--at-rest segments: fewer than 10 readings outside the poses, so no static segment");
   }
@@ -231,7 +231,7 @@ Step HandheldRun::accelerometer_from_rests() {
                     "acc_unit");
     acc_calibrated_ = true;
     rep().accel_protocol = "given";
-    rep().heading_frame = "accelerometer-axes";
+    rep().heading_frame = HeadingFrame::kAccelerometerAxes;
     r_.notes.push_back(fmt::format(
         "accelerometer used as given (|f| at rest {:.4f} g, median): its own errors are not estimated, and "
         "heading is relative to its axes",
@@ -259,7 +259,7 @@ Step HandheldRun::accelerometer_from_rests() {
   acc_cov_ = sf.covariance;
   acc_calibrated_ = true;
   rep().accel_protocol = by_segments_ ? "static-segments" : "static-readings";
-  rep().heading_frame = "accelerometer-axes";
+  rep().heading_frame = HeadingFrame::kAccelerometerAxes;
   r_.notes.push_back(
       "accelerometer: offset and scale of each axis only, from the readings at rest (" +
       (by_segments_ ? fmt::format("in {} static segments, ", rep().static_segments) : std::string()) +
@@ -323,15 +323,15 @@ Step HandheldRun::decide_alignment() {
                 "{:.4f}, 0.02 needed): rest the case still in several attitudes, tilted about every "
                 "axis",
                 rests, down_spread);
-  if (o_.align == "accel" && !can_align)
+  if (o_.align == HandheldAlign::kAccel && !can_align)
     return refuse(CalibrationStatus::kNotIdentifiable,
                   "the rotation between magnetometer and accelerometer is not determined: " + why_not_align_,
                   "align");
-  rep().aligned = o_.align == "accel" || (o_.align == "default" && can_align);
+  rep().aligned = o_.align == HandheldAlign::kAccel || (o_.align == HandheldAlign::kDefault && can_align);
   rep().align_reason = rep().aligned ? "the magnetometer rotated into the accelerometer's frame from the "
                                        "constant field-gravity angle, the dip estimated"
-                       : o_.align == "none" ? "alignment not asked for"
-                                            : "not aligned: " + why_not_align_;
+                       : o_.align == HandheldAlign::kNone ? "alignment not asked for"
+                                                          : "not aligned: " + why_not_align_;
   return std::nullopt;
 }
 

@@ -317,7 +317,7 @@ void HandheldRun::write_words() {
   else if (!h.auto_reason.empty())
     r_.notes.push_back("auto: " + h.auto_reason +
                        (h.aligned ? ", aligned to the accelerometer" : "; " + h.align_reason));
-  if (h.heading_frame == "accelerometer-axes")
+  if (h.heading_frame == HeadingFrame::kAccelerometerAxes)
     r_.notes.push_back(
         "heading is relative to the accelerometer's own axes, not the case's: where the accelerometer is "
         "rotated in the case, heading is off by that rotation");
@@ -325,7 +325,7 @@ void HandheldRun::write_words() {
     r_.notes.push_back(
         "not aligned: the ellipsoid cannot see the rotation of the magnetometer triad relative to the case "
         "and the accelerometer; heading is off by that rotation (1-2 deg on typical compasses): " +
-        (o_.align == "none"
+        (o_.align == HandheldAlign::kNone
              ? std::string("use --align accel with accelerometer columns and varied attitudes at rest")
              : why_not_align_));
   r_.notes.push_back("declination not estimated (no azimuth reference): heading is magnetic heading");

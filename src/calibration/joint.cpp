@@ -52,6 +52,35 @@ constexpr detail::SolverTolerances kEncoderTolerances{1e-14, 1e-14, 1e-12};
 
 }  // namespace
 
+std::optional<PlatformErrorChoice> platform_errors_from_string(const std::string& text, std::string* error) {
+  PlatformErrorChoice c;
+  if (text == "auto") return c;
+  if (text == "none") {
+    c.mode = PlatformErrorChoice::Mode::kNone;
+    return c;
+  }
+  c.mode = PlatformErrorChoice::Mode::kListed;
+  for (const std::string& n : split_list(text)) {
+    const int i = platform_error_index(n);
+    if (i < 0) {
+      if (error)
+        *error = fmt::format("platform error '{}' is not one of auto, none or a list of {}", n,
+                             fmt::join(kPlatformErrorNames, ", "));
+      return std::nullopt;
+    }
+    c.listed.push_back(PlatformError(i));
+  }
+  return c;
+}
+
+std::string to_string(const PlatformErrorChoice& choice) {
+  if (choice.mode == PlatformErrorChoice::Mode::kAuto) return "auto";
+  if (choice.mode == PlatformErrorChoice::Mode::kNone) return "none";
+  std::vector<std::string> names;
+  for (const PlatformError e : choice.listed) names.emplace_back(kPlatformErrorNames[e]);
+  return fmt::format("{}", fmt::join(names, ","));
+}
+
 bool JointOptions::validate(std::string* error) const {
   auto fail = [&](std::string m) {
     if (error) *error = std::move(m);
@@ -66,11 +95,10 @@ bool JointOptions::validate(std::string* error) const {
     return fail("the reference attitudes' noise must be a number of degrees in [0, 10]");
   if (!(min_identifiability > 0.0 && min_identifiability < 1.0))
     return fail("the identifiability threshold must lie in (0, 1)");
-  if (platform_errors != "auto" && platform_errors != "none")
-    for (const std::string& n : split_list(platform_errors))
-      if (platform_error_index(n) < 0)
-        return fail(fmt::format("platform error '{}' is not one of auto, none or a list of {}", n,
-                                fmt::join(kPlatformErrorNames, ", ")));
+  for (const PlatformError e : platform_errors.listed)
+    if (!(e >= 0 && e < kPlatformErrorCount))
+      return fail(fmt::format("platform error {} is not one of the {} platform errors", int(e),
+                              int(kPlatformErrorCount)));
   return start.validate(error);
 }
 
@@ -263,12 +291,11 @@ Refused JointRun::choose_platform_errors() {
                    "the sensors' parameters and the field are not all determined by these positions (the "
                    "Jacobian at the start is rank deficient); use the default protocol of `plan`"};
   std::vector<int> wanted;
-  const bool automatic = options_.platform_errors == "auto";
+  const bool automatic = options_.platform_errors.mode == PlatformErrorChoice::Mode::kAuto;
   if (automatic)
     for (int i = 0; i < kPlatformErrorCount; ++i) wanted.push_back(i);
-  else if (options_.platform_errors != "none")
-    for (const std::string& n : split_list(options_.platform_errors))
-      wanted.push_back(platform_error_index(n));
+  else
+    for (const PlatformError e : options_.platform_errors.listed) wanted.push_back(e);
   for (int i : wanted) {
     cols.push_back(n_core + i);
     if (identifiability(J, cols) >= options_.min_identifiability) {
@@ -433,7 +460,8 @@ void JointRun::finish() {
   if (!jr.platform_held.empty())
     res_.notes.push_back(fmt::format(
         "platform errors held at the assumed values (not determined by this session{}): {}",
-        options_.platform_errors == "auto" ? "" : ", or not asked for", fmt::join(jr.platform_held, ", ")));
+        options_.platform_errors.mode == PlatformErrorChoice::Mode::kAuto ? "" : ", or not asked for",
+        fmt::join(jr.platform_held, ", ")));
   const bool mount_held =
       std::any_of(held_platform_.begin(), held_platform_.end(), [](int i) { return i >= kMountX; });
   if (mount_held)

@@ -195,7 +195,7 @@ Study run_study(const Compass& base, const StudyOptions& options) {
   for (const auto& m : options.methods) {
     const auto [name, align] = split_entry(m);
     MethodOptions mo = options.method_options;
-    if (!align.empty()) mo.handheld.align = align;
+    if (!align.empty()) mo.handheld.align = handheld_align_from_string(align).value();
     calibrators.push_back(make_calibrator(name, mo, &error));
     if (!calibrators.back()) throw std::invalid_argument(error);
   }

@@ -159,7 +159,7 @@ json handheld_json(const HandheldReport& h) {
              {"aligned", h.aligned},
              {"align_reason", h.align_reason},
              {"accel_protocol", h.accel_protocol},
-             {"heading_frame", h.heading_frame},
+             {"heading_frame", to_string(h.heading_frame)},
              {"regularised", h.regularised},
              {"samples", h.samples},
              {"static_readings", h.static_readings},
@@ -467,7 +467,8 @@ std::string summary_handheld(const HandheldReport& h, const ParameterVector& pv)
   s += fmt::format(
       "  hand-held: {} ({}), heading frame: {}; accelerometer: {}{}; coverage {:.0f} % of 80 cells; "
       "field magnitude spread {:.2f} %{}\n",
-      h.model, h.aligned ? "aligned to the accelerometer" : "not aligned", h.heading_frame, h.accel_protocol,
+      h.model, h.aligned ? "aligned to the accelerometer" : "not aligned", to_string(h.heading_frame),
+      h.accel_protocol,
       h.surface_tilt_deg >= 0.0 ? fmt::format(" (surface tilt {:.3f} deg fitted)", h.surface_tilt_deg) : "",
       100 * h.coverage, 100 * h.magnitude_spread,
       h.dip_measured && std::isfinite(h.dip_spread_deg)

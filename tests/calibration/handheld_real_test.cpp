@@ -304,12 +304,12 @@ TEST(HandheldRealRecordings, AlignmentTheDataCannotDetermineIsRefused) {
   if (!have_data()) GTEST_SKIP() << kDir << " not found";
   const Session s = calibration_session(2, none());
   HandheldCalibrationOptions o;
-  o.align = "accel";
-  o.at_rest = "readings";
+  o.align = HandheldAlign::kAccel;
+  o.at_rest = AtRest::kReadings;
   const CalibrationResult in_motion = calibrate("ellipsoid-ml", s, o);
   EXPECT_EQ(in_motion.status, CalibrationStatus::kNotIdentifiable) << in_motion.message;
   EXPECT_NE(in_motion.message.find("in motion"), std::string::npos) << in_motion.message;
-  o.at_rest = "auto";
+  o.at_rest = AtRest::kAuto;
   const CalibrationResult rests = calibrate("ellipsoid-ml", s, o);
   EXPECT_EQ(rests.status, CalibrationStatus::kNotIdentifiable) << rests.message;
   EXPECT_NE(rests.message.find("accelerometer"), std::string::npos) << rests.message;

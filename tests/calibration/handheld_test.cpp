@@ -123,11 +123,18 @@ TEST(HandheldMethods, RefuseWithAReason) {
   EXPECT_EQ(r.status, CalibrationStatus::kInsufficientData);
   EXPECT_EQ(r.hint.line, 17u);
   // Options.
-  MethodOptions mo;
-  mo.handheld.align = "gyro";
   std::string error;
-  EXPECT_FALSE(make_calibrator("ellipsoid", mo, &error));
-  EXPECT_NE(error.find("gyro"), std::string::npos);
+  EXPECT_FALSE(handheld_align_from_string("gyro", &error));
+  EXPECT_EQ(error, "align 'gyro' is not one of default, accel, none");
+  EXPECT_FALSE(at_rest_from_string("moving", &error));
+  EXPECT_EQ(error, "at rest 'moving' is not one of auto, segments, readings");
+  for (const HandheldAlign a : {HandheldAlign::kDefault, HandheldAlign::kAccel, HandheldAlign::kNone})
+    EXPECT_EQ(handheld_align_from_string(to_string(a)), a);
+  for (const AtRest a : {AtRest::kAuto, AtRest::kSegments, AtRest::kReadings})
+    EXPECT_EQ(at_rest_from_string(to_string(a)), a);
+  for (const HeadingFrame f :
+       {HeadingFrame::kCase, HeadingFrame::kAccelerometerAxes, HeadingFrame::kMagnetometer})
+    EXPECT_EQ(heading_frame_from_string(to_string(f)), f);
   // Saturation named by line.
   Session sat = simulate_handheld(truth, ho).session;
   sat.metadata["mag_saturation_lsb"] = "30000";
@@ -151,7 +158,7 @@ TEST(HandheldMethods, AlignedEllipsoidMlRecoversTheTruthAtAllAttitudes) {
     ASSERT_TRUE(r.ok()) << name << ": " << r.message;
     EXPECT_TRUE(r.handheld->aligned);
     EXPECT_EQ(r.handheld->accel_protocol, "six-poses");
-    EXPECT_EQ(r.handheld->heading_frame, "case");
+    EXPECT_EQ(r.handheld->heading_frame, HeadingFrame::kCase);
     EXPECT_NEAR(r.compass.field.inclination_deg, truth.field.inclination_deg, 1e-6) << name;
     // T is the truth's in units of the field's magnitude; b exactly.
     const Mat3 T_true = truth.mag.matrix() * truth.field.magnitude;
@@ -198,7 +205,7 @@ TEST(HandheldMethods, WithoutPosesHeadingIsRelativeToTheAccelerometer) {
   const CalibrationResult r = run("ellipsoid-ml", s);
   ASSERT_TRUE(r.ok()) << r.message;
   EXPECT_EQ(r.handheld->accel_protocol, "static-readings");
-  EXPECT_EQ(r.handheld->heading_frame, "accelerometer-axes");
+  EXPECT_EQ(r.handheld->heading_frame, HeadingFrame::kAccelerometerAxes);
   EXPECT_EQ(r.handheld->static_readings, 300);
   bool said = false;
   for (const std::string& n : r.notes) said |= n.find("relative to the accelerometer's own axes") != n.npos;
@@ -233,7 +240,7 @@ TEST(HandheldMethods, RestsBetweenTurnsAreTheReadingsAtRest) {
     std::map<std::string, CalibrationResult> out;
     for (const std::string rule : {"auto", "segments", "readings"}) {
       MethodOptions mo;
-      mo.handheld.at_rest = rule;
+      mo.handheld.at_rest = at_rest_from_string(rule).value();
       std::string error;
       out[rule] = make_calibrator("ellipsoid-ml", mo, &error)->calibrate(hs.session);
     }
@@ -282,7 +289,7 @@ TEST(HandheldMethods, RestsBetweenTurnsAreTheReadingsAtRest) {
   HandheldOptions single;
   single.pose_readings = 0;
   MethodOptions mo;
-  mo.handheld.at_rest = "segments";
+  mo.handheld.at_rest = AtRest::kSegments;
   std::string error;
   const CalibrationResult r =
       make_calibrator("ellipsoid-ml", mo, &error)->calibrate(simulate_handheld(truth, single).session);

@@ -57,7 +57,7 @@ void expect_not_mirrored(const CalibrationResult& r, const Compass& truth, doubl
 TEST(JointSign, TheIssuesSixteenPositionsWithSeedThreeAreNotMirrored) {
   const Compass truth = paper_compass();
   JointOptions o;
-  o.platform_errors = "none";
+  o.platform_errors.mode = PlatformErrorChoice::Mode::kNone;
   // Six distinct attitudes barely determine the closed-form start: on seeds 4 and 6 its rank-one split sat
   // far from the solution and the fit ended in a wrong minimum (I 16 deg instead of 44.1, chi2 per dof 217)
   // with exit 0, until the start searched the field direction over the sphere (J4b). Issue 16's seed is 3.
@@ -129,7 +129,7 @@ TEST(JointScatter, WeightsFollowTheEnvironmentsScatterNotTheRepeatsNoise) {
   // 1 % of the field per pose: 30 x the repeats' noise, the same in every repeat.
   const Session s = pose_dependent_field(truth, plan, 0.01, 4);
   JointOptions o;
-  o.platform_errors = "none";
+  o.platform_errors.mode = PlatformErrorChoice::Mode::kNone;
   const CalibrationResult r = JointCalibrator(o).calibrate(s);
   ASSERT_TRUE(r.ok()) << r.message;
   bool said = false;

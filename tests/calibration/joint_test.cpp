@@ -126,7 +126,7 @@ TEST(Joint, ADisturbedPositionIsNamedAndDoesNotPullTheFit) {
 
 TEST(Joint, RefusesAMountItCannotSeparate) {
   JointOptions o;
-  o.platform_errors = "nonperp_xy,mount_x";
+  o.platform_errors = platform_errors_from_string("nonperp_xy,mount_x").value();
   const CalibrationResult r = JointCalibrator(o).calibrate(
       simulate(paper_compass(), default_plan(one_mounting_protocol()), {3, 1}));  // one mounting
   ASSERT_FALSE(r.ok());
@@ -149,9 +149,17 @@ TEST(Joint, ASolveThatDoesNotConvergeIsRefused) {
 TEST(Joint, BadOptionsAreRefusedByTheFactory) {
   MethodOptions m;
   std::string error;
-  m.joint.platform_errors = "mount_q";
+  EXPECT_FALSE(platform_errors_from_string("nonperp_xy,mount_q", &error));
+  EXPECT_THAT(error, HasSubstr("platform error 'mount_q' is not one of auto, none or a list of base_tilt_x"));
+  const std::optional<PlatformErrorChoice> listed = platform_errors_from_string("mount_z,base_tilt_x");
+  ASSERT_TRUE(listed);
+  EXPECT_EQ(listed->mode, PlatformErrorChoice::Mode::kListed);
+  EXPECT_EQ(listed->listed, (std::vector<PlatformError>{kMountZ, kBaseTiltX}));
+  EXPECT_EQ(to_string(*listed), "mount_z,base_tilt_x");
+  EXPECT_EQ(to_string(platform_errors_from_string("none").value()), "none");
+  EXPECT_EQ(to_string(platform_errors_from_string("auto").value()), "auto");
+  m.joint.platform_errors.listed = {PlatformError(kPlatformErrorCount)};
   EXPECT_EQ(make_calibrator("joint", m, &error), nullptr);
-  EXPECT_THAT(error, HasSubstr("mount_q"));
 }
 
 TEST(Joint, SoftIronIsAbsorbedAndSaidToBeInseparable) {

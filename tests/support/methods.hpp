@@ -13,7 +13,7 @@ namespace compasscal::test {
 inline CalibrationResult run_method(const std::string& method, const Session& s,
                                     const std::string& align = "default") {
   MethodOptions mo;
-  mo.handheld.align = align;
+  mo.handheld.align = handheld_align_from_string(align).value();
   std::string error;
   const auto c = make_calibrator(method, mo, &error);
   EXPECT_TRUE(c) << error;

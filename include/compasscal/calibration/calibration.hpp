@@ -158,14 +158,22 @@ struct PoseSegment {
   Vec3 mean_acc = Vec3::Zero(), mean_mag = Vec3::Zero();
 };
 
+/// The frame heading is relative to after a hand-held calibration: the case's (the accelerometer calibrated
+/// against the case from the poses), the accelerometer's own axes (calibrated from readings at rest, or used
+/// as given), or the magnetometer's (no accelerometer calibration).
+enum class HeadingFrame { kCase, kAccelerometerAxes, kMagnetometer };
+const char* to_string(HeadingFrame frame);  ///< "case", "accelerometer-axes", "magnetometer"
+/// The frame of a name; nullopt for another, with the names in *error.
+std::optional<HeadingFrame> heading_frame_from_string(const std::string& name, std::string* error = nullptr);
+
 /// The hand-held method's own report (`quality.handheld` in the calibration file).
 struct HandheldReport {
-  std::string model;                 ///< none (as recorded), sphere, ellipsoid, ellipsoid-ml
-  std::string auto_reason;           ///< auto: which model and why
-  bool aligned = false;              ///< HH5: the rotation to the accelerometer estimated
-  std::string align_reason;          ///< why aligned or not
-  std::string accel_protocol;        ///< six-poses(-twice), static-segments, static-readings, none
-  std::string heading_frame;         ///< case, accelerometer-axes, magnetometer
+  std::string model;           ///< none (as recorded), sphere, ellipsoid, ellipsoid-ml
+  std::string auto_reason;     ///< auto: which model and why
+  bool aligned = false;        ///< HH5: the rotation to the accelerometer estimated
+  std::string align_reason;    ///< why aligned or not
+  std::string accel_protocol;  ///< six-poses(-twice), static-segments, static-readings, none
+  HeadingFrame heading_frame = HeadingFrame::kMagnetometer;
   bool regularised = false;          ///< HH8: the shape held toward the sphere by a prior
   int samples = 0;                   ///< readings fitted
   int static_readings = 0;           ///< HH7: readings at rest (the dip constraint's)

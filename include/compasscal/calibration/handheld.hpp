@@ -34,11 +34,25 @@ const char* to_string(HandheldModel model);
 /// The model of a method name: "sphere", "ellipsoid", "ellipsoid-ml", "auto"; nullopt otherwise.
 std::optional<HandheldModel> handheld_model_from_string(const std::string& name);
 
+/// HH5: whether the magnetometer is rotated into the accelerometer's frame. kAccel: it is; kNone: not;
+/// kDefault: when the session has accelerometer columns and its gravity directions vary enough (HH5's rule).
+enum class HandheldAlign { kDefault, kAccel, kNone };
+const char* to_string(HandheldAlign align);  ///< "default", "accel", "none"
+/// The alignment of a name; nullopt for another, with the names in *error.
+std::optional<HandheldAlign> handheld_align_from_string(const std::string& name,
+                                                        std::string* error = nullptr);
+
+/// HH7: which readings may be at rest. kSegments: those of the static segments (K6) among the readings
+/// outside the poses, and the poses; kReadings: any reading, by |f| alone; kAuto: segments where they hold 12
+/// readings or more, else readings.
+enum class AtRest { kAuto, kSegments, kReadings };
+const char* to_string(AtRest at_rest);  ///< "auto", "segments", "readings"
+/// The rule of a name; nullopt for another, with the names in *error.
+std::optional<AtRest> at_rest_from_string(const std::string& name, std::string* error = nullptr);
+
 struct HandheldCalibrationOptions {
   HandheldModel model = HandheldModel::kEllipsoidMl;
-  /// "accel": the magnetometer rotated into the accelerometer's frame (HH5); "none": not; "default": accel
-  /// when the session has accelerometer columns and its gravity directions vary enough (HH5's rule).
-  std::string align = "default";
+  HandheldAlign align = HandheldAlign::kDefault;
   Loss loss = Loss::kCauchy;  ///< robust loss of ellipsoid-ml's residuals
   double loss_scale = 3.0;    ///< where the loss leaves the quadratic, in noise sigmas
   int max_iterations = 100;
@@ -53,10 +67,7 @@ struct HandheldCalibrationOptions {
   /// auto's regularisation: the prior standard deviation of the ellipsoid's shape (T r^-1 - I, each element).
   double shape_prior = 0.05;
   double static_tolerance_g = 0.02;  ///< HH7: a reading is at rest when ||f| - 1 g| is within this
-  /// HH7: which readings may be at rest. "segments": those of the static segments (K6) among the readings
-  /// outside the poses, and the poses; "readings": any reading, by |f| alone; "auto": segments where they
-  /// hold 12 readings or more, else readings.
-  std::string at_rest = "auto";
+  AtRest at_rest = AtRest::kAuto;    ///< HH7: which readings may be at rest
   /// HH7: "auto": the accelerometer calibrated from the poses or the readings at rest; "given": used as
   /// given, already in g (an accelerometer in m/s^2 read with its unit), heading relative to its axes.
   std::string acc_calibration = "auto";

@@ -28,16 +28,29 @@
 #include "compasscal/calibration/calibration.hpp"
 #include "compasscal/calibration/error_separation.hpp"
 
+#include <optional>
 #include <string>
 #include <vector>
 
 namespace compasscal {
 
+/// Which platform errors the joint fit estimates: those the session determines (kAuto), none, or a list, each
+/// of which must be determined (else the calibration is refused naming it).
+struct PlatformErrorChoice {
+  enum class Mode { kAuto, kNone, kListed };
+  Mode mode = Mode::kAuto;
+  std::vector<PlatformError> listed;  ///< kListed: the errors, in the order given
+};
+/// "auto", "none", or a comma list of kPlatformErrorNames ("base_tilt_x,mount_z"); nullopt for another
+/// text, with the name that is not one in *error.
+std::optional<PlatformErrorChoice> platform_errors_from_string(const std::string& text,
+                                                               std::string* error = nullptr);
+/// "auto", "none", or the comma list.
+std::string to_string(const PlatformErrorChoice& choice);
+
 struct JointOptions {
-  bool soft_iron = false;  ///< fit T as a general 3x3 matrix (soft iron fixed to the body)
-  /// Which platform errors to estimate: "auto" (those the session determines), "none", or a comma list of
-  /// kPlatformErrorNames (each must be determined, else the calibration is refused naming it).
-  std::string platform_errors = "auto";
+  bool soft_iron = false;               ///< fit T as a general 3x3 matrix (soft iron fixed to the body)
+  PlatformErrorChoice platform_errors;  ///< which platform errors to estimate
   Loss loss = Loss::kHuber;
   double loss_scale = 5.0;     ///< where the loss leaves the quadratic, in RMS residual per noise sigma
   double outlier_sigma = 4.0;  ///< a position whose RMS normalised residual exceeds this is named
