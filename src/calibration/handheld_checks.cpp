@@ -1,6 +1,7 @@
 #include "handheld_checks.hpp"
 
 #include "checks.hpp"
+#include "compasscal/core/ensure.hpp"
 #include "compasscal/core/rotation.hpp"
 
 #include <fmt/format.h>
@@ -12,7 +13,6 @@
 #include <cstdlib>
 #include <limits>
 #include <numeric>
-#include <stdexcept>
 
 namespace compasscal {
 
@@ -122,8 +122,8 @@ const CubeCandidates& cube_candidates() {
           for (std::size_t m = 0; m < c.size(); ++m)
             if (angle[m] <= nearest + 2.0 * rho * 1.01 + 1e-9) bin.push_back(int(m));
         }
-    if (c.size() > std::size_t(std::numeric_limits<std::uint8_t>::max()) + 1)
-      throw std::logic_error("coverage: more cells than a byte can index");
+    COMPASSCAL_ENSURE(c.size() <= std::size_t(std::numeric_limits<std::uint8_t>::max()) + 1,
+                      "coverage: %zu cells, more than a byte can index", c.size());
     CubeCandidates f;
     for (const std::vector<int>& bin : out) f.width = std::max(f.width, bin.size());
     for (const std::vector<int>& bin : out)

@@ -1,11 +1,12 @@
 #include "compasscal/calibration/harmonic.hpp"
 
+#include "compasscal/core/ensure.hpp"
+
 #include "compasscal/core/model.hpp"
 
 #include <Eigen/Dense>
 
 #include <algorithm>
-#include <cassert>
 #include <cmath>
 
 namespace compasscal {
@@ -19,7 +20,8 @@ double HarmonicFit::max_angle_deg() const {
 }
 
 HarmonicFit fit_harmonic(std::span<const double> angle_rad, std::span<const double> out) {
-  assert(angle_rad.size() == out.size() && angle_rad.size() >= 3);
+  COMPASSCAL_ENSURE(angle_rad.size() == out.size() && angle_rad.size() >= 3, "%zu angles, %zu outputs",
+                    angle_rad.size(), out.size());
   const Eigen::Index n = Eigen::Index(out.size());
   Eigen::MatrixX3d X(n, 3);
   Eigen::VectorXd y(n);

@@ -1,17 +1,13 @@
 #include "compasscal/core/batch.hpp"
 
+#include "compasscal/core/ensure.hpp"
+
 #include <array>
 #include <cmath>
-#include <cstdlib>
 
 namespace compasscal {
 
 namespace {
-
-/// A broken precondition is a programmer error: stop, in every build type (style.md, item 4).
-void require(bool condition) {
-  if (!condition) std::abort();
-}
 
 /// atan(k/8), k = 0..8, as the library computes them (correctly rounded to within its own accuracy).
 const std::array<double, 9>& atan_eighths() {
@@ -125,12 +121,14 @@ HeadingSolution HeadingBatch::solve_level(const Vec3& mag_raw) const {
 
 void HeadingBatch::solve(std::span<const Vec3> mag_raw, std::span<const Vec3> acc_raw,
                          std::span<HeadingSolution> out) const {
-  require(mag_raw.size() == acc_raw.size() && mag_raw.size() == out.size());
+  COMPASSCAL_ENSURE(mag_raw.size() == acc_raw.size() && mag_raw.size() == out.size(),
+                    "%zu magnetometer readings, %zu accelerometer readings, %zu outputs", mag_raw.size(),
+                    acc_raw.size(), out.size());
   for (std::size_t i = 0; i < out.size(); ++i) out[i] = solve(mag_raw[i], acc_raw[i]);
 }
 
 void HeadingBatch::solve_level(std::span<const Vec3> mag_raw, std::span<HeadingSolution> out) const {
-  require(mag_raw.size() == out.size());
+  COMPASSCAL_ENSURE(mag_raw.size() == out.size(), "%zu readings, %zu outputs", mag_raw.size(), out.size());
   for (std::size_t i = 0; i < out.size(); ++i) out[i] = solve_level(mag_raw[i]);
 }
 

@@ -1,7 +1,6 @@
 #include "compasscal/core/model.hpp"
 
 #include <algorithm>
-#include <cassert>
 #include <cmath>
 
 namespace compasscal {

@@ -5,11 +5,11 @@
 #include "report_context.hpp"
 #include "tables.hpp"
 
+#include "compasscal/core/ensure.hpp"
 #include "compasscal/version.hpp"
 
 #include <fmt/format.h>
 
-#include <cassert>
 #include <string>
 #include <utility>
 #include <vector>
@@ -298,7 +298,9 @@ constexpr const char* kFooter =
 
 ReportFiles make_report(const ReportInput& in, const std::string& stem) {
   using namespace detail;
-  assert(in.cal && in.session && in.evaluation);
+  COMPASSCAL_ENSURE(in.cal && in.session && in.evaluation,
+                    "the report needs a calibration, a session and an "
+                    "evaluation");
   const Context c(in, stem);
   const std::vector<FigureFiles> figures = make_figures(c);  // in the order of kReportFigureNames
   ReportFiles files;

@@ -107,5 +107,18 @@ TEST(Batch, FastAtan2MatchesStdAtan2) {
   EXPECT_TRUE(std::isnan(fast_atan2(std::numeric_limits<double>::quiet_NaN(), 1.0)));
 }
 
+// A broken precondition stops the program in every build type, saying where and what (COMPASSCAL_ENSURE).
+TEST(BatchDeathTest, SpansOfDifferentSizesAbortSayingWhy) {
+  GTEST_FLAG_SET(death_test_style, "threadsafe");
+  const HeadingBatch batch(paper_compass());
+  const std::vector<Vec3> mag(3, Vec3(1.0, 0.0, 0.0)), acc(2, Vec3(0.0, 0.0, -1.0));
+  std::vector<HeadingSolution> out(3);
+  EXPECT_DEATH(batch.solve(mag, acc, out),
+               "batch.cpp:[0-9]+: precondition failed: mag_raw.size\\(\\) == acc_raw.size\\(\\).*: 3 "
+               "magnetometer readings, 2 accelerometer readings, 3 outputs");
+  std::vector<HeadingSolution> two(2);
+  EXPECT_DEATH(batch.solve_level(mag, two), "precondition failed: .*: 3 readings, 2 outputs");
+}
+
 }  // namespace
 }  // namespace compasscal
