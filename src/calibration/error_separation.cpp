@@ -396,13 +396,6 @@ AxesAndField separate_axes_and_field(const std::vector<SweepReport>& sweeps,
   return r;
 }
 
-Eigen::MatrixX3d true_field_components(const Mat3& axes, const Vec3& H_l, const std::vector<Mat3>& R_l_b) {
-  Eigen::MatrixX3d H(Eigen::Index(R_l_b.size()), 3);
-  for (std::size_t p = 0; p < R_l_b.size(); ++p)
-    H.row(Eigen::Index(p)) = (axes * (R_l_b[p].transpose() * H_l)).transpose();
-  return H;
-}
-
 namespace {
 
 /// A refusal: the status, the message (without the method's prefix) and where the data fell short.
@@ -489,10 +482,10 @@ class ErrorSeparationRun {
 
   /// Checks: a clipped reading says nothing of the field.
   Refused check_saturation() {
-    mag_sat_ = options_.mag_saturation_lsb > 0 ? options_.mag_saturation_lsb
-                                               : metadata_number(session_, "mag_saturation_lsb");
-    acc_sat_ = options_.acc_saturation_lsb > 0 ? options_.acc_saturation_lsb
-                                               : metadata_number(session_, "acc_saturation_lsb");
+    const SaturationLevels levels =
+        saturation_levels(session_, options_.mag_saturation_lsb, options_.acc_saturation_lsb);
+    mag_sat_ = levels.mag;
+    acc_sat_ = levels.acc;
     for (const auto& g : groups_)
       for (const Reading* rd : g.readings)
         for (int i = 0; i < 3; ++i) {
@@ -547,7 +540,8 @@ class ErrorSeparationRun {
     for (int i = 0; i < 3; ++i) mag_noise[i] = median(mag_std[i]), acc_noise[i] = median(acc_std[i]);
     if (Refused r = find_disturbed(mag_noise, acc_noise)) return r;
 
-    // No position was disturbed: the noise of one reading is the pooled standard deviation of the repeats,
+    // No position was disturbed: the noise of one reading is the pooled standard deviation of the repeats
+    // (pooled_noise's estimator), here from the per-axis spreads s_p it reports,
     // sqrt(sum (n_p - 1) s_p^2 / sum (n_p - 1)) over the axes (the median above only screens for
     // disturbances).
     double mag_ss = 0.0, acc_ss = 0.0, dof = 0.0;
@@ -668,7 +662,7 @@ class ErrorSeparationRun {
   /// step (d): the magnetometer and the field in the compass file.
   Refused step_c_response() {
     for (const Vec3& e : enc_) R_.push_back(options_.platform.R_l_b(e));
-    const Eigen::MatrixX3d Htrue = true_field_components(af_.axes, field_.H_l(), R_);
+    const Eigen::MatrixX3d Htrue = field_on_sensor_axes(af_.axes, field_.H_l(), R_);
     Eigen::MatrixX3d out(Eigen::Index(groups_.size()), 3);
     for (std::size_t p = 0; p < groups_.size(); ++p) out.row(Eigen::Index(p)) = mean_mag_[p].transpose();
     for (int i = 0; i < 3; ++i) {

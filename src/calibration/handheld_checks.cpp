@@ -1,6 +1,7 @@
 #include "handheld_checks.hpp"
 
 #include "checks.hpp"
+#include "compasscal/core/ensure.hpp"
 #include "compasscal/core/rotation.hpp"
 
 #include <fmt/format.h>
@@ -12,7 +13,6 @@
 #include <cstdlib>
 #include <limits>
 #include <numeric>
-#include <stdexcept>
 
 namespace compasscal {
 
@@ -122,8 +122,8 @@ const CubeCandidates& cube_candidates() {
           for (std::size_t m = 0; m < c.size(); ++m)
             if (angle[m] <= nearest + 2.0 * rho * 1.01 + 1e-9) bin.push_back(int(m));
         }
-    if (c.size() > std::size_t(std::numeric_limits<std::uint8_t>::max()) + 1)
-      throw std::logic_error("coverage: more cells than a byte can index");
+    COMPASSCAL_ENSURE(c.size() <= std::size_t(std::numeric_limits<std::uint8_t>::max()) + 1,
+                      "coverage: %zu cells, more than a byte can index", c.size());
     CubeCandidates f;
     for (const std::vector<int>& bin : out) f.width = std::max(f.width, bin.size());
     for (const std::vector<int>& bin : out)
@@ -477,16 +477,8 @@ SpreadCheck dip_check(const Session& session, const std::vector<Vec3>& h_b, cons
 
 std::optional<CheckFinding> saturation_finding(const Session& session, double mag_saturation_lsb,
                                                double acc_saturation_lsb) {
-  auto level = [&](double given, const char* key) {
-    if (given > 0) return given;
-    const auto it = session.metadata.find(key);
-    if (it == session.metadata.end()) return 0.0;
-    char* end = nullptr;
-    const double v = std::strtod(it->second.c_str(), &end);
-    return end && *end == '\0' && std::isfinite(v) && v > 0 ? v : 0.0;
-  };
-  const double mag_sat = level(mag_saturation_lsb, "mag_saturation_lsb");
-  const double acc_sat = level(acc_saturation_lsb, "acc_saturation_lsb");
+  const SaturationLevels levels = saturation_levels(session, mag_saturation_lsb, acc_saturation_lsb);
+  const double mag_sat = levels.mag, acc_sat = levels.acc;
   for (const Reading& r : session.readings)
     for (int i = 0; i < 3; ++i)
       for (const bool acc : {false, true}) {

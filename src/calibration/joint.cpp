@@ -5,6 +5,7 @@
 #include "compasscal/core/phases.hpp"
 #include "joint_internal.hpp"
 #include "joint_run.hpp"
+#include "loss_function.hpp"
 
 #include <ceres/ceres.h>
 #include <ceres/manifold.h>
@@ -51,13 +52,40 @@ constexpr detail::SolverTolerances kEncoderTolerances{1e-14, 1e-14, 1e-12};
 
 }  // namespace
 
+std::optional<PlatformErrorChoice> platform_errors_from_string(const std::string& text, std::string* error) {
+  PlatformErrorChoice c;
+  if (text == "auto") return c;
+  if (text == "none") {
+    c.mode = PlatformErrorChoice::Mode::kNone;
+    return c;
+  }
+  c.mode = PlatformErrorChoice::Mode::kListed;
+  for (const std::string& n : split_list(text)) {
+    const int i = platform_error_index(n);
+    if (i < 0) {
+      if (error)
+        *error = fmt::format("platform error '{}' is not one of auto, none or a list of {}", n,
+                             fmt::join(kPlatformErrorNames, ", "));
+      return std::nullopt;
+    }
+    c.listed.push_back(PlatformError(i));
+  }
+  return c;
+}
+
+std::string to_string(const PlatformErrorChoice& choice) {
+  if (choice.mode == PlatformErrorChoice::Mode::kAuto) return "auto";
+  if (choice.mode == PlatformErrorChoice::Mode::kNone) return "none";
+  std::vector<std::string> names;
+  for (const PlatformError e : choice.listed) names.emplace_back(kPlatformErrorNames[e]);
+  return fmt::format("{}", fmt::join(names, ","));
+}
+
 bool JointOptions::validate(std::string* error) const {
   auto fail = [&](std::string m) {
     if (error) *error = std::move(m);
     return false;
   };
-  if (loss != "huber" && loss != "cauchy" && loss != "none")
-    return fail(fmt::format("loss '{}' is not one of huber, cauchy, none", loss));
   if (!(loss_scale > 0.0) || !std::isfinite(loss_scale))
     return fail("the loss scale must be a positive number");
   if (!(outlier_sigma > 0.0) || !std::isfinite(outlier_sigma))
@@ -67,11 +95,10 @@ bool JointOptions::validate(std::string* error) const {
     return fail("the reference attitudes' noise must be a number of degrees in [0, 10]");
   if (!(min_identifiability > 0.0 && min_identifiability < 1.0))
     return fail("the identifiability threshold must lie in (0, 1)");
-  if (platform_errors != "auto" && platform_errors != "none")
-    for (const std::string& n : split_list(platform_errors))
-      if (platform_error_index(n) < 0)
-        return fail(fmt::format("platform error '{}' is not one of auto, none or a list of {}", n,
-                                fmt::join(kPlatformErrorNames, ", ")));
+  for (const PlatformError e : platform_errors.listed)
+    if (!(e >= 0 && e < kPlatformErrorCount))
+      return fail(fmt::format("platform error {} is not one of the {} platform errors", int(e),
+                              int(kPlatformErrorCount)));
   return start.validate(error);
 }
 
@@ -131,12 +158,12 @@ Refused JointRun::start() {
 
 /// The noise of one reading: pooled over the repeats of every position used.
 Refused JointRun::measure_noise() {
-  int dof_mag = 0, dof_acc = 0;
-  sigma_mag_ = pooled_std(groups_, true, &dof_mag);
-  sigma_acc_ = pooled_std(groups_, false, &dof_acc);
+  const PooledNoise mag = pooled_noise(groups_, true);
+  sigma_mag_ = mag.std_dev();
+  sigma_acc_ = pooled_noise(groups_, false).std_dev();
   CalibrationQuality& q = res_.quality;
   q = start_.quality;
-  if (dof_mag == 0) {
+  if (mag.dof() == 0) {
     sigma_mag_ = start_.quality.mag_noise_lsb;
     sigma_acc_ = start_.quality.acc_noise_lsb;
     res_.notes.push_back(
@@ -197,10 +224,7 @@ Refused JointRun::weigh_positions() {
 ceres::LossFunction* JointRun::make_loss() const {
   // Each position's six residuals are one block: a disturbed position is down-weighted as a whole. The loss
   // acts on the block's squared norm; it leaves the quadratic where the RMS residual reaches loss_scale.
-  const double a = options_.loss_scale * std::sqrt(6.0);
-  if (options_.loss == "huber") return new ceres::HuberLoss(a);
-  if (options_.loss == "cauchy") return new ceres::CauchyLoss(a);
-  return nullptr;
+  return make_ceres_loss(options_.loss, options_.loss_scale * std::sqrt(6.0));
 }
 
 /// The residuals with their chain-rule Jacobians; JointOptions::autodiff: the autodiff functors (the
@@ -267,12 +291,11 @@ Refused JointRun::choose_platform_errors() {
                    "the sensors' parameters and the field are not all determined by these positions (the "
                    "Jacobian at the start is rank deficient); use the default protocol of `plan`"};
   std::vector<int> wanted;
-  const bool automatic = options_.platform_errors == "auto";
+  const bool automatic = options_.platform_errors.mode == PlatformErrorChoice::Mode::kAuto;
   if (automatic)
     for (int i = 0; i < kPlatformErrorCount; ++i) wanted.push_back(i);
-  else if (options_.platform_errors != "none")
-    for (const std::string& n : split_list(options_.platform_errors))
-      wanted.push_back(platform_error_index(n));
+  else
+    for (const PlatformError e : options_.platform_errors.listed) wanted.push_back(e);
   for (int i : wanted) {
     cols.push_back(n_core + i);
     if (identifiability(J, cols) >= options_.min_identifiability) {
@@ -437,7 +460,8 @@ void JointRun::finish() {
   if (!jr.platform_held.empty())
     res_.notes.push_back(fmt::format(
         "platform errors held at the assumed values (not determined by this session{}): {}",
-        options_.platform_errors == "auto" ? "" : ", or not asked for", fmt::join(jr.platform_held, ", ")));
+        options_.platform_errors.mode == PlatformErrorChoice::Mode::kAuto ? "" : ", or not asked for",
+        fmt::join(jr.platform_held, ", ")));
   const bool mount_held =
       std::any_of(held_platform_.begin(), held_platform_.end(), [](int i) { return i >= kMountX; });
   if (mount_held)
@@ -450,9 +474,9 @@ void JointRun::finish() {
     res_.notes.push_back(fmt::format(
         "position {} (phase {}, mounting {}{}) misfits by {:.1f} x the noise{}", o.position, o.phase,
         o.mounting, o.line ? fmt::format(", line {}", o.line) : "", o.normalised_residual,
-        options_.loss == "none"
+        options_.loss == Loss::kNone
             ? ""
-            : fmt::format(": down-weighted by the {} loss to {:.3g}", options_.loss, o.weight)));
+            : fmt::format(": down-weighted by the {} loss to {:.3g}", to_string(options_.loss), o.weight)));
   res_.notes.push_back(
       fmt::format("started from {}; {} after {} iterations",
                   linear_start_ ? "the closed-form linear solution" : "error separation on mounting 0",

@@ -178,20 +178,17 @@ CalibrationResult linear_start_result(const Session& session, const std::vector<
     if (!mounting_turn(g.mounting))
       return refuse(CalibrationStatus::kInsufficientData,
                     fmt::format("position {}: unknown mounting '{}'", g.position, g.mounting));
-  auto saturation = [&](double given, const char* key) {
-    return given > 0 ? given : metadata_number(session, key);
-  };
-  if (auto clipped =
-          find_clipped_readings(session, saturation(options.mag_saturation_lsb, "mag_saturation_lsb"),
-                                saturation(options.acc_saturation_lsb, "acc_saturation_lsb")))
+  const SaturationLevels levels =
+      saturation_levels(session, options.mag_saturation_lsb, options.acc_saturation_lsb);
+  if (auto clipped = find_clipped_readings(session, levels.mag, levels.acc))
     return refuse(CalibrationStatus::kSaturated, *clipped);
   if (auto why = linear_start(groups, options.platform, &r.compass))
     return refuse(CalibrationStatus::kNotIdentifiable, *why);
   CalibrationQuality& q = r.quality;
-  int dof = 0;
-  q.mag_noise_lsb = pooled_std(groups, true, &dof);
-  q.acc_noise_lsb = pooled_std(groups, false, nullptr);
-  if (dof == 0) {
+  const PooledNoise mag = pooled_noise(groups, true);
+  q.mag_noise_lsb = mag.std_dev();
+  q.acc_noise_lsb = pooled_noise(groups, false).std_dev();
+  if (mag.dof() == 0) {
     // No repeats: the closed-form fit's residuals stand in (they also hold the platform's errors).
     double sm = 0.0, sa = 0.0;
     for (const PositionGroup& g : groups) {

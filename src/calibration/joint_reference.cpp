@@ -13,6 +13,7 @@
 #include "compasscal/core/phases.hpp"
 #include "joint_internal.hpp"
 #include "joint_run.hpp"
+#include "loss_function.hpp"
 
 #include <ceres/ceres.h>
 #include <fmt/format.h>
@@ -236,9 +237,7 @@ Refused JointReferenceRun::collect_points() {
         fmt::format("only {} readings with a reference attitude: at least {} are needed for the 14 "
                     "parameters of the magnetometer and the field",
                     groups_.size(), kMinPoints)};
-  const double mag_saturation = options_.start.mag_saturation_lsb > 0
-                                    ? options_.start.mag_saturation_lsb
-                                    : metadata_number(session_, "mag_saturation_lsb");
+  const double mag_saturation = saturation_levels(session_, options_.start.mag_saturation_lsb, 0.0).mag;
   if (auto clipped = find_clipped_readings(session_, mag_saturation, 0.0))
     return Refusal{St::kSaturated, *clipped};
   pts_.resize(groups_.size());
@@ -271,14 +270,9 @@ Refused JointReferenceRun::start() {
 
 /// Noise of one reading: the pooled spread of repeats when positions have them, else the start's residuals.
 Refused JointReferenceRun::measure_noise() {
-  double ss = 0.0;
-  for (const PositionGroup& g : groups_) {
-    if (g.readings.size() < 2) continue;
-    const Vec3 mean = g.mean_mag();
-    for (const Reading* r : g.readings) ss += (r->mag - mean).squaredNorm();
-    dof_ += 3 * int(g.readings.size() - 1);
-  }
-  sigma_repeats_ = dof_ > 0 ? std::sqrt(ss / dof_) : 0.0;
+  const PooledNoise repeats = pooled_noise(groups_, true);
+  dof_ = repeats.dof();
+  sigma_repeats_ = repeats.std_dev();
   const double scale_T = T_start_.norm() / std::sqrt(3.0);
   sigma_floor_ = 1e-9 * scale_T;  // noise-free data stays finite
   sigma_mag_ = std::max(dof_ > 0 ? sigma_repeats_ : robust_scale(comp_), sigma_floor_);
@@ -333,9 +327,7 @@ void JointReferenceRun::set_weights(double s) {
 
 ceres::LossFunction* JointReferenceRun::make_loss() const {
   const double loss_a = options_.loss_scale * std::sqrt(3.0);
-  if (options_.loss == "huber") return new ceres::HuberLoss(loss_a);
-  if (options_.loss == "cauchy") return new ceres::CauchyLoss(loss_a);
-  return nullptr;
+  return make_ceres_loss(options_.loss, loss_a);
 }
 
 /// The blocks t (9), b (3), di (2), and one residual block of three per point.
@@ -607,7 +599,7 @@ void JointReferenceRun::finish() {
     res_.notes.push_back(fmt::format(
         "{} of {} points misfit by more than {:g} x the scatter ({} down-weighted below 0.5 by the {} loss); "
         "the worst on line {} ({:.1f} x)",
-        outliers_.size(), pts_.size(), options_.outlier_sigma, downweighted_, options_.loss,
+        outliers_.size(), pts_.size(), options_.outlier_sigma, downweighted_, to_string(options_.loss),
         outliers_.front().line, outliers_.front().normalised_residual));
   res_.notes.push_back(fmt::format(
       "started from the closed-form linear solution; the weights follow the noises estimated from the "
