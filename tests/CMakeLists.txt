@@ -20,6 +20,7 @@ set(COMPASSCAL_TEST_SOURCES
   calibration/handheld_real_test.cpp
   calibration/handheld_refusal_message_test.cpp
   calibration/log_thinning_test.cpp
+  calibration/method_registry_test.cpp
   evaluation/evaluation_test.cpp
   evaluation/reference_test.cpp
   evaluation/error_budget_joint_test.cpp

@@ -116,7 +116,8 @@ void add_calibrate(CLI::App& app) {
     if (r.status == CalibrationStatus::kBadOptions) throw io::InputError(r.message);
     if (!r.ok()) throw CommandFailure(r.message);
     std::map<std::string, std::string> source = calibration_source(s, o->session, o->input);
-    if (r.handheld && r.handheld->accel_protocol == "given") source["session_acc_given"] = "true";
+    if (const HandheldReport* h = report_of<HandheldReport>(r); h && h->accel_protocol == "given")
+      source["session_acc_given"] = "true";
     if (thinned.thinned()) {
       source["session_readings"] = std::to_string(thinned.log_readings);
       source["readings_held"] = std::to_string(thinned.held_readings);

@@ -6,6 +6,7 @@
 
 #include "compasscal/calibration/error_separation.hpp"
 #include "compasscal/calibration/joint.hpp"
+#include "compasscal/calibration/methods.hpp"
 #include "compasscal/evaluation/calibration_diff.hpp"
 #include "compasscal/evaluation/error_budget.hpp"
 #include "compasscal/evaluation/evaluation.hpp"
@@ -62,10 +63,10 @@ struct MethodRow {
 MethodRow run_method(const std::string& method, const std::string& protocol, const Session& s,
                      const Compass& truth) {
   MethodRow m{method, protocol, {}, {}};
-  if (method == "joint")
-    m.cal = JointCalibrator().calibrate(s);
-  else
-    m.cal = ErrorSeparationCalibrator().calibrate(s);
+  std::string error;
+  const std::unique_ptr<Calibrator> calibrator = make_calibrator(method, MethodOptions{}, &error);
+  if (!calibrator) throw CommandFailure("demo: " + error);
+  m.cal = calibrator->calibrate(s);
   if (!m.cal.ok()) throw CommandFailure("demo: the " + method + " calibration failed: " + m.cal.message);
   m.ev = evaluate(m.cal.compass, s, {&truth, true});
   return m;

@@ -1,5 +1,7 @@
 #include "compasscal/calibration/calibration.hpp"
 
+#include "compasscal/calibration/method_report.hpp"
+
 #include <algorithm>
 #include <cmath>
 
@@ -23,6 +25,26 @@ const char* to_string(CalibrationStatus status) {
       return "not_converged";
   }
   return "?";
+}
+
+MethodReportBox::MethodReportBox() noexcept = default;
+MethodReportBox::MethodReportBox(const MethodReportBox& other)
+    : report_(other.report_ ? std::make_unique<MethodReport>(*other.report_) : nullptr) {}
+MethodReportBox::MethodReportBox(MethodReportBox&& other) noexcept = default;
+MethodReportBox& MethodReportBox::operator=(const MethodReportBox& other) {
+  if (this != &other) report_ = other.report_ ? std::make_unique<MethodReport>(*other.report_) : nullptr;
+  return *this;
+}
+MethodReportBox& MethodReportBox::operator=(MethodReportBox&& other) noexcept = default;
+MethodReportBox::~MethodReportBox() = default;
+
+MethodReport& MethodReportBox::operator*() {
+  if (!report_) report_ = std::make_unique<MethodReport>();
+  return *report_;
+}
+const MethodReport& MethodReportBox::operator*() const {
+  static const MethodReport kNone;
+  return report_ ? *report_ : kNone;
 }
 
 int ParameterVector::index(const std::string& name) const {

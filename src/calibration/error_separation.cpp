@@ -521,7 +521,7 @@ class ErrorSeparationRun {
   /// disturbed. Then the noise of one reading, and clipped readings found from the data.
   Refused measure_noise() {
     CalibrationQuality& q = res_.quality;
-    res_.error_separation.emplace();
+    res_.report->emplace<ErrorSeparationReport>();
     q.positions_used = int(groups_.size());
     q.repeats_min = std::numeric_limits<int>::max();
     std::array<std::vector<double>, 3> mag_std, acc_std;
@@ -623,7 +623,7 @@ class ErrorSeparationRun {
                       "differ only in one encoder, round the full circle); add the phases sweep_z, sweep_y "
                       "and sweep_x of `compasscal plan`",
                       groups_.size(), options_.sweeps.min_positions)};
-    ErrorSeparationReport& es = *res_.error_separation;
+    ErrorSeparationReport& es = std::get<ErrorSeparationReport>(*res_.report);
     for (const Sweep& s : sweeps) {
       SweepReport sr;
       sr.sweep = s;
@@ -646,7 +646,7 @@ class ErrorSeparationRun {
 
   /// Step (b): the sensor axes and the field direction from the harmonics; then the field (|H| = 1).
   Refused step_b_axes_and_field() {
-    ErrorSeparationReport& es = *res_.error_separation;
+    ErrorSeparationReport& es = std::get<ErrorSeparationReport>(*res_.report);
     af_ = separate_axes_and_field(es.sweeps, options_);
     if (!af_.ok) return Refusal{CalibrationStatus::kNotIdentifiable, af_.message};
     if (auto why =
@@ -683,7 +683,7 @@ class ErrorSeparationRun {
     }
     const ResponseFitResult fit = fit_response(out, Htrue);
     if (!fit.ok) return Refusal{CalibrationStatus::kNotIdentifiable, "step (c): " + fit.message};
-    res_.error_separation->response = fit.axes;
+    std::get<ErrorSeparationReport>(*res_.report).response = fit.axes;
     CalibrationQuality& q = res_.quality;
     if (!have_repeats_) {
       // No repeats to measure the noise by: the response lines' residuals stand in (they also hold model
@@ -738,13 +738,13 @@ class ErrorSeparationRun {
         "accelerometer: six-position least squares (paper eq. 12) on all {} static positions with a known "
         "attitude, {} of them in the accel phase",
         acc.positions_used, acc.accel_phase_positions));
-    res_.error_separation->acc = std::move(acc);
+    std::get<ErrorSeparationReport>(*res_.report).acc = std::move(acc);
     return std::nullopt;
   }
 
   /// The result: the notes on the fits, the parameter vector and the status.
   void finish() {
-    const ErrorSeparationReport& es = *res_.error_separation;
+    const ErrorSeparationReport& es = std::get<ErrorSeparationReport>(*res_.report);
     const Compass& c = res_.compass;
     res_.notes.push_back(fmt::format("step (a): {} sweeps fitted by the harmonic model", es.sweeps.size()));
     if (es.harmonic_chi2_dof > 4.0)

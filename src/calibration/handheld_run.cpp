@@ -44,7 +44,7 @@ std::string advice_of(const DirectionCoverage& c, std::size_t max) {
 CalibrationResult HandheldRun::run() {
   std::string error;
   if (!o_.validate(&error)) return refuse(CalibrationStatus::kBadOptions, error);
-  r_.handheld.emplace();
+  r_.report->emplace<HandheldReport>();
   for (Step (HandheldRun::*step)() :
        {&HandheldRun::select_rows, &HandheldRun::check_saturation, &HandheldRun::find_poses,
         &HandheldRun::accelerometer_from_poses, &HandheldRun::find_rests,

@@ -44,7 +44,7 @@ class HandheldRun {
   CalibrationResult run();
 
  private:
-  HandheldReport& rep() { return *r_.handheld; }
+  HandheldReport& rep() { return std::get<HandheldReport>(*r_.report); }
   CalibrationResult refuse(CalibrationStatus status, std::string message, std::string parameter = {},
                            std::size_t line = 0) const;
 
@@ -78,7 +78,7 @@ class HandheldRun {
   double correction_chi2(bool with_shape, int dof, Eigen::MatrixXd* C_out, Eigen::VectorXd* t_out) const;
   void take_recorded(bool with_shape, bool predicts_better, double chi2, int dof);
   /// The coverage of the field's directions.
-  double rep_c() const { return r_.handheld->coverage; }
+  double rep_c() const { return std::get<HandheldReport>(*r_.report).coverage; }
 
   // handheld_run_result.cpp: the checks of the fit, the lag, and the compass, parameters and words.
   Step check_spreads();

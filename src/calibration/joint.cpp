@@ -290,7 +290,7 @@ Refused JointRun::choose_platform_errors() {
                                    : ""),
           {"", 0, 0, std::string("platform_") + kPlatformErrorNames[i]}};
   }
-  JointReport& jr = res_.joint.emplace();
+  JointReport& jr = res_.report->emplace<JointReport>();
   jr.loss = options_.loss;
   jr.soft_iron = options_.soft_iron;
   jr.mountings.assign(mountings_.begin(), mountings_.end());
@@ -314,7 +314,7 @@ Refused JointRun::choose_platform_errors() {
 /// that sensor's weights are divided by s and the fit solved again (at most three times), so that the
 /// robust loss's knee sits at loss_scale times the real scatter and does not down-weight every position.
 Refused JointRun::solve() {
-  JointReport& jr = *res_.joint;
+  JointReport& jr = std::get<JointReport>(*res_.report);
   const ceres::Solver::Options so = joint_solver_options(options_.max_iterations, kEncoderTolerances);
   constexpr double kScatterRescale = 1.2;
   Eigen::Vector2d scatter_total(1.0, 1.0);
@@ -385,7 +385,7 @@ Refused JointRun::choose_right_handed_solution() {
 
 /// The residuals without the loss: chi2 and the outliers.
 Refused JointRun::measure_residuals() {
-  JointReport& jr = *res_.joint;
+  JointReport& jr = std::get<JointReport>(*res_.report);
   double chi2 = 0.0, chi2_inliers = 0.0;
   int n_inliers = 0;
   const std::unique_ptr<ceres::LossFunction> loss(make_loss());
@@ -420,7 +420,7 @@ Refused JointRun::measure_residuals() {
 }
 
 void JointRun::finish() {
-  const JointReport& jr = *res_.joint;
+  const JointReport& jr = std::get<JointReport>(*res_.report);
   res_.assumptions = {
       options_.soft_iron ? "T a general 3x3 matrix (soft iron fixed to the body absorbed): its split into "
                            "sensitivities, axis "
@@ -457,7 +457,7 @@ void JointRun::finish() {
       fmt::format("started from {}; {} after {} iterations",
                   linear_start_ ? "the closed-form linear solution" : "error separation on mounting 0",
                   jr.termination, jr.iterations));
-  res_.joint->solve_seconds =
+  std::get<JointReport>(*res_.report).solve_seconds =
       std::chrono::duration<double>(std::chrono::steady_clock::now() - started_).count();
   res_.status = St::kOk;
   res_.message =

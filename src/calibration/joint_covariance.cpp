@@ -81,7 +81,7 @@ Refused JointRun::undetermined_parameters(ceres::Covariance& covariance,
         std::find(weak.begin(), weak.end(), names[std::size_t(c)]) == weak.end())
       weak.push_back(names[std::size_t(c)]);
   if (weak.empty()) weak.push_back("some parameter");
-  const JointReport& jr = *res_.joint;
+  const JointReport& jr = std::get<JointReport>(*res_.report);
   return Refusal{St::kNotIdentifiable,
                  fmt::format("the session does not determine {} at the solution (the Jacobian is rank "
                              "deficient along {}){}",
@@ -216,7 +216,7 @@ Refused JointRun::check_declination() {
                           "deg accepted), with chi2 per dof {:.3g}: the positions and the fit's "
                           "misfit leave north unknown",
                           c.field.declination_deg, D_std, limits.max_declination_std_deg,
-                          res_.joint->chi2_dof),
+                          std::get<JointReport>(*res_.report).chi2_dof),
         {"", 0, 0, "field_D"}};
   return {};
 }

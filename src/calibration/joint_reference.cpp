@@ -378,7 +378,7 @@ Refused JointReferenceRun::check_identifiability() {
 Refused JointReferenceRun::solve() {
   const ceres::Solver::Options so = joint_solver_options(options_.max_iterations, kReferenceTolerances);
   ceres::Solver::Summary summary;
-  JointReport& jr = res_.joint.emplace();
+  JointReport& jr = res_.report->emplace<JointReport>();
   jr_ = &jr;
   jr.loss = options_.loss;
   jr.soft_iron = true;

@@ -156,8 +156,8 @@ Compass perturbed_compass(const Compass& base, std::uint64_t seed) {
 }
 
 bool is_platform_method(const std::string& method) {
-  const std::string name = split_entry(method).first;
-  return name == "error-separation" || name == "joint";
+  const MethodInfo* info = find_method(split_entry(method).first);
+  return info && info->session == SessionKind::kPlatform;
 }
 
 bool StudyOptions::validate(std::string* error) const {
@@ -257,7 +257,7 @@ Study run_study(const Compass& base, const StudyOptions& options) {
   for (int m = 0; m < n_methods; ++m) {
     MethodStudy ms;
     ms.method = options.methods[std::size_t(m)];
-    ms.session = is_platform_method(ms.method) ? "platform" : "handheld";
+    ms.session = to_string(find_method(split_entry(ms.method).first)->session);
     std::vector<const std::vector<double>*> hl, ht, ha, fl, ft, fa;
     std::vector<double> bias, matrix, incl, acc_off, acc_mat, seconds;
     for (int t = 0; t < options.trials; ++t) {

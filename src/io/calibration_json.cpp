@@ -1,6 +1,7 @@
 #include "compasscal/io/calibration_json.hpp"
 
 #include "compasscal/calibration/error_separation.hpp"
+#include "compasscal/calibration/method_report.hpp"
 
 #include "compasscal/io/compass_json.hpp"
 #include "compasscal/io/errors.hpp"
@@ -240,13 +241,24 @@ std::string calibration_to_json(const CalibrationResult& r,
   quality["repeats_averaged"] = {{"min", q.repeats_min}, {"max", q.repeats_max}};
   quality["mag_noise_lsb"] = q.mag_noise_lsb;
   quality["acc_noise_lsb"] = q.acc_noise_lsb;
-  if (r.error_separation)
-    add_error_separation_quality(*r.error_separation, &quality);
-  else if (r.parameters.size() >= kCoreParameterCount)
-    add_covariance_quality(r, &quality);
-  if (r.parameters.size() > 0) quality["parameters"] = parameters_json(r.parameters);
-  if (r.joint) quality["joint"] = joint_json(*r.joint);
-  if (r.handheld) quality["handheld"] = handheld_json(*r.handheld);
+  const auto add_common = [&] {
+    if (r.parameters.size() >= kCoreParameterCount) add_covariance_quality(r, &quality);
+    if (r.parameters.size() > 0) quality["parameters"] = parameters_json(r.parameters);
+  };
+  std::visit(Overloaded{[&](std::monostate) { add_common(); },
+                        [&](const ErrorSeparationReport& es) {
+                          add_error_separation_quality(es, &quality);
+                          if (r.parameters.size() > 0) quality["parameters"] = parameters_json(r.parameters);
+                        },
+                        [&](const JointReport& jr) {
+                          add_common();
+                          quality["joint"] = joint_json(jr);
+                        },
+                        [&](const HandheldReport& h) {
+                          add_common();
+                          quality["handheld"] = handheld_json(h);
+                        }},
+             *r.report);
   quality["repeat_disagreement"] = repeat_disagreement_json(q);
   extra["quality"] = quality;
   extra["assumptions"] = r.assumptions;
@@ -364,19 +376,36 @@ std::optional<CalibrationUncertainty> uncertainty_from_calibration_json(const st
 
 namespace {
 
+/// The method's report as the summary reads it: at most one set.
+struct SummaryReports {
+  const ErrorSeparationReport* error_separation = nullptr;
+  const JointReport* joint = nullptr;
+  const HandheldReport* handheld = nullptr;
+};
+
+SummaryReports summary_reports(const MethodReport& report) {
+  SummaryReports s;
+  std::visit(
+      Overloaded{[](std::monostate) {}, [&](const ErrorSeparationReport& es) { s.error_separation = &es; },
+                 [&](const JointReport& j) { s.joint = &j; },
+                 [&](const HandheldReport& h) { s.handheld = &h; }},
+      report);
+  return s;
+}
+
 /// The first lines: the method and its message, what the +- mean, and the field.
-std::string summary_heading(const CalibrationResult& r, const std::string& unit) {
+std::string summary_heading(const CalibrationResult& r, const SummaryReports& m, const std::string& unit) {
   const Compass& c = r.compass;
   const ParameterVector& pv = r.parameters;
   std::string s = fmt::format("{}: {}\n", r.method, r.message);
-  if (r.joint)
+  if (m.joint)
     s +=
         "  (+- : 1-sigma from the fit's covariance, with the platform errors it estimated; those it held add "
         "to it)\n";
   else
     s += "  (+- : 1-sigma from the noise alone; a platform's own errors, unknown to the method, add to it)\n";
-  if (r.handheld)
-    s += r.handheld->dip_measured
+  if (m.handheld)
+    s += m.handheld->dip_measured
              ? fmt::format(
                    "  field: I = {:.3f} +- {:.3f} deg from the field-gravity angle (D not observable "
                    "by hand: held at 0); T in {} per local field magnitude\n",
@@ -389,19 +418,19 @@ std::string summary_heading(const CalibrationResult& r, const std::string& unit)
     s += fmt::format("  field: D = {:.3f} +- {:.3f} deg, I = {:.3f} +- {:.3f} deg (relative to the {})\n",
                      c.field.declination_deg, pv.std_dev(kParamD), c.field.inclination_deg,
                      pv.std_dev(kParamI),
-                     r.joint && r.joint->reference_attitudes ? "reference's north" : "platform");
+                     m.joint && m.joint->reference_attitudes ? "reference's north" : "platform");
   return s;
 }
 
 /// The magnetometer's axes: a heading line, then each axis's k (or T's row norm), b, residual and direction.
-std::string summary_axes(const CalibrationResult& r, const std::string& unit) {
+std::string summary_axes(const CalibrationResult& r, const SummaryReports& m, const std::string& unit) {
   const Compass& c = r.compass;
   const ParameterVector& pv = r.parameters;
   std::string s;
-  const bool soft = r.joint && r.joint->soft_iron;
+  const bool soft = m.joint && m.joint->soft_iron;
   s += soft ? "  axis   row norm of T         b (LSB)            residual  unit row of T against x_b y_b z_b "
               "(deg)\n"
-       : r.handheld
+       : m.handheld
            ? fmt::format(
                  "  axis   k ({} per |H|)       b ({})            residual  axis angles to x_b y_b "
                  "z_b (deg)\n"
@@ -421,7 +450,7 @@ std::string summary_axes(const CalibrationResult& r, const std::string& unit) {
                                      pv.std_dev(kParamMagB + i) > 0 ? pv.std_dev(kParamMagB + i) : INFINITY);
     const int dec = std::isfinite(smallest) ? std::clamp(1 - int(std::floor(std::log10(smallest))), 3, 8) : 3;
     const std::string resid =
-        r.error_separation ? fmt::format("{:6.2f}", r.error_separation->response[std::size_t(i)].residual_std)
+        m.error_separation ? fmt::format("{:6.2f}", m.error_separation->response[std::size_t(i)].residual_std)
                            : std::string("     -");
     s += fmt::format(
         "  {}  {:9.{}f} +- {:<6.{}f}  {:9.{}f} +- {:<6.{}f}  {}    {:8.4f} {:8.4f} {:8.4f}  (+- {:.4f})\n",
@@ -485,13 +514,13 @@ std::string summary_handheld(const HandheldReport& h, const ParameterVector& pv)
 }
 
 /// The noise: the fit's for a hand-held session or reference attitudes, else the repeats'.
-std::string summary_noise(const CalibrationResult& r, const std::string& unit) {
+std::string summary_noise(const CalibrationResult& r, const SummaryReports& m, const std::string& unit) {
   const CalibrationQuality& q = r.quality;
   std::string s;
-  if (r.handheld) {
+  if (m.handheld) {
     // A hand-held session has no repeated positions: the noise is the fit's (the pose segments' repeats,
     // where there are poses, are given beside it).
-    const HandheldReport& h = *r.handheld;
+    const HandheldReport& h = *m.handheld;
     s += fmt::format(
         "  noise: magnetometer {:.3g} {} from the fit's residuals (robust sigma of the readings' geometric "
         "distance to the fitted {}){}{}\n",
@@ -508,7 +537,7 @@ std::string summary_noise(const CalibrationResult& r, const std::string& unit) {
           100 * h.systematic_sigma, h.correlation_inflation);
     return s;
   }
-  if (r.joint && r.joint->reference_attitudes) {
+  if (m.joint && m.joint->reference_attitudes) {
     s += fmt::format("  noise: magnetometer {:.3g} LSB per reading from the fit's robust scatter\n",
                      q.mag_noise_lsb);
     return s;
@@ -527,10 +556,11 @@ std::string summary_noise(const CalibrationResult& r, const std::string& unit) {
 
 std::string calibration_summary(const CalibrationResult& r, const std::string& mag_unit) {
   const std::string unit = mag_unit.empty() ? std::string("LSB") : mag_unit;
-  std::string s = summary_heading(r, unit) + summary_axes(r, unit);
-  if (r.joint) s += summary_joint(*r.joint, r.parameters);
-  if (r.handheld) s += summary_handheld(*r.handheld, r.parameters);
-  s += summary_noise(r, unit);
+  const SummaryReports m = summary_reports(*r.report);
+  std::string s = summary_heading(r, m, unit) + summary_axes(r, m, unit);
+  if (m.joint) s += summary_joint(*m.joint, r.parameters);
+  if (m.handheld) s += summary_handheld(*m.handheld, r.parameters);
+  s += summary_noise(r, m, unit);
   for (const auto& n : r.notes) s += "  note: " + n + "\n";
   return s;
 }

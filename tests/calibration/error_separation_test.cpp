@@ -165,11 +165,11 @@ TEST(ErrorSeparation, AKnownImperfectPlatformIsUsedByEveryStep) {
   const CalibrationResult r = ErrorSeparationCalibrator(o).calibrate(s);
   ASSERT_TRUE(r.ok()) << r.message;
   expect_recovers(r.compass, truth, 1e-5, 1e-6);
-  for (int i = 0; i < 3; ++i) EXPECT_LT(r.error_separation->response[i].residual_std, 1e-6);
+  for (int i = 0; i < 3; ++i) EXPECT_LT(report_of<ErrorSeparationReport>(r)->response[i].residual_std, 1e-6);
   // Without the platform model the same data leave visible misfit.
   const CalibrationResult naive = ErrorSeparationCalibrator().calibrate(s);
   ASSERT_TRUE(naive.ok()) << naive.message;
-  EXPECT_GT(naive.error_separation->response[0].residual_std, 1.0);
+  EXPECT_GT(report_of<ErrorSeparationReport>(naive)->response[0].residual_std, 1.0);
   bool misfit_noted = false;
   for (const auto& n : naive.notes)
     misfit_noted |= n.find("misfit the model beyond their noise") != std::string::npos;
@@ -183,7 +183,7 @@ TEST(ErrorSeparation, AHandSetPlatformsSettingErrorsKeepTheSweeps) {
   const Session s = simulate(truth, default_plan(), {5, 8});
   const CalibrationResult r = ErrorSeparationCalibrator().calibrate(s);
   ASSERT_TRUE(r.ok()) << r.message;
-  EXPECT_EQ(r.error_separation->sweeps.size(), 3u);
+  EXPECT_EQ(report_of<ErrorSeparationReport>(r)->sweeps.size(), 3u);
   EXPECT_NEAR(r.compass.field.declination_deg, 2.7, 0.1);
   EXPECT_NEAR(r.compass.field.inclination_deg, 44.1, 0.1);
   for (int i = 0; i < 3; ++i) {

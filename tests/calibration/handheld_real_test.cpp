@@ -175,7 +175,7 @@ std::map<std::string, MethodFigures> heading_table(const Distortion& d, std::vec
       const MagnetometerModel mag = r.compass.mag;
       table[method].rms.push_back(heading_rms([&](const Vec3& m) { return mag.correct(m); }, k, eval));
       if (method == "auto") {
-        ++(*chosen)[r.handheld->model];
+        ++(*chosen)[report_of<HandheldReport>(r)->model];
         for (int i = 0; i < 3; ++i)
           z->push_back({r.compass.mag.bias_lsb[i] - d.b[i], r.parameters.std_dev(kParamMagB + i)});
       }
@@ -323,8 +323,8 @@ TEST(HandheldRealRecordings, AlignmentTheDataCannotDetermineIsRefused) {
   // Not aligned, no dip is claimed.
   const CalibrationResult plain = calibrate("ellipsoid-ml", s);
   ASSERT_TRUE(plain.ok()) << plain.message;
-  EXPECT_FALSE(plain.handheld->dip_measured);
-  EXPECT_TRUE(std::isnan(plain.handheld->dip_deg));
+  EXPECT_FALSE(report_of<HandheldReport>(plain)->dip_measured);
+  EXPECT_TRUE(std::isnan(report_of<HandheldReport>(plain)->dip_deg));
 }
 
 // A known offset and the attitudes thinned to the field's directions within a cap of about 45 % of the
@@ -348,7 +348,8 @@ TEST(HandheldRealRecordings, PartialCoverageOffsetNoWorseThanTheSphere) {
     ASSERT_TRUE(a.ok() && sp.ok()) << a.message << " / " << sp.message;
     const double ea = (a.compass.mag.bias_lsb - d.b).norm(), es = (sp.compass.mag.bias_lsb - d.b).norm();
     std::printf("[broad partial trial %02d] coverage %.2f, auto %s: offset error %.2f uT, sphere %.2f uT\n",
-                k, a.handheld->coverage, a.handheld->model.c_str(), ea, es);
+                k, report_of<HandheldReport>(a)->coverage, report_of<HandheldReport>(a)->model.c_str(), ea,
+                es);
     ss_auto += ea * ea, ss_sphere += es * es, ++n;
   }
   const double rms_auto = std::sqrt(ss_auto / n), rms_sphere = std::sqrt(ss_sphere / n);

@@ -107,8 +107,8 @@ TEST(HandheldMethods, RefuseWithAReason) {
   // Without the accelerometer the default is not to align, and says why.
   r = run("ellipsoid-ml", s);
   ASSERT_TRUE(r.ok()) << r.message;
-  EXPECT_FALSE(r.handheld->aligned);
-  EXPECT_NE(r.handheld->align_reason.find("no accelerometer"), std::string::npos);
+  EXPECT_FALSE(report_of<HandheldReport>(r)->aligned);
+  EXPECT_NE(report_of<HandheldReport>(r)->align_reason.find("no accelerometer"), std::string::npos);
   // All readings in one plane: no sphere.
   Session flat = s;
   for (std::size_t i = 0; i < flat.readings.size(); ++i)
@@ -149,9 +149,9 @@ TEST(HandheldMethods, AlignedEllipsoidMlRecoversTheTruthAtAllAttitudes) {
     const Session s = simulate_handheld(truth, ho).session;
     const CalibrationResult r = run("ellipsoid-ml", s);
     ASSERT_TRUE(r.ok()) << name << ": " << r.message;
-    EXPECT_TRUE(r.handheld->aligned);
-    EXPECT_EQ(r.handheld->accel_protocol, "six-poses");
-    EXPECT_EQ(r.handheld->heading_frame, "case");
+    EXPECT_TRUE(report_of<HandheldReport>(r)->aligned);
+    EXPECT_EQ(report_of<HandheldReport>(r)->accel_protocol, "six-poses");
+    EXPECT_EQ(report_of<HandheldReport>(r)->heading_frame, "case");
     EXPECT_NEAR(r.compass.field.inclination_deg, truth.field.inclination_deg, 1e-6) << name;
     // T is the truth's in units of the field's magnitude; b exactly.
     const Mat3 T_true = truth.mag.matrix() * truth.field.magnitude;
@@ -160,7 +160,7 @@ TEST(HandheldMethods, AlignedEllipsoidMlRecoversTheTruthAtAllAttitudes) {
     EXPECT_NEAR((r.compass.acc.matrix - truth.acc.matrix).norm() / truth.acc.matrix.norm(), 0.0, 1e-9);
     EXPECT_LT(max_heading_error_all_attitudes(r.compass, truth, 2000, 3), 1e-5) << name;
     EXPECT_EQ(r.parameters.names.size(), std::size_t(kCoreParameterCount + 3));
-    EXPECT_LT(r.handheld->magnitude_spread, 1e-6);
+    EXPECT_LT(report_of<HandheldReport>(r)->magnitude_spread, 1e-6);
   }
 }
 
@@ -173,9 +173,9 @@ TEST(HandheldMethods, UnalignedEllipsoidCannotSeeTheRotation) {
   for (const std::string method : {"ellipsoid", "ellipsoid-ml"}) {
     const CalibrationResult r = run(method, s, "none");
     ASSERT_TRUE(r.ok()) << r.message;
-    EXPECT_FALSE(r.handheld->aligned);
+    EXPECT_FALSE(report_of<HandheldReport>(r)->aligned);
     // The ellipsoid is exact: every reading on the unit sphere ...
-    EXPECT_LT(r.handheld->magnitude_spread, 1e-7) << method;
+    EXPECT_LT(report_of<HandheldReport>(r)->magnitude_spread, 1e-7) << method;
     // ... yet heading is off by about the triad's rotation (1-2 deg on the paper's compass).
     const double e = max_heading_error_all_attitudes(r.compass, truth, 2000, 3);
     EXPECT_GT(e, 0.3) << method;
@@ -197,9 +197,9 @@ TEST(HandheldMethods, WithoutPosesHeadingIsRelativeToTheAccelerometer) {
   const Session s = simulate_handheld(truth, ho).session;
   const CalibrationResult r = run("ellipsoid-ml", s);
   ASSERT_TRUE(r.ok()) << r.message;
-  EXPECT_EQ(r.handheld->accel_protocol, "static-readings");
-  EXPECT_EQ(r.handheld->heading_frame, "accelerometer-axes");
-  EXPECT_EQ(r.handheld->static_readings, 300);
+  EXPECT_EQ(report_of<HandheldReport>(r)->accel_protocol, "static-readings");
+  EXPECT_EQ(report_of<HandheldReport>(r)->heading_frame, "accelerometer-axes");
+  EXPECT_EQ(report_of<HandheldReport>(r)->static_readings, 300);
   bool said = false;
   for (const std::string& n : r.notes) said |= n.find("relative to the accelerometer's own axes") != n.npos;
   EXPECT_TRUE(said);
@@ -239,10 +239,10 @@ TEST(HandheldMethods, RestsBetweenTurnsAreTheReadingsAtRest) {
     }
     for (const std::string rule : {"auto", "segments"}) {
       ASSERT_TRUE(out[rule].ok()) << rule << ": " << out[rule].message;
-      ASSERT_TRUE(out[rule].handheld->aligned) << rule;
+      ASSERT_TRUE(report_of<HandheldReport>(out[rule])->aligned) << rule;
     }
-    const HandheldReport& seg = *out["auto"].handheld;
-    EXPECT_EQ(seg.static_readings, out["segments"].handheld->static_readings);
+    const HandheldReport& seg = *report_of<HandheldReport>(out["auto"]);
+    EXPECT_EQ(seg.static_readings, report_of<HandheldReport>(out["segments"])->static_readings);
     // 40 rests found (a rest may take in the first step of a turn, or be cut in two by the 6 sigma band).
     EXPECT_GE(seg.static_segments, 40);
     EXPECT_LE(seg.static_segments, 44);
@@ -263,9 +263,9 @@ TEST(HandheldMethods, RestsBetweenTurnsAreTheReadingsAtRest) {
       EXPECT_NE(all.message.find("the accelerometer is moving there"), std::string::npos) << all.message;
     } else {
       ASSERT_TRUE(all.ok()) << all.message;
-      EXPECT_GE(all.handheld->static_readings, seg.static_readings + turning_pass / 2);
-      EXPECT_GT(all.handheld->dip_spread_deg, 1.5 * seg.dip_spread_deg);
-      EXPECT_EQ(all.handheld->accel_protocol, "static-readings");
+      EXPECT_GE(report_of<HandheldReport>(all)->static_readings, seg.static_readings + turning_pass / 2);
+      EXPECT_GT(report_of<HandheldReport>(all)->dip_spread_deg, 1.5 * seg.dip_spread_deg);
+      EXPECT_EQ(report_of<HandheldReport>(all)->accel_protocol, "static-readings");
     }
     const double e_seg = max_heading_error_all_attitudes(out["auto"].compass, truth, 2000, 5);
     std::printf(
@@ -287,8 +287,8 @@ TEST(HandheldMethods, RestsBetweenTurnsAreTheReadingsAtRest) {
   const CalibrationResult r =
       make_calibrator("ellipsoid-ml", mo, &error)->calibrate(simulate_handheld(truth, single).session);
   ASSERT_TRUE(r.ok()) << r.message;
-  EXPECT_EQ(r.handheld->static_segments, 0);
-  EXPECT_FALSE(r.handheld->aligned) << "no reading at rest, so no alignment";
+  EXPECT_EQ(report_of<HandheldReport>(r)->static_segments, 0);
+  EXPECT_FALSE(report_of<HandheldReport>(r)->aligned) << "no reading at rest, so no alignment";
 }
 
 /// HH5b: the standard errors carry the accelerometer's uncertainty. With a noisy accelerometer and few
@@ -348,9 +348,9 @@ TEST(HandheldMethods, PosesPlacedTwiceCancelTheSurfaceTilt) {
   ho.pose_twice = true;
   const CalibrationResult twice = run("ellipsoid-ml", simulate_handheld(truth, ho).session);
   ASSERT_TRUE(once.ok() && twice.ok()) << once.message << twice.message;
-  EXPECT_EQ(once.handheld->accel_protocol, "six-poses");
-  EXPECT_EQ(twice.handheld->accel_protocol, "six-poses-twice");
-  EXPECT_NEAR(twice.handheld->surface_tilt_deg, 0.5, 1e-3);
+  EXPECT_EQ(report_of<HandheldReport>(once)->accel_protocol, "six-poses");
+  EXPECT_EQ(report_of<HandheldReport>(twice)->accel_protocol, "six-poses-twice");
+  EXPECT_NEAR(report_of<HandheldReport>(twice)->surface_tilt_deg, 0.5, 1e-3);
   const double e_once = max_heading_error_all_attitudes(once.compass, truth, 2000, 3);
   const double e_twice = max_heading_error_all_attitudes(twice.compass, truth, 2000, 3);
   EXPECT_GT(e_once, 0.05);
@@ -365,15 +365,15 @@ TEST(HandheldMethods, SphereAndAutoOnPartialCoverage) {
   const Session s = simulate_handheld(truth, ho).session;
   const CalibrationResult sphere = run("sphere", s, "none");
   ASSERT_TRUE(sphere.ok()) << sphere.message;
-  EXPECT_EQ(sphere.handheld->model, "sphere");
-  EXPECT_LT(sphere.handheld->coverage, 0.85);
-  EXPECT_FALSE(sphere.handheld->missing_directions.empty());
+  EXPECT_EQ(report_of<HandheldReport>(sphere)->model, "sphere");
+  EXPECT_LT(report_of<HandheldReport>(sphere)->coverage, 0.85);
+  EXPECT_FALSE(report_of<HandheldReport>(sphere)->missing_directions.empty());
   const CalibrationResult a = run("auto", s);
   ASSERT_TRUE(a.ok()) << a.message;
-  EXPECT_FALSE(a.handheld->auto_reason.empty());
+  EXPECT_FALSE(report_of<HandheldReport>(a)->auto_reason.empty());
   const double e_sphere = (sphere.compass.mag.bias_lsb - truth.mag.bias_lsb).norm();
   const double e_auto = (a.compass.mag.bias_lsb - truth.mag.bias_lsb).norm();
-  EXPECT_LE(e_auto, e_sphere * 1.05) << a.handheld->auto_reason;
+  EXPECT_LE(e_auto, e_sphere * 1.05) << report_of<HandheldReport>(a)->auto_reason;
 }
 
 /// The CK-Explorer log (../shared/data/ck-explorer-acc-mag, acc in g with +1 g on the axis pointing down ...
@@ -419,13 +419,13 @@ TEST(HandheldMethods, RealLogCkExplorer) {
     const CalibrationResult none = run(method, s, "none");
     const CalibrationResult accel = run(method, s, "accel");
     ASSERT_TRUE(none.ok()) << none.message;
-    EXPECT_LE(none.handheld->magnitude_spread, 0.015) << method;
+    EXPECT_LE(report_of<HandheldReport>(none)->magnitude_spread, 0.015) << method;
     // Without times, its readings at rest are taken by |f| alone, and the field-gravity angle scatters over
     // them by 2.3 deg: they were in motion, so the alignment is refused with that reason (HH7, HH9).
     EXPECT_EQ(accel.status, CalibrationStatus::kNotIdentifiable) << accel.message;
     EXPECT_NE(accel.message.find("in motion"), std::string::npos) << accel.message;
     std::printf("[ck-explorer %s] field magnitude spread %.3f %% (raw %.1f %%); --align accel: %s\n",
-                method.c_str(), 100 * none.handheld->magnitude_spread, 100 * raw_spread,
+                method.c_str(), 100 * report_of<HandheldReport>(none)->magnitude_spread, 100 * raw_spread,
                 accel.message.c_str());
   }
 }
@@ -458,7 +458,7 @@ TEST(HandheldAuto, NoWorseThanTheSphereOrTheDiagonalAtAnyCoverage) {
         const CalibrationResult a = run("auto", s, "none");
         ASSERT_TRUE(a.ok()) << a.message;
         ea += (a.compass.mag.bias_lsb - truth.mag.bias_lsb).squaredNorm() / kSeeds;
-        cells += a.handheld->coverage / kSeeds;
+        cells += report_of<HandheldReport>(a)->coverage / kSeeds;
       }
       std::printf(
           "[auto, %s, body z within %.0f deg of down: field coverage %.2f] offset error RMS: sphere %.2f, "

@@ -136,7 +136,7 @@ TEST_P(JointAcceptance, FiftySeeds) {
     const CalibrationResult es = ErrorSeparationCalibrator().calibrate(s);
     ASSERT_TRUE(es.ok()) << "seed " << seed << ": " << es.message;
     if (cs.mountings) {
-      EXPECT_TRUE(j.joint->platform_held.empty()) << "seed " << seed;
+      EXPECT_TRUE(report_of<JointReport>(j)->platform_held.empty()) << "seed " << seed;
     }
     const Figures fe = figures(es, s, truth), fj = figures(j, s, truth);
     es_ratio.push_back(fe.ratio);

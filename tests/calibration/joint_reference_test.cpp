@@ -56,7 +56,7 @@ TEST(JointReference, RecoversTheTriadsRotationAndTheOffsetFromTheTruth) {
   o.reference_std_deg = 0.2;
   const CalibrationResult r = JointCalibrator(o).calibrate(s);
   ASSERT_TRUE(r.ok()) << r.message;
-  ASSERT_TRUE(r.joint && r.joint->reference_attitudes);
+  ASSERT_TRUE(report_of<JointReport>(r) && report_of<JointReport>(r)->reference_attitudes);
   // T and b against the truth, in units of their standard errors.
   const Mat3 T = r.compass.mag.matrix(), T_true = truth.mag.matrix();
   for (int k = 0; k < 9; ++k) {
@@ -95,8 +95,8 @@ TEST(JointReference, TheWeightsFollowTheScatterAndAWildPointIsDownWeighted) {
   const CalibrationResult r = JointCalibrator(o).calibrate(s);
   ASSERT_TRUE(r.ok()) << r.message;
   EXPECT_NEAR(r.quality.mag_noise_lsb, 3.0, 0.45);  // the robust scatter, not the start's
-  EXPECT_FALSE(r.joint->outliers.empty());
-  EXPECT_LT(r.joint->outliers.front().weight, 0.1);
+  EXPECT_FALSE(report_of<JointReport>(r)->outliers.empty());
+  EXPECT_LT(report_of<JointReport>(r)->outliers.front().weight, 0.1);
   for (int i = 0; i < 3; ++i) EXPECT_NEAR(r.compass.mag.bias_lsb[i], truth.mag.bias_lsb[i], 3.0);
 }
 

@@ -137,7 +137,7 @@ TEST(JointScatter, WeightsFollowTheEnvironmentsScatterNotTheRepeatsNoise) {
   EXPECT_TRUE(said);
   // Few positions down-weighted (the knee at 5 x the real scatter), and D where a fit without loss puts it.
   int low = 0;
-  for (const Outlier& out : r.joint->outliers) low += out.weight < 0.5;
+  for (const Outlier& out : report_of<JointReport>(r)->outliers) low += out.weight < 0.5;
   EXPECT_LE(low, 2);
   o.loss = "none";
   const CalibrationResult plain = JointCalibrator(o).calibrate(s);

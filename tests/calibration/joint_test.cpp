@@ -51,11 +51,13 @@ TEST(Joint, RecoversEveryParameterAndThePlatformErrorsOnNoiseFreeData) {
   EXPECT_NEAR(c.platform.nonperp_xy_deg, truth.platform.nonperp_xy_deg, 1e-6);
   EXPECT_NEAR(c.platform.base_tilt_x_deg, truth.platform.base_tilt_x_deg, 1e-6);
   EXPECT_NEAR(c.platform.base_tilt_y_deg, truth.platform.base_tilt_y_deg, 1e-6);
-  ASSERT_TRUE(r.joint.has_value());
-  EXPECT_THAT(r.joint->platform_freed, ::testing::IsSupersetOf({"nonperp_yz", "nonperp_xz", "nonperp_xy",
-                                                                "base_tilt_x", "base_tilt_y"}));
+  ASSERT_TRUE(report_of<JointReport>(r));
+  EXPECT_THAT(
+      report_of<JointReport>(r)->platform_freed,
+      ::testing::IsSupersetOf({"nonperp_yz", "nonperp_xz", "nonperp_xy", "base_tilt_x", "base_tilt_y"}));
   // One mounting: the mount is confounded with the triads' rotation, so it is held and said so.
-  EXPECT_THAT(r.joint->platform_held, ::testing::ElementsAre("mount_x", "mount_y", "mount_z"));
+  EXPECT_THAT(report_of<JointReport>(r)->platform_held,
+              ::testing::ElementsAre("mount_x", "mount_y", "mount_z"));
   bool said = false;
   for (const auto& n : r.notes) said |= n.find("confounded") != std::string::npos;
   EXPECT_TRUE(said);
@@ -86,9 +88,9 @@ TEST(Joint, ParameterVectorAndCovarianceAreComplete) {
   EXPECT_EQ(p.std_dev(p.index("platform_mount_z")), 0.0);
   EXPECT_GT(p.std_dev(p.index("platform_nonperp_xy")), 0.0);
   // The chi2 of a model that holds is about 1 per degree of freedom.
-  EXPECT_GT(r.joint->chi2_dof, 0.6);
-  EXPECT_LT(r.joint->chi2_dof, 1.6);
-  EXPECT_TRUE(r.joint->outliers.empty());
+  EXPECT_GT(report_of<JointReport>(r)->chi2_dof, 0.6);
+  EXPECT_LT(report_of<JointReport>(r)->chi2_dof, 1.6);
+  EXPECT_TRUE(report_of<JointReport>(r)->outliers.empty());
 }
 
 TEST(Joint, ADisturbedPositionIsNamedAndDoesNotPullTheFit) {
@@ -102,17 +104,18 @@ TEST(Joint, ADisturbedPositionIsNamedAndDoesNotPullTheFit) {
   const CalibrationResult r0 = JointCalibrator().calibrate(clean);
   const CalibrationResult r = JointCalibrator().calibrate(s);
   ASSERT_TRUE(r0.ok() && r.ok()) << r.message;
-  ASSERT_FALSE(r.joint->outliers.empty());
-  EXPECT_EQ(r.joint->outliers.front().position, 17);
-  EXPECT_EQ(r.joint->outliers.front().phase, "sweep_y");
-  EXPECT_LT(r.joint->outliers.front().weight, 0.1);
+  ASSERT_FALSE(report_of<JointReport>(r)->outliers.empty());
+  EXPECT_EQ(report_of<JointReport>(r)->outliers.front().position, 17);
+  EXPECT_EQ(report_of<JointReport>(r)->outliers.front().phase, "sweep_y");
+  EXPECT_LT(report_of<JointReport>(r)->outliers.front().weight, 0.1);
   const Evaluation e0 = evaluate(r0.compass, clean, {&truth, true});
   const Evaluation e = evaluate(r.compass, clean, {&truth, true});
   std::printf(
       "[joint, one position disturbed by 5 %% of the field] own heading error RMS %.4f deg against %.4f "
       "undisturbed (%.2f x); the position's weight %.3f\n",
       e.calibration_error->rms, e0.calibration_error->rms,
-      e.calibration_error->rms / e0.calibration_error->rms, r.joint->outliers.front().weight);
+      e.calibration_error->rms / e0.calibration_error->rms,
+      report_of<JointReport>(r)->outliers.front().weight);
   EXPECT_LT(e.calibration_error->rms, 1.5 * e0.calibration_error->rms)
       << e.calibration_error->rms << " against " << e0.calibration_error->rms;
   // Without the robust loss the same position pulls the fit.
@@ -167,7 +170,7 @@ TEST(Joint, SoftIronIsAbsorbedAndSaidToBeInseparable) {
   o.soft_iron = true;
   const CalibrationResult r = JointCalibrator(o).calibrate(s);
   ASSERT_TRUE(r.ok()) << r.message;
-  EXPECT_TRUE(r.joint->soft_iron);
+  EXPECT_TRUE(report_of<JointReport>(r)->soft_iron);
   // The whole matrix T = Mk Mo S is found (to the noise: about 0.26 LSB of 3200 per element, 2.4e-4 of |T| in
   // all for 5 repeats), not its factors.
   EXPECT_LT((r.compass.mag.matrix() - truth.mag.matrix()).norm() / truth.mag.matrix().norm(), 4e-4);

@@ -96,7 +96,7 @@ TEST(Design, ADesignedPlanCalibratesToAboutTheHeadingErrorItPredicts) {
     const Session s = simulate(truth, plan, {o.repeats, std::uint64_t(seed)});
     const CalibrationResult r = JointCalibrator().calibrate(s);
     ASSERT_TRUE(r.ok()) << "seed " << seed << ": " << r.message;
-    EXPECT_TRUE(r.joint->platform_held.empty()) << "seed " << seed;
+    EXPECT_TRUE(report_of<JointReport>(r)->platform_held.empty()) << "seed " << seed;
     const Evaluation ev = evaluate(r.compass, s, {&truth, true});
     meas2 += ev.calibration_error->rms * ev.calibration_error->rms / kSeeds;
   }

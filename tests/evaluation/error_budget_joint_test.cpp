@@ -59,8 +59,8 @@ TEST(ErrorBudgetJoint, EstimatedPlatformErrorsComeFromTheCovarianceHeldOnesGetTh
     u.platform_std_deg = 1.0;
     const ErrorBudget b_large = predict_error_budget(r.compass, u, ev, true);
     ASSERT_TRUE(b.platform_in_covariance);
-    EXPECT_EQ(b.platform_held, r.joint->platform_held);
-    EXPECT_EQ(b.platform_estimated, r.joint->platform_freed);
+    EXPECT_EQ(b.platform_held, report_of<JointReport>(r)->platform_held);
+    EXPECT_EQ(b.platform_estimated, report_of<JointReport>(r)->platform_freed);
     // The estimated errors' share is from the covariance: > 0 against the platform reference.
     EXPECT_GT(b.rows.front().group_rms_deg[int(BudgetGroup::kPlatform)], 0.0);
     if (mountings) {

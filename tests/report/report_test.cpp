@@ -275,14 +275,14 @@ TEST(Report, PrintsTheEvaluationsNumbers) {
   const html::Table budget = html::table(*page, "Predicted and measured heading error");
   EXPECT_TRUE(prints(cell_numbers(budget, "all positions", "predicted RMS"), f.budget.predicted_rms_deg, 3));
   // Parameters with their standard errors, from the calibration file's quality.
-  const LinearFit& kx = f.result.error_separation->response[0];
+  const LinearFit& kx = report_of<ErrorSeparationReport>(f.result)->response[0];
   const html::Table response = html::table(*page, "Magnetometer response");
   EXPECT_TRUE(
       prints_with_std(cell_numbers(response, "x", "sensitivity k (LSB/He)"), kx.slope, kx.slope_std, 3));
   const html::Table field = html::table(*page, "Field");
   EXPECT_TRUE(prints_with_std(cell_numbers(field, "declination D", "value"),
                               f.result.compass.field.declination_deg,
-                              f.result.error_separation->declination_std_deg, 4));
+                              report_of<ErrorSeparationReport>(f.result)->declination_std_deg, 4));
   // Attitude labels, the deviation card's explanation, provenance.
   EXPECT_TRUE(
       has_label(html::table(*page, "Heading error by attitude and stage"), "pitch 30\u00b0, roll -30\u00b0"));
@@ -390,7 +390,7 @@ TEST(Report, EscapesTextFromTheInputs) {
 /// harmonic fit or per-axis line residuals (io/calibration_json.cpp, its branch for any other method).
 std::string file_without_error_separation(const CalibrationResult& r) {
   CalibrationResult other = r;
-  other.error_separation.reset();
+  *other.report = std::monostate{};
   other.method = "some-method";
   return io::calibration_to_json(other, {{"session", "paper.csv"}});
 }
@@ -567,7 +567,7 @@ TEST(ReportJoint, RendersTheBlockTheCalibrationWriterWrites) {
   // writer cannot drift apart.
   const Fixture& f = fixture();
   CalibrationResult r = f.result;
-  r.error_separation.reset();
+  *r.report = std::monostate{};
   r.method = "joint";
   JointReport jr;
   jr.termination = "CONVERGENCE";
@@ -579,7 +579,7 @@ TEST(ReportJoint, RendersTheBlockTheCalibrationWriterWrites) {
   jr.platform_freed = {"nonperp_xy"};
   jr.mountings = {"0"};
   jr.outliers.push_back({23, "cal-x", "0", 99, 8.25, 0.125});
-  r.joint = jr;
+  *r.report = jr;
   ParameterVector& pv = r.parameters;
   const int n = pv.size();
   pv.names.push_back("platform_nonperp_xy");

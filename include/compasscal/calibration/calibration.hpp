@@ -4,9 +4,6 @@
 // was assumed and how good it is. Data that cannot determine the parameters is an expected outcome: ok =
 // false and a message that says what is missing and which phase of the protocol would supply it.
 
-#include "compasscal/calibration/accelerometer.hpp"
-#include "compasscal/calibration/harmonic.hpp"
-#include "compasscal/calibration/response.hpp"
 #include "compasscal/core/model.hpp"
 #include "compasscal/core/session.hpp"
 
@@ -25,12 +22,6 @@ struct RepeatSpread {
   int repeats = 0;
   Vec3 mag_std_lsb = Vec3::Zero();  ///< sample standard deviation of the repeats, per axis
   Vec3 acc_std_lsb = Vec3::Zero();
-};
-
-/// Step (a) per sweep: the harmonic fit of each sensor axis.
-struct SweepReport {
-  Sweep sweep;
-  std::array<HarmonicFit, 3> axes;
 };
 
 /// What became of a calibration (as Ceres's Solver::Summary reports a solve): the CLI maps it to the exit
@@ -107,103 +98,27 @@ struct CalibrationQuality {
   std::vector<RepeatSpread> repeats;
 };
 
-/// The error-separation method's own report: its steps' fits.
-struct ErrorSeparationReport {
-  std::array<LinearFit, 3> response;  ///< step (c): k, b per axis with standard errors
-  Vec3 axis_std_deg = Vec3::Zero();   ///< step (b): 1-sigma angular uncertainty of each sensor axis
-  double declination_std_deg = 0.0, inclination_std_deg = 0.0;
-  Vec3 harmonic_gain_lsb = Vec3::Zero();  ///< |k_i u_i| from the harmonics: a cross-check of k from step (c)
-  std::vector<SweepReport> sweeps;
-  double harmonic_chi2_dof = 0.0;  ///< step (b) misfit per degree of freedom (about 1 when the model holds)
-  std::optional<AccelCalibrationResult> acc;
-};
+struct MethodReport;  // method_report.hpp
 
-/// A position the joint fit's robust loss down-weighted.
-struct Outlier {
-  int position = 0;
-  std::string phase;
-  std::string mounting;
-  std::size_t line = 0;
-  double normalised_residual = 0.0;  ///< RMS residual of the position in units of its noise
-  double weight = 1.0;               ///< the robust loss's weight at the solution (1: a normal position)
-};
+/// A method's own report held by value (a copy copies it); its type is complete where method_report.hpp is
+/// included, so that the interface does not bring every method's types into every user of it. A new or
+/// moved-from box holds std::monostate.
+class MethodReportBox {
+ public:
+  MethodReportBox() noexcept;
+  MethodReportBox(const MethodReportBox& other);
+  MethodReportBox(MethodReportBox&& other) noexcept;
+  MethodReportBox& operator=(const MethodReportBox& other);
+  MethodReportBox& operator=(MethodReportBox&& other) noexcept;
+  ~MethodReportBox();
 
-/// The joint maximum-likelihood method's own report: the solve and what it found.
-struct JointReport {
-  std::string termination;  ///< Ceres's termination type
-  int iterations = 0;
-  double initial_cost = 0.0, final_cost = 0.0;
-  double chi2_dof = 0.0;  ///< sum of squared normalised residuals per degree of freedom (about 1)
-  int residuals = 0, free_parameters = 0;
-  std::string loss;        ///< huber, cauchy or none
-  bool soft_iron = false;  ///< T fitted as a general matrix
-  /// Fitted on reference attitudes in place of encoders (docs/method-joint.md J8): D is then the angle from
-  /// the reference's north to the field's horizontal component; the accelerometer is not estimated.
-  bool reference_attitudes = false;
-  std::vector<std::string> platform_freed;  ///< platform errors estimated (kPlatformErrorNames)
-  std::vector<std::string> platform_held;   ///< held at the assumed value, with the reason in notes
-  std::vector<std::string> mountings;       ///< the mountings in the session
-  std::vector<Outlier> outliers;
-  double solve_seconds = 0.0;
-};
+  MethodReport& operator*();
+  const MethodReport& operator*() const;
+  MethodReport* operator->() { return &**this; }
+  const MethodReport* operator->() const { return &**this; }
 
-/// The hand-held methods (calibration/handheld.hpp, docs/method-handheld.md).
-/// A static pose segment: consecutive readings of one pose name.
-struct PoseSegment {
-  std::string pose;
-  int placement = 0;  ///< 0 for the first segment of that pose, 1 for the second, ...
-  std::size_t first_line = 0;
-  int readings = 0;
-  Vec3 mean_acc = Vec3::Zero(), mean_mag = Vec3::Zero();
-};
-
-/// The hand-held method's own report (`quality.handheld` in the calibration file).
-struct HandheldReport {
-  std::string model;                 ///< none (as recorded), sphere, ellipsoid, ellipsoid-ml
-  std::string auto_reason;           ///< auto: which model and why
-  bool aligned = false;              ///< HH5: the rotation to the accelerometer estimated
-  std::string align_reason;          ///< why aligned or not
-  std::string accel_protocol;        ///< six-poses(-twice), static-segments, static-readings, none
-  std::string heading_frame;         ///< case, accelerometer-axes, magnetometer
-  bool regularised = false;          ///< HH8: the shape held toward the sphere by a prior
-  int samples = 0;                   ///< readings fitted
-  int static_readings = 0;           ///< HH7: readings at rest (the dip constraint's)
-  int static_segments = 0;           ///< HH7: static segments (K6) among the readings outside the poses
-  std::vector<PoseSegment> poses;    ///< HH6
-  double surface_tilt_deg = -1.0;    ///< HH6: fitted tilt of the resting surface; -1 when not fitted
-  double pose_residual_rms_g = 0.0;  ///< HH6: RMS misfit of the pose means
-  double coverage = 0.0;             ///< K1: fraction of the 80 cells with a field direction
-  int coverage_cells = 0, coverage_cells_total = 0;  ///< K1: cells of the field's direction hit, of 80
-  double down_coverage = -1.0;  ///< K1: fraction of the 80 cells of the down direction; -1 without acc
-  std::vector<std::string> missing_directions;       ///< K1: the uncovered regions, advice in words
-  int magnitude_outliers = 0, dip_outliers = 0;      ///< K3, K4: readings beyond 5 robust sigma
-  std::string magnitude_worst_span, dip_worst_span;  ///< K3, K4: the worst segment's time and line span
-  double radius_lsb = 0.0;                           ///< HH2: the sphere's radius
-  double magnitude_spread = 0.0;                     ///< std / mean of the calibrated |h_b| over the readings
-  double dip_deg = 0.0, dip_std_deg = 0.0;           ///< the field's inclination from the field-gravity angle
-  double dip_spread_deg = 0.0;  ///< std of the field-gravity angle over the readings (at rest)
-  double mag_sigma_lsb = 0.0;   ///< HH4: noise of the geometric residual used (robust, from the fit)
-  double dip_sigma_deg = 0.0;   ///< HH5: noise of the angle residual used
-  int downweighted = 0;         ///< readings the robust loss weighed below 0.5
-  std::string termination;      ///< Ceres's termination type (ellipsoid-ml)
-  int iterations = 0;
-  double chi2_dof = 0.0;
-  double solve_seconds = 0.0;
-  bool dip_measured = false;  ///< the dip was estimated from readings at rest (false: dip_deg means nothing)
-  /// HH12: every candidate's score on readings it was not fitted to (time-blocked cross-validation).
-  struct Candidate {
-    std::string model;           ///< none (as recorded), sphere, ellipsoid, ellipsoid-ml
-    double magnitude_rms = NAN;  ///< held-out |h| relative to its mean, RMS (a fraction)
-    double dip_rms_deg = NAN;  ///< held-out field-gravity angle about the fitted dip, RMS; NaN: none at rest
-    bool chosen = false;
-  };
-  std::vector<Candidate> candidates;
-  int balanced_samples = 0;            ///< HH11: readings kept after balancing over the field's directions
-  double systematic_sigma = 0.0;       ///< HH13: the field's unmodelled variation, relative RMS
-  double correlation_inflation = 1.0;  ///< HH13: variance factor for residuals correlated in time
-  double offset_significance = NAN;    ///< HH13: chi^2 of the correction against the readings as recorded
-  double offset_significance_limit = NAN;  ///< its 0.999 quantile
-  double mag_lag_s = NAN;  ///< HH14: magnetometer's lag behind the accelerometer; NaN: not seen
+ private:
+  std::unique_ptr<MethodReport> report_;  ///< nullptr: std::monostate
 };
 
 struct CalibrationResult {
@@ -214,9 +129,7 @@ struct CalibrationResult {
   Compass compass;             ///< the estimated parameters (field: D and I as estimated, magnitude 1 unit)
   ParameterVector parameters;  ///< every estimate with its covariance (empty when the method failed)
   CalibrationQuality quality;
-  std::optional<ErrorSeparationReport> error_separation;
-  std::optional<JointReport> joint;
-  std::optional<HandheldReport> handheld;
+  MethodReportBox report;  ///< the method's own report (method_report.hpp)
   std::vector<std::string> assumptions;
   std::vector<std::string> notes;  ///< what was done beyond the minimum (e.g. extra accelerometer positions)
 

@@ -19,6 +19,7 @@
 // and the field together gives the same outputs); the field unit is the field's own magnitude (|H| = 1).
 
 #include "compasscal/calibration/calibration.hpp"
+#include "compasscal/calibration/method_report.hpp"
 
 namespace compasscal {
 

@@ -22,6 +22,7 @@
 // without an azimuth reference: the result holds D = 0 fixed (zero variance) and says so.
 
 #include "compasscal/calibration/calibration.hpp"
+#include "compasscal/calibration/method_report.hpp"
 
 #include <optional>
 #include <string>

@@ -27,6 +27,7 @@
 
 #include "compasscal/calibration/calibration.hpp"
 #include "compasscal/calibration/error_separation.hpp"
+#include "compasscal/calibration/method_report.hpp"
 
 #include <string>
 #include <vector>
