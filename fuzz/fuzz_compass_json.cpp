@@ -1,7 +1,7 @@
 // libFuzzer harness: the compass and calibration JSON readers (io/compass_json.cpp,
-// io/calibration_json.cpp). Any input either parses or throws InputError; a compass that parses is written
-// and read back.
-#include "compasscal/io/calibration_json.hpp"
+// io/calibration_record.cpp). Any input either parses or throws InputError; a compass that parses is written
+// and read back, and so is a calibration record.
+#include "compasscal/io/calibration_record.hpp"
 #include "compasscal/io/compass_json.hpp"
 #include "compasscal/io/errors.hpp"
 
@@ -22,7 +22,10 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
   } catch (const compasscal::io::InputError&) {
   }
   try {
-    (void)compasscal::io::uncertainty_from_calibration_json(text, "fuzz.json");
+    const compasscal::io::CalibrationRecord record =
+        compasscal::io::calibration_record_from_json(text, "fuzz.json");
+    (void)compasscal::io::uncertainty_of(record);
+    (void)compasscal::io::calibration_record_from_json(compasscal::io::to_json(record), "back");
   } catch (const compasscal::io::InputError&) {
   }
   return 0;

@@ -61,13 +61,13 @@ compasscal_layer(evaluation
 # The files of results sit beside io's in io/ (include/compasscal/io/calibration_json.hpp, evaluation_json.hpp,
 # namespace compasscal::io), a layer above evaluation because they write its types.
 compasscal_layer(results
-  SOURCES io/calibration_json.cpp io/evaluation_json.cpp
+  SOURCES io/calibration_json.cpp io/calibration_record.cpp io/evaluation_json.cpp
   PUBLIC compasscal_io compasscal_evaluation PRIVATE fmt::fmt
   HEADER_ONLY nlohmann_json::nlohmann_json)
 compasscal_layer(report
   SOURCES report/svg_plot.cpp report/calibration_view.cpp report/report_context.cpp report/figures.cpp
           report/tables.cpp report/html_report.cpp
-  PUBLIC compasscal_io compasscal_evaluation PRIVATE fmt::fmt
+  PUBLIC compasscal_results PRIVATE fmt::fmt
   HEADER_ONLY nlohmann_json::nlohmann_json)
 
 # The station's I/O: libserialport and cpp-httplib (Debian: libserialport-dev, libcpp-httplib-dev, which

@@ -29,6 +29,7 @@ set(COMPASSCAL_TEST_SOURCES
   evaluation/method_study_test.cpp
   heading/heading_test.cpp
   heading/batch_test.cpp
+  io/calibration_record_test.cpp
   io/compass_json_test.cpp
   io/csv_test.cpp
   io/csv_handheld_test.cpp

@@ -11,6 +11,7 @@
 #include "compasscal/evaluation/error_budget.hpp"
 #include "compasscal/evaluation/evaluation.hpp"
 #include "compasscal/io/calibration_json.hpp"
+#include "compasscal/io/calibration_record.hpp"
 #include "compasscal/io/compass_json.hpp"
 #include "compasscal/io/csv.hpp"
 #include "compasscal/io/errors.hpp"
@@ -125,10 +126,11 @@ std::string truth_comparison(const Compass& truth, const CalibrationResult& r) {
 }
 
 void add_report(Files& files, const std::string& stem, const Compass& truth, const Run& r,
-                const std::string& cal_json, const std::string& cal_name, const std::string& session_name) {
+                const io::CalibrationRecord& record, const std::string& cal_name,
+                const std::string& session_name) {
   report::ReportInput in;
   in.cal = &r.cal.compass;
-  in.cal_json = cal_json;
+  in.record = &record;
   in.cal_source = cal_name;
   in.session_source = session_name;
   in.truth_source = "truth.json";
@@ -255,7 +257,8 @@ void add_demo(CLI::App& app) {
     const Run run = calibrate_and_evaluate(truth, plan, o->seed, o->platform_std_deg);
     const std::map<std::string, std::string> source{
         {"session", "session.csv"}, {"session_compass", "paper"}, {"session_seed", std::to_string(o->seed)}};
-    const std::string cal_json = io::calibration_to_json(run.cal, source);
+    const io::CalibrationRecord record{run.cal, source, true};
+    const std::string cal_json = io::to_json(record);
     fmt::print("{}\n{}\n", io::calibration_summary(run.cal), truth_comparison(truth, run.cal));
     fmt::print("{}", io::evaluation_table(run.ev, &run.budget));
 
@@ -264,7 +267,7 @@ void add_demo(CLI::App& app) {
                 {"session.csv", io::session_to_csv(run.session)},
                 {"calibration.json", cal_json},
                 {"evaluation.json", io::evaluation_to_json(run.ev, &run.budget)}};
-    add_report(files, "report", truth, run, cal_json, "calibration.json", "session.csv");
+    add_report(files, "report", truth, run, record, "calibration.json", "session.csv");
 
     run_joint_beside(truth, run, o->seed, &files);
     if (o->scenario == "integration") run_integration(truth, plan, run, o->seed, o->platform_std_deg, &files);

@@ -63,9 +63,9 @@ void add_diff(CLI::App& app) {
     // sensor's).
     auto load = [](const std::string& path, bool* general_T) {
       if (auto builtin = builtin_compass(path)) return *builtin;
-      const std::string text = io::read_text(path);  // once: it may be standard input
-      *general_T = io::fitted_general_T(text, io::display_name(path));
-      return load_compass_text(text, path);
+      const io::CalibrationRecord record = load_record_text(io::read_text(path), path);
+      *general_T = io::fitted_general_T(record);
+      return record.result.compass;
     };
     CompareOptions co;
     const Compass a = load(o->a, &co.a_general_T);

@@ -166,8 +166,8 @@ EvaluatedSession load_and_evaluate(const std::string& cal_path, const std::strin
   if (auto builtin = builtin_compass(cal_path)) {
     e.cal = *builtin;
   } else {
-    e.cal_text = io::read_text(cal_path);  // once: it may be standard input
-    e.cal = load_compass_text(e.cal_text, cal_path);
+    e.record = load_record_text(io::read_text(cal_path), cal_path);  // read once: it may be standard input
+    e.cal = e.record->result.compass;
   }
   if (!truth_path.empty()) e.truth = load_compass(truth_path);
   e.session = session ? *session : input.read(session_path);
@@ -178,8 +178,7 @@ EvaluatedSession load_and_evaluate(const std::string& cal_path, const std::strin
   e.ev = evaluate(e.cal, e.session, eo);
   if (e.ev.positions.empty())
     throw CommandFailure(fmt::format("{}: no positions to evaluate", io::display_name(session_path)));
-  if (auto u =
-          e.cal_text.empty() ? std::nullopt : io::uncertainty_from_calibration_json(e.cal_text, cal_path)) {
+  if (auto u = e.record ? io::uncertainty_of(*e.record) : std::nullopt) {
     u->platform_std_deg = platform_std_deg;
     e.budget = predict_error_budget(e.cal, *u, e.ev, !e.truth);
   }

@@ -27,7 +27,7 @@ std::size_t write_report(const EvaluatedSession& e, const std::string& cal_path,
   report::ReportInput in;
   in.verdict = verdict;
   in.cal = &e.cal;
-  in.cal_json = e.cal_text;
+  in.record = e.record ? &*e.record : nullptr;
   in.cal_source = cal_path;
   in.session_source = io::display_name(session_path);
   in.truth_source = truth_path;

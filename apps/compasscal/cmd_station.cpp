@@ -238,7 +238,7 @@ void calibrate_and_judge(const StationOpts& o, const std::string& session_path,
     io::write_standard_output(io::calibration_summary(r) + table);
     return;
   }
-  const auto u = io::uncertainty_from_calibration_json(e.cal_text, cal_path);
+  const auto u = e.record ? io::uncertainty_of(*e.record) : std::nullopt;
   if (!u || !e.budget) throw CommandFailure("station: the calibration file has no uncertainties to judge by");
   const station::UnitFigures figs = station::unit_figures(e.cal, *u, e.ev, *e.budget, int(s.readings.size()),
                                                           int(writer.complete().size()));

@@ -8,6 +8,7 @@
 #include "compasscal/evaluation/calibration_diff.hpp"
 #include "compasscal/evaluation/error_budget.hpp"
 #include "compasscal/evaluation/evaluation.hpp"
+#include "compasscal/io/calibration_record.hpp"
 #include "compasscal/io/csv.hpp"
 #include "compasscal/report/html_report.hpp"
 #include "compasscal/sim/handheld.hpp"
@@ -140,6 +141,8 @@ class ProgressBar {
 Compass load_compass(const std::string& path_or_name);
 /// The same for a compass file's text already read (e.g. from standard input).
 Compass load_compass_text(const std::string& text, const std::string& path);
+/// The calibration file's record from its text (its warnings printed as load_compass's).
+io::CalibrationRecord load_record_text(const std::string& text, const std::string& path);
 
 void add_plan(CLI::App& app);
 void add_simulate(CLI::App& app);
@@ -196,7 +199,7 @@ void require_platform_session(const Session& s, const std::string& path);
 /// its uncertainties, the error budget.
 struct EvaluatedSession {
   Compass cal;
-  std::string cal_text;
+  std::optional<io::CalibrationRecord> record;  ///< the calibration file (none for a built-in compass)
   std::optional<Compass> truth;
   Session session;
   Evaluation ev;

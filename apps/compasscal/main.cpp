@@ -133,6 +133,13 @@ Compass load_compass_text(const std::string& text, const std::string& path) {
   return c;
 }
 
+io::CalibrationRecord load_record_text(const std::string& text, const std::string& path) {
+  std::vector<std::string> warnings;
+  io::CalibrationRecord r = io::calibration_record_from_json(text, io::display_name(path), &warnings);
+  print_warnings(warnings);
+  return r;
+}
+
 }  // namespace compasscal::cli
 
 #ifndef COMPASSCAL_NO_MAIN  // the option-parsing fuzzer (fuzz/fuzz_options.cpp) has a main of its own

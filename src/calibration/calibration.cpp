@@ -47,6 +47,18 @@ const MethodReport& MethodReportBox::operator*() const {
   return report_ ? *report_ : kNone;
 }
 
+SweepSummary summarise(const SweepReport& s) {
+  SweepSummary out;
+  out.turning_axis = s.sweep.turning_axis;
+  out.fixed_enc_deg = s.sweep.fixed_enc_deg;
+  out.fixed_enc_deg[s.sweep.turning_axis] = 0.0;
+  out.phases = s.sweep.phases;
+  out.positions = int(s.sweep.members.size());
+  for (std::size_t i = 0; i < 3; ++i)
+    out.axes[i] = {s.axes[i].max_angle_deg(), s.axes[i].amplitude(), s.axes[i].c0, s.axes[i].residual_std};
+  return out;
+}
+
 int ParameterVector::index(const std::string& name) const {
   for (int i = 0; i < size(); ++i)
     if (names[std::size_t(i)] == name) return i;

@@ -639,6 +639,7 @@ class ErrorSeparationRun {
         for (std::size_t m : s.members) out.push_back(mean_mag_[m][i]);
         sr.axes[i] = fit_harmonic(angle, out);
       }
+      es.sweep_summaries.push_back(summarise(sr));
       es.sweeps.push_back(std::move(sr));
     }
     return std::nullopt;

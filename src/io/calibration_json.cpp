@@ -4,7 +4,6 @@
 #include "compasscal/calibration/method_report.hpp"
 
 #include "compasscal/io/compass_json.hpp"
-#include "compasscal/io/errors.hpp"
 #include "json_input.hpp"
 
 #include <fmt/format.h>
@@ -50,23 +49,23 @@ void add_error_separation_quality(const ErrorSeparationReport& es, json* quality
   quality["field"] = {{"declination_std_deg", es.declination_std_deg},
                       {"inclination_std_deg", es.inclination_std_deg}};
   json sweeps = json::array();
-  for (const SweepReport& s : es.sweeps) {
+  for (const SweepSummary& s : es.sweep_summaries) {
     json ax = json::array();
-    for (int i = 0; i < 3; ++i) {
-      const HarmonicFit& h = s.axes[i];
+    for (std::size_t i = 0; i < 3; ++i) {
+      const SweepSummary::Axis& h = s.axes[i];
       ax.push_back({{"axis", kAxis[i]},
-                    {"max_output_angle_deg", h.max_angle_deg()},
-                    {"amplitude_lsb", h.amplitude()},
-                    {"mean_lsb", h.c0},
-                    {"residual_std_lsb", h.residual_std}});
+                    {"max_output_angle_deg", h.max_output_angle_deg},
+                    {"amplitude_lsb", h.amplitude_lsb},
+                    {"mean_lsb", h.mean_lsb},
+                    {"residual_std_lsb", h.residual_std_lsb}});
     }
     json fixed = json::object();
     for (int k = 0; k < 3; ++k)
-      if (k != s.sweep.turning_axis) fixed[fmt::format("enc_{}_deg", "xyz"[k])] = s.sweep.fixed_enc_deg[k];
-    sweeps.push_back({{"turning_axis", platform_axis_name(s.sweep.turning_axis)},
+      if (k != s.turning_axis) fixed[fmt::format("enc_{}_deg", "xyz"[k])] = s.fixed_enc_deg[k];
+    sweeps.push_back({{"turning_axis", platform_axis_name(s.turning_axis)},
                       {"fixed", fixed},
-                      {"phases", s.sweep.phases},
-                      {"positions", s.sweep.members.size()},
+                      {"phases", s.phases},
+                      {"positions", s.positions},
                       {"axes", ax}});
   }
   quality["sweeps"] = sweeps;
@@ -82,28 +81,22 @@ void add_error_separation_quality(const ErrorSeparationReport& es, json* quality
 /// Any other method's per-axis figures, from the covariance, in the same keys.
 void add_covariance_quality(const CalibrationResult& r, json* quality_out) {
   json& quality = *quality_out;
-  const ParameterVector& pv = r.parameters;
-  auto std_of = [&](const std::string& name) { return pv.std_dev(pv.index(name)); };
-  const Mat3 T = r.compass.mag.matrix();
+  const CovarianceFigures f = covariance_figures(r);
   json axes = json::array();
   for (int i = 0; i < 3; ++i) {
-    const AxisUncertainty a = axis_uncertainty(pv, T, i);
+    const AxisUncertainty& a = f.axes[std::size_t(i)];
     axes.push_back({{"axis", kAxis[i]},
                     {"sensitivity_lsb_per_unit", a.gain},
                     {"sensitivity_std", a.gain_std},
                     {"bias_lsb", r.compass.mag.bias_lsb[i]},
-                    {"bias_std", pv.std_dev(kParamMagB + i)},
+                    {"bias_std", f.bias_std[i]},
                     {"axis_std_deg", a.direction_std_deg}});
   }
   quality["magnetometer"] = {{"axes", axes}};
-  quality["field"] = {{"declination_std_deg", std_of("field_D")}, {"inclination_std_deg", std_of("field_I")}};
-  Mat3 a_std;
-  Vec3 a0_std;
-  for (int i = 0; i < 3; ++i) {
-    for (int j = 0; j < 3; ++j) a_std(i, j) = pv.std_dev(kParamAccA + 3 * i + j);
-    a0_std[i] = pv.std_dev(kParamAccA0 + i);
-  }
-  quality["accelerometer"] = {{"matrix_std", mat(a_std)}, {"offset_std_g", vec(a0_std)}};
+  quality["field"] = {{"declination_std_deg", f.declination_std_deg},
+                      {"inclination_std_deg", f.inclination_std_deg}};
+  quality["accelerometer"] = {{"matrix_std", mat(f.acc_matrix_std)},
+                              {"offset_std_g", vec(f.acc_offset_std_g)}};
 }
 
 /// The parameter vector: names, units, values, standard deviations and covariance.
@@ -267,111 +260,20 @@ std::string calibration_to_json(const CalibrationResult& r,
   return compass_to_json(r.compass, dump_json(extra, -1));
 }
 
-bool fitted_general_T(const std::string& text, const std::string& source) {
-  const json doc = parse_json_input(text, source);
-  if (!doc.is_object() || !doc.contains("quality") || !doc["quality"].is_object()) return false;
-  const json& q = doc["quality"];
-  if (!q.contains("joint") || !q["joint"].is_object() || !q["joint"].contains("soft_iron")) return false;
-  const json& v = q["joint"]["soft_iron"];
-  if (!v.is_boolean())
-    throw InputError::at_path(source, "quality.joint.soft_iron",
-                              fmt::format("true or false is needed, not {}", describe_json(v)));
-  return v.get<bool>();
-}
-
-std::optional<CalibrationUncertainty> uncertainty_from_calibration_json(const std::string& text,
-                                                                        const std::string& source) {
-  const json doc = parse_json_input(text, source);
-  CalibrationUncertainty u;
-  // An uncertainty is a finite number >= 0; anything else in its place is refused, not taken as 0.
-  auto num = [&](const json& j, const char* key) {
-    if (!j.is_object() || !j.contains(key)) return 0.0;
-    const json& v = j[key];
-    if (!v.is_number() || !std::isfinite(v.get<double>()) || v.get<double>() < 0.0)
-      throw InputError::at_path(
-          source, "quality",
-          fmt::format("'{}': an uncertainty must be a finite number >= 0, not {}", key, describe_json(v)));
-    return v.get<double>();
-  };
-  if (!doc.is_object() || !doc.contains("quality") || !doc["quality"].is_object()) return std::nullopt;
-  const Compass cal = compass_from_json(text, source);
-  try {
-    const json& q = doc["quality"];
-    u.mag_noise_lsb = num(q, "mag_noise_lsb");
-    u.acc_noise_lsb = num(q, "acc_noise_lsb");
-    if (q.contains("parameters")) {
-      // The parameter vector with its dense covariance (every method since the joint one).
-      const json& p = q["parameters"];
-      const json& names = p.at("names");
-      const json& value = p.at("value");
-      const json& cov = p.at("covariance");
-      const std::size_t n = names.size();
-      if (n < std::size_t(kCoreParameterCount) || value.size() != n || cov.size() != n)
-        throw InputError::at_path(source, "quality.parameters",
-                                  fmt::format("names, value and covariance must have the same length, at "
-                                              "least {}",
-                                              kCoreParameterCount));
-      ParameterVector& pv = u.parameters;
-      pv.value.resize(Eigen::Index(n));
-      pv.covariance.resize(Eigen::Index(n), Eigen::Index(n));
-      for (std::size_t i = 0; i < n; ++i) {
-        pv.names.push_back(names[i].get<std::string>());
-        pv.value[Eigen::Index(i)] = value[i].get<double>();
-        if (cov[i].size() != n)
-          throw InputError::at_path(source, fmt::format("quality.parameters.covariance[{}]", i),
-                                    fmt::format("a row of {} numbers is needed", n));
-        for (std::size_t j = 0; j < n; ++j)
-          pv.covariance(Eigen::Index(i), Eigen::Index(j)) = cov[i][j].get<double>();
-      }
-      const ParameterVector expected = core_parameters(cal.mag, cal.acc, cal.field);
-      for (int i = 0; i < kCoreParameterCount; ++i)
-        if (pv.names[std::size_t(i)] != expected.names[std::size_t(i)])
-          throw InputError::at_path(source, fmt::format("quality.parameters.names[{}]", i),
-                                    fmt::format("expected \"{}\" (the core parameters come first, in order)",
-                                                expected.names[std::size_t(i)]));
-      if (!pv.covariance.allFinite() || !pv.value.allFinite())
-        throw InputError::at_path(source, "quality.parameters", "a value or covariance is not finite");
-      // A covariance is symmetric with variances >= 0 on its diagonal; anything else is not one.
-      for (Eigen::Index i = 0; i < pv.covariance.rows(); ++i)
-        if (pv.covariance(i, i) < 0.0)
-          throw InputError::at_path(source, fmt::format("quality.parameters.covariance[{}][{}]", i, i),
-                                    "a variance must not be negative");
-      if (!pv.covariance.isApprox(pv.covariance.transpose(), 1e-9))
-        throw InputError::at_path(source, "quality.parameters.covariance", "not symmetric");
-      return u;
-    }
-    // An older file: independent standard errors per axis, as the error-separation method reports them.
-    ErrorSeparationReport es;
-    es.declination_std_deg = q.contains("field") ? num(q["field"], "declination_std_deg") : 0.0;
-    es.inclination_std_deg = q.contains("field") ? num(q["field"], "inclination_std_deg") : 0.0;
-    if (q.contains("magnetometer") && q["magnetometer"].contains("axes") &&
-        q["magnetometer"]["axes"].is_array()) {
-      const json& axes = q["magnetometer"]["axes"];
-      for (std::size_t i = 0; i < std::min<std::size_t>(3, axes.size()); ++i) {
-        es.response[i].intercept_std = num(axes[i], "bias_std");
-        es.response[i].slope_std = num(axes[i], "sensitivity_std");
-        es.axis_std_deg[Eigen::Index(i)] = num(axes[i], "axis_std_deg");
-      }
-    }
-    if (q.contains("accelerometer") && q["accelerometer"].is_object()) {
-      const json& a = q["accelerometer"];
-      AccelCalibrationResult& acc = es.acc.emplace();
-      if (a.contains("matrix_std") && a["matrix_std"].is_array())
-        for (std::size_t i = 0; i < std::min<std::size_t>(3, a["matrix_std"].size()); ++i)
-          for (std::size_t j = 0; j < std::min<std::size_t>(3, a["matrix_std"][i].size()); ++j)
-            if (a["matrix_std"][i][j].is_number())
-              acc.matrix_std(Eigen::Index(i), Eigen::Index(j)) = a["matrix_std"][i][j].get<double>();
-      if (a.contains("offset_std_g") && a["offset_std_g"].is_array())
-        for (std::size_t i = 0; i < std::min<std::size_t>(3, a["offset_std_g"].size()); ++i)
-          if (a["offset_std_g"][i].is_number())
-            acc.offset_std_g[Eigen::Index(i)] = a["offset_std_g"][i].get<double>();
-    }
-    u.parameters = error_separation_parameters(cal, es);
-  } catch (const json::exception& e) {
-    throw InputError::at_path(source, "quality",
-                              fmt::format("not of the calibration file's form: {}", e.what()));
+CovarianceFigures covariance_figures(const CalibrationResult& r) {
+  const ParameterVector& pv = r.parameters;
+  auto std_of = [&](const std::string& name) { return pv.std_dev(pv.index(name)); };
+  const Mat3 T = r.compass.mag.matrix();
+  CovarianceFigures f;
+  for (int i = 0; i < 3; ++i) {
+    f.axes[std::size_t(i)] = axis_uncertainty(pv, T, i);
+    f.bias_std[i] = pv.std_dev(kParamMagB + i);
+    for (int j = 0; j < 3; ++j) f.acc_matrix_std(i, j) = pv.std_dev(kParamAccA + 3 * i + j);
+    f.acc_offset_std_g[i] = pv.std_dev(kParamAccA0 + i);
   }
-  return u;
+  f.declination_std_deg = std_of("field_D");
+  f.inclination_std_deg = std_of("field_I");
+  return f;
 }
 
 namespace {

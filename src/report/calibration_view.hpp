@@ -1,10 +1,12 @@
 #pragma once
-// The report's typed view of a calibration file (docs/formats.md): every key the report reads, looked up in
-// one place (calibration_view), so that the tables and figures read fields, not JSON. The file is read
-// tolerantly: a key that is missing or of the wrong type leaves its field empty (nullopt, an empty list), and
-// the report shows it as not available.
+// The report's view of a calibration record (io/calibration_record.hpp): the figures the tables and figures
+// show, each as the calibration file states it (the method's own from its report, visited; the others' from
+// the covariance, io::covariance_figures). What the record does not have (no record, a compass file without
+// quality, a method without sweeps) leaves its field empty (nullopt, an empty list), and the report shows it
+// as not available or leaves its section out.
 
 #include "compasscal/core/model.hpp"
+#include "compasscal/io/calibration_record.hpp"
 
 #include <Eigen/Core>
 
@@ -89,13 +91,12 @@ struct CalibrationView {
   std::vector<SweepView> sweeps;
   std::optional<ParametersView> parameters;  ///< when quality.parameters has names
   std::optional<JointView> joint;            ///< when quality.joint is an object
-  /// "source": (key, value's text), in the file's key order as nlohmann::json iterates it.
+  /// "source": (key, value), in the order of the keys.
   std::vector<std::pair<std::string, std::string>> source;
   std::vector<std::string> assumptions, notes;
 };
 
-/// The view of a calibration file's text; an empty text, or one that is not a JSON object, gives an empty
-/// view.
-CalibrationView calibration_view(const std::string& calibration_json);
+/// The view of a calibration record; nullptr gives an empty view.
+CalibrationView calibration_view(const io::CalibrationRecord* record);
 
 }  // namespace compasscal::report::detail

@@ -47,7 +47,7 @@ Context::Context(const ReportInput& input, const std::string& file_stem)
       ev(*input.evaluation),
       truth(input.truth),
       stem(file_stem),
-      file(calibration_view(input.cal_json)) {
+      file(calibration_view(input.record)) {
   unit = cal.field.unit.empty() ? "field unit" : cal.field.unit;
   groups = group_by_position(session);
   for (const auto& g : groups) session_has_eval |= g.phase == kPhaseEval;

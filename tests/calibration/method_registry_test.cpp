@@ -14,6 +14,7 @@
 #include "compasscal/evaluation/evaluation.hpp"
 #include "compasscal/evaluation/method_study.hpp"
 #include "compasscal/io/calibration_json.hpp"
+#include "compasscal/io/calibration_record.hpp"
 #include "compasscal/io/export.hpp"
 #include "compasscal/report/html_report.hpp"
 #include "compasscal/sim/plan.hpp"
@@ -24,6 +25,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdio>
 #include <memory>
 #include <optional>
 #include <stdexcept>
@@ -167,13 +169,19 @@ TEST(MethodRegistry, ARegisteredMethodRunsThroughEvaluateReportDiffApplyAndExpor
   const Evaluation ev_es = evaluate(es.compass, f.session, {&f.truth, true});
   const double rms = ev.heading[int(MagStage::kAll)].rms, rms_es = ev_es.heading[int(MagStage::kAll)].rms;
   EXPECT_TRUE(std::isfinite(rms));
+  std::printf("mean-offset: heading RMS %.3f deg, error separation %.4f deg on the same readings\n", rms,
+              rms_es);
+  // Measured: 10.9 deg against 0.065 deg (x 167); the bound is that the method is crude, not its figure.
   EXPECT_GT(rms, 10.0 * rms_es) << "mean-offset " << rms << " deg, error separation " << rms_es << " deg";
 
   // The error budget and the report, on the method's file.
   const ErrorBudget budget = predict_error_budget(f.result.compass, uncertainty_of(f.result), ev, false);
   report::ReportInput in;
   in.cal = &f.result.compass;
-  in.cal_json = io::calibration_to_json(f.result, {{"session", "mean_offset.csv"}});
+  const io::CalibrationRecord record = io::calibration_record_from_json(
+      io::calibration_to_json(f.result, {{"session", "mean_offset.csv"}}), "mean_offset.json");
+  EXPECT_EQ(record.result.method, "mean-offset");
+  in.record = &record;
   in.session = &f.session;
   in.evaluation = &ev;
   in.truth = &f.truth;

@@ -4,6 +4,7 @@
 #include "compasscal/calibration/joint.hpp"
 #include "compasscal/core/rotation.hpp"
 #include "compasscal/io/calibration_json.hpp"
+#include "compasscal/io/calibration_record.hpp"
 #include "compasscal/sim/plan.hpp"
 #include "compasscal/sim/simulator.hpp"
 
@@ -69,7 +70,8 @@ TEST(Diff, TwoSoftIronJointCalibrationsOfOneCompassDifferByNoiseAlone) {
   const CalibrationResult b = JointCalibrator(jo).calibrate(simulate(truth, default_plan(po), {20, 2}));
   ASSERT_TRUE(a.ok() && b.ok()) << a.message << " / " << b.message;
   const std::string ja = io::calibration_to_json(a, {}), jb = io::calibration_to_json(b, {});
-  const CompareOptions co{io::fitted_general_T(ja, "a.json"), io::fitted_general_T(jb, "b.json")};
+  const CompareOptions co{io::fitted_general_T(io::calibration_record_from_json(ja, "a.json")),
+                          io::fitted_general_T(io::calibration_record_from_json(jb, "b.json"))};
   EXPECT_TRUE(co.a_general_T && co.b_general_T);
   const CalibrationDiff d = compare_calibrations(a.compass, b.compass, co);
   EXPECT_FALSE(d.separable);
@@ -80,7 +82,9 @@ TEST(Diff, TwoSoftIronJointCalibrationsOfOneCompassDifferByNoiseAlone) {
   EXPECT_FALSE(t.separable);
   EXPECT_LT(t.heading_max_deg, 0.1);
   // A file of another method says nothing of a general T.
-  EXPECT_FALSE(io::fitted_general_T("{\"quality\": {}}", "c.json"));
+  io::CalibrationRecord other{a, {}, true};
+  *other.result.report = std::monostate{};
+  EXPECT_FALSE(io::fitted_general_T(other));
 }
 
 }  // namespace

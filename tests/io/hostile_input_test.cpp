@@ -1,7 +1,7 @@
 // The readers under hostile input (docs/hostile-input.md): every problem is an InputError naming the place,
 // never a crash, a raw library exception or a whole value echoed.
 
-#include "compasscal/io/calibration_json.hpp"
+#include "compasscal/io/calibration_record.hpp"
 #include "compasscal/io/compass_json.hpp"
 #include "compasscal/io/csv.hpp"
 #include "compasscal/io/errors.hpp"
@@ -32,7 +32,7 @@ TEST(HostileJson, DeepArraysAndObjectsAreRefusedAtTheCap) {
   objects += "1" + std::string(40, '}');
   EXPECT_NE(message_of([&] { io::compass_from_json(objects, "o.json"); }).find("o.json: a.a.a"),
             std::string::npos);
-  EXPECT_NE(message_of([&] { io::uncertainty_from_calibration_json(deep, "c.json"); }).find("nested deeper"),
+  EXPECT_NE(message_of([&] { io::calibration_record_from_json(deep, "c.json"); }).find("nested deeper"),
             std::string::npos);
 }
 
@@ -61,7 +61,7 @@ TEST(HostileJson, ANearlySingularMatrixIsRefusedWithItsCondition) {
 TEST(HostileJson, ANegativeUncertaintyIsRefused) {
   nlohmann::json doc = nlohmann::json::parse(io::compass_to_json(paper_compass()));
   doc["quality"] = {{"mag_noise_lsb", -1}};
-  const std::string m = message_of([&] { io::uncertainty_from_calibration_json(doc.dump(), "c.json"); });
+  const std::string m = message_of([&] { io::calibration_record_from_json(doc.dump(), "c.json"); });
   EXPECT_NE(m.find("an uncertainty must be a finite number >= 0"), std::string::npos) << m;
 }
 

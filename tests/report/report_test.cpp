@@ -9,6 +9,8 @@
 #include "compasscal/evaluation/error_budget.hpp"
 #include "compasscal/evaluation/evaluation.hpp"
 #include "compasscal/io/calibration_json.hpp"
+#include "compasscal/io/calibration_record.hpp"
+#include "compasscal/io/compass_json.hpp"
 #include "compasscal/report/html_report.hpp"
 #include "compasscal/sim/plan.hpp"
 #include "compasscal/sim/simulator.hpp"
@@ -106,6 +108,7 @@ struct Fixture {
   Session session;
   CalibrationResult result;
   std::string cal_json;
+  io::CalibrationRecord record;  ///< cal_json read back, as `report` reads it
   Evaluation ev;
   ErrorBudget budget;
 
@@ -114,13 +117,14 @@ struct Fixture {
     session.source = "paper.csv";
     result = ErrorSeparationCalibrator().calibrate(session);
     cal_json = io::calibration_to_json(result, {{"session", "paper.csv"}});
+    record = io::calibration_record_from_json(cal_json, "cal.json");
     ev = evaluate(result.compass, session, {&truth, true});
     budget = predict_error_budget(result.compass, uncertainty_of(result), ev, false);
   }
   ReportInput input() const {
     ReportInput in;
     in.cal = &result.compass;
-    in.cal_json = cal_json;
+    in.record = &record;
     in.cal_source = "cal.json";
     in.session_source = "paper.csv";
     in.truth_source = "paper";
@@ -307,12 +311,16 @@ TEST(Report, PrintsTheEvaluationsNumbers) {
 TEST(Report, WithoutTruthBudgetOrQualityItStillRenders) {
   const Fixture& f = fixture();
   const Evaluation ev = evaluate(f.result.compass, f.session, {nullptr, true});
-  for (const std::string& cal_json :
-       {std::string(), std::string("{}"), std::string("not json"),
-        std::string("{\"quality\": {\"magnetometer\": {\"axes\": [1, {}]}}}")}) {
-    SCOPED_TRACE(cal_json);
+  // No record, a compass file's, and one whose quality holds nothing.
+  io::CalibrationRecord empty_quality;
+  empty_quality.has_quality = true;
+  const std::vector<std::optional<io::CalibrationRecord>> records = {
+      std::nullopt, io::calibration_record_from_json(io::compass_to_json(f.result.compass), "c.json"),
+      empty_quality};
+  for (std::size_t k = 0; k < records.size(); ++k) {
+    SCOPED_TRACE(k);
     ReportInput in = f.input();
-    in.cal_json = cal_json;
+    in.record = records[k] ? &*records[k] : nullptr;
     in.truth = nullptr;
     in.truth_source.clear();
     in.budget = nullptr;
@@ -373,7 +381,11 @@ TEST(Report, EscapesTextFromTheInputs) {
   in.session = &s;
   in.cal = &cal;
   in.session_source = "a<b>.csv";
-  in.cal_json = R"({"method": "<i>m</i>", "notes": ["1 < 2 & 3 > 2"], "source": {"x": "<y>"}})";
+  io::CalibrationRecord hostile;
+  hostile.result.method = "<i>m</i>";
+  hostile.result.notes = {"1 < 2 & 3 > 2"};
+  hostile.source = {{"x", "<y>"}};
+  in.record = &hostile;
   const ReportFiles r = make_report(in, "report");
   EXPECT_FALSE(contains(r.html, "<script"));
   EXPECT_FALSE(contains(r.html, "<b>bold"));
@@ -475,7 +487,9 @@ TEST(ReportJoint, RendersTheJointSectionWithTheOutlierAndThePlatformParameters) 
   const Fixture& f = fixture();
   ASSERT_TRUE(f.result.ok());
   ReportInput in = f.input();
-  in.cal_json = hand_written_joint_file(f.cal_json).dump();
+  const io::CalibrationRecord rec =
+      io::calibration_record_from_json(hand_written_joint_file(f.cal_json).dump(), "j.json");
+  in.record = &rec;
   const ReportFiles r = make_report(in, "report");
   EXPECT_EQ(test::markup_problem(r.html, test::Markup::kHtml), "");
   const auto page = html::parse(r.html);
@@ -547,7 +561,8 @@ TEST(ReportJoint, SaysSoWhenNothingWasDownWeightedAndTheSplitOfTIsNotInQuestion)
   j["quality"]["joint"]["soft_iron"] = false;
   j["quality"]["joint"]["termination"] = "NO_CONVERGENCE";
   ReportInput in = f.input();
-  in.cal_json = j.dump();
+  const io::CalibrationRecord rec = io::calibration_record_from_json(j.dump(), "j.json");
+  in.record = &rec;
   in.truth = nullptr;
   const ReportFiles r = make_report(in, "report");
   EXPECT_EQ(test::markup_problem(r.html, test::Markup::kHtml), "");
@@ -591,7 +606,9 @@ TEST(ReportJoint, RendersTheBlockTheCalibrationWriterWrites) {
   pv.covariance.col(n).setZero();
   pv.covariance(n, n) = 0.0042 * 0.0042;
   ReportInput in = f.input();
-  in.cal_json = io::calibration_to_json(r, {{"session", "paper.csv"}});
+  const io::CalibrationRecord rec =
+      io::calibration_record_from_json(io::calibration_to_json(r, {{"session", "paper.csv"}}), "j.json");
+  in.record = &rec;
   const ReportFiles rep = make_report(in, "report");
   EXPECT_EQ(test::markup_problem(rep.html, test::Markup::kHtml), "");
   const auto page = html::parse(rep.html);
@@ -644,7 +661,9 @@ TEST(ReportMethodNeutral, AFileWithoutSweepsRendersWithoutTheErrorSeparationSect
   EXPECT_FALSE(with.joint_link);
   // ... a file of another method does not, and renders without them and without dashes in their place.
   ReportInput in = f.input();
-  in.cal_json = file_without_error_separation(f.result);
+  const io::CalibrationRecord rec =
+      io::calibration_record_from_json(file_without_error_separation(f.result), "o.json");
+  in.record = &rec;
   const ReportFiles r = make_report(in, "report");
   EXPECT_EQ(test::markup_problem(r.html, test::Markup::kHtml), "");
   const auto page = html::parse(r.html);

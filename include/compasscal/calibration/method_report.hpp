@@ -25,13 +25,28 @@ struct SweepReport {
   std::array<HarmonicFit, 3> axes;
 };
 
+/// Step (a) per sweep as the calibration file holds it: the sweep's setting and each axis's harmonic in
+/// figures.
+struct SweepSummary {
+  int turning_axis = 2;               ///< 0: x_p (roll), 1: y_p (pitch), 2: z_p (azimuth)
+  Vec3 fixed_enc_deg = Vec3::Zero();  ///< the turning one is 0
+  std::vector<std::string> phases;
+  int positions = 0;
+  struct Axis {
+    double max_output_angle_deg = 0.0, amplitude_lsb = 0.0, mean_lsb = 0.0, residual_std_lsb = 0.0;
+  };
+  std::array<Axis, 3> axes;
+};
+SweepSummary summarise(const SweepReport& sweep);
+
 /// The error-separation method's own report: its steps' fits.
 struct ErrorSeparationReport {
   std::array<LinearFit, 3> response;  ///< step (c): k, b per axis with standard errors
   Vec3 axis_std_deg = Vec3::Zero();   ///< step (b): 1-sigma angular uncertainty of each sensor axis
   double declination_std_deg = 0.0, inclination_std_deg = 0.0;
   Vec3 harmonic_gain_lsb = Vec3::Zero();  ///< |k_i u_i| from the harmonics: a cross-check of k from step (c)
-  std::vector<SweepReport> sweeps;
+  std::vector<SweepReport> sweeps;        ///< the fits (empty in a report read from a file)
+  std::vector<SweepSummary> sweep_summaries;  ///< summarise(sweeps): what the calibration file holds of them
   double harmonic_chi2_dof = 0.0;  ///< step (b) misfit per degree of freedom (about 1 when the model holds)
   std::optional<AccelCalibrationResult> acc;
 };

@@ -1,12 +1,12 @@
 #pragma once
 // The calibration file: the compass file schema (compass_json.hpp) with "method", "axis_angles_deg" (the
-// paper's Table 1 form), "quality", "assumptions", "notes" and "source" added (docs/formats.md).
+// paper's Table 1 form), "quality", "assumptions", "notes" and "source" added (docs/formats.md); it is read
+// back whole as a CalibrationRecord (calibration_record.hpp).
 
 #include "compasscal/calibration/calibration.hpp"
-#include "compasscal/evaluation/error_budget.hpp"
 
+#include <array>
 #include <map>
-#include <optional>
 #include <string>
 
 namespace compasscal::io {
@@ -15,17 +15,17 @@ namespace compasscal::io {
 std::string calibration_to_json(const CalibrationResult& result,
                                 const std::map<std::string, std::string>& source);
 
-/// The uncertainties a calibration file reports in its "quality" object (absent entries are 0); nullopt when
-/// it has none (e.g. a truth file). `source` names the file in messages. Throws InputError for text that is
-/// not JSON.
-std::optional<CalibrationUncertainty> uncertainty_from_calibration_json(const std::string& text,
-                                                                        const std::string& source);
-
-/// Whether a calibration file's T was fitted as a general 3x3 matrix (its "quality.joint.soft_iron": the
-/// joint method with soft iron), so that its split into sensitivities and axes is not the sensor's own.
-/// False for a file without it (a compass file, another method). Throws InputError for text that is not
-/// JSON.
-bool fitted_general_T(const std::string& text, const std::string& source);
+/// The uncertainties a calibration file's quality states, from the covariance, for a method without error
+/// separation's own fits (its quality.magnetometer.axes, quality.field and quality.accelerometer).
+/// Precondition: result.parameters holds the core parameters.
+struct CovarianceFigures {
+  std::array<AxisUncertainty, 3> axes;  ///< each magnetometer axis's gain and direction
+  Vec3 bias_std = Vec3::Zero();
+  double declination_std_deg = 0.0, inclination_std_deg = 0.0;
+  Mat3 acc_matrix_std = Mat3::Zero();
+  Vec3 acc_offset_std_g = Vec3::Zero();
+};
+CovarianceFigures covariance_figures(const CalibrationResult& result);
 
 /// The short human summary printed by `compasscal calibrate`.
 /// `mag_unit`: the unit of the session's magnetometer columns ("LSB" when not given); numbers are printed

@@ -11,9 +11,9 @@
 // the error budget and the provenance. Every figure's data is also returned as CSV, to be written beside the
 // page.
 //
-// The report depends on no calibration method: a method's own results appear when the calibration file has
-// them (docs/formats.md): error separation's sweeps, harmonic fit and per-axis line residuals; the joint
-// method's solver summary, platform errors, mountings and outliers (`quality.joint`, a "Joint fit" section).
+// The report depends on no calibration method by name: a method's own results appear when the record's report
+// has them (its alternative visited): error separation's sweeps, harmonic fit and per-axis line residuals;
+// the joint method's solver summary, platform errors, mountings and outliers (a "Joint fit" section).
 //
 // The report only formats what it is given: every number it prints is computed from the inputs.
 
@@ -21,6 +21,7 @@
 #include "compasscal/core/session.hpp"
 #include "compasscal/evaluation/error_budget.hpp"
 #include "compasscal/evaluation/evaluation.hpp"
+#include "compasscal/io/calibration_record.hpp"
 
 #include <optional>
 #include <string>
@@ -46,10 +47,10 @@ struct ReportVerdict {
 
 struct ReportInput {
   const Compass* cal = nullptr;  ///< the calibration (compass schema); required
-  /// The calibration file's text, for the quality tables ("method", "axis_angles_deg", "quality",
-  /// "assumptions", "notes", "source"); a common key the file lacks is shown as not available, a method's
-  /// own keys (sweeps, line residuals, the joint fit) only when present. May be empty.
-  std::string cal_json;
+  /// The calibration's record, for the quality tables (the method, its quality and report, the assumptions,
+  /// notes and source); without one (nullptr, or a compass file's) they are shown as not available, a
+  /// method's own figures (sweeps, line residuals, the joint fit) only when its report has them.
+  const io::CalibrationRecord* record = nullptr;
   std::string cal_source, session_source, truth_source;  ///< file names, for the provenance
   const Session* session = nullptr;                      ///< required: a platform session with accelerometer
   const Evaluation* evaluation = nullptr;  ///< required: evaluate(*cal, *session, {truth, true})
