@@ -21,6 +21,7 @@ set(COMPASSCAL_TEST_SOURCES
   calibration/handheld_refusal_message_test.cpp
   calibration/log_thinning_test.cpp
   calibration/robust_loss_test.cpp
+  calibration/method_registry_test.cpp
   evaluation/evaluation_test.cpp
   evaluation/reference_test.cpp
   evaluation/error_budget_joint_test.cpp
@@ -30,6 +31,7 @@ set(COMPASSCAL_TEST_SOURCES
   evaluation/peer_fits_test.cpp
   heading/heading_test.cpp
   heading/batch_test.cpp
+  io/calibration_record_test.cpp
   io/compass_json_test.cpp
   io/csv_test.cpp
   io/csv_handheld_test.cpp

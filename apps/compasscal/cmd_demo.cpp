@@ -6,10 +6,12 @@
 
 #include "compasscal/calibration/error_separation.hpp"
 #include "compasscal/calibration/joint.hpp"
+#include "compasscal/calibration/methods.hpp"
 #include "compasscal/evaluation/calibration_diff.hpp"
 #include "compasscal/evaluation/error_budget.hpp"
 #include "compasscal/evaluation/evaluation.hpp"
 #include "compasscal/io/calibration_json.hpp"
+#include "compasscal/io/calibration_record.hpp"
 #include "compasscal/io/compass_json.hpp"
 #include "compasscal/io/csv.hpp"
 #include "compasscal/io/errors.hpp"
@@ -63,10 +65,10 @@ struct MethodRow {
 MethodRow run_method(const std::string& method, const std::string& protocol, const Session& s,
                      const Compass& truth) {
   MethodRow m{method, protocol, {}, {}};
-  if (method == "joint")
-    m.cal = JointCalibrator().calibrate(s);
-  else
-    m.cal = ErrorSeparationCalibrator().calibrate(s);
+  std::string error;
+  const std::unique_ptr<Calibrator> calibrator = make_calibrator(method, MethodOptions{}, &error);
+  if (!calibrator) throw CommandFailure("demo: " + error);
+  m.cal = calibrator->calibrate(s);
   if (!m.cal.ok()) throw CommandFailure("demo: the " + method + " calibration failed: " + m.cal.message);
   m.ev = evaluate(m.cal.compass, s, {&truth, true});
   return m;
@@ -125,10 +127,11 @@ std::string truth_comparison(const Compass& truth, const CalibrationResult& r) {
 }
 
 void add_report(Files& files, const std::string& stem, const Compass& truth, const Run& r,
-                const std::string& cal_json, const std::string& cal_name, const std::string& session_name) {
+                const io::CalibrationRecord& record, const std::string& cal_name,
+                const std::string& session_name) {
   report::ReportInput in;
   in.cal = &r.cal.compass;
-  in.cal_json = cal_json;
+  in.record = &record;
   in.cal_source = cal_name;
   in.session_source = session_name;
   in.truth_source = "truth.json";
@@ -159,25 +162,23 @@ void run_joint_beside(const Compass& truth, const Run& run, std::uint64_t seed, 
       "\nThe joint calibration on the default protocol (plan_mountings.csv: {} calibration positions in "
       "mountings 0, z180, x180), the recommended result:\n{}",
       calibration_position_count(mounted_plan), io::calibration_summary(rows.back().cal));
-  files->insert(files->end(),
-                {{"plan_mountings.csv", io::plan_to_csv(mounted_plan)},
-                 {"session_mountings.csv", io::session_to_csv(mounted_session)},
-                 {"calibration_joint.json",
-                  io::calibration_to_json(rows.back().cal, {{"session", "session_mountings.csv"},
-                                                            {"session_compass", "paper"},
-                                                            {"session_seed", std::to_string(seed)}})},
-                 {"evaluation_joint.json", io::evaluation_to_json(rows.back().ev, nullptr)}});
-  const std::string joint_json = std::find_if(files->begin(), files->end(), [](const auto& f) {
-                                   return f.first == "calibration_joint.json";
-                                 })->second;
+  const io::CalibrationRecord joint_record{rows.back().cal,
+                                           {{"session", "session_mountings.csv"},
+                                            {"session_compass", "paper"},
+                                            {"session_seed", std::to_string(seed)}},
+                                           true};
+  files->insert(files->end(), {{"plan_mountings.csv", io::plan_to_csv(mounted_plan)},
+                               {"session_mountings.csv", io::session_to_csv(mounted_session)},
+                               {"calibration_joint.json", io::to_json(joint_record)},
+                               {"evaluation_joint.json", io::evaluation_to_json(rows.back().ev, nullptr)}});
   // The budget as `report --cal calibration_joint.json` makes it: the platform errors the file estimated
   // through its covariance, --platform-std on the held ones.
   Run joint{mounted_session, rows.back().cal, rows.back().ev, {}};
-  if (auto u = io::uncertainty_from_calibration_json(joint_json, "calibration_joint.json")) {
+  if (auto u = io::uncertainty_of(joint_record)) {
     u->platform_std_deg = platform_std_deg;
     joint.budget = predict_error_budget(joint.cal.compass, *u, joint.ev, false);
   }
-  add_report(*files, "report", truth, joint, joint_json, "calibration_joint.json", "session_mountings.csv");
+  add_report(*files, "report", truth, joint, joint_record, "calibration_joint.json", "session_mountings.csv");
 }
 
 /// Paper Fig. 7: the calibrated compass mounted on another device, whose magnetised parts add a hard-iron
@@ -267,7 +268,8 @@ void add_demo(CLI::App& app) {
     const Run run = calibrate_and_evaluate(truth, plan, o->seed, o->platform_std_deg);
     const std::map<std::string, std::string> source{
         {"session", "session.csv"}, {"session_compass", "paper"}, {"session_seed", std::to_string(o->seed)}};
-    const std::string cal_json = io::calibration_to_json(run.cal, source);
+    const io::CalibrationRecord record{run.cal, source, true};
+    const std::string cal_json = io::to_json(record);
     fmt::print("{}\n{}\n", io::calibration_summary(run.cal), truth_comparison(truth, run.cal));
     fmt::print("{}", io::evaluation_table(run.ev, &run.budget));
 
@@ -277,7 +279,7 @@ void add_demo(CLI::App& app) {
                 {"calibration.json", cal_json},
                 {"evaluation.json", io::evaluation_to_json(run.ev, &run.budget)}};
     // The paper's method's report beside the recommended one (report.html, the joint method's).
-    add_report(files, "report_error_separation", truth, run, cal_json, "calibration.json", "session.csv");
+    add_report(files, "report_error_separation", truth, run, record, "calibration.json", "session.csv");
     run_joint_beside(truth, run, o->seed, o->platform_std_deg, &files);
     if (o->scenario == "integration") run_integration(truth, plan, run, o->seed, o->platform_std_deg, &files);
     io::write_files_atomically(o->out, files, io::NewFolder::kCreate);

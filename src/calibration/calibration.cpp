@@ -1,6 +1,7 @@
 #include "compasscal/calibration/calibration.hpp"
 
 #include "enum_names.hpp"
+#include "compasscal/calibration/method_report.hpp"
 
 #include <algorithm>
 #include <cmath>
@@ -40,6 +41,38 @@ const char* to_string(CalibrationStatus status) {
       return "not_converged";
   }
   return "?";
+}
+
+MethodReportBox::MethodReportBox() noexcept = default;
+MethodReportBox::MethodReportBox(const MethodReportBox& other)
+    : report_(other.report_ ? std::make_unique<MethodReport>(*other.report_) : nullptr) {}
+MethodReportBox::MethodReportBox(MethodReportBox&& other) noexcept = default;
+MethodReportBox& MethodReportBox::operator=(const MethodReportBox& other) {
+  if (this != &other) report_ = other.report_ ? std::make_unique<MethodReport>(*other.report_) : nullptr;
+  return *this;
+}
+MethodReportBox& MethodReportBox::operator=(MethodReportBox&& other) noexcept = default;
+MethodReportBox::~MethodReportBox() = default;
+
+MethodReport& MethodReportBox::operator*() {
+  if (!report_) report_ = std::make_unique<MethodReport>();
+  return *report_;
+}
+const MethodReport& MethodReportBox::operator*() const {
+  static const MethodReport kNone;
+  return report_ ? *report_ : kNone;
+}
+
+SweepSummary summarise(const SweepReport& s) {
+  SweepSummary out;
+  out.turning_axis = s.sweep.turning_axis;
+  out.fixed_enc_deg = s.sweep.fixed_enc_deg;
+  out.fixed_enc_deg[s.sweep.turning_axis] = 0.0;
+  out.phases = s.sweep.phases;
+  out.positions = int(s.sweep.members.size());
+  for (std::size_t i = 0; i < 3; ++i)
+    out.axes[i] = {s.axes[i].max_angle_deg(), s.axes[i].amplitude(), s.axes[i].c0, s.axes[i].residual_std};
+  return out;
 }
 
 int ParameterVector::index(const std::string& name) const {

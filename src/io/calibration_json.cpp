@@ -1,9 +1,9 @@
 #include "compasscal/io/calibration_json.hpp"
 
 #include "compasscal/calibration/error_separation.hpp"
+#include "compasscal/calibration/method_report.hpp"
 
 #include "compasscal/io/compass_json.hpp"
-#include "compasscal/io/errors.hpp"
 #include "json_input.hpp"
 
 #include <fmt/format.h>
@@ -49,23 +49,23 @@ void add_error_separation_quality(const ErrorSeparationReport& es, json* quality
   quality["field"] = {{"declination_std_deg", es.declination_std_deg},
                       {"inclination_std_deg", es.inclination_std_deg}};
   json sweeps = json::array();
-  for (const SweepReport& s : es.sweeps) {
+  for (const SweepSummary& s : es.sweep_summaries) {
     json ax = json::array();
-    for (int i = 0; i < 3; ++i) {
-      const HarmonicFit& h = s.axes[i];
+    for (std::size_t i = 0; i < 3; ++i) {
+      const SweepSummary::Axis& h = s.axes[i];
       ax.push_back({{"axis", kAxis[i]},
-                    {"max_output_angle_deg", h.max_angle_deg()},
-                    {"amplitude_lsb", h.amplitude()},
-                    {"mean_lsb", h.c0},
-                    {"residual_std_lsb", h.residual_std}});
+                    {"max_output_angle_deg", h.max_output_angle_deg},
+                    {"amplitude_lsb", h.amplitude_lsb},
+                    {"mean_lsb", h.mean_lsb},
+                    {"residual_std_lsb", h.residual_std_lsb}});
     }
     json fixed = json::object();
     for (int k = 0; k < 3; ++k)
-      if (k != s.sweep.turning_axis) fixed[fmt::format("enc_{}_deg", "xyz"[k])] = s.sweep.fixed_enc_deg[k];
-    sweeps.push_back({{"turning_axis", platform_axis_name(s.sweep.turning_axis)},
+      if (k != s.turning_axis) fixed[fmt::format("enc_{}_deg", "xyz"[k])] = s.fixed_enc_deg[k];
+    sweeps.push_back({{"turning_axis", platform_axis_name(s.turning_axis)},
                       {"fixed", fixed},
-                      {"phases", s.sweep.phases},
-                      {"positions", s.sweep.members.size()},
+                      {"phases", s.phases},
+                      {"positions", s.positions},
                       {"axes", ax}});
   }
   quality["sweeps"] = sweeps;
@@ -81,28 +81,22 @@ void add_error_separation_quality(const ErrorSeparationReport& es, json* quality
 /// Any other method's per-axis figures, from the covariance, in the same keys.
 void add_covariance_quality(const CalibrationResult& r, json* quality_out) {
   json& quality = *quality_out;
-  const ParameterVector& pv = r.parameters;
-  auto std_of = [&](const std::string& name) { return pv.std_dev(pv.index(name)); };
-  const Mat3 T = r.compass.mag.matrix();
+  const CovarianceFigures f = covariance_figures(r);
   json axes = json::array();
   for (int i = 0; i < 3; ++i) {
-    const AxisUncertainty a = axis_uncertainty(pv, T, i);
+    const AxisUncertainty& a = f.axes[std::size_t(i)];
     axes.push_back({{"axis", kAxis[i]},
                     {"sensitivity_lsb_per_unit", a.gain},
                     {"sensitivity_std", a.gain_std},
                     {"bias_lsb", r.compass.mag.bias_lsb[i]},
-                    {"bias_std", pv.std_dev(kParamMagB + i)},
+                    {"bias_std", f.bias_std[i]},
                     {"axis_std_deg", a.direction_std_deg}});
   }
   quality["magnetometer"] = {{"axes", axes}};
-  quality["field"] = {{"declination_std_deg", std_of("field_D")}, {"inclination_std_deg", std_of("field_I")}};
-  Mat3 a_std;
-  Vec3 a0_std;
-  for (int i = 0; i < 3; ++i) {
-    for (int j = 0; j < 3; ++j) a_std(i, j) = pv.std_dev(kParamAccA + 3 * i + j);
-    a0_std[i] = pv.std_dev(kParamAccA0 + i);
-  }
-  quality["accelerometer"] = {{"matrix_std", mat(a_std)}, {"offset_std_g", vec(a0_std)}};
+  quality["field"] = {{"declination_std_deg", f.declination_std_deg},
+                      {"inclination_std_deg", f.inclination_std_deg}};
+  quality["accelerometer"] = {{"matrix_std", mat(f.acc_matrix_std)},
+                              {"offset_std_g", vec(f.acc_offset_std_g)}};
 }
 
 /// The parameter vector: names, units, values, standard deviations and covariance.
@@ -240,13 +234,24 @@ std::string calibration_to_json(const CalibrationResult& r,
   quality["repeats_averaged"] = {{"min", q.repeats_min}, {"max", q.repeats_max}};
   quality["mag_noise_lsb"] = q.mag_noise_lsb;
   quality["acc_noise_lsb"] = q.acc_noise_lsb;
-  if (r.error_separation)
-    add_error_separation_quality(*r.error_separation, &quality);
-  else if (r.parameters.size() >= kCoreParameterCount)
-    add_covariance_quality(r, &quality);
-  if (r.parameters.size() > 0) quality["parameters"] = parameters_json(r.parameters);
-  if (r.joint) quality["joint"] = joint_json(*r.joint);
-  if (r.handheld) quality["handheld"] = handheld_json(*r.handheld);
+  const auto add_common = [&] {
+    if (r.parameters.size() >= kCoreParameterCount) add_covariance_quality(r, &quality);
+    if (r.parameters.size() > 0) quality["parameters"] = parameters_json(r.parameters);
+  };
+  std::visit(Overloaded{[&](std::monostate) { add_common(); },
+                        [&](const ErrorSeparationReport& es) {
+                          add_error_separation_quality(es, &quality);
+                          if (r.parameters.size() > 0) quality["parameters"] = parameters_json(r.parameters);
+                        },
+                        [&](const JointReport& jr) {
+                          add_common();
+                          quality["joint"] = joint_json(jr);
+                        },
+                        [&](const HandheldReport& h) {
+                          add_common();
+                          quality["handheld"] = handheld_json(h);
+                        }},
+             *r.report);
   quality["repeat_disagreement"] = repeat_disagreement_json(q);
   extra["quality"] = quality;
   extra["assumptions"] = r.assumptions;
@@ -255,128 +260,54 @@ std::string calibration_to_json(const CalibrationResult& r,
   return compass_to_json(r.compass, dump_json(extra, -1));
 }
 
-bool fitted_general_T(const std::string& text, const std::string& source) {
-  const json doc = parse_json_input(text, source);
-  if (!doc.is_object() || !doc.contains("quality") || !doc["quality"].is_object()) return false;
-  const json& q = doc["quality"];
-  if (!q.contains("joint") || !q["joint"].is_object() || !q["joint"].contains("soft_iron")) return false;
-  const json& v = q["joint"]["soft_iron"];
-  if (!v.is_boolean())
-    throw InputError::at_path(source, "quality.joint.soft_iron",
-                              fmt::format("true or false is needed, not {}", describe_json(v)));
-  return v.get<bool>();
-}
-
-std::optional<CalibrationUncertainty> uncertainty_from_calibration_json(const std::string& text,
-                                                                        const std::string& source) {
-  const json doc = parse_json_input(text, source);
-  CalibrationUncertainty u;
-  // An uncertainty is a finite number >= 0; anything else in its place is refused, not taken as 0.
-  auto num = [&](const json& j, const char* key) {
-    if (!j.is_object() || !j.contains(key)) return 0.0;
-    const json& v = j[key];
-    if (!v.is_number() || !std::isfinite(v.get<double>()) || v.get<double>() < 0.0)
-      throw InputError::at_path(
-          source, "quality",
-          fmt::format("'{}': an uncertainty must be a finite number >= 0, not {}", key, describe_json(v)));
-    return v.get<double>();
-  };
-  if (!doc.is_object() || !doc.contains("quality") || !doc["quality"].is_object()) return std::nullopt;
-  const Compass cal = compass_from_json(text, source);
-  try {
-    const json& q = doc["quality"];
-    u.mag_noise_lsb = num(q, "mag_noise_lsb");
-    u.acc_noise_lsb = num(q, "acc_noise_lsb");
-    if (q.contains("parameters")) {
-      // The parameter vector with its dense covariance (every method since the joint one).
-      const json& p = q["parameters"];
-      const json& names = p.at("names");
-      const json& value = p.at("value");
-      const json& cov = p.at("covariance");
-      const std::size_t n = names.size();
-      if (n < std::size_t(kCoreParameterCount) || value.size() != n || cov.size() != n)
-        throw InputError::at_path(source, "quality.parameters",
-                                  fmt::format("names, value and covariance must have the same length, at "
-                                              "least {}",
-                                              kCoreParameterCount));
-      ParameterVector& pv = u.parameters;
-      pv.value.resize(Eigen::Index(n));
-      pv.covariance.resize(Eigen::Index(n), Eigen::Index(n));
-      for (std::size_t i = 0; i < n; ++i) {
-        pv.names.push_back(names[i].get<std::string>());
-        pv.value[Eigen::Index(i)] = value[i].get<double>();
-        if (cov[i].size() != n)
-          throw InputError::at_path(source, fmt::format("quality.parameters.covariance[{}]", i),
-                                    fmt::format("a row of {} numbers is needed", n));
-        for (std::size_t j = 0; j < n; ++j)
-          pv.covariance(Eigen::Index(i), Eigen::Index(j)) = cov[i][j].get<double>();
-      }
-      const ParameterVector expected = core_parameters(cal.mag, cal.acc, cal.field);
-      for (int i = 0; i < kCoreParameterCount; ++i)
-        if (pv.names[std::size_t(i)] != expected.names[std::size_t(i)])
-          throw InputError::at_path(source, fmt::format("quality.parameters.names[{}]", i),
-                                    fmt::format("expected \"{}\" (the core parameters come first, in order)",
-                                                expected.names[std::size_t(i)]));
-      if (!pv.covariance.allFinite() || !pv.value.allFinite())
-        throw InputError::at_path(source, "quality.parameters", "a value or covariance is not finite");
-      // A covariance is symmetric with variances >= 0 on its diagonal; anything else is not one.
-      for (Eigen::Index i = 0; i < pv.covariance.rows(); ++i)
-        if (pv.covariance(i, i) < 0.0)
-          throw InputError::at_path(source, fmt::format("quality.parameters.covariance[{}][{}]", i, i),
-                                    "a variance must not be negative");
-      if (!pv.covariance.isApprox(pv.covariance.transpose(), 1e-9))
-        throw InputError::at_path(source, "quality.parameters.covariance", "not symmetric");
-      return u;
-    }
-    // An older file: independent standard errors per axis, as the error-separation method reports them.
-    ErrorSeparationReport es;
-    es.declination_std_deg = q.contains("field") ? num(q["field"], "declination_std_deg") : 0.0;
-    es.inclination_std_deg = q.contains("field") ? num(q["field"], "inclination_std_deg") : 0.0;
-    if (q.contains("magnetometer") && q["magnetometer"].contains("axes") &&
-        q["magnetometer"]["axes"].is_array()) {
-      const json& axes = q["magnetometer"]["axes"];
-      for (std::size_t i = 0; i < std::min<std::size_t>(3, axes.size()); ++i) {
-        es.response[i].intercept_std = num(axes[i], "bias_std");
-        es.response[i].slope_std = num(axes[i], "sensitivity_std");
-        es.axis_std_deg[Eigen::Index(i)] = num(axes[i], "axis_std_deg");
-      }
-    }
-    if (q.contains("accelerometer") && q["accelerometer"].is_object()) {
-      const json& a = q["accelerometer"];
-      AccelCalibrationResult& acc = es.acc.emplace();
-      if (a.contains("matrix_std") && a["matrix_std"].is_array())
-        for (std::size_t i = 0; i < std::min<std::size_t>(3, a["matrix_std"].size()); ++i)
-          for (std::size_t j = 0; j < std::min<std::size_t>(3, a["matrix_std"][i].size()); ++j)
-            if (a["matrix_std"][i][j].is_number())
-              acc.matrix_std(Eigen::Index(i), Eigen::Index(j)) = a["matrix_std"][i][j].get<double>();
-      if (a.contains("offset_std_g") && a["offset_std_g"].is_array())
-        for (std::size_t i = 0; i < std::min<std::size_t>(3, a["offset_std_g"].size()); ++i)
-          if (a["offset_std_g"][i].is_number())
-            acc.offset_std_g[Eigen::Index(i)] = a["offset_std_g"][i].get<double>();
-    }
-    u.parameters = error_separation_parameters(cal, es);
-  } catch (const json::exception& e) {
-    throw InputError::at_path(source, "quality",
-                              fmt::format("not of the calibration file's form: {}", e.what()));
+CovarianceFigures covariance_figures(const CalibrationResult& r) {
+  const ParameterVector& pv = r.parameters;
+  auto std_of = [&](const std::string& name) { return pv.std_dev(pv.index(name)); };
+  const Mat3 T = r.compass.mag.matrix();
+  CovarianceFigures f;
+  for (int i = 0; i < 3; ++i) {
+    f.axes[std::size_t(i)] = axis_uncertainty(pv, T, i);
+    f.bias_std[i] = pv.std_dev(kParamMagB + i);
+    for (int j = 0; j < 3; ++j) f.acc_matrix_std(i, j) = pv.std_dev(kParamAccA + 3 * i + j);
+    f.acc_offset_std_g[i] = pv.std_dev(kParamAccA0 + i);
   }
-  return u;
+  f.declination_std_deg = std_of("field_D");
+  f.inclination_std_deg = std_of("field_I");
+  return f;
 }
 
 namespace {
 
+/// The method's report as the summary reads it: at most one set.
+struct SummaryReports {
+  const ErrorSeparationReport* error_separation = nullptr;
+  const JointReport* joint = nullptr;
+  const HandheldReport* handheld = nullptr;
+};
+
+SummaryReports summary_reports(const MethodReport& report) {
+  SummaryReports s;
+  std::visit(
+      Overloaded{[](std::monostate) {}, [&](const ErrorSeparationReport& es) { s.error_separation = &es; },
+                 [&](const JointReport& j) { s.joint = &j; },
+                 [&](const HandheldReport& h) { s.handheld = &h; }},
+      report);
+  return s;
+}
+
 /// The first lines: the method and its message, what the +- mean, and the field.
-std::string summary_heading(const CalibrationResult& r, const std::string& unit) {
+std::string summary_heading(const CalibrationResult& r, const SummaryReports& m, const std::string& unit) {
   const Compass& c = r.compass;
   const ParameterVector& pv = r.parameters;
   std::string s = fmt::format("{}: {}\n", r.method, r.message);
-  if (r.joint)
+  if (m.joint)
     s +=
         "  (+- : 1-sigma from the fit's covariance, with the platform errors it estimated; those it held add "
         "to it)\n";
   else
     s += "  (+- : 1-sigma from the noise alone; a platform's own errors, unknown to the method, add to it)\n";
-  if (r.handheld)
-    s += r.handheld->dip_measured
+  if (m.handheld)
+    s += m.handheld->dip_measured
              ? fmt::format(
                    "  field: I = {:.3f} +- {:.3f} deg from the field-gravity angle (D not observable "
                    "by hand: held at 0); T in {} per local field magnitude\n",
@@ -389,19 +320,19 @@ std::string summary_heading(const CalibrationResult& r, const std::string& unit)
     s += fmt::format("  field: D = {:.3f} +- {:.3f} deg, I = {:.3f} +- {:.3f} deg (relative to the {})\n",
                      c.field.declination_deg, pv.std_dev(kParamD), c.field.inclination_deg,
                      pv.std_dev(kParamI),
-                     r.joint && r.joint->reference_attitudes ? "reference's north" : "platform");
+                     m.joint && m.joint->reference_attitudes ? "reference's north" : "platform");
   return s;
 }
 
 /// The magnetometer's axes: a heading line, then each axis's k (or T's row norm), b, residual and direction.
-std::string summary_axes(const CalibrationResult& r, const std::string& unit) {
+std::string summary_axes(const CalibrationResult& r, const SummaryReports& m, const std::string& unit) {
   const Compass& c = r.compass;
   const ParameterVector& pv = r.parameters;
   std::string s;
-  const bool soft = r.joint && r.joint->soft_iron;
+  const bool soft = m.joint && m.joint->soft_iron;
   s += soft ? "  axis   row norm of T         b (LSB)            residual  unit row of T against x_b y_b z_b "
               "(deg)\n"
-       : r.handheld
+       : m.handheld
            ? fmt::format(
                  "  axis   k ({} per |H|)       b ({})            residual  axis angles to x_b y_b "
                  "z_b (deg)\n"
@@ -421,7 +352,7 @@ std::string summary_axes(const CalibrationResult& r, const std::string& unit) {
                                      pv.std_dev(kParamMagB + i) > 0 ? pv.std_dev(kParamMagB + i) : INFINITY);
     const int dec = std::isfinite(smallest) ? std::clamp(1 - int(std::floor(std::log10(smallest))), 3, 8) : 3;
     const std::string resid =
-        r.error_separation ? fmt::format("{:6.2f}", r.error_separation->response[std::size_t(i)].residual_std)
+        m.error_separation ? fmt::format("{:6.2f}", m.error_separation->response[std::size_t(i)].residual_std)
                            : std::string("     -");
     s += fmt::format(
         "  {}  {:9.{}f} +- {:<6.{}f}  {:9.{}f} +- {:<6.{}f}  {}    {:8.4f} {:8.4f} {:8.4f}  (+- {:.4f})\n",
@@ -486,13 +417,13 @@ std::string summary_handheld(const HandheldReport& h, const ParameterVector& pv)
 }
 
 /// The noise: the fit's for a hand-held session or reference attitudes, else the repeats'.
-std::string summary_noise(const CalibrationResult& r, const std::string& unit) {
+std::string summary_noise(const CalibrationResult& r, const SummaryReports& m, const std::string& unit) {
   const CalibrationQuality& q = r.quality;
   std::string s;
-  if (r.handheld) {
+  if (m.handheld) {
     // A hand-held session has no repeated positions: the noise is the fit's (the pose segments' repeats,
     // where there are poses, are given beside it).
-    const HandheldReport& h = *r.handheld;
+    const HandheldReport& h = *m.handheld;
     s += fmt::format(
         "  noise: magnetometer {:.3g} {} from the fit's residuals (robust sigma of the readings' geometric "
         "distance to the fitted {}){}{}\n",
@@ -509,7 +440,7 @@ std::string summary_noise(const CalibrationResult& r, const std::string& unit) {
           100 * h.systematic_sigma, h.correlation_inflation);
     return s;
   }
-  if (r.joint && r.joint->reference_attitudes) {
+  if (m.joint && m.joint->reference_attitudes) {
     s += fmt::format("  noise: magnetometer {:.3g} LSB per reading from the fit's robust scatter\n",
                      q.mag_noise_lsb);
     return s;
@@ -528,10 +459,11 @@ std::string summary_noise(const CalibrationResult& r, const std::string& unit) {
 
 std::string calibration_summary(const CalibrationResult& r, const std::string& mag_unit) {
   const std::string unit = mag_unit.empty() ? std::string("LSB") : mag_unit;
-  std::string s = summary_heading(r, unit) + summary_axes(r, unit);
-  if (r.joint) s += summary_joint(*r.joint, r.parameters);
-  if (r.handheld) s += summary_handheld(*r.handheld, r.parameters);
-  s += summary_noise(r, unit);
+  const SummaryReports m = summary_reports(*r.report);
+  std::string s = summary_heading(r, m, unit) + summary_axes(r, m, unit);
+  if (m.joint) s += summary_joint(*m.joint, r.parameters);
+  if (m.handheld) s += summary_handheld(*m.handheld, r.parameters);
+  s += summary_noise(r, m, unit);
   for (const auto& n : r.notes) s += "  note: " + n + "\n";
   return s;
 }
