@@ -11,6 +11,7 @@
 #include "checks.hpp"
 #include "compasscal/core/forward_model.hpp"
 #include "compasscal/core/phases.hpp"
+#include "handheld_select.hpp"
 #include "joint_internal.hpp"
 #include "joint_run.hpp"
 
@@ -132,6 +133,7 @@ class JointReferenceRun {
  private:
   Refused collect_points();
   Refused start();
+  Refused balance_points();
   Refused measure_noise();
   Refused build_problem();
   Refused check_identifiability();
@@ -161,6 +163,7 @@ class JointReferenceRun {
   std::vector<PositionGroup> groups_;  ///< the positions with a reference outside the eval phase
   int without_ = 0;                    ///< positions without a reference attitude, left out
   std::vector<RefPoint> pts_;
+  int balanced_from_ = 0;  ///< the points before balancing (J8), 0 when not balanced
   /// The estimate: T row-major, b, (D, I) in radians; in memory di_, b_, t_, the order in which
   /// ceres::Covariance takes the blocks (by address), which sets the covariance's last bits.
   double di_[2] = {}, b_[3] = {}, t_[9] = {};
@@ -194,12 +197,13 @@ JointReferenceRun::JointReferenceRun(const JointOptions& options, const Session&
 
 CalibrationResult JointReferenceRun::run() {
   using Step = Refused (JointReferenceRun::*)();
-  for (Step step : {&JointReferenceRun::collect_points, &JointReferenceRun::start,
-                    &JointReferenceRun::measure_noise, &JointReferenceRun::build_problem,
-                    &JointReferenceRun::check_identifiability, &JointReferenceRun::solve,
-                    &JointReferenceRun::choose_right_handed_solution, &JointReferenceRun::measure_residuals,
-                    &JointReferenceRun::measure_correlation, &JointReferenceRun::compute_covariance,
-                    &JointReferenceRun::fill_compass, &JointReferenceRun::check_declination})
+  for (Step step :
+       {&JointReferenceRun::collect_points, &JointReferenceRun::start, &JointReferenceRun::balance_points,
+        &JointReferenceRun::measure_noise, &JointReferenceRun::build_problem,
+        &JointReferenceRun::check_identifiability, &JointReferenceRun::solve,
+        &JointReferenceRun::choose_right_handed_solution, &JointReferenceRun::measure_residuals,
+        &JointReferenceRun::measure_correlation, &JointReferenceRun::compute_covariance,
+        &JointReferenceRun::fill_compass, &JointReferenceRun::check_declination})
     if (Refused r = (this->*step)()) {
       res_.status = r->status;
       res_.hint = std::move(r->hint);
@@ -266,6 +270,33 @@ Refused JointReferenceRun::start() {
   comp_.reserve(3 * pts_.size());
   for (const RefPoint& p : pts_)
     for (double v : Vec3(p.mag - T0 * (p.R.transpose() * H0) - b0)) comp_.push_back(v);
+  return {};
+}
+
+/// A log (every point one reading) balanced over the field's directions in the body frame, h_p = R_p^T H_r
+/// at the start (J8; the cube map of HH11): a rest of a minute no longer outweighs the turns. The directions
+/// come from the reference and the start's field alone, so a distortion of the magnetometer does not change
+/// which points are kept. Positions with repeats (a platform or a robot) are kept as they are.
+Refused JointReferenceRun::balance_points() {
+  for (const RefPoint& p : pts_)
+    if (p.group->readings.size() > 1) return {};
+  const Vec3 H = field_direction(di_[0], di_[1]);
+  std::vector<Vec3> dirs;
+  dirs.reserve(pts_.size());
+  for (const RefPoint& p : pts_) dirs.push_back(p.R.transpose() * H);
+  const std::vector<std::size_t> kept = handheld_detail::balance_by_direction(dirs);
+  if (kept.size() == pts_.size() || int(kept.size()) < kMinPoints) return {};
+  balanced_from_ = int(pts_.size());
+  std::vector<RefPoint> pts;
+  std::vector<double> comp;
+  pts.reserve(kept.size());
+  comp.reserve(3 * kept.size());
+  for (std::size_t k : kept) {
+    pts.push_back(pts_[k]);
+    comp.insert(comp.end(), comp_.begin() + std::ptrdiff_t(3 * k), comp_.begin() + std::ptrdiff_t(3 * k + 3));
+  }
+  pts_ = std::move(pts);
+  comp_ = std::move(comp);
   return {};
 }
 
@@ -571,12 +602,14 @@ void JointReferenceRun::finish() {
   JointReport& jr = *jr_;
   CalibrationQuality& q = res_.quality;
   q.positions_used = int(pts_.size());
-  for (const PositionGroup& g : groups_) q.readings_used += int(g.readings.size());
   q.repeats_min = q.repeats_max = 1;
-  for (const PositionGroup& g : groups_) {
-    q.repeats_min = std::min(q.repeats_min, int(g.readings.size()));
-    q.repeats_max = std::max(q.repeats_max, int(g.readings.size()));
+  for (const RefPoint& p : pts_) {
+    const int n = int(p.group->readings.size());
+    q.readings_used += n;
+    q.repeats_min = std::min(q.repeats_min, n);
+    q.repeats_max = std::max(q.repeats_max, n);
   }
+  jr.balanced_points = balanced_from_ > 0 ? int(pts_.size()) : 0;
   q.mag_noise_lsb = res_.compass.mag.noise_lsb;
   jr.outliers.assign(outliers_.begin(),
                      outliers_.begin() + std::ptrdiff_t(std::min<std::size_t>(5, outliers_.size())));
@@ -603,6 +636,11 @@ void JointReferenceRun::finish() {
       "as read, in g), held; its figures are not estimated");
   if (without_ > 0)
     res_.notes.push_back(fmt::format("{} positions without a reference attitude left out", without_));
+  if (balanced_from_ > 0)
+    res_.notes.push_back(fmt::format(
+        "{} of {} readings kept, balanced over the field's directions in the body frame (a cube map of 96 "
+        "cells: no attitude held long outweighs the turns)",
+        pts_.size(), balanced_from_));
   if (!outliers_.empty())
     res_.notes.push_back(fmt::format(
         "{} of {} points misfit by more than {:g} x the scatter ({} down-weighted below 0.5 by the {} loss); "

@@ -128,21 +128,23 @@ json joint_json(const JointReport& jr) {
                         {"line", o.line},
                         {"normalised_residual", o.normalised_residual},
                         {"weight", o.weight}});
-  return {{"termination", jr.termination},
-          {"iterations", jr.iterations},
-          {"initial_cost", jr.initial_cost},
-          {"final_cost", jr.final_cost},
-          {"chi2_per_dof", jr.chi2_dof},
-          {"residuals", jr.residuals},
-          {"free_parameters", jr.free_parameters},
-          {"loss", jr.loss},
-          {"soft_iron", jr.soft_iron},
-          {"reference_attitudes", jr.reference_attitudes},
-          {"platform_freed", jr.platform_freed},
-          {"platform_held", jr.platform_held},
-          {"mountings", jr.mountings},
-          {"outliers", outliers},
-          {"solve_seconds", jr.solve_seconds}};
+  json j = {{"termination", jr.termination},
+            {"iterations", jr.iterations},
+            {"initial_cost", jr.initial_cost},
+            {"final_cost", jr.final_cost},
+            {"chi2_per_dof", jr.chi2_dof},
+            {"residuals", jr.residuals},
+            {"free_parameters", jr.free_parameters},
+            {"loss", jr.loss},
+            {"soft_iron", jr.soft_iron},
+            {"reference_attitudes", jr.reference_attitudes},
+            {"platform_freed", jr.platform_freed},
+            {"platform_held", jr.platform_held},
+            {"mountings", jr.mountings},
+            {"outliers", outliers},
+            {"solve_seconds", jr.solve_seconds}};
+  if (jr.reference_attitudes) j["balanced_points"] = jr.balanced_points;
+  return j;
 }
 
 /// The hand-held fit's figures.

@@ -204,16 +204,20 @@ TEST(JointReferenceBroad, RemovesADistortionAndATurnedTriadAsWellAsItFitsTheUndi
     std::sort(v.begin(), v.end());
     return v[v.size() / 2];
   };
-  // Issue 16's acceptance (1.05 x the undistorted uncalibrated figure) is not met: the room's field leaves
-  // each trial's fit 0.9-1.2 uT of scatter along and across the field, which T and b absorb differently per
-  // trial. Held to what it measures (docs/reference-attitudes.md gives the figures): one recording, no seed,
-  // so the tolerance is for a change of the fit that should be explained, 10 % (the per-trial figures span
-  // 1.8-2.8 deg).
+  // Issue 16's acceptance: the median within 1.05 x the undistorted uncalibrated figure (met: 1.964 against
+  // 1.903, 1.03 x, with the log balanced over the field's directions, J8; 2.273 unbalanced). The worst is
+  // not (2.590 against 1.997): trial 03's recording has its own offset (b_z about 1.6 uT against -0.3 to
+  // +0.8 in the other four, the same in each half of the trial), which its fit takes to the others; on its
+  // own moving points that fit leaves 1.02 deg where the uncalibrated readings leave 3.07. Held to what it
+  // measures (docs/reference-attitudes.md gives the figures): one recording, no seed, so the tolerance is for
+  // a change of the fit that should be explained, 10 % (the per-trial figures span 1.8-2.6 deg).
   const double joint_median = median(joint_rms),
                joint_worst = *std::max_element(joint_rms.begin(), joint_rms.end());
   std::printf("median joint %.3f, worst %.3f; median undistorted uncalibrated %.3f deg (ratio %.2f)\n",
               joint_median, joint_worst, median(raw_rms), joint_median / median(raw_rms));
-  constexpr double kMeasuredJointMedian = 2.273, kMeasuredJointWorst = 2.791;  // deg, distorted
+  constexpr double kAcceptance = 1.05;
+  EXPECT_LE(joint_median, kAcceptance * median(raw_rms));
+  constexpr double kMeasuredJointMedian = 1.964, kMeasuredJointWorst = 2.590;  // deg, distorted
   constexpr double kMeasuredRawMedian = 1.903;  // deg, uncalibrated, undistorted
   constexpr double kRecordingTolerance = 1.1;
   EXPECT_TRUE(test::within_factor(joint_median, kMeasuredJointMedian, kRecordingTolerance)) << "joint median";

@@ -140,6 +140,8 @@ struct JointReport {
   /// Fitted on reference attitudes in place of encoders (docs/method-joint.md J8): D is then the angle from
   /// the reference's north to the field's horizontal component; the accelerometer is not estimated.
   bool reference_attitudes = false;
+  /// J8: the readings kept after balancing a log over the field's directions; 0 when not balanced.
+  int balanced_points = 0;
   std::vector<std::string> platform_freed;  ///< platform errors estimated (kPlatformErrorNames)
   std::vector<std::string> platform_held;   ///< held at the assumed value, with the reason in notes
   std::vector<std::string> mountings;       ///< the mountings in the session
