@@ -35,7 +35,7 @@ function(compasscal_layer name)
 endfunction()
 
 compasscal_layer(core
-  SOURCES core/rotation.cpp core/model.cpp core/session.cpp core/heading.cpp core/batch.cpp
+  SOURCES core/rotation.cpp core/model.cpp core/session.cpp core/heading.cpp core/batch.cpp core/lag.cpp
   PUBLIC Eigen3::Eigen)
 compasscal_layer(io
   SOURCES io/errors.cpp io/files.cpp io/csv.cpp io/json_input.cpp io/compass_json.cpp io/csv_stream.cpp

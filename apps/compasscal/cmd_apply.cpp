@@ -4,6 +4,7 @@
 #include "commands.hpp"
 
 #include "compasscal/core/batch.hpp"
+#include "compasscal/core/lag.hpp"
 #include "compasscal/io/columns.hpp"
 #include "compasscal/io/csv.hpp"
 #include "compasscal/io/csv_stream.hpp"
@@ -11,6 +12,7 @@
 #include "compasscal/io/files.hpp"
 
 #include <fmt/format.h>
+#include <nlohmann/json.hpp>
 
 #include <unistd.h>
 
@@ -18,8 +20,10 @@
 #include <chrono>
 #include <cmath>
 #include <cstdint>
+#include <deque>
 #include <iterator>
 #include <memory>
+#include <optional>
 #include <string_view>
 #include <vector>
 
@@ -122,14 +126,18 @@ std::vector<std::size_t> passed_columns(const std::vector<std::string>& header, 
   return pass;
 }
 
-/// One output row: the passed columns, then heading, pitch and roll.
-void append_row(const std::vector<std::string_view>& fields, const std::vector<std::size_t>& pass,
-                const NumberWriter& number, const HeadingSolution& h, std::string* block_out) {
-  std::string& block = *block_out;
+/// The passed columns of one output row, each followed by a comma.
+void append_passed(const std::vector<std::string_view>& fields, const std::vector<std::size_t>& pass,
+                   std::string* out) {
   for (std::size_t c : pass) {
-    block += fields[c];
-    block += ',';
+    *out += fields[c];
+    *out += ',';
   }
+}
+
+/// The end of one output row: heading, pitch and roll.
+void append_angles(const NumberWriter& number, const HeadingSolution& h, std::string* block_out) {
+  std::string& block = *block_out;
   number(block, number.heading(h.heading_deg));
   block += ',';
   number(block, h.pitch_deg);
@@ -138,20 +146,205 @@ void append_row(const std::vector<std::string_view>& fields, const std::vector<s
   block += '\n';
 }
 
+/// The magnetometer's lag a calibration file records (quality.handheld.mag_lag_s, HH14); nullopt for a
+/// built-in compass, a compass file or a calibration that did not see it.
+std::optional<double> recorded_mag_lag(const std::string& cal_path) {
+  std::string text;
+  try {
+    text = io::read_text(cal_path);
+  } catch (const std::exception&) {
+    return std::nullopt;  // a built-in compass's name
+  }
+  const nlohmann::json doc = nlohmann::json::parse(text, nullptr, false);
+  const nlohmann::json* v = &doc;
+  for (const char* key : {"quality", "handheld", "mag_lag_s"}) {
+    if (!v->is_object() || !v->contains(key)) return std::nullopt;
+    v = &(*v)[key];
+  }
+  return v->is_number() ? std::optional<double>(v->get<double>()) : std::nullopt;
+}
+
+/// The lag apply compensates (docs/formats.md, "Apply output CSV"): --mag-lag, else the calibration's, unless
+/// --no-lag; 0 for none. Says on standard error what it does.
+double lag_to_compensate(const std::string& cal_path, std::optional<double> given, bool off, bool has_time) {
+  const std::optional<double> lag = given ? given : recorded_mag_lag(cal_path);
+  if (off || !lag || *lag == 0.0) return 0.0;
+  const char* whose = given ? "--mag-lag" : "the calibration's lag, quality.handheld.mag_lag_s";
+  if (!has_time) {
+    fmt::print(stderr,
+               "compasscal: apply: the magnetometer's lag ({:.4f} s, {}) is not compensated: the session has "
+               "no times (t_s)\n",
+               *lag, whose);
+    return 0.0;
+  }
+  fmt::print(stderr,
+             "compasscal: apply: the magnetometer's readings taken at t {} {:.4f} s ({}), interpolated "
+             "linearly in time; --no-lag to turn it off\n",
+             *lag > 0 ? "+" : "-", std::abs(*lag), whose);
+  return *lag;
+}
+
+/// The rows as they come out: passed columns and angles, in input order, each row's magnetometer at t + lag
+/// where a lag is compensated (rows wait in `pending` until a later reading brackets it).
+class RowWriter {
+ public:
+  RowWriter(const HeadingBatch& solver, const NumberWriter& number, bool has_acc, double lag_s)
+      : solver_(solver), number_(number), has_acc_(has_acc) {
+    if (lag_s != 0.0) shift_.emplace(lag_s);
+  }
+  bool shifting() const { return shift_.has_value(); }
+  /// One row read: written at once, or held until its magnetometer reading at t + lag is known. False when
+  /// its time is before the previous row's.
+  bool add(const std::vector<std::string_view>& fields, const std::vector<std::size_t>& pass, double t,
+           const Vec3& m, const Vec3& a, std::string* block) {
+    if (!shift_) {
+      append_passed(fields, pass, block);
+      append_angles(number_, solve(m, a), block);
+      ++rows_;
+      return true;
+    }
+    if (!shift_->push(t, m)) return false;
+    PendingRow& row = pending_.emplace_back();
+    row.acc = a;
+    append_passed(fields, pass, &row.passed);
+    drain(block);
+    return true;
+  }
+  /// The input ended: the rows still held, each with the nearest reading where none follows t + lag.
+  void finish(std::string* block) {
+    if (!shift_) return;
+    shift_->finish();
+    drain(block);
+  }
+  std::uint64_t rows() const { return rows_; }
+  std::size_t outside() const { return shift_ ? shift_->outside() : 0; }
+
+ private:
+  HeadingSolution solve(const Vec3& m, const Vec3& a) const {
+    return has_acc_ ? solver_.solve(m, a) : solver_.solve_level(m);
+  }
+  void drain(std::string* block) {
+    Vec3 m;
+    while (shift_->pop(&m)) {
+      *block += pending_.front().passed;
+      append_angles(number_, solve(m, pending_.front().acc), block);
+      pending_.pop_front();
+      ++rows_;
+    }
+  }
+  struct PendingRow {
+    std::string passed;
+    Vec3 acc = Vec3::Zero();
+  };
+  const HeadingBatch& solver_;
+  const NumberWriter& number_;
+  bool has_acc_;
+  std::optional<MagLagShift> shift_;
+  std::deque<PendingRow> pending_;
+  std::uint64_t rows_ = 0;
+};
+
+struct ApplyOptions {
+  std::string cal;
+  std::string input = "-";
+  std::string out = "-";
+  std::string stage = "all";
+  SessionInput session;
+  int precision = -1;
+  bool assume_level = false;
+  bool skip_bad = false;
+  bool no_lag = false;
+  std::optional<double> mag_lag;
+};
+
+/// The command: every row of the session out with its angles.
+void run_apply(const ApplyOptions& o) {
+  const Compass cal = load_compass(o.cal);
+  o.session.check_against_calibration(o.cal);
+  const io::SessionReadOptions read = o.session.read_options();
+  const io::ColumnMapping& mapping = read.columns;
+  const double acc_factor =
+      read.acc_scale * (read.acc_convention == io::AccConvention::kGravity ? -1.0 : 1.0);
+  io::CsvStreamReader in(o.input);
+  const std::string source = in.table().source;
+  const std::size_t header_line = in.table().header_line;
+  io::check_format(in.table(), "compasscal-session/1");
+  mapping.rename(in.header(), source, header_line);
+  const std::vector<std::string>& header = in.table().header;
+
+  const SensorColumns columns = find_sensor_columns(header, source, header_line, o.assume_level);
+  const int* mag = columns.mag;
+  const int* acc = columns.acc;
+  const bool has_acc = columns.has_acc;
+  std::string out_header;
+  const std::vector<std::size_t> pass = passed_columns(header, columns, source, header_line, &out_header);
+
+  const HeadingBatch solver(cal, *mag_stage_from_string(o.stage));
+  const NumberWriter number(o.precision);
+  io::AtomicStreamWriter out(o.out);
+  ProgressBar bar(in.total_bytes(), o.out == "-", [](std::uint64_t done, std::uint64_t total) {
+    return fmt::format("{:.1f} of {:.1f} MB", double(done) / 1e6, double(total) / 1e6);
+  });
+  const int t_col = find_column(header, "t_s");
+  RowWriter writer(solver, number, has_acc, lag_to_compensate(o.cal, o.mag_lag, o.no_lag, t_col >= 0));
+  std::string block = out_header;
+  std::vector<std::string_view> fields;
+  std::uint64_t skipped = 0;
+  std::string first_skipped;
+  while (in.read_block()) {
+    while (true) {
+      std::size_t line = 0;
+      Vec3 m, a = Vec3::Zero();
+      try {
+        if (!in.next_row(fields, line)) break;
+        for (int i = 0; i < 3; ++i)
+          m[i] = io::parse_number(fields[std::size_t(mag[i])], source, line, kMag[i]);
+        if (has_acc)
+          for (int i = 0; i < 3; ++i)
+            a[i] = acc_factor * io::parse_number(fields[std::size_t(acc[i])], source, line, kAcc[i]);
+        const double t =
+            writer.shifting() ? io::parse_number(fields[std::size_t(t_col)], source, line, "t_s") : 0.0;
+        if (!writer.add(fields, pass, t, m, a, &block))
+          throw io::InputError::at_line(source, line,
+                                        "t_s is before the previous row's: the magnetometer's lag is "
+                                        "compensated in time order (--no-lag applies without)");
+      } catch (const io::InputError& e) {
+        if (!o.skip_bad) throw;
+        if (skipped++ == 0) first_skipped = e.what();
+        continue;
+      }
+    }
+    if (writer.rows() >
+        0) {  // the header goes out with the first rows, so that a file of none writes nothing
+      out.write(block);
+      block.clear();
+    }
+    bar.update(in.bytes_read());
+  }
+  writer.finish(&block);
+  if (writer.rows() > 0) out.write(block);
+  bar.finish();
+  const std::uint64_t rows = writer.rows();
+  if (rows == 0)
+    throw io::InputError::at_line(
+        source, 0,
+        skipped ? fmt::format("no readings ({} bad rows skipped; the first: {})", skipped, first_skipped)
+                : std::string("no readings (only a header)"));
+  out.commit();
+  if (writer.outside() > 0)
+    fmt::print(stderr,
+               "compasscal: apply: {} row{} near the ends, with no reading at t + lag, took the nearest "
+               "reading's magnetometer\n",
+               writer.outside(), writer.outside() == 1 ? "" : "s");
+  if (skipped > 0)
+    fmt::print(stderr, "compasscal: apply: skipped {} bad row{} of {} (the first: {})\n", skipped,
+               skipped == 1 ? "" : "s", rows + skipped, first_skipped);
+}
+
 }  // namespace
 
 void add_apply(CLI::App& app) {
-  struct Opts {
-    std::string cal;
-    std::string input = "-";
-    std::string out = "-";
-    std::string stage = "all";
-    SessionInput session;
-    int precision = -1;
-    bool assume_level = false;
-    bool skip_bad = false;
-  };
-  auto o = std::make_shared<Opts>();
+  auto o = std::make_shared<ApplyOptions>();
   CLI::App* sub = app.add_subcommand("apply", "Heading, pitch and roll of every reading with a calibration");
   sub->add_option("--cal", o->cal, "Calibration (compass file, JSON), or 'paper'")->required();
   sub->add_option("input", o->input, "Session file (CSV), or - for standard input")->capture_default_str();
@@ -165,76 +358,15 @@ void add_apply(CLI::App& app) {
   sub->add_option("--precision", o->precision,
                   "Digits after the decimal point of the output angles (default: the shortest exact text)")
       ->check(CLI::Range(0, 17));
+  sub->add_flag("--no-lag", o->no_lag,
+                "Do not shift the magnetometer's readings by their lag (the calibration's "
+                "quality.handheld.mag_lag_s, or --mag-lag)");
+  sub->add_option("--mag-lag", o->mag_lag,
+                  "The magnetometer's lag behind the other columns, s (default: the calibration's): its "
+                  "readings are taken at t + lag, interpolated in time; needs a t_s column");
   sub->add_flag("--skip-bad", o->skip_bad,
                 "Skip rows that cannot be read (counted on standard error) instead of stopping at the first");
-  sub->callback([o] {
-    const Compass cal = load_compass(o->cal);
-    o->session.check_against_calibration(o->cal);
-    const io::SessionReadOptions read = o->session.read_options();
-    const io::ColumnMapping& mapping = read.columns;
-    const double acc_factor =
-        read.acc_scale * (read.acc_convention == io::AccConvention::kGravity ? -1.0 : 1.0);
-    io::CsvStreamReader in(o->input);
-    const std::string source = in.table().source;
-    const std::size_t header_line = in.table().header_line;
-    io::check_format(in.table(), "compasscal-session/1");
-    mapping.rename(in.header(), source, header_line);
-    const std::vector<std::string>& header = in.table().header;
-
-    const SensorColumns columns = find_sensor_columns(header, source, header_line, o->assume_level);
-    const int* mag = columns.mag;
-    const int* acc = columns.acc;
-    const bool has_acc = columns.has_acc;
-    std::string out_header;
-    const std::vector<std::size_t> pass = passed_columns(header, columns, source, header_line, &out_header);
-
-    const HeadingBatch solver(cal, *mag_stage_from_string(o->stage));
-    const NumberWriter number(o->precision);
-    io::AtomicStreamWriter out(o->out);
-    ProgressBar bar(in.total_bytes(), o->out == "-", [](std::uint64_t done, std::uint64_t total) {
-      return fmt::format("{:.1f} of {:.1f} MB", double(done) / 1e6, double(total) / 1e6);
-    });
-    std::string block = out_header;
-    std::vector<std::string_view> fields;
-    std::uint64_t rows = 0, skipped = 0;
-    std::string first_skipped;
-    while (in.read_block()) {
-      while (true) {
-        std::size_t line = 0;
-        Vec3 m, a = Vec3::Zero();
-        try {
-          if (!in.next_row(fields, line)) break;
-          for (int i = 0; i < 3; ++i)
-            m[i] = io::parse_number(fields[std::size_t(mag[i])], source, line, kMag[i]);
-          if (has_acc)
-            for (int i = 0; i < 3; ++i)
-              a[i] = acc_factor * io::parse_number(fields[std::size_t(acc[i])], source, line, kAcc[i]);
-        } catch (const io::InputError& e) {
-          if (!o->skip_bad) throw;
-          if (skipped++ == 0) first_skipped = e.what();
-          continue;
-        }
-        const HeadingSolution h = has_acc ? solver.solve(m, a) : solver.solve_level(m);
-        append_row(fields, pass, number, h, &block);
-        ++rows;
-      }
-      if (rows > 0) {  // the header goes out with the first rows, so that a file of none writes nothing
-        out.write(block);
-        block.clear();
-      }
-      bar.update(in.bytes_read());
-    }
-    bar.finish();
-    if (rows == 0)
-      throw io::InputError::at_line(
-          source, 0,
-          skipped ? fmt::format("no readings ({} bad rows skipped; the first: {})", skipped, first_skipped)
-                  : std::string("no readings (only a header)"));
-    out.commit();
-    if (skipped > 0)
-      fmt::print(stderr, "compasscal: apply: skipped {} bad row{} of {} (the first: {})\n", skipped,
-                 skipped == 1 ? "" : "s", rows + skipped, first_skipped);
-  });
+  sub->callback([o] { run_apply(*o); });
 }
 
 }  // namespace compasscal::cli

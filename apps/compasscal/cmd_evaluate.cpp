@@ -1,5 +1,6 @@
 #include "commands.hpp"
 
+#include "compasscal/core/lag.hpp"
 #include "compasscal/evaluation/error_budget.hpp"
 #include "compasscal/evaluation/evaluation.hpp"
 #include "compasscal/evaluation/reference.hpp"
@@ -213,6 +214,7 @@ void add_evaluate(CLI::App& app) {
     std::string against = "auto", tilt = "accelerometer", phase;
     double declination_deg = 0.0;
     bool declination_given = false;
+    std::optional<double> mag_lag;
   };
   auto o = std::make_shared<Opts>();
   CLI::App* sub = app.add_subcommand(
@@ -243,10 +245,14 @@ void add_evaluate(CLI::App& app) {
       ->check(CLI::Range(-360.0, 360.0));
   sub->add_option("--phase", o->phase,
                   "Against reference attitudes: only the rows of this phase (e.g. moving)");
+  sub->add_option("--mag-lag", o->mag_lag,
+                  "Against reference attitudes: the magnetometer's readings taken at t + this lag, s, "
+                  "interpolated in time as apply does (default: as recorded); needs a t_s column");
   add_session_input_options(sub, o->input);
   sub->callback([o, sub] {
     o->declination_given = sub->count("--declination") > 0;
-    const bool reference_only = o->tilt != "accelerometer" || o->declination_given || !o->phase.empty();
+    const bool reference_only =
+        o->tilt != "accelerometer" || o->declination_given || !o->phase.empty() || o->mag_lag.has_value();
     std::optional<Session> read;
     if (o->against != "platform") {
       const Session& s = read.emplace(o->input.read(o->session));
@@ -262,13 +268,17 @@ void add_evaluate(CLI::App& app) {
         ro.tilt = *reference_tilt_from_string(o->tilt);
         if (o->declination_given) ro.declination_deg = o->declination_deg;
         ro.phase = o->phase;
-        evaluate_against_reference_attitudes(o->cal, s, o->session, ro, o->json);
+        if (o->mag_lag && !s.has_time)
+          throw io::InputError(
+              fmt::format("{}: --mag-lag needs times (a t_s column)", io::display_name(o->session)));
+        evaluate_against_reference_attitudes(
+            o->cal, o->mag_lag ? shift_magnetometer_by_lag(s, *o->mag_lag) : s, o->session, ro, o->json);
         return;
       }
     }
     if (reference_only)
       throw io::InputError(
-          "evaluate: --tilt, --declination and --phase are for a reference-attitude evaluation");
+          "evaluate: --tilt, --declination, --phase and --mag-lag are for a reference-attitude evaluation");
     const EvaluatedSession e = load_and_evaluate(o->cal, o->session, o->truth, !o->all_positions,
                                                  o->platform_std_deg, o->input, read ? &*read : nullptr);
     const ErrorBudget* b = e.budget ? &*e.budget : nullptr;

@@ -1,6 +1,7 @@
 // compasscal apply as a stream (docs/formats.md, "Apply output CSV"): a pipe gives what a file gives, the
 // non-sensor columns pass through, a bad row stops it naming its line (the --out file untouched) or with
-// --skip-bad is skipped and counted, --columns renames, --precision rounds, nothing on a non-terminal stderr.
+// --skip-bad is skipped and counted, --columns renames, --precision rounds, nothing on a non-terminal stderr;
+// the magnetometer's lag (the calibration's, or --mag-lag) compensated on a session with times, --no-lag not.
 
 #include "support/cli.hpp"
 #include "support/text.hpp"
@@ -14,7 +15,10 @@
 #include <fmt/format.h>
 #include <gtest/gtest.h>
 
+#include <algorithm>
+#include <cmath>
 #include <filesystem>
+#include <regex>
 #include <string>
 #include <vector>
 
@@ -153,6 +157,70 @@ TEST(CliApply, AColumnApplyWritesIsRefused) {
   const CliResult r = run_cli("apply --cal truth.json h.csv --assume-level", dir);
   EXPECT_EQ(r.code, 2);
   EXPECT_TRUE(contains(r.err, "h.csv:1: column 'heading_deg' is one apply writes")) << r.err;
+}
+
+/// A level compass turning at 90 deg/s, read every 10 ms, its magnetometer lag_s late: row i's magnetometer
+/// is the field at t_i - lag_s. `headings` receives the true heading of every row (the readings at t_i).
+std::string turning_session(double lag_s, std::vector<double>* headings) {
+  Compass c = paper_compass();
+  c.mag.noise_lsb = c.mag.resolution_lsb = c.acc.noise_lsb = c.acc.resolution_lsb = 0.0;
+  auto mag_at = [&](double t) {
+    return Vec3(c.mag.distort(Rz(deg2rad(90.0 * t)).transpose() * c.field.H_l()) + c.mag.bias_lsb);
+  };
+  std::string text = "t_s,mag_x,mag_y,mag_z,acc_x,acc_y,acc_z\n";
+  const Vec3 acc = c.acc.raw_from_specific_force(Vec3(0, 0, -1));
+  for (int i = 0; i < 200; ++i) {
+    const double t = 0.01 * i;
+    const Vec3 m = mag_at(t - lag_s);
+    text += fmt::format("{},{},{},{},{},{},{}\n", io::format_number(t), io::format_number(m.x()),
+                        io::format_number(m.y()), io::format_number(m.z()), io::format_number(acc.x()),
+                        io::format_number(acc.y()), io::format_number(acc.z()));
+    headings->push_back(solve_heading(c, mag_at(t), acc).heading_deg);
+  }
+  return text;
+}
+
+/// The largest heading error of apply's output against the true headings, deg, the last `ends` rows left out.
+double worst_heading_error(const std::string& out, const std::vector<double>& truth, std::size_t ends = 0) {
+  const std::vector<std::string> rows = lines_of(out);
+  double worst = 0.0;
+  for (std::size_t i = 1; i + ends < rows.size(); ++i) {
+    const double h = std::stod(rows[i].substr(rows[i].find(',') + 1));
+    worst = std::max(worst, std::abs(std::remainder(h - truth[i - 1], 360.0)));
+  }
+  return rows.size() == truth.size() + 1 ? worst : 1e9;
+}
+
+TEST(CliApply, TheMagnetometersLagIsCompensatedByDefaultAndSaidSo) {
+  ScratchDir dir;
+  constexpr double kLag = 0.025;  // s: 2.25 deg of turn, 2.5 readings
+  std::vector<double> truth;
+  dir.write("turn.csv", turning_session(kLag, &truth));
+  dir.write("plain.json", io::compass_to_json(paper_compass()));
+  dir.write("lagged.json",
+            io::compass_to_json(paper_compass(), R"({"quality": {"handheld": {"mag_lag_s": 0.025}}})"));
+  // Interpolating between readings under a degree apart: the turn's heading to well under what the lag
+  // costs (1.8-2.3 deg: the compass's heading does not turn uniformly with the case); the last three rows,
+  // with no reading at t + lag, take the last one's.
+  constexpr double kInterpolated = 0.01, kLagCost = 1.7;
+  const CliResult own = run_cli("apply --cal lagged.json turn.csv", dir);
+  ASSERT_EQ(own.code, 0) << own.err;
+  EXPECT_TRUE(contains(own.err, "taken at t + 0.0250 s (the calibration's lag")) << own.err;
+  EXPECT_TRUE(contains(own.err, "3 rows near the ends")) << own.err;
+  EXPECT_LT(worst_heading_error(own.out, truth, 3), kInterpolated);
+  const CliResult off = run_cli("apply --cal lagged.json turn.csv --no-lag", dir);
+  ASSERT_EQ(off.code, 0) << off.err;
+  EXPECT_TRUE(off.err.empty()) << off.err;
+  EXPECT_GT(worst_heading_error(off.out, truth), kLagCost);
+  // --mag-lag for a calibration that does not record one; none without times, said.
+  const CliResult given = run_cli("apply --cal plain.json turn.csv --mag-lag 0.025", dir);
+  EXPECT_EQ(given.out, own.out);
+  EXPECT_TRUE(run_cli("apply --cal plain.json turn.csv", dir).err.empty());
+  const std::string no_time = slurp(dir.file("turn.csv"));
+  dir.write("no_time.csv", std::regex_replace(no_time, std::regex("(^|\n)[^,\n]*,"), "$1"));
+  const CliResult untimed = run_cli("apply --cal lagged.json no_time.csv", dir);
+  ASSERT_EQ(untimed.code, 0) << untimed.err;
+  EXPECT_TRUE(contains(untimed.err, "not compensated: the session has no times")) << untimed.err;
 }
 
 }  // namespace

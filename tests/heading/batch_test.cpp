@@ -1,13 +1,16 @@
 // The batch heading API (core/batch.hpp): kExact is solve_heading to the bit, kFast agrees to a named
-// tolerance, fast_atan2 agrees with std::atan2 across the quadrants, the axes and the octant boundaries.
+// tolerance, fast_atan2 agrees with std::atan2 across the quadrants, the axes and the octant boundaries. The
+// magnetometer's lag compensated (core/lag.hpp): readings taken at t + lag, interpolated, in a stream.
 
 #include "compasscal/core/batch.hpp"
 #include "compasscal/core/heading.hpp"
+#include "compasscal/core/lag.hpp"
 #include "compasscal/sim/plan.hpp"
 #include "compasscal/sim/simulator.hpp"
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <limits>
 #include <random>
@@ -105,6 +108,53 @@ TEST(Batch, FastAtan2MatchesStdAtan2) {
     for (double x : {0.0, -0.0, 1.0, -1.0}) EXPECT_EQ(fast_atan2(y, x), std::atan2(y, x)) << y << " " << x;
   EXPECT_EQ(fast_atan2(1.0, 0.0), std::atan2(1.0, 0.0));
   EXPECT_TRUE(std::isnan(fast_atan2(std::numeric_limits<double>::quiet_NaN(), 1.0)));
+}
+
+TEST(MagLagShift, TakesEachReadingAtTPlusTheLagInterpolatedAndTheEndsFromTheNearest) {
+  // A magnetometer output linear in time, m(t) = (t, 2 t, -t), sampled unevenly: interpolation is exact.
+  const std::vector<double> t = {0.0, 0.01, 0.025, 0.03, 0.05, 0.06, 0.08};
+  auto m = [](double x) { return Vec3(x, 2 * x, -x); };
+  for (double lag : {0.012, -0.012, 0.0}) {
+    MagLagShift shift(lag);
+    std::vector<Vec3> out;
+    Vec3 v;
+    for (double x : t) {
+      ASSERT_TRUE(shift.push(x, m(x)));
+      while (shift.pop(&v)) out.push_back(v);
+    }
+    shift.finish();
+    while (shift.pop(&v)) out.push_back(v);
+    ASSERT_EQ(out.size(), t.size());
+    std::size_t outside = 0;
+    for (std::size_t i = 0; i < t.size(); ++i) {
+      const double target = std::clamp(t[i] + lag, t.front(), t.back());
+      outside += target != t[i] + lag;
+      EXPECT_LT((out[i] - m(target)).norm(), 1e-15) << lag << " " << i;
+    }
+    EXPECT_EQ(shift.outside(), outside) << lag;
+  }
+  MagLagShift shift(0.01);
+  ASSERT_TRUE(shift.push(1.0, Vec3::Zero()));
+  EXPECT_FALSE(shift.push(0.5, Vec3::Zero()));  // time going back
+  EXPECT_FALSE(shift.push(std::numeric_limits<double>::quiet_NaN(), Vec3::Zero()));
+}
+
+TEST(MagLagShift, ASessionWithTimesIsShiftedOneWithoutIsNot) {
+  Session s;
+  for (int i = 0; i < 5; ++i) {
+    Reading r;
+    r.t_s = 0.1 * i;
+    r.mag = Vec3(i, 0, 0);
+    s.readings.push_back(r);
+  }
+  s.has_time = true;
+  std::size_t outside = 0;
+  const Session shifted = shift_magnetometer_by_lag(s, 0.05, &outside);
+  EXPECT_NEAR(shifted.readings[1].mag.x(), 1.5, 1e-12);
+  EXPECT_EQ(shifted.readings[4].mag.x(), 4.0);  // no reading after: the last one's
+  EXPECT_EQ(outside, 1u);
+  s.has_time = false;
+  EXPECT_EQ(shift_magnetometer_by_lag(s, 0.05).readings[1].mag.x(), 1.0);
 }
 
 }  // namespace
