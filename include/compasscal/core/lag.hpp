@@ -1,7 +1,7 @@
 #pragma once
 // The magnetometer's lag compensated (docs/method-handheld.md HH14): each reading's magnetometer output
-// replaced by the output interpolated linearly in time at t + lag, so that it describes the attitude the other
-// columns of its row were read at. A positive lag: the magnetometer's readings are late.
+// replaced by the output interpolated linearly in time at t + lag, so that it describes the attitude the
+// other columns of its row were read at. A positive lag: the magnetometer's readings are late.
 
 #include "compasscal/core/rotation.hpp"
 #include "compasscal/core/session.hpp"
