@@ -31,6 +31,7 @@ io::SessionReadOptions SessionInput::read_options() const {
   r.acc_scale = *io::acc_unit_scale(acc_unit);  // CLI11 checked the name
   r.acc_convention = *io::acc_convention_from_string(acc_convention);
   r.mag_unit = mag_unit;
+  r.gyr_unit = gyr_unit;
   return r;
 }
 
@@ -144,6 +145,11 @@ void add_session_input_options(CLI::App* sub, SessionInput& in) {
   sub->add_option("--mag-unit", in.mag_unit,
                   "Unit of the file's mag_* columns (uT, gauss, counts, ...): a label carried into the "
                   "calibration file; no range is assumed of it");
+  sub->add_option(
+         "--gyr-unit", in.gyr_unit,
+         "Unit of the file's optional gyr_* columns: rad/s or deg/s (default: its '# gyr_unit:' line; "
+         "kept in rad/s)")
+      ->check(CLI::IsMember({"rad/s", "deg/s"}));
 }
 
 void require_platform_session(const Session& s, const std::string& path) {

@@ -158,6 +158,7 @@ struct SessionInput {
   std::string acc_unit = "g";
   std::string acc_convention = "specific-force";
   std::string mag_unit;
+  std::string gyr_unit;  ///< of gyr_* columns: rad/s or deg/s; empty: the file's "# gyr_unit:" line
   /// The reading options these give; throws io::InputError naming the flag for a malformed --columns.
   io::SessionReadOptions read_options() const;
   /// The session at `path` read with them; a missing mag_x column whose header has another tool's names

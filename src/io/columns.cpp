@@ -13,9 +13,10 @@ namespace compasscal::io {
 
 const std::vector<std::string>& ColumnMapping::known_names() {
   static const std::vector<std::string> names = {
-      "mag_x",           "mag_y",         "mag_z",        "acc_x",     "acc_y",    "acc_z",  "position",
-      "phase",           "enc_x_deg",     "enc_y_deg",    "enc_z_deg", "mounting", "t_s",    "pose",
-      "ref_heading_deg", "ref_pitch_deg", "ref_roll_deg", "ref_qw",    "ref_qx",   "ref_qy", "ref_qz"};
+      "mag_x",         "mag_y",        "mag_z",    "acc_x",    "acc_y",  "acc_z",
+      "gyr_x",         "gyr_y",        "gyr_z",    "position", "phase",  "enc_x_deg",
+      "enc_y_deg",     "enc_z_deg",    "mounting", "t_s",      "pose",   "ref_heading_deg",
+      "ref_pitch_deg", "ref_roll_deg", "ref_qw",   "ref_qx",   "ref_qy", "ref_qz"};
   return names;
 }
 

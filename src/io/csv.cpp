@@ -38,6 +38,7 @@ std::vector<std::string> split(std::string_view line) {
 
 const char* kMag[] = {"mag_x", "mag_y", "mag_z"};
 const char* kAcc[] = {"acc_x", "acc_y", "acc_z"};
+const char* kGyr[] = {"gyr_x", "gyr_y", "gyr_z"};
 const char* kEnc[] = {"enc_x_deg", "enc_y_deg", "enc_z_deg"};
 int require_column(const CsvTable& t, const std::string& name, const std::string& why) {
   const int c = t.column(name);
@@ -297,6 +298,12 @@ double parse_number(std::string_view s, const std::string& source, std::size_t l
   return v;
 }
 
+std::optional<double> gyr_unit_scale(const std::string& unit) {
+  if (unit == "rad/s") return 1.0;
+  if (unit == "deg/s") return M_PI / 180.0;
+  return std::nullopt;
+}
+
 std::optional<double> acc_unit_scale(const std::string& unit) {
   if (unit == "g") return 1.0;
   if (unit == "m/s2" || unit == "m/s^2") return 1.0 / 9.80665;  // standard gravity, exact by definition
@@ -344,6 +351,7 @@ class SessionRowParser {
     }
     if (n_acc > 0 && n_acc < 3)
       for (int i = 0; i < 3; ++i) require_column(t, kAcc[i], "acc_x, acc_y and acc_z come together");
+    read_gyroscope_columns(t, options, &s);
     pos_ = t.column("position");
     phase_ = t.column("phase");
     mount_ = t.column("mounting");
@@ -374,6 +382,8 @@ class SessionRowParser {
     for (int i = 0; i < 3; ++i) rd.mag[i] = parse_number(t, row, mag_[i]);
     if (s.has_acc)
       for (int i = 0; i < 3; ++i) rd.acc[i] = acc_factor_ * parse_number(t, row, acc_[i]);
+    if (s.has_gyr)
+      for (int i = 0; i < 3; ++i) rd.gyr[i] = gyr_factor_ * parse_number(t, row, gyr_[i]);
     if (s.has_time) {
       rd.t_s = parse_number(t, row, time_);
       if (previous && rd.t_s < previous->t_s)
@@ -396,12 +406,36 @@ class SessionRowParser {
   }
 
  private:
+  /// The gyroscope's columns, all three or none, and their unit (the option, else the metadata line, else
+  /// refused); the session's metadata then says rad/s, the unit they are kept in.
+  void read_gyroscope_columns(const CsvTable& t, const SessionReadOptions& options, Session* head) {
+    int n = 0;
+    for (int i = 0; i < 3; ++i) n += (gyr_[i] = t.column(kGyr[i])) >= 0;
+    if (n > 0 && n < 3)
+      for (int i = 0; i < 3; ++i) require_column(t, kGyr[i], "gyr_x, gyr_y and gyr_z come together");
+    head->has_gyr = n == 3;
+    if (!head->has_gyr) return;
+    const auto it = t.metadata.find("gyr_unit");
+    const std::string unit = !options.gyr_unit.empty() ? options.gyr_unit
+                             : it != t.metadata.end()  ? it->second
+                                                       : std::string();
+    const std::optional<double> scale = gyr_unit_scale(unit);
+    if (!scale)
+      throw InputError::at_line(
+          t.source, t.header_line,
+          unit.empty() ? std::string("the gyroscope's unit is not given: state it with a '# gyr_unit: rad/s' "
+                                     "(or deg/s) line or the reading option (--gyr-unit)")
+                       : fmt::format("gyroscope unit '{}' is not rad/s or deg/s", unit));
+    gyr_factor_ = *scale;
+    head->metadata["gyr_unit"] = "rad/s";
+  }
+
   const CsvTable& t_;
   const Session* head_ = nullptr;
-  int mag_[3] = {-1, -1, -1}, acc_[3] = {-1, -1, -1}, enc_[3] = {-1, -1, -1};
+  int mag_[3] = {-1, -1, -1}, acc_[3] = {-1, -1, -1}, enc_[3] = {-1, -1, -1}, gyr_[3] = {-1, -1, -1};
   int pos_ = -1, phase_ = -1, mount_ = -1, time_ = -1, pose_ = -1;
   ReferenceColumns ref_;
-  double acc_factor_ = 1.0;
+  double acc_factor_ = 1.0, gyr_factor_ = 1.0;
 };
 
 void refuse_no_readings(const Session& s) {
@@ -531,7 +565,9 @@ void write_metadata(std::string& out, const std::map<std::string, std::string>& 
 
 std::string session_to_csv(const Session& s) {
   std::string out;
-  write_metadata(out, s.metadata);
+  std::map<std::string, std::string> metadata = s.metadata;
+  if (s.has_gyr) metadata["gyr_unit"] = "rad/s";  // Reading::gyr's unit
+  write_metadata(out, metadata);
   const bool mountings = any_other_mounting(s.readings);
   // A platform-free session writes its phase column only when some row has a phase.
   const bool phases = s.has_platform || std::any_of(s.readings.begin(), s.readings.end(),
@@ -543,6 +579,7 @@ std::string session_to_csv(const Session& s) {
   if (s.has_platform) cols.insert(cols.end(), {"enc_x_deg", "enc_y_deg", "enc_z_deg"});
   cols.insert(cols.end(), {"mag_x", "mag_y", "mag_z"});
   if (s.has_acc) cols.insert(cols.end(), {"acc_x", "acc_y", "acc_z"});
+  if (s.has_gyr) cols.insert(cols.end(), {"gyr_x", "gyr_y", "gyr_z"});
   if (s.has_time) cols.push_back("t_s");
   if (s.has_pose) cols.push_back("pose");
   const int n_ref = s.reference == ReferenceForm::kEuler        ? 3
@@ -562,6 +599,9 @@ std::string session_to_csv(const Session& s) {
     if (s.has_acc)
       out += fmt::format(",{},{},{}", format_number(r.acc.x()), format_number(r.acc.y()),
                          format_number(r.acc.z()));
+    if (s.has_gyr)
+      out += fmt::format(",{},{},{}", format_number(r.gyr.x()), format_number(r.gyr.y()),
+                         format_number(r.gyr.z()));
     if (s.has_time) out += fmt::format(",{}", format_number(r.t_s));
     if (s.has_pose) out += fmt::format(",{}", r.pose);
     for (int i = 0; i < n_ref; ++i)

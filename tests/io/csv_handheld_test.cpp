@@ -209,5 +209,38 @@ TEST(CsvHandheld, ReadsTheRealCkExplorerLogWithItsMappingAndConvention) {
   }
 }
 
+TEST(CsvHandheld, GyroscopeColumnsAreReadInTheirStatedUnitKeptInRadiansAndWrittenBack) {
+  const std::string body = "t_s,mag_x,mag_y,mag_z,gyr_x,gyr_y,gyr_z\n0,1,2,3,90,-180,0.5\n0.1,1,2,3,0,0,0\n";
+  const Session deg = io::session_from_csv(io::parse_csv("# gyr_unit: deg/s\n" + body, "g.csv"));
+  ASSERT_TRUE(deg.has_gyr);
+  EXPECT_NEAR(deg.readings[0].gyr.x(), M_PI / 2, 1e-15);
+  EXPECT_NEAR(deg.readings[0].gyr.y(), -M_PI, 1e-15);
+  // The reading option wins over the file's line; written back in rad/s, it reads back the same.
+  io::SessionReadOptions rad;
+  rad.gyr_unit = "rad/s";
+  const Session as_rad = io::session_from_csv(io::parse_csv("# gyr_unit: deg/s\n" + body, "g.csv"), rad);
+  EXPECT_EQ(as_rad.readings[0].gyr, Vec3(90, -180, 0.5));
+  const std::string written = io::session_to_csv(deg);
+  EXPECT_NE(written.find("# gyr_unit: rad/s"), std::string::npos) << written;
+  const Session again = io::session_from_csv(io::parse_csv(written, "w.csv"));
+  ASSERT_TRUE(again.has_gyr);
+  EXPECT_EQ(again.readings[0].gyr, deg.readings[0].gyr);
+  // No unit, an unknown unit, two of three columns: refused, saying what to do.
+  auto refusal = [](const std::string& text) {
+    try {
+      io::session_from_csv(io::parse_csv(text, "g.csv"));
+    } catch (const io::InputError& e) {
+      return std::string(e.what());
+    }
+    return std::string();
+  };
+  EXPECT_NE(refusal(body).find("the gyroscope's unit is not given"), std::string::npos);
+  EXPECT_NE(refusal("# gyr_unit: rpm\n" + body).find("'rpm' is not rad/s or deg/s"), std::string::npos);
+  EXPECT_NE(refusal("# gyr_unit: rad/s\nmag_x,mag_y,mag_z,gyr_x,gyr_y\n1,2,3,4,5\n").find("come together"),
+            std::string::npos);
+  // Without them, nothing is written.
+  EXPECT_FALSE(io::session_from_csv(io::parse_csv("mag_x,mag_y,mag_z\n1,2,3\n", "m.csv")).has_gyr);
+}
+
 }  // namespace
 }  // namespace compasscal

@@ -31,6 +31,9 @@ struct Reading {
   Vec3 enc_deg = Vec3::Zero();
   Vec3 mag = Vec3::Zero();
   Vec3 acc = Vec3::Zero();
+  /// The gyroscope's rotation rate in the body frame, rad/s, when the session has gyr_* columns
+  /// (docs/formats.md): optional, read in the unit the file states.
+  Vec3 gyr = Vec3::Zero();
   std::string mounting = "0";  ///< the case's mounting in the fixture; "0" is the case as first fixed
   std::size_t line = 0;        ///< line in the source file, 0 when not read from a file
   /// Hand-held sessions: the face the case rests on during a static pose segment (one of kPoseNames), empty
@@ -64,6 +67,7 @@ struct Session {
   std::vector<Reading> readings;
   bool has_platform = false;  ///< position, phase and encoder columns present
   bool has_acc = false;
+  bool has_gyr = false;                            ///< gyr_x, gyr_y, gyr_z present (rad/s in Reading::gyr)
   bool has_pose = false;                           ///< a pose column present
   bool has_time = false;                           ///< a time column (t_s) present
   ReferenceForm reference = ReferenceForm::kNone;  ///< reference attitude columns present, and their form

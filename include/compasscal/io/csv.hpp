@@ -57,6 +57,9 @@ struct SessionReadOptions {
   /// The magnetometer's unit (uT, gauss, counts, ...): a label only, kept as the session's "mag_unit"
   /// metadata; no field range is assumed of any unit. Empty: the file's "# mag_unit:" line, if any.
   std::string mag_unit;
+  /// The unit of the gyr_* columns: "rad/s" or "deg/s"; empty: the file's "# gyr_unit:" line. A session with
+  /// gyroscope columns and neither is refused (a rate read in the wrong unit is 57 x wrong).
+  std::string gyr_unit;
 };
 
 /// The factor that takes an accelerometer unit to g: "g" 1, "m/s2" (or "m/s^2") 1 / 9.80665 (standard
@@ -65,6 +68,8 @@ std::optional<double> acc_unit_scale(const std::string& unit);
 /// "specific-force" or "gravity"; nullopt for another name.
 std::optional<AccConvention> acc_convention_from_string(const std::string& name);
 const char* to_string(AccConvention convention);
+/// The factor that takes a gyroscope unit to rad/s: "rad/s" 1, "deg/s" pi / 180; nullopt for another name.
+std::optional<double> gyr_unit_scale(const std::string& unit);
 
 /// A session from a CSV table: mag_x..z required; acc_* all or none; position, phase and enc_*_deg together;
 /// t_s (finite, non-decreasing) and pose (empty or one of kPoseNames) optional.
