@@ -1,7 +1,7 @@
 #include "compasscal/calibration/calibration.hpp"
 
-#include "enum_names.hpp"
 #include "compasscal/calibration/method_report.hpp"
+#include "enum_names.hpp"
 
 #include <algorithm>
 #include <cmath>

@@ -86,7 +86,6 @@ Eigen::Matrix<double, 13, Eigen::Dynamic> ml_parameter_map(const MlProblem& prob
 void ml_residuals(const Mat3& L, const Vec3& b, double I, const std::vector<FitSample>& samples,
                   std::vector<double>* geometric, std::vector<double>* dip);
 
-
 /// HH10: Ceres's Corrector (Triggs et al.) on one scalar residual r with rho = [rho, rho', rho''] at r^2: the
 /// robustified residual is residual_scale r, its Jacobian jacobian_scale J, its cost 0.5 rho.
 struct RobustScale {

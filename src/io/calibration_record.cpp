@@ -231,6 +231,7 @@ JointReport read_joint(const json& j, const std::string& source) {
   read(j, "chi2_per_dof", &jr.chi2_dof);
   read(j, "residuals", &jr.residuals);
   read(j, "free_parameters", &jr.free_parameters);
+  read(j, "balanced_points", &jr.balanced_points);
   if (entry(j, "loss")) {
     std::string name, why;
     read(j, "loss", &name);

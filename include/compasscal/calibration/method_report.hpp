@@ -74,6 +74,8 @@ struct JointReport {
   /// Fitted on reference attitudes in place of encoders (docs/method-joint.md J8): D is then the angle from
   /// the reference's north to the field's horizontal component; the accelerometer is not estimated.
   bool reference_attitudes = false;
+  /// J8: the readings kept after balancing a log over the field's directions; 0 when not balanced.
+  int balanced_points = 0;
   std::vector<std::string> platform_freed;  ///< platform errors estimated (kPlatformErrorNames)
   std::vector<std::string> platform_held;   ///< held at the assumed value, with the reason in notes
   std::vector<std::string> mountings;       ///< the mountings in the session
@@ -101,11 +103,11 @@ struct PoseSegment {
 
 /// The hand-held method's own report (`quality.handheld` in the calibration file).
 struct HandheldReport {
-  std::string model;                 ///< none (as recorded), sphere, ellipsoid, ellipsoid-ml
-  std::string auto_reason;           ///< auto: which model and why
-  bool aligned = false;              ///< HH5: the rotation to the accelerometer estimated
-  std::string align_reason;          ///< why aligned or not
-  std::string accel_protocol;        ///< six-poses(-twice), static-segments, static-readings, none
+  std::string model;           ///< none (as recorded), sphere, ellipsoid, ellipsoid-ml
+  std::string auto_reason;     ///< auto: which model and why
+  bool aligned = false;        ///< HH5: the rotation to the accelerometer estimated
+  std::string align_reason;    ///< why aligned or not
+  std::string accel_protocol;  ///< six-poses(-twice), static-segments, static-readings, none
   HeadingFrame heading_frame = HeadingFrame::kMagnetometer;
   bool regularised = false;          ///< HH8: the shape held toward the sphere by a prior
   int samples = 0;                   ///< readings fitted
