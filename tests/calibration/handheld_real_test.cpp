@@ -241,8 +241,10 @@ void print_table(const char* name, const std::map<std::string, MethodFigures>& t
     std::string per;
     for (const double x : f.rms) per += fmt_number(x) + " ";
     std::printf("[broad %s %s] per calibration trial: %s\n", name, method.c_str(), per.c_str());
-    test::validation_figure(std::string("broad.") + name + "." + method + ".median", f.median(), 2);
-    test::validation_figure(std::string("broad.") + name + "." + method + ".worst", f.worst(), 2);
+    std::string key = method;  // a validation key has no ':' (peer:motioncal -> peer_motioncal)
+    std::replace(key.begin(), key.end(), ':', '_');
+    test::validation_figure(std::string("broad.") + name + "." + key + ".median", f.median(), 2);
+    test::validation_figure(std::string("broad.") + name + "." + key + ".worst", f.worst(), 2);
     const auto m = measured.find(method);
     if (m == measured.end()) {
       ADD_FAILURE() << name << " " << method << ": no measured figure";
